@@ -1,0 +1,1 @@
+"""Bake transforms: one per file, each with an options object and defaults."""

@@ -1,0 +1,70 @@
+"""Vertex cache: world-space positions of every drawn primitive per frame.
+
+Input -> output example::
+
+    CesiumMan.glb --fps 30 --animation all
+    -> times         (61,)          float64   0, 1/30, ..., 2.0
+       node1_prim0   (61, 3273, 3)  float32   world-space positions
+
+Layout (other tools compare against it; keep it exactly):
+
+* ``times``: float64 seconds, frame k at ``start + k / fps`` for
+  k = 0 .. ceil((end - start) * fps), the last clamped to ``end``.
+* ``node{N}_prim{P}``: one array per primitive of every mesh drawn by the
+  default scene (N = glTF node index holding the mesh, P = primitive
+  index), float32, shape (frames, V, 3), V = that primitive's POSITION
+  count in the original vertex order; positions after morphs and skinning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import defaults
+from ..evaluate import Evaluation, clip_range, frame_times
+from ..fsutil import atomic_path
+from ..model import Model
+
+
+@dataclass
+class VertexCacheOptions:
+    """Options of :func:`bake_vertex_cache`."""
+
+    #: Frames per second of the grid.
+    fps: float = defaults.FPS
+    #: ``INDEX``, ``NAME`` or ``all``.
+    animation: str = defaults.ANIMATION
+    #: First frame time in seconds (default 0).
+    start: float | None = None
+    #: Last frame time in seconds (default: the selection's largest key time).
+    end: float | None = None
+    #: ``cpu`` (the numpy oracle) or ``gpu`` (vertex shader + transform feedback).
+    device: str = "cpu"
+
+
+def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
+    """Evaluate the vertex cache; returns the arrays to store (see module doc)."""
+    s0, e0 = clip_range(model, opts.animation)
+    start = s0 if opts.start is None else opts.start
+    end = e0 if opts.end is None else opts.end
+    times = frame_times(start, end, opts.fps)
+    ev = Evaluation.create(model, opts.animation, times)
+    out: dict[str, np.ndarray] = {"times": times}
+    if opts.device == "gpu":
+        from ..skin.gpu import deform_gpu_all
+        for inst, p, pos in deform_gpu_all(ev):
+            out[f"node{inst.node}_prim{p}"] = pos
+        return out
+    for inst in ev.instances:
+        for p, d in enumerate(ev.deform_cpu(inst, normals=False)):
+            out[f"node{inst.node}_prim{p}"] = np.ascontiguousarray(d.positions, np.float32)
+    return out
+
+
+def write_npz(path: str, arrays: dict[str, np.ndarray], inputs: tuple[str, ...] = ()) -> None:
+    """Write arrays to ``path`` (.npz, uncompressed) atomically."""
+    with atomic_path(path, inputs) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)

@@ -1,0 +1,40 @@
+"""Options shared by several commands, defined once (defaults from
+:mod:`animbake.defaults`)."""
+
+from __future__ import annotations
+
+import click
+
+from .. import defaults
+
+model_arg = click.argument("model", type=click.Path(dir_okay=False))
+
+animation_opt = click.option(
+    "--animation", "-a", default=defaults.ANIMATION, show_default=True,
+    metavar="INDEX|NAME|all",
+    help="Animation to play; 'all' plays every animation together (later ones win).")
+
+fps_opt = click.option(
+    "--fps", type=float, default=defaults.FPS, show_default=True,
+    help="Frames per second of the frame grid.")
+
+start_opt = click.option(
+    "--start", type=float, default=None, help="First frame time in seconds [default: 0].")
+
+end_opt = click.option(
+    "--end", type=float, default=None,
+    help="Last frame time in seconds [default: end of the selected animations].")
+
+json_opt = click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+
+quiet_opt = click.option("--quiet", "-q", is_flag=True, help="Print nothing but errors.")
+
+verbose_opt = click.option("--verbose", "-v", is_flag=True, help="Print more detail.")
+
+device_opt = click.option(
+    "--device", type=click.Choice(["auto", "gpu", "cpu"]), default="auto", show_default=True,
+    help="Where to deform vertices: the GPU vertex shader (OpenGL) or the numpy reference.")
+
+
+def warn(msg: str) -> None:
+    click.echo(f"warning: {msg}", err=True)

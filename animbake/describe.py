@@ -1,0 +1,173 @@
+"""``animbake info``: a stable description of a model, as plain data.
+
+The JSON document (``describe(model)``) has these top-level keys, always
+present: ``file``, ``asset``, ``extensions``, ``scene``, ``scenes``,
+``nodes``, ``meshes``, ``skins``, ``animations``, ``overrides``,
+``warnings``. New keys may be added; existing ones keep their meaning.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .anim.select import merge_clips
+from .model import Model
+from .skin.cpu import normalize_weights
+
+INTERP_ORDER = ("STEP", "LINEAR", "CUBICSPLINE")
+PATH_ORDER = ("translation", "rotation", "scale", "weights")
+
+
+def describe(model: Model) -> dict:
+    """Describe ``model``; every value is JSON-serialisable."""
+    doc = model.gltf
+    asset = doc.get("asset", {})
+    rig = model.rig
+    children: dict[int, list[int]] = {i: [] for i in range(rig.count)}
+    for i, p in enumerate(rig.parents):
+        if p >= 0:
+            children[int(p)].append(i)
+    nodes = []
+    for i in range(rig.count):
+        nodes.append({
+            "index": i, "name": rig.names[i],
+            "parent": int(rig.parents[i]) if rig.parents[i] >= 0 else None,
+            "children": children[i],
+            "mesh": _opt(model.node_mesh[i]), "skin": _opt(model.node_skin[i]),
+            "camera": _opt(model.node_camera[i]),
+            "matrix": bool(rig.has_matrix[i]),
+        })
+    meshes = []
+    for mi, m in enumerate(model.meshes):
+        prims = []
+        for pi, p in enumerate(m.primitives):
+            attrs = ["POSITION"] if p.vertex_count else []
+            attrs += ["NORMAL"] if p.normals is not None else []
+            attrs += ["TANGENT"] if p.tangents is not None else []
+            attrs += [f"TEXCOORD_{k}" for k in range(len(p.texcoords))]
+            attrs += ["COLOR_0"] if p.colors is not None else []
+            if p.joints is not None:
+                for k in range(p.joints.shape[1] // 4):
+                    attrs += [f"JOINTS_{k}", f"WEIGHTS_{k}"]
+            prims.append({
+                "index": pi, "mode": p.mode, "vertices": p.vertex_count,
+                "indices": int(p.indices.size) if p.indices is not None else None,
+                "attributes": attrs, "morph_targets": p.targets.count,
+                "material": p.material,
+            })
+        meshes.append({"index": mi, "name": m.name, "primitives": prims,
+                       "morph_targets": len(m.weights),
+                       "weights": [float(x) for x in m.weights]})
+    skins = []
+    for si, s in enumerate(model.skins):
+        users = [int(n) for n in np.flatnonzero(model.node_skin == si)]
+        max_inf, sets, renorm, zero = 0, 0, 0, 0
+        for mi in sorted({int(model.node_mesh[n]) for n in users}):
+            for p in model.meshes[mi].primitives:
+                if p.joints is None:
+                    continue
+                sets = max(sets, p.joints.shape[1] // 4)
+                max_inf = max(max_inf, int((p.weights > 0).sum(1).max(initial=0)))
+                _, rep = normalize_weights(p.joints, p.weights)
+                renorm += rep.renormalized
+                zero += rep.zero
+        skins.append({"index": si, "name": s.name, "joints": len(s.joints),
+                      "skeleton": s.skeleton, "used_by_nodes": users,
+                      "influence_sets": sets, "max_influences": max_inf,
+                      "weights_renormalized": renorm, "weights_all_zero": zero})
+    anims = []
+    for c in model.clips:
+        interps = {ch.interpolation for ch in c.channels}
+        paths = {ch.path for ch in c.channels}
+        anims.append({
+            "index": c.index, "name": c.name,
+            "start": c.start, "end": c.end, "duration": c.end - c.start,
+            "channels": len(c.channels) + len(c.skipped),
+            "evaluated_channels": len(c.channels),
+            "interpolations": [x for x in INTERP_ORDER if x in interps],
+            "paths": [x for x in PATH_ORDER if x in paths],
+            "keys": int(sum(ch.times.size for ch in c.channels)),
+            "skipped": list(c.skipped),
+        })
+    overrides = merge_clips(model.clips)[1] if len(model.clips) > 1 else []
+    return {
+        "file": model.path,
+        "asset": {k: asset.get(k) for k in ("version", "generator", "copyright")
+                  if k in asset},
+        "extensions": {"used": list(model.extensions_used),
+                       "required": list(model.extensions_required)},
+        "scene": model.scene,
+        "scenes": [{"index": i, "name": s.get("name", ""), "nodes": list(s.get("nodes", []))}
+                   for i, s in enumerate(model.scenes)],
+        "nodes": nodes, "meshes": meshes, "skins": skins, "animations": anims,
+        "overrides": overrides,
+        "warnings": list(model.warnings),
+    }
+
+
+def _opt(v) -> int | None:
+    return int(v) if v >= 0 else None
+
+
+def format_text(d: dict) -> str:
+    """A readable multi-section table of :func:`describe`'s output."""
+    out = []
+    a = d["asset"]
+    out.append(f"{d['file']}  (glTF {a.get('version', '?')}"
+               + (f", {a['generator']}" if a.get("generator") else "") + ")")
+    ext = d["extensions"]
+    if ext["used"] or ext["required"]:
+        out.append(f"extensions: used {', '.join(ext['used']) or '-'}; "
+                   f"required {', '.join(ext['required']) or '-'}")
+    out.append("")
+    out.append(f"scenes ({len(d['scenes'])}, default {d['scene']})")
+    for s in d["scenes"]:
+        out.append(f"  {s['index']:>3}  {s['name'] or '-':<24} roots {s['nodes']}")
+    out.append("")
+    out.append(f"nodes ({len(d['nodes'])})")
+    out.append(f"  {'#':>3}  {'name':<24} {'parent':>6}  {'mesh':>4}  {'skin':>4}  children")
+    for n in d["nodes"]:
+        out.append(f"  {n['index']:>3}  {n['name'][:24] or '-':<24} {_s(n['parent']):>6}  "
+                   f"{_s(n['mesh']):>4}  {_s(n['skin']):>4}  "
+                   f"{','.join(map(str, n['children'])) or '-'}")
+    out.append("")
+    out.append(f"meshes ({len(d['meshes'])})")
+    for m in d["meshes"]:
+        out.append(f"  {m['index']:>3}  {m['name'] or '-'}  morph targets {m['morph_targets']}")
+        for p in m["primitives"]:
+            out.append(f"       prim {p['index']}: {p['vertices']} vertices, "
+                       f"{_s(p['indices'])} indices, mode {p['mode']}, "
+                       f"{' '.join(p['attributes'])}")
+    out.append("")
+    out.append(f"skins ({len(d['skins'])})")
+    for s in d["skins"]:
+        out.append(f"  {s['index']:>3}  {s['name'] or '-':<24} {s['joints']} joints, "
+                   f"max {s['max_influences']} influences/vertex "
+                   f"({s['influence_sets']} set(s)); weights renormalised "
+                   f"{s['weights_renormalized']}, all-zero {s['weights_all_zero']}")
+    out.append("")
+    out.append(f"animations ({len(d['animations'])})")
+    out.append(f"  {'#':>3}  {'name':<24} {'duration':>9}  {'channels':>8}  "
+               "interpolation / paths")
+    for c in d["animations"]:
+        out.append(f"  {c['index']:>3}  {c['name'][:24] or '-':<24} {c['duration']:>8.3f}s  "
+                   f"{c['channels']:>8}  {','.join(c['interpolations']) or '-'} / "
+                   f"{','.join(c['paths']) or '-'}")
+        for s in c["skipped"]:
+            out.append(f"       skipped: {s}")
+    if d["overrides"]:
+        out.append("")
+        out.append("with --animation all, later animations win:")
+        for o in d["overrides"][:20]:
+            out.append(f"  {o}")
+        if len(d["overrides"]) > 20:
+            out.append(f"  ... {len(d['overrides']) - 20} more")
+    if d["warnings"]:
+        out.append("")
+        out.append("warnings:")
+        out.extend(f"  {w}" for w in d["warnings"])
+    return "\n".join(out)
+
+
+def _s(v) -> str:
+    return "-" if v is None else str(v)

@@ -1,0 +1,141 @@
+"""One evaluation: a model, the selected clips and a set of times.
+
+read -> sample -> pose -> deform, wired together for the commands::
+
+    ev = Evaluation.create(model, "all", frame_times(0, ev_end, 30))
+    for inst in ev.instances:
+        for p, d in enumerate(ev.deform_cpu(inst)):
+            d.positions  # (F, V, 3) float32
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import defaults
+from .anim.sample import Pose, pose_clip
+from .anim.select import merge_clips, select_clips
+from .errors import AnimbakeError
+from .model import Clip, Instance, Model
+from .skeleton.world import local_matrices, world_matrices
+from .skin import cpu
+
+
+def frame_times(start: float, end: float, fps: float) -> np.ndarray:
+    """The frame grid ``start + k / fps`` for k = 0 .. ceil((end - start) * fps).
+
+    The last frame is clamped to ``end``, so the grid always ends exactly at
+    the clip's end even when the duration is not a whole number of frames.
+
+    Returns
+    -------
+    (F,) float64, F >= 1
+    """
+    if not (math.isfinite(fps) and fps > 0):
+        raise AnimbakeError(f"--fps {fps:g}: must be a positive number")
+    if not (math.isfinite(start) and math.isfinite(end)):
+        raise AnimbakeError("--start/--end must be finite numbers")
+    if end < start:
+        raise AnimbakeError(f"--end {end:g} is before --start {start:g}")
+    span = (end - start) * fps
+    n = math.ceil(span - defaults.FRAME_COUNT_EPS) if span > 0 else 0
+    if n + 1 > defaults.MAX_FRAMES:
+        raise AnimbakeError(f"{n + 1} frames requested; the limit is {defaults.MAX_FRAMES}")
+    t = start + np.arange(n + 1, dtype=np.float64) / fps
+    np.minimum(t, end, out=t)
+    return t
+
+
+@dataclass
+class Deformed:
+    """Deformed vertices of one primitive.
+
+    Attributes
+    ----------
+    positions : (F, V, 3) float32, world space
+    normals : (F, V, 3) float32 unit vectors, or None
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray | None
+
+
+@dataclass
+class Evaluation:
+    """A model posed at ``times`` under the selected clips.
+
+    Attributes
+    ----------
+    times : (F,) float64
+    pose : Pose
+    world : (F, N, 4, 4) float64 world matrices of every node
+    clip : Clip or None (None: no animation selected / none in the file)
+    overrides : list of str, channels overridden when clips were merged
+    """
+
+    model: Model
+    clip: Clip | None
+    times: np.ndarray
+    pose: Pose
+    world: np.ndarray
+    overrides: list = field(default_factory=list)
+
+    @classmethod
+    def create(cls, model: Model, animation: str | int | None, times: np.ndarray
+               ) -> "Evaluation":
+        clip, overrides = active_clip(model, animation)
+        pose = pose_clip(model, clip, times)
+        world = world_matrices(model.rig, local_matrices(model.rig, pose))
+        return cls(model, clip, pose.times, pose, world, overrides)
+
+    @property
+    def instances(self) -> list[Instance]:
+        return self.model.instances()
+
+    def skin_matrices(self, skin: int) -> np.ndarray:
+        """(F, J, 4, 4) float64 ``jointWorld * inverseBind`` of one skin."""
+        s = self.model.skins[skin]
+        return cpu.joint_matrices(self.world, s.joints, s.inverse_bind)
+
+    def morph_weights(self, inst: Instance) -> np.ndarray | None:
+        """(F, T) float64 morph weights of an instance, or None."""
+        return self.pose.weights.get(inst.node)
+
+    def deform_cpu(self, inst: Instance, normals: bool = True) -> list[Deformed]:
+        """CPU reference deformation of every primitive of an instance."""
+        mesh = self.model.meshes[inst.mesh]
+        f = self.times.size
+        wts = self.morph_weights(inst)
+        smats = self.skin_matrices(inst.skin) if inst.skin is not None else None
+        out = []
+        for prim in mesh.primitives:
+            pos = cpu.morph(prim.positions, prim.targets.positions, wts, f)
+            nrm = None
+            if normals and prim.normals is not None:
+                nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
+            if smats is not None and prim.joints is not None:
+                w, _ = cpu.normalize_weights(prim.joints, prim.weights)
+                p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
+            else:
+                p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
+            out.append(Deformed(p, n))
+        return out
+
+
+def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:
+    """The selected clips merged into one (None when nothing is selected)."""
+    clips = select_clips(model, animation)
+    if not clips:
+        return None, []
+    if len(clips) == 1:
+        return clips[0], []
+    return merge_clips(clips)
+
+
+def clip_range(model: Model, animation) -> tuple[float, float]:
+    """Default (start, end) of a selection: 0 to the largest key time."""
+    clip, _ = active_clip(model, animation)
+    return 0.0, (clip.end if clip is not None else 0.0)

@@ -1,0 +1,65 @@
+"""Atomic output: write under a temporary name, rename when complete.
+
+A failure at any point leaves no file that looks complete, and never
+touches anything but the temporary file and the path the user named.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+
+from .errors import AnimbakeError
+
+
+def check_output_path(path: str, inputs: tuple[str, ...] = ()) -> str:
+    """Validate an output path; returns its absolute form.
+
+    Refuses to overwrite an input and to write into a directory path.
+    Creates missing parent folders of the named path.
+    """
+    if not path:
+        raise AnimbakeError("empty output path")
+    ap = os.path.abspath(path)
+    for i in inputs:
+        if os.path.exists(i) and os.path.exists(ap) and os.path.samefile(i, ap):
+            raise AnimbakeError(f"{path}: output would overwrite the input file")
+    if os.path.isdir(ap):
+        raise AnimbakeError(f"{path}: is a directory")
+    parent = os.path.dirname(ap)
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as e:
+        raise AnimbakeError(f"{path}: cannot create folder {parent} ({e.strerror})") from None
+    return ap
+
+
+@contextlib.contextmanager
+def atomic_path(path: str, inputs: tuple[str, ...] = ()):
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success.
+
+    The temporary name keeps the extension, for writers that look at it.
+    """
+    ap = check_output_path(path, inputs)
+    d, base = os.path.split(ap)
+    stem, ext = os.path.splitext(base)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
+    except OSError as e:
+        raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, ap)
+    except OSError as e:
+        _unlink(tmp)
+        raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
+    except BaseException:
+        _unlink(tmp)
+        raise
+
+
+def _unlink(p: str) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(p)

@@ -1,0 +1,222 @@
+"""Accessor decoding (glTF 2.0 3.6 "Binary Data Storage").
+
+Handles every componentType and type, byteStride, matrix column padding,
+normalized integers, sparse substitution and accessors without a bufferView.
+Every declared size is checked against the real buffer before any array is
+made, so a hostile file cannot make animbake allocate what is not there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import defaults
+from ..errors import AnimbakeError
+from . import schema as S
+
+#: componentType -> little-endian numpy dtype (3.6.2.2 "Accessor Data Types").
+COMPONENT_DTYPE = {
+    5120: np.dtype("<i1"),
+    5121: np.dtype("<u1"),
+    5122: np.dtype("<i2"),
+    5123: np.dtype("<u2"),
+    5125: np.dtype("<u4"),
+    5126: np.dtype("<f4"),
+}
+
+#: accessor type -> (columns, rows); vectors and scalars have one column.
+TYPE_SHAPE = {
+    "SCALAR": (1, 1),
+    "VEC2": (1, 2),
+    "VEC3": (1, 3),
+    "VEC4": (1, 4),
+    "MAT2": (2, 2),
+    "MAT3": (3, 3),
+    "MAT4": (4, 4),
+}
+
+#: Divisors for normalized integers (3.11 "Animations", 3.7.2.1 table):
+#: signed values map as max(c / d, -1), unsigned as c / d.
+NORMALIZE_DIVISOR = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+
+SPARSE_INDEX_TYPES = (5121, 5123, 5125)
+
+
+def element_layout(ctype: int, atype: str) -> tuple[int, int, int, int]:
+    """Byte layout of one element.
+
+    Returns
+    -------
+    (size, columns, rows, column_stride)
+        ``size`` is the packed element size in bytes including the column
+        padding of 3.6.2.4 "Data Alignment": each matrix column starts on a
+        4-byte boundary (this only matters for MAT2 of 1-byte and MAT3 of
+        1- and 2-byte components).
+    """
+    csize = COMPONENT_DTYPE[ctype].itemsize
+    cols, rows = TYPE_SHAPE[atype]
+    if cols == 1:
+        return rows * csize, 1, rows, rows * csize
+    col_stride = -(-(rows * csize) // 4) * 4
+    return cols * col_stride, cols, rows, col_stride
+
+
+class AccessorReader:
+    """Decodes accessors of one document, with a cache.
+
+    Parameters
+    ----------
+    doc : dict
+        The glTF JSON.
+    buffers : list of bytes
+        Buffer contents, each already checked to hold ``byteLength`` bytes.
+    """
+
+    def __init__(self, doc: dict, buffers: list[bytes]):
+        self.doc = doc
+        self.buffers = buffers
+        self.accessors = S.objects(doc, "accessors", "gltf")
+        self.views = S.objects(doc, "bufferViews", "gltf")
+        self._cache: dict[int, tuple[np.ndarray, dict]] = {}
+
+    # -- public -----------------------------------------------------------
+    def info(self, i: int, where: str) -> dict:
+        """Validated header of accessor ``i``: componentType, type, count, normalized."""
+        if not (isinstance(i, int) and 0 <= i < len(self.accessors)):
+            raise AnimbakeError(f"{where}: accessor {i} is out of range "
+                                f"({len(self.accessors)} accessors)")
+        a = self.accessors[i]
+        w = f"accessors[{i}]"
+        ctype = S.integer(a, "componentType", w, required=True)
+        if ctype not in COMPONENT_DTYPE:
+            raise AnimbakeError(f"{w}.componentType {ctype} is not a glTF component type")
+        atype = S.string(a, "type", w, required=True)
+        if atype not in TYPE_SHAPE:
+            raise AnimbakeError(f"{w}.type '{atype}' is not a glTF accessor type")
+        count = S.integer(a, "count", w, required=True, minimum=1)
+        normalized = a.get("normalized", False)
+        if not isinstance(normalized, bool):
+            raise AnimbakeError(f"{w}.normalized must be true or false")
+        if normalized and ctype not in NORMALIZE_DIVISOR:
+            raise AnimbakeError(f"{w}: normalized is only allowed for 8- and 16-bit integers")
+        return {"componentType": ctype, "type": atype, "count": count,
+                "normalized": normalized}
+
+    def raw(self, i: int, where: str) -> np.ndarray:
+        """Accessor ``i`` as stored: shape (count, components), component dtype.
+
+        Matrices come out flattened column-major, (count, 4|9|16).
+        """
+        if i in self._cache:
+            return self._cache[i][0]
+        h = self.info(i, where)
+        a = self.accessors[i]
+        w = f"accessors[{i}]"
+        ctype, atype, count = h["componentType"], h["type"], h["count"]
+        size, cols, rows, col_stride = element_layout(ctype, atype)
+        dtype = COMPONENT_DTYPE[ctype]
+        ncomp = cols * rows
+        view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
+        offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
+        if view_index is None:
+            if offset:
+                raise AnimbakeError(f"{w}: byteOffset without a bufferView")
+            nbytes = count * ncomp * dtype.itemsize
+            if nbytes > defaults.MAX_ZERO_ACCESSOR_BYTES:
+                raise AnimbakeError(
+                    f"{w}: declares {count} elements ({nbytes} bytes) with no bufferView; "
+                    f"over the {defaults.MAX_ZERO_ACCESSOR_BYTES}-byte limit")
+            out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
+        else:
+            data, view_stride = self._view(view_index, f"{w}.bufferView")
+            stride = view_stride or size
+            if stride < size:
+                raise AnimbakeError(
+                    f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
+                    f"the element size {size}")
+            need = offset + stride * (count - 1) + size
+            if need > len(data):
+                raise AnimbakeError(
+                    f"{w}: {count} elements at offset {offset} with stride {stride} need "
+                    f"{need} bytes; bufferViews[{view_index}] has {len(data)}")
+            if cols == 1:
+                arr = np.ndarray((count, rows), dtype, buffer=data, offset=offset,
+                                 strides=(stride, dtype.itemsize))
+            else:
+                arr = np.ndarray((count, cols, rows), dtype, buffer=data, offset=offset,
+                                 strides=(stride, col_stride, dtype.itemsize))
+            out = np.ascontiguousarray(arr).reshape(count, ncomp).copy()
+        sparse = a.get("sparse")
+        if sparse is not None:
+            out = out.copy() if not out.flags.writeable else out
+            self._apply_sparse(out, sparse, count, ncomp, ctype, atype, w)
+        self._cache[i] = (out, h)
+        return out
+
+    def floats(self, i: int, where: str) -> np.ndarray:
+        """Accessor ``i`` as float: normalized integers mapped to [0, 1] or
+        [-1, 1], other integers cast. Shape (count, components), float32
+        (float64 for float data is never needed: glTF floats are 32-bit).
+        """
+        arr = self.raw(i, where)
+        h = self.info(i, where)
+        if h["componentType"] == 5126:
+            return arr
+        if h["normalized"]:
+            d = NORMALIZE_DIVISOR[h["componentType"]]
+            f = arr.astype(np.float32) / np.float32(d)
+            if h["componentType"] in (5120, 5122):
+                np.maximum(f, -1.0, out=f)
+            return f
+        return arr.astype(np.float32)
+
+    # -- internals --------------------------------------------------------
+    def _view(self, v: int, where: str) -> tuple[memoryview, int | None]:
+        bv = self.views[v]
+        w = f"bufferViews[{v}]"
+        b = S.index(bv, "buffer", len(self.buffers), w, "buffers", required=True)
+        off = S.integer(bv, "byteOffset", w, default=0, minimum=0)
+        length = S.integer(bv, "byteLength", w, required=True, minimum=1)
+        stride = S.integer(bv, "byteStride", w, minimum=1)
+        if off + length > len(self.buffers[b]):
+            raise AnimbakeError(
+                f"{w}: bytes {off}..{off + length} reach past buffers[{b}] "
+                f"({len(self.buffers[b])} bytes)")
+        return memoryview(self.buffers[b])[off:off + length], stride
+
+    def _apply_sparse(self, out, sparse, count, ncomp, ctype, atype, w):
+        """3.6.2.3 "Sparse Accessors": substitute values at given indices."""
+        ws = f"{w}.sparse"
+        if not isinstance(sparse, dict):
+            raise AnimbakeError(f"{ws} must be an object")
+        n = S.integer(sparse, "count", ws, required=True, minimum=1, maximum=count)
+        ind = S.obj(sparse, "indices", ws, required=True)
+        val = S.obj(sparse, "values", ws, required=True)
+        wi, wv = f"{ws}.indices", f"{ws}.values"
+        ictype = S.integer(ind, "componentType", wi, required=True)
+        if ictype not in SPARSE_INDEX_TYPES:
+            raise AnimbakeError(f"{wi}.componentType must be 5121, 5123 or 5125")
+        idtype = COMPONENT_DTYPE[ictype]
+        vdtype = COMPONENT_DTYPE[ctype]
+        size, cols, rows, col_stride = element_layout(ctype, atype)
+        iv = S.index(ind, "bufferView", len(self.views), wi, "bufferViews", required=True)
+        vv = S.index(val, "bufferView", len(self.views), wv, "bufferViews", required=True)
+        ioff = S.integer(ind, "byteOffset", wi, default=0, minimum=0)
+        voff = S.integer(val, "byteOffset", wv, default=0, minimum=0)
+        idata, _ = self._view(iv, f"{wi}.bufferView")
+        vdata, _ = self._view(vv, f"{wv}.bufferView")
+        if ioff + n * idtype.itemsize > len(idata):
+            raise AnimbakeError(f"{wi}: {n} indices reach past bufferViews[{iv}]")
+        if voff + n * size > len(vdata):
+            raise AnimbakeError(f"{wv}: {n} values reach past bufferViews[{vv}]")
+        idx = np.frombuffer(idata, idtype, n, ioff).astype(np.int64)
+        if n > 1 and np.any(np.diff(idx) <= 0):
+            raise AnimbakeError(f"{wi}: sparse indices must be strictly increasing")
+        if idx.size and (idx[0] < 0 or idx[-1] >= count):
+            raise AnimbakeError(f"{wi}: sparse index {int(idx.max())} >= count {count}")
+        if cols == 1:
+            vals = np.frombuffer(vdata, vdtype, n * ncomp, voff).reshape(n, ncomp)
+        else:
+            vals = np.ndarray((n, cols, rows), vdtype, buffer=vdata, offset=voff,
+                              strides=(size, col_stride, vdtype.itemsize)).reshape(n, ncomp)
+        out[idx] = vals

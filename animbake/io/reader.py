@@ -1,0 +1,512 @@
+"""Read a glTF 2.0 file (.gltf or .glb) into a :class:`~animbake.model.Model`.
+
+Example
+-------
+>>> from animbake.io import load
+>>> model = load("samples/SimpleSkin.gltf")
+>>> model.rig.count, len(model.clips), model.clips[0].end
+(3, 1, 5.5)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
+                     MorphTargets, Primitive, Rig, Skin)
+from ..skeleton.transforms import compose_trs, decompose
+from . import container
+from . import schema as S
+from .accessors import AccessorReader
+
+#: Extensions animbake implements. A file that *requires* any other fails
+#: with an error naming it (glTF 2.0 3.12 "Extensions"); optional unknown
+#: extensions are ignored.
+SUPPORTED_REQUIRED = {
+    "KHR_mesh_quantization",  # any attribute component type: our decoder is generic
+    "KHR_materials_unlit",    # rendered without lighting
+}
+
+#: glTF primitive modes (3.7.2.1).
+MODES = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP",
+         4: "TRIANGLES", 5: "TRIANGLE_STRIP", 6: "TRIANGLE_FAN"}
+
+
+def load(path: str) -> Model:
+    """Read and validate a glTF file.
+
+    Parameters
+    ----------
+    path : str
+        A ``.gltf`` (external buffers or data URIs) or ``.glb`` file.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    AnimbakeError
+        For any file that is not valid glTF 2.0 or that uses a required
+        extension animbake does not support; the message names the place.
+    """
+    where = os.path.basename(path) or path
+    data = container.read_file(path)
+    if container.is_glb(data):
+        doc, binchunk = container.split_glb(data, where)
+    else:
+        if path.lower().endswith(".glb"):
+            raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
+        doc, binchunk = container.parse_json(data, where), None
+    return _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path).build()
+
+
+class _Builder:
+    def __init__(self, doc: dict, binchunk, base_dir: str, path: str):
+        self.doc = doc
+        self.binchunk = binchunk
+        self.base_dir = base_dir
+        self.path = path
+        self.warnings: list[str] = []
+
+    # ------------------------------------------------------------------
+    def build(self) -> Model:
+        doc = self.doc
+        self._check_asset()
+        used = S.strings(doc, "extensionsUsed", "gltf")
+        required = S.strings(doc, "extensionsRequired", "gltf")
+        missing = [e for e in required if e not in SUPPORTED_REQUIRED]
+        if missing:
+            raise AnimbakeError(
+                f"gltf: required extension {', '.join(missing)} is not supported by animbake")
+        buffers = container.load_buffers(doc, self.binchunk, self.base_dir, "gltf")
+        self.acc = AccessorReader(doc, buffers)
+        # Validate bufferView bounds up front, even unused ones (a broken file
+        # should not pass just because nothing reads the broken part).
+        for v in range(len(self.acc.views)):
+            self.acc._view(v, f"bufferViews[{v}]")
+
+        rig, node_mesh, node_skin, node_camera, node_weights_raw = self._nodes()
+        self.rig = rig
+        meshes = self._meshes()
+        skins = self._skins(rig.count)
+        scenes = S.objects(doc, "scenes", "gltf")
+        for si, sc in enumerate(scenes):
+            for k, n in enumerate(S.array(sc, "nodes", f"scenes[{si}]")):
+                if not (isinstance(n, int) and not isinstance(n, bool) and 0 <= n < rig.count):
+                    raise AnimbakeError(f"scenes[{si}].nodes[{k}] = {n!r} is out of range "
+                                        f"({rig.count} nodes)")
+                if rig.parents[n] >= 0:
+                    raise AnimbakeError(f"scenes[{si}].nodes[{k}]: node {n} is not a root "
+                                        f"(its parent is node {rig.parents[n]})")
+        scene = S.index(doc, "scene", len(scenes), "gltf", "scenes")
+        if scene is None:
+            scene = 0 if scenes else None
+        cameras = S.objects(doc, "cameras", "gltf")
+
+        # cross references: meshes, skins, cameras on nodes
+        node_weights: dict[int, np.ndarray] = {}
+        for n in range(rig.count):
+            w = f"nodes[{n}]"
+            if node_mesh[n] >= len(meshes):
+                raise AnimbakeError(f"{w}.mesh = {node_mesh[n]} is out of range "
+                                    f"({len(meshes)} meshes)")
+            if node_skin[n] >= len(skins):
+                raise AnimbakeError(f"{w}.skin = {node_skin[n]} is out of range "
+                                    f"({len(skins)} skins)")
+            if node_camera[n] >= len(cameras):
+                raise AnimbakeError(f"{w}.camera = {node_camera[n]} is out of range "
+                                    f"({len(cameras)} cameras)")
+            if node_skin[n] >= 0 and node_mesh[n] < 0:
+                raise AnimbakeError(f"{w} has a skin but no mesh (3.7.3.1)")
+            if node_mesh[n] >= 0:
+                mesh = meshes[node_mesh[n]]
+                if node_skin[n] >= 0:
+                    nj = len(skins[node_skin[n]].joints)
+                    for pi, prim in enumerate(mesh.primitives):
+                        if prim.joints is not None and prim.joints.size and prim.joints.max() >= nj:
+                            raise AnimbakeError(
+                                f"meshes[{node_mesh[n]}].primitives[{pi}]: joint index "
+                                f"{int(prim.joints.max())} is out of range for "
+                                f"skins[{node_skin[n]}] ({nj} joints), used by {w}")
+            if n in node_weights_raw:
+                nw = node_weights_raw[n]
+                nt = len(meshes[node_mesh[n]].weights) if node_mesh[n] >= 0 else 0
+                if node_mesh[n] < 0:
+                    self.warn(f"{w}.weights ignored: the node has no mesh")
+                elif len(nw) != nt:
+                    raise AnimbakeError(f"{w}.weights has {len(nw)} values, its mesh has "
+                                        f"{nt} morph targets")
+                else:
+                    node_weights[n] = np.asarray(nw, np.float64)
+
+        clips = self._animations(rig, meshes, node_mesh)
+        return Model(
+            path=self.path, rig=rig, meshes=meshes, skins=skins, clips=clips,
+            scenes=scenes, scene=scene, node_mesh=node_mesh, node_skin=node_skin,
+            node_weights=node_weights, cameras=cameras, node_camera=node_camera,
+            extensions_used=used, extensions_required=required,
+            warnings=self.warnings, gltf=doc, buffers=buffers, base_dir=self.base_dir)
+
+    def warn(self, msg: str) -> None:
+        self.warnings.append(msg)
+
+    # ------------------------------------------------------------------
+    def _check_asset(self):
+        asset = S.obj(self.doc, "asset", "gltf", required=True)
+        version = S.string(asset, "version", "asset", required=True)
+        minv = S.string(asset, "minVersion", "asset")
+        major = version.split(".")[0]
+        if major != "2":
+            raise AnimbakeError(f"asset.version '{version}': only glTF 2.x is supported")
+        if minv is not None:
+            try:
+                mj, mn = (int(x) for x in minv.split(".")[:2])
+            except ValueError:
+                raise AnimbakeError(f"asset.minVersion '{minv}' is not MAJOR.MINOR") from None
+            if (mj, mn) > (2, 0):
+                raise AnimbakeError(f"asset.minVersion {minv}: animbake reads glTF 2.0")
+
+    # ------------------------------------------------------------------
+    def _nodes(self):
+        nodes = S.objects(self.doc, "nodes", "gltf")
+        n = len(nodes)
+        parents = np.full(n, -1, np.int32)
+        names, t, r, s = [], np.zeros((n, 3)), np.zeros((n, 4)), np.ones((n, 3))
+        mats = np.tile(np.eye(4), (n, 1, 1))
+        has_matrix = np.zeros(n, bool)
+        node_mesh = np.full(n, -1, np.int32)
+        node_skin = np.full(n, -1, np.int32)
+        node_camera = np.full(n, -1, np.int32)
+        node_weights: dict[int, list[float]] = {}
+        children: list[list[int]] = []
+        r[:, 3] = 1.0
+        for i, nd in enumerate(nodes):
+            w = f"nodes[{i}]"
+            names.append(S.string(nd, "name", w, default=""))
+            kids = S.array(nd, "children", w)
+            for k, c in enumerate(kids):
+                if not (isinstance(c, int) and not isinstance(c, bool) and 0 <= c < n):
+                    raise AnimbakeError(f"{w}.children[{k}] = {c!r} is out of range ({n} nodes)")
+                if c == i:
+                    raise AnimbakeError(f"{w} lists itself as a child (node cycle)")
+                if parents[c] >= 0:
+                    raise AnimbakeError(
+                        f"node {c} has two parents (nodes {parents[c]} and {i}); "
+                        "glTF nodes form strict trees (3.5.1)")
+                parents[c] = i
+            children.append(list(kids))
+            node_mesh[i] = S.integer(nd, "mesh", w, default=-1, minimum=0)
+            node_skin[i] = S.integer(nd, "skin", w, default=-1, minimum=0)
+            node_camera[i] = S.integer(nd, "camera", w, default=-1, minimum=0)
+            m = S.numbers(nd, "matrix", w, length=16)
+            if m is not None:
+                if any(k in nd for k in ("translation", "rotation", "scale")):
+                    raise AnimbakeError(f"{w} has both 'matrix' and TRS properties (3.5.2)")
+                mat = np.asarray(m, np.float64).reshape(4, 4).T  # column-major
+                if not np.allclose(mat[3], [0, 0, 0, 1]):
+                    raise AnimbakeError(f"{w}.matrix is not affine (last row must be 0 0 0 1)")
+                mats[i] = mat
+                has_matrix[i] = True
+                t[i], r[i], s[i] = decompose(mat)
+            else:
+                t[i] = S.numbers(nd, "translation", w, 3, [0.0, 0.0, 0.0])
+                q = np.asarray(S.numbers(nd, "rotation", w, 4, [0.0, 0.0, 0.0, 1.0]))
+                ln = float(np.linalg.norm(q))
+                if ln == 0:
+                    raise AnimbakeError(f"{w}.rotation is a zero quaternion")
+                if abs(ln - 1) > 1e-3:
+                    self.warn(f"{w}.rotation is not unit length ({ln:.4g}); normalised")
+                r[i] = q / ln
+                s[i] = S.numbers(nd, "scale", w, 3, [1.0, 1.0, 1.0])
+                mats[i] = compose_trs(t[i], r[i], s[i])
+            nw = S.numbers(nd, "weights", w)
+            if nw is not None:
+                node_weights[i] = nw
+        order = []
+        for root in range(n):
+            if parents[root] >= 0:
+                continue
+            stack = [root]
+            while stack:
+                x = stack.pop()
+                order.append(x)
+                stack.extend(reversed(children[x]))
+        if len(order) != n:
+            stuck = sorted(set(range(n)) - set(order))
+            raise AnimbakeError(f"nodes {stuck[:5]} form a cycle (no root above them)")
+        rig = Rig(names=names, parents=parents, order=np.asarray(order, np.int32),
+                  translation=t, rotation=r, scale=s, matrix=mats, has_matrix=has_matrix)
+        return rig, node_mesh, node_skin, node_camera, node_weights
+
+    # ------------------------------------------------------------------
+    def _attr(self, attrs: dict, name: str, where: str, count=None, types=None, comps=None):
+        i = attrs.get(name)
+        if i is None:
+            return None
+        h = self.acc.info(i, f"{where}.{name}")
+        if comps is not None and h["type"] not in comps:
+            raise AnimbakeError(f"{where}.{name}: accessor {i} is {h['type']}, "
+                                f"expected {' or '.join(comps)}")
+        if types is not None and h["componentType"] not in types:
+            raise AnimbakeError(f"{where}.{name}: accessor {i} has componentType "
+                                f"{h['componentType']}, not allowed here")
+        if count is not None and h["count"] != count:
+            raise AnimbakeError(f"{where}.{name}: accessor {i} has {h['count']} elements, "
+                                f"POSITION has {count}")
+        return i
+
+    def _meshes(self) -> list[Mesh]:
+        out = []
+        for mi, m in enumerate(S.objects(self.doc, "meshes", "gltf")):
+            w = f"meshes[{mi}]"
+            prims = S.objects(m, "primitives", w)
+            if not prims:
+                raise AnimbakeError(f"{w}.primitives must not be empty")
+            parsed, ntargets = [], None
+            for pi, p in enumerate(prims):
+                prim = self._primitive(p, f"{w}.primitives[{pi}]")
+                if ntargets is not None and prim.targets.count != ntargets:
+                    raise AnimbakeError(f"{w}: primitives have different morph target "
+                                        "counts (3.7.2.2)")
+                ntargets = prim.targets.count
+                parsed.append(prim)
+            weights = S.numbers(m, "weights", w)
+            if weights is None:
+                weights = [0.0] * ntargets
+            elif len(weights) != ntargets:
+                raise AnimbakeError(f"{w}.weights has {len(weights)} values for "
+                                    f"{ntargets} morph targets")
+            out.append(Mesh(S.string(m, "name", w, default=""), parsed,
+                            np.asarray(weights, np.float64)))
+        return out
+
+    def _primitive(self, p: dict, w: str) -> Primitive:
+        attrs = S.obj(p, "attributes", w, required=True)
+        for k, v in attrs.items():
+            if not (isinstance(v, int) and not isinstance(v, bool)):
+                raise AnimbakeError(f"{w}.attributes.{k} must be an accessor index")
+        mode = S.integer(p, "mode", w, default=4)
+        if mode not in MODES:
+            raise AnimbakeError(f"{w}.mode {mode} is not a glTF primitive mode")
+        material = S.index(p, "material", len(S.array(self.doc, "materials", "gltf")), w,
+                           "materials")
+        if "POSITION" not in attrs:
+            # 3.7.2.1: without positions a primitive is not rendered
+            self.warn(f"{w} has no POSITION; it is skipped")
+            return Primitive(positions=np.zeros((0, 3), np.float32), mode=mode,
+                             material=material)
+        pi = self._attr(attrs, "POSITION", w, comps=("VEC3",))
+        pos = self.acc.floats(pi, f"{w}.POSITION")
+        v = pos.shape[0]
+        self._finite(pos, f"{w}.attributes.POSITION")
+        prim = Primitive(positions=pos, mode=mode, material=material)
+        i = self._attr(attrs, "NORMAL", w, v, comps=("VEC3",))
+        if i is not None:
+            prim.normals = self.acc.floats(i, f"{w}.NORMAL")
+        i = self._attr(attrs, "TANGENT", w, v, comps=("VEC4",))
+        if i is not None:
+            prim.tangents = self.acc.floats(i, f"{w}.TANGENT")
+        k = 0
+        while f"TEXCOORD_{k}" in attrs:
+            i = self._attr(attrs, f"TEXCOORD_{k}", w, v, comps=("VEC2",))
+            prim.texcoords.append(self.acc.floats(i, f"{w}.TEXCOORD_{k}"))
+            k += 1
+        i = self._attr(attrs, "COLOR_0", w, v, comps=("VEC3", "VEC4"),
+                       types=(5121, 5123, 5126))
+        if i is not None:
+            c = self.acc.floats(i, f"{w}.COLOR_0")
+            if c.shape[1] == 3:
+                c = np.concatenate([c, np.ones((v, 1), np.float32)], 1)
+            prim.colors = c
+        joints, weights = [], []
+        k = 0
+        while f"JOINTS_{k}" in attrs or f"WEIGHTS_{k}" in attrs:
+            ji = self._attr(attrs, f"JOINTS_{k}", w, v, comps=("VEC4",), types=(5121, 5123))
+            wi = self._attr(attrs, f"WEIGHTS_{k}", w, v, comps=("VEC4",),
+                            types=(5121, 5123, 5126))
+            if ji is None or wi is None:
+                raise AnimbakeError(f"{w}: JOINTS_{k} and WEIGHTS_{k} must come as a pair")
+            joints.append(self.acc.raw(ji, f"{w}.JOINTS_{k}").astype(np.uint32))
+            wt = self.acc.floats(wi, f"{w}.WEIGHTS_{k}")
+            self._finite(wt, f"{w}.attributes.WEIGHTS_{k}")
+            weights.append(wt)
+            k += 1
+        if joints:
+            prim.joints = np.concatenate(joints, 1)
+            prim.weights = np.concatenate(weights, 1)
+        ii = S.integer(p, "indices", w)
+        if ii is not None:
+            h = self.acc.info(ii, f"{w}.indices")
+            if h["type"] != "SCALAR" or h["componentType"] not in (5121, 5123, 5125):
+                raise AnimbakeError(f"{w}.indices: accessor {ii} must be SCALAR unsigned ints")
+            idx = self.acc.raw(ii, f"{w}.indices").reshape(-1).astype(np.uint32)
+            if idx.size and int(idx.max()) >= v:
+                raise AnimbakeError(f"{w}.indices: index {int(idx.max())} is out of range "
+                                    f"({v} vertices)")
+            prim.indices = idx
+        targets = S.array(p, "targets", w)
+        if targets:
+            tt = MorphTargets(len(targets))
+            for name, field in (("POSITION", "positions"), ("NORMAL", "normals"),
+                                ("TANGENT", "tangents")):
+                if any(isinstance(t, dict) and name in t for t in targets):
+                    stack = np.zeros((len(targets), v, 3), np.float32)
+                    for ti, tgt in enumerate(targets):
+                        wt = f"{w}.targets[{ti}]"
+                        if not isinstance(tgt, dict):
+                            raise AnimbakeError(f"{wt} must be an object")
+                        i = self._attr(tgt, name, wt, v, comps=("VEC3",))
+                        if i is not None:
+                            d = self.acc.floats(i, f"{wt}.{name}")
+                            self._finite(d, f"{wt}.{name}")
+                            stack[ti] = d
+                    setattr(tt, field, stack)
+            prim.targets = tt
+        return prim
+
+    @staticmethod
+    def _finite(a: np.ndarray, where: str):
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            bad = int(np.argwhere(~np.isfinite(a))[0][0])
+            raise AnimbakeError(f"{where}: element {bad} is NaN or infinite")
+
+    # ------------------------------------------------------------------
+    def _skins(self, nnodes: int) -> list[Skin]:
+        out = []
+        for si, sk in enumerate(S.objects(self.doc, "skins", "gltf")):
+            w = f"skins[{si}]"
+            joints = S.array(sk, "joints", w)
+            if not joints:
+                raise AnimbakeError(f"{w}.joints must not be empty")
+            for k, j in enumerate(joints):
+                if not (isinstance(j, int) and not isinstance(j, bool) and 0 <= j < nnodes):
+                    raise AnimbakeError(f"{w}.joints[{k}] = {j!r} is out of range "
+                                        f"({nnodes} nodes)")
+            if len(set(joints)) != len(joints):
+                raise AnimbakeError(f"{w}.joints lists a node twice")
+            nj = len(joints)
+            ibm_i = S.integer(sk, "inverseBindMatrices", w)
+            if ibm_i is None:
+                ibm = np.tile(np.eye(4), (nj, 1, 1))  # 3.7.3.1: identity when absent
+            else:
+                h = self.acc.info(ibm_i, f"{w}.inverseBindMatrices")
+                if h["type"] != "MAT4" or h["componentType"] != 5126:
+                    raise AnimbakeError(f"{w}.inverseBindMatrices: accessor {ibm_i} must be "
+                                        "float MAT4")
+                if h["count"] < nj:
+                    raise AnimbakeError(f"{w}.inverseBindMatrices has {h['count']} matrices "
+                                        f"for {nj} joints")
+                a = self.acc.raw(ibm_i, f"{w}.inverseBindMatrices")[:nj]
+                self._finite(a, f"{w}.inverseBindMatrices")
+                ibm = a.astype(np.float64).reshape(nj, 4, 4).transpose(0, 2, 1)
+            skel = S.index(sk, "skeleton", nnodes, w, "nodes")
+            out.append(Skin(S.string(sk, "name", w, default=""),
+                            np.asarray(joints, np.int32), ibm, skel))
+        return out
+
+    # ------------------------------------------------------------------
+    def _animations(self, rig: Rig, meshes: list[Mesh], node_mesh) -> list[Clip]:
+        clips = []
+        for ai, an in enumerate(S.objects(self.doc, "animations", "gltf")):
+            w = f"animations[{ai}]"
+            name = S.string(an, "name", w, default="")
+            samplers = S.objects(an, "samplers", w)
+            chans = S.objects(an, "channels", w)
+            clip = Clip(name=name, index=ai, channels=[])
+            decoded: dict[int, tuple] = {}
+            seen: dict[tuple, int] = {}
+            for ci, ch in enumerate(chans):
+                wc = f"{w}.channels[{ci}]"
+                si = S.index(ch, "sampler", len(samplers), wc, "samplers", required=True)
+                target = S.obj(ch, "target", wc, required=True)
+                path = S.string(target, "path", f"{wc}.target", required=True)
+                node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
+                if path not in PATHS:
+                    msg = f"{wc}: target path '{path}' is not supported; channel skipped"
+                    clip.skipped.append(msg)
+                    self.warn(msg)
+                    continue
+                if node is None:
+                    msg = f"{wc}: no target node; channel skipped"
+                    clip.skipped.append(msg)
+                    self.warn(msg)
+                    continue
+                ntargets = None
+                if path == "weights":
+                    mi = node_mesh[node]
+                    ntargets = len(meshes[mi].weights) if 0 <= mi < len(meshes) else 0
+                    if ntargets == 0:
+                        msg = (f"{wc}: animates weights of node {node}, which has no morph "
+                               "targets; channel skipped")
+                        clip.skipped.append(msg)
+                        self.warn(msg)
+                        continue
+                if si not in decoded or decoded[si][3] != ntargets:
+                    decoded[si] = self._sampler(samplers[si], f"{w}.samplers[{si}]", path,
+                                                ntargets) + (ntargets,)
+                interp, times, values, _ = decoded[si]
+                if rig.has_matrix[node] and path != "weights":
+                    self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
+                              "allowed by 3.5.2); its matrix is decomposed into TRS")
+                key = (node, path)
+                if key in seen:
+                    self.warn(f"{wc}: node {node} {path} is already animated by channel "
+                              f"{seen[key]} of the same animation; the later one wins")
+                seen[key] = ci
+                clip.channels.append(Channel(node=node, path=path, interpolation=interp,
+                                             times=times, values=values, sampler=si))
+            clips.append(clip)
+        return clips
+
+    def _sampler(self, smp: dict, w: str, path: str, ntargets):
+        interp = S.string(smp, "interpolation", w, default="LINEAR")
+        if interp not in INTERPOLATIONS:
+            raise AnimbakeError(f"{w}.interpolation '{interp}' is not STEP, LINEAR or "
+                                "CUBICSPLINE")
+        ii = S.integer(smp, "input", w, required=True)
+        oi = S.integer(smp, "output", w, required=True)
+        hi = self.acc.info(ii, f"{w}.input")
+        if hi["type"] != "SCALAR" or hi["componentType"] != 5126:
+            raise AnimbakeError(f"{w}.input: accessor {ii} must be float SCALAR (3.11)")
+        times = self.acc.raw(ii, f"{w}.input").reshape(-1).astype(np.float64)
+        if not np.isfinite(times).all():
+            raise AnimbakeError(f"{w}.input: accessor {ii} has NaN or infinite key times")
+        if times.size > 1 and np.any(np.diff(times) <= 0):
+            k = int(np.argmax(np.diff(times) <= 0))
+            raise AnimbakeError(f"{w}.input: key times must be strictly increasing "
+                                f"(key {k + 1}: {times[k + 1]:g} after {times[k]:g})")
+        ho = self.acc.info(oi, f"{w}.output")
+        want = {"translation": "VEC3", "scale": "VEC3", "rotation": "VEC4",
+                "weights": "SCALAR"}[path]
+        if ho["type"] != want:
+            raise AnimbakeError(f"{w}.output: accessor {oi} is {ho['type']}, {path} "
+                                f"needs {want}")
+        if path in ("translation", "scale") and ho["componentType"] != 5126:
+            raise AnimbakeError(f"{w}.output: {path} keys must be float (3.11)")
+        if path in ("rotation", "weights") and ho["componentType"] != 5126 and not ho["normalized"]:
+            raise AnimbakeError(f"{w}.output: integer {path} keys must be normalized (3.11)")
+        k = times.size
+        per = 3 if interp == "CUBICSPLINE" else 1
+        comps = ntargets if path == "weights" else (4 if path == "rotation" else 3)
+        expected = k * per * (ntargets if path == "weights" else 1)
+        if ho["count"] != expected:
+            what = f"{k} keys" + (" x 3 (CUBICSPLINE)" if per == 3 else "")
+            what += f" x {ntargets} morph targets" if path == "weights" else ""
+            raise AnimbakeError(f"{w}: output accessor {oi} has {ho['count']} elements, "
+                                f"input has {what} = {expected}")
+        vals = self.acc.floats(oi, f"{w}.output").astype(np.float64)
+        if not np.isfinite(vals).all():
+            raise AnimbakeError(f"{w}.output: accessor {oi} has NaN or infinite values")
+        vals = vals.reshape(k, per, comps) if per == 3 else vals.reshape(k, comps)
+        if path == "rotation" and interp != "CUBICSPLINE":
+            n = np.linalg.norm(vals, axis=-1)
+            if np.any(n == 0):
+                raise AnimbakeError(f"{w}.output: accessor {oi} has a zero quaternion")
+        if k == 0 or math.isnan(times[0]):
+            raise AnimbakeError(f"{w}.input has no keys")
+        return interp, times, vals

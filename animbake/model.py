@@ -1,0 +1,266 @@
+"""Plain in-memory description of an animated model.
+
+:mod:`animbake.io` builds these from glTF; every later stage (sampling,
+skeleton, skinning, rendering, writing) reads them. They hold numpy arrays
+and Python scalars only, so each stage can be tested with rigs built in code.
+
+Nodes are stored as separate arrays (structure of arrays) and indexed by
+their glTF node index; :attr:`Rig.order` lists the same indices parents-first,
+so one loop over ``order`` always finds a parent's world matrix finished.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Animation target paths animbake evaluates (glTF 2.0 3.11 "Animations").
+PATHS = ("translation", "rotation", "scale", "weights")
+
+#: Interpolation modes (glTF 2.0 3.11, Appendix C).
+INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
+
+
+@dataclass
+class Rig:
+    """The node hierarchy and its rest pose.
+
+    Attributes
+    ----------
+    names : list[str]
+        Node names; ``""`` where the file gives none.
+    parents : (N,) int32
+        Parent node index, -1 for roots.
+    order : (N,) int32
+        All node indices, parents before children (roots in file order, then
+        depth-first). Computed once at load time.
+    translation : (N, 3) float64
+        Rest translation (glTF 3.5.2 "Transformations"; from ``matrix`` by
+        decomposition when the node has one).
+    rotation : (N, 4) float64
+        Rest rotation, unit quaternion ``(x, y, z, w)``.
+    scale : (N, 3) float64
+        Rest scale.
+    matrix : (N, 4, 4) float64
+        Rest local matrix; exactly the node's ``matrix`` when it has one,
+        else ``T * R * S``.
+    has_matrix : (N,) bool
+        Whether the node was given by ``matrix``. Such nodes keep their exact
+        matrix unless an animation targets them.
+    """
+
+    names: list[str]
+    parents: np.ndarray
+    order: np.ndarray
+    translation: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+    matrix: np.ndarray
+    has_matrix: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """Number of nodes, N."""
+        return len(self.names)
+
+
+@dataclass
+class MorphTargets:
+    """Morph target deltas of one primitive (glTF 3.7.2.2 "Morph Targets").
+
+    Attributes
+    ----------
+    positions : (T, V, 3) float32 or None
+    normals : (T, V, 3) float32 or None
+    tangents : (T, V, 3) float32 or None
+        Deltas for the xyz of TANGENT (the w handedness is not morphed).
+    """
+
+    count: int
+    positions: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+
+
+@dataclass
+class Primitive:
+    """One mesh primitive, its vertex attributes decoded to float arrays.
+
+    Attributes
+    ----------
+    positions : (V, 3) float32
+        POSITION in the original vertex order.
+    normals : (V, 3) float32 or None
+    tangents : (V, 4) float32 or None
+    texcoords : list of (V, 2) float32
+        TEXCOORD_0, TEXCOORD_1, ...
+    colors : (V, 4) float32 or None
+        COLOR_0, RGB expanded with alpha 1.
+    joints : (V, K) uint32 or None
+        JOINTS_0..n concatenated; K = 4 * number of sets.
+    weights : (V, K) float32 or None
+        WEIGHTS_0..n concatenated, as stored (not renormalised).
+    indices : (I,) uint32 or None
+        Index buffer, None for non-indexed primitives.
+    mode : int
+        glTF primitive mode (4 = TRIANGLES).
+    material : int or None
+        Index into the document's materials.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    texcoords: list = field(default_factory=list)
+    colors: np.ndarray | None = None
+    joints: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    indices: np.ndarray | None = None
+    mode: int = 4
+    material: int | None = None
+    targets: MorphTargets = field(default_factory=lambda: MorphTargets(0))
+
+    @property
+    def vertex_count(self) -> int:
+        return int(self.positions.shape[0])
+
+
+@dataclass
+class Mesh:
+    """A glTF mesh: primitives plus default morph weights.
+
+    Attributes
+    ----------
+    weights : (T,) float64
+        Default morph target weights (mesh ``weights``, else zeros).
+    """
+
+    name: str
+    primitives: list[Primitive]
+    weights: np.ndarray
+
+
+@dataclass
+class Skin:
+    """A glTF skin (3.7.3 "Skins").
+
+    Attributes
+    ----------
+    joints : (J,) int32
+        Node index of each joint.
+    inverse_bind : (J, 4, 4) float64
+        Inverse bind matrices; identity where the file gives none.
+    """
+
+    name: str
+    joints: np.ndarray
+    inverse_bind: np.ndarray
+    skeleton: int | None = None
+
+
+@dataclass
+class Channel:
+    """One animation channel with its sampler's keys decoded.
+
+    Attributes
+    ----------
+    times : (K,) float64
+        Strictly increasing key times in seconds.
+    values : (K, C) float64, or (K, 3, C) for CUBICSPLINE
+        Output values; C = 3 (translation, scale), 4 (rotation) or the
+        morph target count (weights). CUBICSPLINE keys hold
+        ``[in_tangent, value, out_tangent]`` along axis 1.
+    """
+
+    node: int
+    path: str
+    interpolation: str
+    times: np.ndarray
+    values: np.ndarray
+    sampler: int = 0
+
+
+@dataclass
+class Clip:
+    """A glTF animation: its evaluable channels and the ones skipped."""
+
+    name: str
+    index: int
+    channels: list[Channel]
+    skipped: list[str] = field(default_factory=list)
+
+    @property
+    def start(self) -> float:
+        """Smallest key time over all channels (seconds)."""
+        if not self.channels:
+            return 0.0
+        return float(min(c.times[0] for c in self.channels))
+
+    @property
+    def end(self) -> float:
+        """Largest key time over all channels (seconds)."""
+        if not self.channels:
+            return 0.0
+        return float(max(c.times[-1] for c in self.channels))
+
+
+@dataclass
+class Instance:
+    """A mesh drawn by the default scene: the node that holds it."""
+
+    node: int
+    mesh: int
+    skin: int | None
+
+
+@dataclass
+class Model:
+    """Everything animbake knows of one glTF file."""
+
+    path: str
+    rig: Rig
+    meshes: list[Mesh]
+    skins: list[Skin]
+    clips: list[Clip]
+    scenes: list[dict]
+    scene: int | None
+    node_mesh: np.ndarray  # (N,) int32, -1 where the node has no mesh
+    node_skin: np.ndarray  # (N,) int32, -1 where the node has no skin
+    node_weights: dict  # node index -> (T,) float64 node 'weights'
+    cameras: list[dict]
+    node_camera: np.ndarray  # (N,) int32, -1 where none
+    extensions_used: list[str]
+    extensions_required: list[str]
+    warnings: list[str]
+    gltf: dict  # the parsed JSON document, untouched
+    buffers: list[bytes]
+    base_dir: str
+
+    def scene_nodes(self) -> list[int]:
+        """Nodes reachable from the default scene (all roots if no scene)."""
+        if self.scene is None:
+            roots = [i for i in range(self.rig.count) if self.rig.parents[i] < 0]
+        else:
+            roots = list(self.scenes[self.scene].get("nodes", []))
+        children: dict[int, list[int]] = {}
+        for i, p in enumerate(self.rig.parents):
+            if p >= 0:
+                children.setdefault(int(p), []).append(i)
+        out: list[int] = []
+        stack = list(reversed(roots))
+        while stack:
+            n = stack.pop()
+            out.append(n)
+            stack.extend(reversed(children.get(n, [])))
+        return out
+
+    def instances(self) -> list[Instance]:
+        """Mesh instances drawn by the default scene, in traversal order."""
+        out = []
+        for n in self.scene_nodes():
+            m = int(self.node_mesh[n])
+            if m >= 0:
+                s = int(self.node_skin[n])
+                out.append(Instance(n, m, s if s >= 0 else None))
+        return out

@@ -1,0 +1,150 @@
+"""Affine transform helpers, batched over any leading axes.
+
+Quaternions are ``(x, y, z, w)`` as in glTF; matrices act on column vectors
+(``p' = M @ p``), as in glTF 3.5.2 "Transformations".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices of quaternions.
+
+    Parameters
+    ----------
+    q : (..., 4) float
+        Quaternions ``(x, y, z, w)``; normalised here, so any non-zero
+        length works.
+
+    Returns
+    -------
+    (..., 3, 3) float64
+    """
+    q = np.asarray(q, np.float64)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    q = q / np.where(n > 0, n, 1.0)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (yy + zz)
+    m[..., 0, 1] = 2 * (xy - wz)
+    m[..., 0, 2] = 2 * (xz + wy)
+    m[..., 1, 0] = 2 * (xy + wz)
+    m[..., 1, 1] = 1 - 2 * (xx + zz)
+    m[..., 1, 2] = 2 * (yz - wx)
+    m[..., 2, 0] = 2 * (xz - wy)
+    m[..., 2, 1] = 2 * (yz + wx)
+    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    return m
+
+
+def compose_trs(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Local matrices ``T * R * S`` (glTF 3.5.2).
+
+    Parameters
+    ----------
+    t : (..., 3) float
+    r : (..., 4) float, quaternion (x, y, z, w)
+    s : (..., 3) float
+
+    Returns
+    -------
+    (..., 4, 4) float64
+    """
+    t = np.asarray(t, np.float64)
+    rot = quat_to_matrix(r)
+    m = np.zeros(rot.shape[:-2] + (4, 4))
+    m[..., :3, :3] = rot * np.asarray(s, np.float64)[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """Quaternion of a rotation matrix.
+
+    Parameters
+    ----------
+    m : (..., 3, 3) float, orthonormal with determinant +1
+
+    Returns
+    -------
+    (..., 4) float64, unit quaternion with w >= 0
+    """
+    m = np.asarray(m, np.float64)
+    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    q = np.empty(m.shape[:-2] + (4,))
+    # Choose the largest of w, x, y, z to divide by, for stability.
+    cand = np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    k = np.argmax(cand, -1)
+    w = np.sqrt(np.maximum(1 + tr, 0)) / 2
+    x = np.sqrt(np.maximum(1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], 0)) / 2
+    y = np.sqrt(np.maximum(1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 0)) / 2
+    z = np.sqrt(np.maximum(1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2], 0)) / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        qw = np.stack([w, (m[..., 2, 1] - m[..., 1, 2]) / (4 * w),
+                       (m[..., 0, 2] - m[..., 2, 0]) / (4 * w),
+                       (m[..., 1, 0] - m[..., 0, 1]) / (4 * w)], -1)
+        qx = np.stack([x, (m[..., 1, 0] + m[..., 0, 1]) / (4 * x),
+                       (m[..., 0, 2] + m[..., 2, 0]) / (4 * x),
+                       (m[..., 2, 1] - m[..., 1, 2]) / (4 * x)], -1)
+        qy = np.stack([y, (m[..., 2, 1] + m[..., 1, 2]) / (4 * y),
+                       (m[..., 1, 0] + m[..., 0, 1]) / (4 * y),
+                       (m[..., 0, 2] - m[..., 2, 0]) / (4 * y)], -1)
+        qz = np.stack([z, (m[..., 0, 2] + m[..., 2, 0]) / (4 * z),
+                       (m[..., 2, 1] + m[..., 1, 2]) / (4 * z),
+                       (m[..., 1, 0] - m[..., 0, 1]) / (4 * z)], -1)
+    # the stacks above are (w, x, y, z) ordered per candidate; reorder to xyzw
+    by = {0: qw[..., [1, 2, 3, 0]], 1: qx[..., [0, 1, 2, 3]],
+          2: qy[..., [2, 0, 1, 3]], 3: qz[..., [1, 2, 0, 3]]}
+    for c, v in by.items():
+        sel = k == c
+        q[sel] = v[sel]
+    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split affine matrices into translation, rotation and scale.
+
+    Parameters
+    ----------
+    m : (..., 4, 4) float
+
+    Returns
+    -------
+    t : (..., 3) float64
+    r : (..., 4) float64 unit quaternion
+    s : (..., 3) float64; a mirroring matrix gets a negative x scale.
+        Shear cannot be represented and is lost.
+    """
+    m = np.asarray(m, np.float64)
+    t = m[..., :3, 3].copy()
+    basis = m[..., :3, :3]
+    s = np.linalg.norm(basis, axis=-2)
+    det = np.linalg.det(basis)
+    s[..., 0] *= np.where(det < 0, -1.0, 1.0)
+    safe = np.where(np.abs(s) > 1e-300, s, 1.0)
+    rot = basis / safe[..., None, :]
+    r = matrix_to_quat(rot)
+    return t, r, s
+
+
+def transform_points(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Apply affine matrices to points.
+
+    Parameters
+    ----------
+    m : (..., 4, 4) float
+    p : (V, 3) float
+
+    Returns
+    -------
+    (..., V, 3) float64
+    """
+    m = np.asarray(m, np.float64)
+    return p @ np.swapaxes(m[..., :3, :3], -1, -2) + m[..., None, :3, 3]

@@ -1,0 +1,237 @@
+"""CPU reference deformation: morph targets, then linear blend skinning.
+
+This numpy code is the oracle every other path (the GPU vertex shader, the
+baked file) is checked against. It follows glTF 2.0 3.7.2.2 "Morph Targets"
+and 3.7.3 "Skins" literally:
+
+* morph:  ``p = p0 + sum_t w_t * dp_t`` (likewise normals);
+* skin:   ``p' = sum_i w_i * (jointWorld_i * inverseBind_i) * p``; the skinned
+  mesh node's own transform is ignored (3.7.3.1);
+* rigid:  ``p' = nodeWorld * p``.
+
+Normals use each joint's inverse-transpose, blended by the same weights, then
+renormalised (the Khronos sample viewer does the same).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import defaults
+
+
+@dataclass
+class WeightReport:
+    """What :func:`normalize_weights` changed.
+
+    Attributes
+    ----------
+    renormalized : int
+        Vertices whose weights did not sum to 1 and were rescaled.
+    zero : int
+        Vertices whose weights were all zero; they follow their first
+        listed joint with full weight.
+    """
+
+    renormalized: int = 0
+    zero: int = 0
+
+
+def normalize_weights(joints: np.ndarray, weights: np.ndarray
+                      ) -> tuple[np.ndarray, WeightReport]:
+    """Renormalise skin weights per vertex.
+
+    Parameters
+    ----------
+    joints : (V, K) uint32
+    weights : (V, K) float32
+
+    Returns
+    -------
+    (V, K) float32 weights summing to 1, and a :class:`WeightReport`.
+    Vertices whose sum is off by more than ``defaults.WEIGHT_SUM_TOL`` are
+    divided by their sum (as three.js and Blender do); all-zero vertices get
+    weight 1 on influence 0 (as three.js does).
+    """
+    w = np.asarray(weights, np.float32)
+    s = w.sum(axis=1, dtype=np.float64)
+    zero = s <= 0
+    off = (~zero) & (np.abs(s - 1.0) > defaults.WEIGHT_SUM_TOL)
+    rep = WeightReport(int(off.sum()), int(zero.sum()))
+    if not (off.any() or zero.any()):
+        return w, rep
+    w = w.copy()
+    w[off] = (w[off] / s[off, None]).astype(np.float32)
+    if zero.any():
+        w[zero] = 0.0
+        w[zero, 0] = 1.0
+    return w, rep
+
+
+def joint_matrices(world: np.ndarray, joints: np.ndarray, inverse_bind: np.ndarray
+                   ) -> np.ndarray:
+    """Skinning matrices ``jointWorld * inverseBind``.
+
+    Parameters
+    ----------
+    world : (F, N, 4, 4) float64
+    joints : (J,) int32 node indices
+    inverse_bind : (J, 4, 4) float64
+
+    Returns
+    -------
+    (F, J, 4, 4) float64
+    """
+    return world[:, joints] @ inverse_bind
+
+
+def morph(base: np.ndarray, deltas: np.ndarray | None, weights: np.ndarray | None,
+          frames: int) -> np.ndarray:
+    """Apply morph targets.
+
+    Parameters
+    ----------
+    base : (V, 3) float32
+    deltas : (T, V, 3) float32 or None
+    weights : (F, T) float64 or None
+    frames : int, F
+
+    Returns
+    -------
+    (F, V, 3) float32 (a broadcast view of ``base`` when nothing morphs).
+    """
+    v = base.shape[0]
+    if deltas is None or weights is None or deltas.shape[0] == 0:
+        return np.broadcast_to(base, (frames, v, 3))
+    d = deltas.reshape(deltas.shape[0], v * 3)
+    out = (np.asarray(weights, np.float32) @ d).reshape(frames, v, 3)
+    out += base
+    return out
+
+
+def dense_weights(joints: np.ndarray, weights: np.ndarray, n_joints: int,
+                  lo: int = 0, hi: int | None = None) -> np.ndarray:
+    """Dense transposed weight matrix of vertices ``lo:hi``.
+
+    Parameters
+    ----------
+    joints : (V, K) uint32
+    weights : (V, K) float32
+    n_joints : int, J
+
+    Returns
+    -------
+    (J, hi - lo) float32; entry [j, v] is the total weight of joint j on
+    vertex v (repeated joint indices add up, as the sum in 3.7.3 does).
+    """
+    hi = joints.shape[0] if hi is None else hi
+    vb = hi - lo
+    j = joints[lo:hi].astype(np.int64)
+    v = np.arange(vb, dtype=np.int64)[:, None]
+    flat = (j * vb + v).reshape(-1)
+    w = np.bincount(flat, weights[lo:hi].reshape(-1).astype(np.float64),
+                    minlength=n_joints * vb)
+    return w.astype(np.float32).reshape(n_joints, vb)
+
+
+def _apply(y: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
+    """(fc, 3, C, Vb) blended rows times (fc|1, 3, Vb) points -> (fc, 3, Vb)."""
+    o = y[:, :, 0] * p[:, None, 0]
+    o += y[:, :, 1] * p[:, None, 1]
+    o += y[:, :, 2] * p[:, None, 2]
+    if affine:
+        o += y[:, :, 3]
+    return o
+
+
+def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
+         weights: np.ndarray, skin_mats: np.ndarray
+         ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Linear blend skinning of every vertex at every frame.
+
+    The blend ``sum_i w_i M_i`` is one matrix product per batch of frames:
+    dense weights (J, V) times the joints' matrix rows, which BLAS runs at
+    full speed; the product is then applied to the points.
+
+    Parameters
+    ----------
+    positions : (F, V, 3) or (V, 3) float32
+        Bind-pose (possibly morphed) positions.
+    normals : (F, V, 3) or (V, 3) float32, or None
+    joints : (V, K) uint32, indices into the skin's joints
+    weights : (V, K) float32, already normalised
+    skin_mats : (F, J, 4, 4) float64, from :func:`joint_matrices`
+
+    Returns
+    -------
+    positions : (F, V, 3) float32
+    normals : (F, V, 3) float32 unit vectors, or None
+    """
+    f, nj = skin_mats.shape[:2]
+    v = joints.shape[0]
+    rows = skin_mats[:, :, :3, :].astype(np.float32)          # (F, J, 3, 4)
+    if normals is not None:
+        inv = np.linalg.inv(skin_mats[:, :, :3, :3])           # rows of inv^T = cols of inv
+        nrows = np.swapaxes(inv, -1, -2).astype(np.float32)    # (F, J, 3, 3)
+    pos_out = np.empty((f, v, 3), np.float32)
+    nrm_out = np.empty((f, v, 3), np.float32) if normals is not None else None
+    vblock = max(1, min(v, defaults.SKIN_DENSE_ELEMENTS // max(nj, 1)))
+    for lo in range(0, v, vblock):
+        hi = min(v, lo + vblock)
+        vb = hi - lo
+        wt = dense_weights(joints, weights, nj, lo, hi)         # (J, Vb)
+        fc = max(1, min(f, defaults.SKIN_BLOCK_BYTES // (48 * vb)))
+        pstat = positions.ndim == 2
+        if pstat:
+            pt = np.ascontiguousarray(positions[lo:hi].T)[None]  # (1, 3, Vb)
+        if normals is not None and normals.ndim == 2:
+            nt = np.ascontiguousarray(normals[lo:hi].T)[None]
+        for a in range(0, f, fc):
+            b = min(f, a + fc)
+            r = rows[a:b].transpose(0, 2, 3, 1).reshape(-1, nj)   # (fc*12, J)
+            y = (r @ wt).reshape(b - a, 3, 4, vb)
+            p = pt if pstat else positions[a:b, lo:hi].transpose(0, 2, 1)
+            pos_out[a:b, lo:hi] = _apply(y, p, True).transpose(0, 2, 1)
+            if normals is not None:
+                r = nrows[a:b].transpose(0, 2, 3, 1).reshape(-1, nj)
+                y = (r @ wt).reshape(b - a, 3, 3, vb)
+                n = nt if normals.ndim == 2 else normals[a:b, lo:hi].transpose(0, 2, 1)
+                o = _apply(y, n, False)
+                ln = np.sqrt(o[:, 0] ** 2 + o[:, 1] ** 2 + o[:, 2] ** 2)[:, None]
+                np.divide(o, ln, out=o, where=ln > 0)
+                nrm_out[a:b, lo:hi] = o.transpose(0, 2, 1)
+    return pos_out, nrm_out
+
+
+def rigid(positions: np.ndarray, normals: np.ndarray | None, node_world: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Transform vertices by their node's world matrix (unskinned meshes).
+
+    Parameters
+    ----------
+    positions : (F, V, 3) or (V, 3) float32
+    normals : (F, V, 3) or (V, 3) float32, or None
+    node_world : (F, 4, 4) float64
+
+    Returns
+    -------
+    positions : (F, V, 3) float32; normals : (F, V, 3) float32 or None
+    """
+    m = node_world.astype(np.float32)
+    p = positions if positions.ndim == 3 else positions[None]
+    pos = (p @ np.swapaxes(m[:, :3, :3], 1, 2) + m[:, None, :3, 3]).astype(np.float32)
+    nrm = None
+    if normals is not None:
+        # row-vector form of (M^-1)^T n  is  n @ M^-1
+        nmat = np.linalg.inv(node_world[:, :3, :3]).astype(np.float32)
+        n = normals if normals.ndim == 3 else normals[None]
+        nrm = np.array(n @ nmat, np.float32)
+        _normalize(nrm)
+    return pos, nrm
+
+
+def _normalize(v: np.ndarray) -> None:
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
+    np.divide(v, n, out=v, where=n > 0)
