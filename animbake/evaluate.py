@@ -87,8 +87,10 @@ class Evaluation:
     def create(cls, model: Model, animation: str | int | None, times: np.ndarray
                ) -> "Evaluation":
         clip, overrides = active_clip(model, animation)
-        pose = pose_clip(model, clip, times)
-        world = world_matrices(model.rig, local_matrices(model.rig, pose))
+        with np.errstate(all="ignore"):  # overflow is checked just below
+            pose = pose_clip(model, clip, times)
+            world = world_matrices(model.rig, local_matrices(model.rig, pose))
+        _check_finite(world, pose.times, "world matrix of node")
         return cls(model, clip, pose.times, pose, world, overrides)
 
     @property
@@ -111,18 +113,31 @@ class Evaluation:
         wts = self.morph_weights(inst)
         smats = self.skin_matrices(inst.skin) if inst.skin is not None else None
         out = []
-        for prim in mesh.primitives:
-            pos = cpu.morph(prim.positions, prim.targets.positions, wts, f)
-            nrm = None
-            if normals and prim.normals is not None:
-                nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
-            if smats is not None and prim.joints is not None:
-                w, _ = cpu.normalize_weights(prim.joints, prim.weights)
-                p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
-            else:
-                p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
+        for pi, prim in enumerate(mesh.primitives):
+            with np.errstate(all="ignore"):  # overflow is checked just below
+                pos = cpu.morph(prim.positions, prim.targets.positions, wts, f)
+                nrm = None
+                if normals and prim.normals is not None:
+                    nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
+                if smats is not None and prim.joints is not None:
+                    w, _ = cpu.normalize_weights(prim.joints, prim.weights)
+                    p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
+                else:
+                    p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
+            _check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")
             out.append(Deformed(p, n))
         return out
+
+
+def _check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
+    """Raise when evaluation overflowed: (F, X, ...) array, first axis = frames."""
+    if a.size == 0:
+        return
+    ok = np.isfinite(a.reshape(a.shape[0], a.shape[1], -1)).all(axis=2)
+    if not ok.all():
+        f, x = (int(v) for v in np.argwhere(~ok)[0])
+        raise AnimbakeError(f"{what} {x} is not finite at t={times[f]:g}s "
+                            "(values in the file overflow 32-bit floats)")
 
 
 def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:

@@ -189,10 +189,15 @@ class Clip:
     index: int
     channels: list[Channel]
     skipped: list[str] = field(default_factory=list)
+    #: (start, end) of the clips this one was merged from, overriding the
+    #: channels' own range (overridden channels still count for the span).
+    span: tuple[float, float] | None = None
 
     @property
     def start(self) -> float:
         """Smallest key time over all channels (seconds)."""
+        if self.span is not None:
+            return self.span[0]
         if not self.channels:
             return 0.0
         return float(min(c.times[0] for c in self.channels))
@@ -200,6 +205,8 @@ class Clip:
     @property
     def end(self) -> float:
         """Largest key time over all channels (seconds)."""
+        if self.span is not None:
+            return self.span[1]
         if not self.channels:
             return 0.0
         return float(max(c.times[-1] for c in self.channels))

@@ -66,5 +66,6 @@ def merge_clips(clips: list[Clip]) -> tuple[Clip, list[str]]:
         c.name or str(c.index) for c in clips)
     merged = Clip(name=name, index=clips[0].index if len(clips) == 1 else -1,
                   channels=[v[1] for v in winner.values()],
-                  skipped=[s for c in clips for s in c.skipped])
+                  skipped=[s for c in clips for s in c.skipped],
+                  span=(min(c.start for c in clips), max(c.end for c in clips)))
     return merged, overrides

@@ -62,7 +62,16 @@ def load(path: str) -> Model:
         if path.lower().endswith(".glb"):
             raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
         doc, binchunk = container.parse_json(data, where), None
-    return _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path).build()
+    try:
+        # Numeric edge cases (huge values, signalling NaNs) are checked
+        # explicitly below; numpy's warnings about them are not the report.
+        with np.errstate(all="ignore"):
+            return _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path).build()
+    except AnimbakeError as e:
+        msg = str(e)
+        if msg.startswith("gltf: "):
+            msg = msg[len("gltf: "):]
+        raise AnimbakeError(f"{where}: {msg}") from None
 
 
 class _Builder:
@@ -200,9 +209,10 @@ class _Builder:
                         "glTF nodes form strict trees (3.5.1)")
                 parents[c] = i
             children.append(list(kids))
-            node_mesh[i] = S.integer(nd, "mesh", w, default=-1, minimum=0)
-            node_skin[i] = S.integer(nd, "skin", w, default=-1, minimum=0)
-            node_camera[i] = S.integer(nd, "camera", w, default=-1, minimum=0)
+            for arr, key, what in ((node_mesh, "mesh", "meshes"), (node_skin, "skin", "skins"),
+                                   (node_camera, "camera", "cameras")):
+                v = S.index(nd, key, len(S.array(self.doc, what, "gltf")), w, what)
+                arr[i] = -1 if v is None else v
             m = S.numbers(nd, "matrix", w, length=16)
             if m is not None:
                 if any(k in nd for k in ("translation", "rotation", "scale")):
@@ -219,6 +229,8 @@ class _Builder:
                 ln = float(np.linalg.norm(q))
                 if ln == 0:
                     raise AnimbakeError(f"{w}.rotation is a zero quaternion")
+                if not math.isfinite(ln):
+                    raise AnimbakeError(f"{w}.rotation is too large to normalise")
                 if abs(ln - 1) > 1e-3:
                     self.warn(f"{w}.rotation is not unit length ({ln:.4g}); normalised")
                 r[i] = q / ln

@@ -1,0 +1,125 @@
+"""Build small glTF files in code for tests.
+
+    b = Builder()
+    pos = b.accessor(np.zeros((3, 3), np.float32))
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos}}]}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    path = b.save(tmp_path / "m.gltf")        # data URI
+    path = b.save(tmp_path / "m.glb")         # GLB
+    path = b.save(tmp_path / "m.gltf", external=True)  # + m.bin
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+
+CTYPE = {np.dtype("int8"): 5120, np.dtype("uint8"): 5121, np.dtype("int16"): 5122,
+         np.dtype("uint16"): 5123, np.dtype("uint32"): 5125, np.dtype("float32"): 5126}
+ATYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 9: "MAT3", 16: "MAT4"}
+
+
+class Builder:
+    def __init__(self):
+        self.doc: dict = {"asset": {"version": "2.0", "generator": "animbake tests"}}
+        self.bin = bytearray()
+
+    # -- raw data ---------------------------------------------------------
+    def view(self, data: bytes, stride: int | None = None) -> int:
+        """Append bytes as a new bufferView (4-byte aligned); returns its index."""
+        while len(self.bin) % 4:
+            self.bin.append(0)
+        v = {"buffer": 0, "byteOffset": len(self.bin), "byteLength": len(data)}
+        if stride:
+            v["byteStride"] = stride
+        self.bin += data
+        self.doc.setdefault("bufferViews", []).append(v)
+        return len(self.doc["bufferViews"]) - 1
+
+    def accessor(self, arr, atype: str | None = None, normalized: bool = False,
+                 stride: int | None = None, minmax: bool = False, **extra) -> int:
+        """Add an accessor holding ``arr`` (shape (count,) or (count, n))."""
+        a = np.asarray(arr)
+        if a.dtype == np.float64:
+            a = a.astype(np.float32)
+        a2 = a.reshape(len(a), -1)
+        n = a2.shape[1]
+        atype = atype or ATYPE[n]
+        if stride and stride > a2.itemsize * n:
+            rows = bytearray()
+            for r in a2:
+                b = r.tobytes()
+                rows += b + bytes(stride - len(b))
+            data = bytes(rows)
+        else:
+            data = a2.tobytes()
+        acc = {"bufferView": self.view(data, stride), "componentType": CTYPE[a2.dtype],
+               "count": len(a2), "type": atype}
+        if normalized:
+            acc["normalized"] = True
+        if minmax:
+            acc["min"] = a2.min(0).tolist()
+            acc["max"] = a2.max(0).tolist()
+        acc.update(extra)
+        self.doc.setdefault("accessors", []).append(acc)
+        return len(self.doc["accessors"]) - 1
+
+    def times(self, t) -> int:
+        return self.accessor(np.asarray(t, np.float32), minmax=True)
+
+    def animation(self, channels: list[tuple], name: str = "anim") -> int:
+        """channels: (node, path, times, values, interpolation)."""
+        samplers, chans = [], []
+        for node, path, t, v, interp in channels:
+            samplers.append({"input": self.times(t), "output": self.accessor(
+                np.asarray(v, np.float32)), "interpolation": interp})
+            chans.append({"sampler": len(samplers) - 1,
+                          "target": {"node": node, "path": path}})
+        self.doc.setdefault("animations", []).append(
+            {"name": name, "samplers": samplers, "channels": chans})
+        return len(self.doc["animations"]) - 1
+
+    # -- output -----------------------------------------------------------
+    def _finish(self) -> dict:
+        doc = json.loads(json.dumps(self.doc))
+        while len(self.bin) % 4:
+            self.bin.append(0)
+        if self.bin:
+            doc["buffers"] = [{"byteLength": len(self.bin)}]
+        return doc
+
+    def save(self, path, external: bool = False) -> str:
+        path = Path(path)
+        doc = self._finish()
+        if path.suffix == ".glb":
+            js = json.dumps(doc).encode()
+            js += b" " * ((-len(js)) % 4)
+            out = bytearray(struct.pack("<III", 0x46546C67, 2, 0))
+            out += struct.pack("<II", len(js), 0x4E4F534A) + js
+            if self.bin:
+                out += struct.pack("<II", len(self.bin), 0x004E4942) + self.bin
+            struct.pack_into("<I", out, 8, len(out))
+            path.write_bytes(bytes(out))
+        else:
+            if self.bin:
+                if external:
+                    binname = path.with_suffix(".bin")
+                    binname.write_bytes(bytes(self.bin))
+                    doc["buffers"][0]["uri"] = binname.name
+                else:
+                    doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64,"
+                                                + base64.b64encode(bytes(self.bin)).decode())
+            path.write_text(json.dumps(doc))
+        return str(path)
+
+
+def triangle_mesh(b: Builder, positions, **attrs) -> int:
+    """Add a mesh with one primitive; returns the mesh index."""
+    a = {"POSITION": b.accessor(np.asarray(positions, np.float32), minmax=True)}
+    a.update(attrs)
+    b.doc.setdefault("meshes", []).append({"primitives": [{"attributes": a}]})
+    return len(b.doc["meshes"]) - 1
