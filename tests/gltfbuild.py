@@ -123,3 +123,66 @@ def triangle_mesh(b: Builder, positions, **attrs) -> int:
     a.update(attrs)
     b.doc.setdefault("meshes", []).append({"primitives": [{"attributes": a}]})
     return len(b.doc["meshes"]) - 1
+
+
+def synthetic_rig(path, vertices=50_000, joints=60, influences=4, keys=60, duration=10.0,
+                  seed=0, branching=3) -> str:
+    """A skinned rig built in code, saved to ``path`` (.glb or .gltf).
+
+    Joint tree: joint 0 is the root; joint k's parent is (k - 1) // branching,
+    each offset 0.1 along +y from its parent. A mesh node (skin 0) sits
+    beside the joint root. Vertices are scattered in the joints' bounding
+    box; each takes ``influences`` joints (JOINTS_0.. / WEIGHTS_0.. in sets
+    of 4) with random weights that sum to 1. Every joint has a LINEAR
+    rotation track of ``keys`` keys over ``duration`` seconds.
+    """
+    rng = np.random.default_rng(seed)
+    b = Builder()
+    parents = [-1] + [(k - 1) // branching for k in range(1, joints)]
+    children = [[] for _ in range(joints)]
+    for k, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(k)
+    nodes = []
+    world = np.zeros((joints, 3))
+    for k in range(joints):
+        off = [0.0, 0.0, 0.0] if k == 0 else [0.05 * ((k % 3) - 1), 0.1, 0.0]
+        if k:
+            world[k] = world[parents[k]] + off
+        nd = {"name": f"joint{k}", "translation": off}
+        if children[k]:
+            nd["children"] = children[k]
+        nodes.append(nd)
+    nodes.append({"name": "mesh", "mesh": 0, "skin": 0})
+    b.doc["nodes"] = nodes
+    b.doc["scenes"] = [{"nodes": [0, joints]}]
+    lo, hi = world.min(0) - 0.1, world.max(0) + 0.1
+    pos = (lo + rng.random((vertices, 3)) * (hi - lo)).astype(np.float32)
+    nrm = rng.normal(size=(vertices, 3)).astype(np.float32)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    sets = -(-influences // 4)
+    jidx = np.zeros((vertices, sets * 4), np.uint16)
+    wts = np.zeros((vertices, sets * 4), np.float32)
+    jidx[:, :influences] = rng.integers(0, joints, size=(vertices, influences))
+    w = rng.random((vertices, influences)).astype(np.float32) + 0.05
+    wts[:, :influences] = w / w.sum(1, keepdims=True)
+    attrs = {"POSITION": b.accessor(pos, minmax=True), "NORMAL": b.accessor(nrm)}
+    for s in range(sets):
+        attrs[f"JOINTS_{s}"] = b.accessor(jidx[:, 4 * s:4 * s + 4])
+        attrs[f"WEIGHTS_{s}"] = b.accessor(wts[:, 4 * s:4 * s + 4])
+    tri = rng.integers(0, vertices, size=(min(vertices, 20000) * 3,)).astype(np.uint32)
+    b.doc["meshes"] = [{"primitives": [{"attributes": attrs, "indices": b.accessor(tri)}]}]
+    ibm = np.tile(np.eye(4, dtype=np.float32), (joints, 1, 1))
+    ibm[:, :3, 3] = -world
+    b.doc["skins"] = [{"joints": list(range(joints)), "inverseBindMatrices": b.accessor(
+        ibm.transpose(0, 2, 1).reshape(joints, 16), atype="MAT4")}]
+    t = np.linspace(0, duration, keys)
+    chans = []
+    for k in range(joints):
+        ax = rng.normal(size=3)
+        ax /= np.linalg.norm(ax)
+        ang = 0.4 * np.sin(2 * np.pi * t / duration * (1 + k % 3) + k)
+        q = np.concatenate([ax[None] * np.sin(ang / 2)[:, None], np.cos(ang / 2)[:, None]], 1)
+        chans.append((k, "rotation", t, q, "LINEAR"))
+    b.animation(chans, name="synthetic")
+    return b.save(path)

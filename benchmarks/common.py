@@ -1,0 +1,39 @@
+"""Shared helpers for the benchmarks: timing and the synthetic rigs."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+sys.path.insert(0, str(ROOT / "tests"))
+
+from gltfbuild import synthetic_rig  # noqa: E402
+
+CACHE = ROOT / "benchmarks" / ".cache"
+
+
+def rig(name: str, **kw) -> str:
+    """Path of a synthetic rig, built once and cached."""
+    CACHE.mkdir(exist_ok=True)
+    p = CACHE / f"{name}.glb"
+    if not p.exists():
+        synthetic_rig(str(p), **kw)
+    return str(p)
+
+
+def best_of(fn, repeat: int = 3) -> float:
+    """Best wall time of ``repeat`` runs, in seconds."""
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def header(title: str) -> None:
+    print(f"\n== {title}")
