@@ -1,0 +1,1 @@
+"""OpenGL rendering: the only package that imports moderngl."""
