@@ -51,6 +51,10 @@ def atomic_path(path: str, inputs: tuple[str, ...] = ()):
     os.close(fd)
     try:
         yield tmp
+        # mkstemp makes 0600 files; outputs get the usual umask-based mode
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
         os.replace(tmp, ap)
     except OSError as e:
         _unlink(tmp)

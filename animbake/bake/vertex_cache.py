@@ -42,6 +42,8 @@ class VertexCacheOptions:
     end: float | None = None
     #: ``cpu`` (the numpy oracle) or ``gpu`` (vertex shader + transform feedback).
     device: str = "cpu"
+    #: Callback for warnings (e.g. influences the GPU path had to drop).
+    warn: object = None
 
 
 def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
@@ -54,7 +56,7 @@ def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.nd
     out: dict[str, np.ndarray] = {"times": times}
     if opts.device == "gpu":
         from ..skin.gpu import deform_gpu_all
-        for inst, p, pos in deform_gpu_all(ev):
+        for inst, p, pos in deform_gpu_all(ev, warn=opts.warn):
             out[f"node{inst.node}_prim{p}"] = pos
         return out
     for inst in ev.instances:

@@ -59,9 +59,11 @@ def cli():
 
 from . import bake as _bake  # noqa: E402
 from . import info as _info  # noqa: E402
+from . import render as _render  # noqa: E402
 
 cli.add_command(_info.info)
 cli.add_command(_bake.bake)
+cli.add_command(_render.render)
 
 
 def main(argv=None):

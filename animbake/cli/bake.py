@@ -34,7 +34,13 @@ def bake(model, fps, animation, start, end, vertices, device, quiet):
     if not quiet:
         for w in m.warnings:
             warn(w)
-    dev = "cpu" if device in ("cpu", "auto") else "gpu"
+    dev = device
+    if device == "auto":
+        from ..render.context import gl_available
+        dev = "gpu" if gl_available() else "cpu"
+    elif device == "gpu":
+        from ..render.context import get_context
+        get_context()  # a clear error now when there is no GL
     opts = VertexCacheOptions(fps=fps, animation=animation, start=start, end=end, device=dev)
     arrays = bake_vertex_cache(m, opts)
     write_npz(vertices, arrays, inputs=(model,))

@@ -19,6 +19,8 @@ def info(model, as_json):
     m = load(model)
     d = describe(m)
     if as_json:
+        from ..render.context import gl_info
+        d["gl"] = gl_info()
         click.echo(json.dumps(d, indent=2))
     else:
         click.echo(format_text(d))

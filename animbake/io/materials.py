@@ -1,0 +1,139 @@
+"""Materials and base-colour textures (glTF 2.0 3.9 "Materials", 3.8 "Textures").
+
+Only what a motion-review renderer needs: base colour factor and texture
+(with its sampler), alpha mode and cutoff, double-sidedness and
+KHR_materials_unlit. Images are decoded lazily, on first use.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from PIL import Image
+
+from ..errors import AnimbakeError
+from ..model import Model
+from . import container
+from . import schema as S
+
+#: Largest decoded image, in pixels (a hostile PNG can claim gigapixels).
+MAX_IMAGE_PIXELS = 64 * 1024 * 1024
+
+# 3.8.3 "Samplers": GL enums
+NEAREST, LINEAR = 9728, 9729
+NEAREST_MIPMAP_NEAREST, LINEAR_MIPMAP_NEAREST = 9984, 9985
+NEAREST_MIPMAP_LINEAR, LINEAR_MIPMAP_LINEAR = 9986, 9987
+CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT = 33071, 33648, 10497
+
+
+@dataclass
+class Sampler:
+    mag_filter: int = LINEAR
+    min_filter: int = LINEAR_MIPMAP_LINEAR
+    wrap_s: int = REPEAT
+    wrap_t: int = REPEAT
+
+
+@dataclass
+class Material:
+    """What the renderer needs of a glTF material.
+
+    Attributes
+    ----------
+    base_color : (4,) float32 linear RGBA factor
+    image : int or None, index into the document's images
+    texcoord : int, TEXCOORD_n of the base colour texture
+    alpha_mode : "OPAQUE", "MASK" or "BLEND"
+    """
+
+    name: str = ""
+    base_color: np.ndarray = field(default_factory=lambda: np.ones(4, np.float32))
+    image: int | None = None
+    sampler: Sampler = field(default_factory=Sampler)
+    texcoord: int = 0
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+    unlit: bool = False
+
+
+DEFAULT_MATERIAL = Material(name="default")
+
+
+def materials(model: Model) -> list[Material]:
+    """Every material of the model, validated."""
+    doc = model.gltf
+    textures = S.objects(doc, "textures", "gltf")
+    samplers = S.objects(doc, "samplers", "gltf")
+    images = S.objects(doc, "images", "gltf")
+    out = []
+    for i, m in enumerate(S.objects(doc, "materials", "gltf")):
+        w = f"materials[{i}]"
+        mat = Material(name=S.string(m, "name", w, default=""))
+        pbr = S.obj(m, "pbrMetallicRoughness", w)
+        mat.base_color = np.asarray(S.numbers(pbr, "baseColorFactor", f"{w}.pbrMetallicRoughness",
+                                              4, [1, 1, 1, 1]), np.float32)
+        ti = S.obj(pbr, "baseColorTexture", f"{w}.pbrMetallicRoughness")
+        if ti:
+            wt = f"{w}.pbrMetallicRoughness.baseColorTexture"
+            t = S.index(ti, "index", len(textures), wt, "textures", required=True)
+            mat.texcoord = S.integer(ti, "texCoord", wt, default=0, minimum=0)
+            tex = textures[t]
+            mat.image = S.index(tex, "source", len(images), f"textures[{t}]", "images")
+            si = S.index(tex, "sampler", len(samplers), f"textures[{t}]", "samplers")
+            if si is not None:
+                sm = samplers[si]
+                ws = f"samplers[{si}]"
+                mat.sampler = Sampler(
+                    S.integer(sm, "magFilter", ws, default=LINEAR),
+                    S.integer(sm, "minFilter", ws, default=LINEAR_MIPMAP_LINEAR),
+                    S.integer(sm, "wrapS", ws, default=REPEAT),
+                    S.integer(sm, "wrapT", ws, default=REPEAT))
+        mat.alpha_mode = S.string(m, "alphaMode", w, default="OPAQUE")
+        if mat.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
+            raise AnimbakeError(f"{w}.alphaMode '{mat.alpha_mode}' is not OPAQUE, MASK or BLEND")
+        mat.alpha_cutoff = S.number(m, "alphaCutoff", w, default=0.5)
+        ds = m.get("doubleSided", False)
+        if not isinstance(ds, bool):
+            raise AnimbakeError(f"{w}.doubleSided must be true or false")
+        mat.double_sided = ds
+        mat.unlit = "KHR_materials_unlit" in S.obj(m, "extensions", w)
+        out.append(mat)
+    return out
+
+
+def decode_image(model: Model, index: int) -> np.ndarray:
+    """Decode image ``index`` to (H, W, 4) uint8 RGBA (sRGB-encoded, as stored)."""
+    doc = model.gltf
+    images = S.objects(doc, "images", "gltf")
+    w = f"images[{index}]"
+    img = images[index]
+    uri = S.string(img, "uri", w)
+    if uri is not None:
+        if uri.startswith("data:"):
+            data = container.decode_data_uri(uri, w)
+        else:
+            data = container.read_file(container.resolve_uri(uri, model.base_dir, w))
+    else:
+        from .accessors import AccessorReader
+        v = S.index(img, "bufferView", len(S.array(doc, "bufferViews", "gltf")), w,
+                    "bufferViews", required=True)
+        data, _ = AccessorReader(doc, model.buffers)._view(v, f"{w}.bufferView")
+        data = bytes(data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            im = Image.open(io.BytesIO(data))
+            if im.width * im.height > MAX_IMAGE_PIXELS:
+                raise AnimbakeError(f"{w}: {im.width}x{im.height} is over the "
+                                    f"{MAX_IMAGE_PIXELS}-pixel limit")
+            im = im.convert("RGBA")
+    except AnimbakeError:
+        raise
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombWarning,
+            Image.DecompressionBombError) as e:
+        raise AnimbakeError(f"{w}: cannot decode the image ({e})") from None
+    return np.asarray(im, np.uint8)

@@ -1,0 +1,340 @@
+"""Draw an evaluated model into images.
+
+Static vertex buffers are uploaded once per model (:class:`GpuPrimitive`);
+per frame only the joint textures and morph weights change, and each
+primitive is one draw call. Skinning runs in the vertex shader.
+
+Example
+-------
+>>> ev = Evaluation.create(model, "0", times)
+>>> r = Renderer(model, ev, RenderOptions(width=256, height=256))
+>>> img = r.render(0)            # (256, 256, 4) uint8 RGBA, row 0 at the top
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+import moderngl
+
+from ..errors import AnimbakeError
+from ..evaluate import Evaluation
+from ..io import materials as M
+from ..model import Model
+from . import camera as C
+from .context import check_error, get_context
+from .gpu_mesh import GpuPrimitive, JointTexture, set_uniform
+from .deformer import program_cache
+
+GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
+            3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
+            6: moderngl.TRIANGLE_FAN}
+ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
+
+
+@dataclass
+class RenderOptions:
+    """Options of :class:`Renderer` (the CLI reuses these defaults)."""
+
+    #: Image width and height in pixels.
+    width: int = 512
+    height: int = 512
+    #: MSAA samples (clamped to what the GL offers).
+    samples: int = 4
+    #: Background as sRGB RGBA in [0, 1]; alpha 0 = transparent.
+    background: tuple = (0.16, 0.17, 0.19, 1.0)
+    #: Orbit angles in degrees and distance/zoom (None = fitted to the clip's bounds).
+    yaw: float = C.YAW
+    pitch: float = C.PITCH
+    distance: float | None = None
+    zoom: float = 1.0
+    #: One full orbit over the frames rendered.
+    turntable: bool = False
+    #: glTF camera by name or index (None = orbit camera).
+    camera: str | None = None
+    #: Draw a ground grid under the model (makes root motion visible).
+    grid: bool = False
+
+
+class Renderer:
+    """Renders the frames of one :class:`Evaluation`."""
+
+    def __init__(self, model: Model, ev: Evaluation, opts: RenderOptions,
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
+        if not (1 <= opts.width <= 16384 and 1 <= opts.height <= 16384):
+            raise AnimbakeError(f"--size {opts.width}x{opts.height}: each side must be 1..16384")
+        self.model, self.ev, self.opts = model, ev, opts
+        self.ctx = ctx = get_context()
+        self.cache = program_cache()
+        self.mats = M.materials(model)
+        self._textures: dict[int, moderngl.Texture] = {}
+        self.samples = max(0, min(int(opts.samples), int(ctx.info.get("GL_MAX_SAMPLES", 1))))
+        self.per_frame_bounds = None
+        if bounds is None:
+            bounds = self._clip_bounds()
+        self.bounds = bounds
+        self._setup_framebuffers()
+        self._setup_draws()
+        self._grid = self._make_grid() if opts.grid else None
+        self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
+        self._static_cam = None
+
+    # -- set-up -----------------------------------------------------------
+    def _clip_bounds(self):
+        """World bounds over every frame (so the framing holds for the whole clip)."""
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        per = np.stack([np.full((self.ev.times.size, 3), np.inf),
+                        np.full((self.ev.times.size, 3), -np.inf)], 0)
+        for inst in self.ev.instances:
+            for d in self.ev.deform_cpu(inst, normals=False):
+                if d.positions.shape[1] == 0:
+                    continue
+                per[0] = np.minimum(per[0], d.positions.min(1))
+                per[1] = np.maximum(per[1], d.positions.max(1))
+        self.per_frame_bounds = per
+        if np.isfinite(per).all():
+            lo, hi = per[0].min(0), per[1].max(0)
+        else:
+            lo, hi = -np.ones(3), np.ones(3)
+        return lo, hi
+
+    def _setup_framebuffers(self):
+        ctx, w, h = self.ctx, self.opts.width, self.opts.height
+        self.resolve_rb = ctx.renderbuffer((w, h), 4)
+        self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
+        if self.samples > 1:
+            self.ms_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
+            self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
+            self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
+                                       depth_attachment=self.ms_depth)
+        else:
+            self.ms_depth = ctx.depth_renderbuffer((w, h))
+            self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
+                                       depth_attachment=self.ms_depth)
+
+    def _texture(self, image: int, sampler: M.Sampler) -> moderngl.Texture:
+        key = (image, sampler.min_filter, sampler.mag_filter, sampler.wrap_s, sampler.wrap_t)
+        if key in self._textures:
+            return self._textures[key]
+        px = M.decode_image(self.model, image)
+        limit = int(self.ctx.info["GL_MAX_TEXTURE_SIZE"])
+        if max(px.shape[:2]) > limit:
+            from PIL import Image
+            s = limit / max(px.shape[:2])
+            px = np.asarray(Image.fromarray(px).resize(
+                (max(1, int(px.shape[1] * s)), max(1, int(px.shape[0] * s)))))
+        # glTF UV (0, 0) is the image's top-left texel = the first row uploaded
+        tex = self.ctx.texture((px.shape[1], px.shape[0]), 4, np.ascontiguousarray(px).tobytes())
+        mipmap = sampler.min_filter in (M.NEAREST_MIPMAP_NEAREST, M.LINEAR_MIPMAP_NEAREST,
+                                        M.NEAREST_MIPMAP_LINEAR, M.LINEAR_MIPMAP_LINEAR)
+        if mipmap:
+            tex.build_mipmaps()
+        minf = sampler.min_filter if sampler.min_filter in (
+            M.NEAREST, M.LINEAR, M.NEAREST_MIPMAP_NEAREST, M.LINEAR_MIPMAP_NEAREST,
+            M.NEAREST_MIPMAP_LINEAR, M.LINEAR_MIPMAP_LINEAR) else M.LINEAR_MIPMAP_LINEAR
+        magf = sampler.mag_filter if sampler.mag_filter in (M.NEAREST, M.LINEAR) else M.LINEAR
+        if not mipmap and minf not in (M.NEAREST, M.LINEAR):
+            minf = M.LINEAR
+        tex.filter = (minf, magf)
+        tex.repeat_x = sampler.wrap_s != M.CLAMP_TO_EDGE
+        tex.repeat_y = sampler.wrap_t != M.CLAMP_TO_EDGE
+        self._textures[key] = tex
+        return tex
+
+    def _setup_draws(self):
+        self.draws = []
+        self.joint_tex: dict[int, JointTexture] = {}
+        self.skin_mats: dict[int, np.ndarray] = {}
+        for inst in self.ev.instances:
+            if inst.skin is not None and inst.skin not in self.joint_tex:
+                self.joint_tex[inst.skin] = JointTexture(
+                    self.ctx, len(self.model.skins[inst.skin].joints))
+                self.skin_mats[inst.skin] = self.ev.skin_matrices(inst.skin)
+            for prim in self.model.meshes[inst.mesh].primitives:
+                if prim.vertex_count == 0:
+                    continue
+                skinned = inst.skin is not None and prim.joints is not None
+                gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
+                prog = self.cache.get("mesh.vert", "mesh.frag", gp.defines)
+                vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
+                mat = self.mats[prim.material] if prim.material is not None else \
+                    M.DEFAULT_MATERIAL
+                tex = self._texture(mat.image, mat.sampler) if mat.image is not None else None
+                self.draws.append((inst, prim, gp, prog, vao, mat, tex))
+
+    def _make_grid(self):
+        lo, hi = self.bounds
+        size = float(max(hi[0] - lo[0], hi[2] - lo[2], (hi[1] - lo[1]) * 0.5, 1e-6))
+        raw = size / 8
+        e = 10 ** math.floor(math.log10(raw))
+        step = min((s * e for s in (1, 2, 5, 10)), key=lambda s: abs(s - raw))
+        half = math.ceil(size * 1.2 / step) * step
+        cx = round(((lo[0] + hi[0]) / 2) / step) * step
+        cz = round(((lo[2] + hi[2]) / 2) / step) * step
+        y = lo[1]
+        verts = []
+        n = int(round(half / step))
+        for i in range(-n, n + 1):
+            s = 1.0 if i % 5 == 0 else 0.45
+            a = cx + i * step
+            b = cz + i * step
+            verts += [(a, y, cz - half, s), (a, y, cz + half, s),
+                      (cx - half, y, b, s), (cx + half, y, b, s)]
+        data = np.asarray(verts, np.float32)
+        prog = self.cache.get("grid.vert", "grid.frag", {})
+        buf = self.ctx.buffer(data.tobytes())
+        vao = self.ctx.vertex_array(prog, [(buf, "3f 1f", "in_position", "in_strength")])
+        return prog, vao, buf
+
+    def _find_camera(self, spec: str) -> int:
+        nodes = [i for i in range(self.model.rig.count) if self.model.node_camera[i] >= 0]
+        if not nodes:
+            raise AnimbakeError(f"--camera {spec}: the file has no camera on any node")
+        cams = self.model.cameras
+        if spec.isdigit():
+            ci = int(spec)
+            if ci >= len(cams):
+                raise AnimbakeError(f"--camera {spec}: the file has {len(cams)} camera(s)")
+        else:
+            named = [i for i, c in enumerate(cams) if c.get("name") == spec]
+            if not named:
+                raise AnimbakeError(f"--camera {spec!r}: no camera has that name")
+            ci = named[0]
+        users = [n for n in nodes if self.model.node_camera[n] == ci]
+        if not users:
+            raise AnimbakeError(f"--camera {spec}: camera {ci} is not placed on any node")
+        return users[0]
+
+    # -- per frame --------------------------------------------------------
+    def camera(self, k: int) -> C.Camera:
+        o = self.opts
+        aspect = o.width / o.height
+        if self._cam_node is not None:
+            ci = int(self.model.node_camera[self._cam_node])
+            return C.gltf_camera(self.model.cameras[ci], self.ev.world[k, self._cam_node],
+                                 aspect, f"cameras[{ci}]")
+        if o.turntable:
+            n = self.ev.times.size
+            yaw = o.yaw + 360.0 * (k / n if n > 1 else 0.0)
+            return C.orbit(*self.bounds, aspect, yaw, o.pitch, o.distance, o.zoom)
+        if self._static_cam is None:
+            self._static_cam = C.orbit(*self.bounds, aspect, o.yaw, o.pitch, o.distance, o.zoom)
+        return self._static_cam
+
+    def render(self, k: int) -> np.ndarray:
+        """Frame ``k`` of the evaluation as (H, W, 4) uint8 RGBA, top row first."""
+        ctx, o = self.ctx, self.opts
+        cam = self.camera(k)
+        vp = cam.view_proj.T.astype(np.float32).tobytes()
+        self.fbo.use()
+        ctx.viewport = (0, 0, o.width, o.height)
+        transparent = o.background[3] < 1.0
+        bg = (0.0, 0.0, 0.0, 0.0) if transparent else tuple(o.background)
+        self.fbo.clear(*bg, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
+                          moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        for skin, jt in self.joint_tex.items():
+            jt.update(self.skin_mats[skin][k])
+        inv_view = np.linalg.inv(cam.view)
+        key = inv_view[:3, :3] @ np.array([0.45, -0.6, -0.65])
+        fill = inv_view[:3, :3] @ np.array([-0.7, -0.1, -0.7])
+        key /= np.linalg.norm(key)
+        fill /= np.linalg.norm(fill)
+        opaque = [d for d in self.draws if d[5].alpha_mode != "BLEND"]
+        blend = [d for d in self.draws if d[5].alpha_mode == "BLEND"]
+        if blend:  # back to front by distance of the primitive's frame centre
+            def dist(d):
+                inst = d[0]
+                return -float(np.linalg.norm(self.ev.world[k, inst.node, :3, 3] - cam.position))
+            blend.sort(key=dist)
+        for group, is_blend in ((opaque, False), (blend, True)):
+            if is_blend:
+                ctx.enable(moderngl.BLEND)
+                ctx.depth_mask = False
+            else:
+                ctx.disable(moderngl.BLEND)
+                ctx.depth_mask = True
+            for inst, prim, gp, prog, vao, mat, tex in group:
+                self._draw(k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill)
+        ctx.depth_mask = True
+        if self._grid is not None:
+            prog, vao, _ = self._grid
+            prog["u_view_proj"].write(vp)
+            lum = sum(o.background[:3]) / 3
+            prog["u_color"].value = (1.0, 1.0, 1.0, 0.35) if lum < 0.5 or transparent else \
+                (0.0, 0.0, 0.0, 0.35)
+            ctx.enable(moderngl.BLEND)
+            ctx.depth_mask = False
+            vao.render(moderngl.LINES)
+            ctx.depth_mask = True
+            ctx.disable(moderngl.BLEND)
+        if self.fbo is not self.resolve:
+            ctx.copy_framebuffer(self.resolve, self.fbo)
+        data = self.resolve.read(components=4, alignment=1)
+        check_error(ctx, "render")
+        img = np.frombuffer(data, np.uint8).reshape(o.height, o.width, 4)[::-1].copy()
+        if transparent:
+            img = _unpremultiply(img, o.background)
+        return img
+
+    def _draw(self, k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill):
+        ctx = self.ctx
+        prog["u_view_proj"].write(vp)
+        node_world = self.ev.world[k, inst.node]
+        jt = self.joint_tex.get(inst.skin) if gp.influence_sets else None
+        wts = self.ev.morph_weights(inst)
+        gp.bind_frame(prog, jt, None if wts is None else wts[k], node_world)
+        set_uniform(prog, "u_base_color", tuple(float(x) for x in mat.base_color))
+        set_uniform(prog, "u_alpha_mode", ALPHA_MODES[mat.alpha_mode])
+        set_uniform(prog, "u_alpha_cutoff", float(mat.alpha_cutoff))
+        set_uniform(prog, "u_unlit", bool(mat.unlit))
+        set_uniform(prog, "u_has_normals", bool(gp.has_normals))
+        set_uniform(prog, "u_camera_pos", tuple(float(x) for x in cam.position))
+        set_uniform(prog, "u_key_dir", tuple(float(x) for x in key))
+        set_uniform(prog, "u_fill_dir", tuple(float(x) for x in fill))
+        use_tex = tex is not None and mat.texcoord < gp.texcoords
+        set_uniform(prog, "u_has_texture", bool(use_tex))
+        if use_tex:
+            tex.use(2)
+            set_uniform(prog, "u_texture", 2)
+            set_uniform(prog, "u_texcoord", int(mat.texcoord))
+        if mat.double_sided:
+            ctx.disable(moderngl.CULL_FACE)
+        else:
+            ctx.enable(moderngl.CULL_FACE)
+            # 3.7.2.1: a negative determinant of the node's transform flips the winding
+            flip = not gp.influence_sets and np.linalg.det(node_world[:3, :3]) < 0
+            ctx.front_face = "cw" if flip else "ccw"
+        vao.render(GL_MODES[prim.mode])
+
+    def release(self):
+        for _, _, gp, _, vao, _, _ in self.draws:
+            vao.release()
+            gp.release()
+        for jt in self.joint_tex.values():
+            jt.release()
+        for t in self._textures.values():
+            t.release()
+        if self._grid is not None:
+            self._grid[1].release()
+            self._grid[2].release()
+        for x in (self.fbo, self.resolve, self.resolve_rb, self.ms_depth):
+            x.release()
+        if self.samples > 1:
+            self.ms_rb.release()
+        self.ctx.extra["fbo"].use()
+
+
+def _unpremultiply(img: np.ndarray, background) -> np.ndarray:
+    """Undo the black-background premultiplication of a transparent render."""
+    a = img[..., 3:4].astype(np.float32)
+    rgb = img[..., :3].astype(np.float32)
+    out = np.where(a > 0, np.clip(rgb * 255.0 / np.maximum(a, 1), 0, 255), 0)
+    res = img.copy()
+    res[..., :3] = out.astype(np.uint8)
+    return res

@@ -1,0 +1,121 @@
+// Morph targets, then linear blend skinning (glTF 2.0 3.7.2.2, 3.7.3).
+// The same code serves transform feedback (deform.vert) and drawing (mesh.vert).
+//
+// Defines (injected by the loader):
+//   INFLUENCE_SETS  0 = rigid mesh (u_node_world), else JOINTS_n/WEIGHTS_n sets (1..4)
+//   MORPH_TARGETS   number of morph targets (0 = none)
+//   MORPH_NORMALS   1 when the morph texture holds normal deltas too
+//   HAS_NORMALS     1 when the primitive has NORMAL
+//
+// Joint texture (RGBA32F, 6 x J): texels 0-2 of row j hold rows 0-2 of the
+// 3x4 matrix jointWorld_j * inverseBind_j; texels 3-5 hold the rows of its
+// inverse-transpose 3x3 (for normals).
+// Morph texture (RGBA32F, MORPH_TEX_WIDTH wide): delta a of target t for
+// vertex v is texel (t * V + v) * MORPH_ATTRS + a, row-major.
+
+#define MORPH_TEX_WIDTH 4096
+#if MORPH_NORMALS
+#define MORPH_ATTRS 2
+#else
+#define MORPH_ATTRS 1
+#endif
+
+in vec3 in_position;
+#if HAS_NORMALS
+in vec3 in_normal;
+#endif
+
+#if INFLUENCE_SETS > 0
+uniform sampler2D u_joints;
+in uvec4 in_joints0;
+in vec4 in_weights0;
+#if INFLUENCE_SETS > 1
+in uvec4 in_joints1;
+in vec4 in_weights1;
+#endif
+#if INFLUENCE_SETS > 2
+in uvec4 in_joints2;
+in vec4 in_weights2;
+#endif
+#if INFLUENCE_SETS > 3
+in uvec4 in_joints3;
+in vec4 in_weights3;
+#endif
+#else
+uniform mat4 u_node_world;
+uniform mat3 u_node_normal;
+#endif
+
+#if MORPH_TARGETS > 0
+uniform sampler2D u_morph;
+uniform float u_morph_weights[MORPH_TARGETS];
+uniform int u_vertex_count;
+
+vec3 morph_delta(int t, int attr) {
+    int idx = (t * u_vertex_count + gl_VertexID) * MORPH_ATTRS + attr;
+    return texelFetch(u_morph, ivec2(idx % MORPH_TEX_WIDTH, idx / MORPH_TEX_WIDTH), 0).xyz;
+}
+#endif
+
+#if INFLUENCE_SETS > 0
+void add_joint(uint j, float w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
+               inout vec3 n0, inout vec3 n1, inout vec3 n2) {
+    if (w == 0.0) return;
+    int y = int(j);
+    r0 += w * texelFetch(u_joints, ivec2(0, y), 0);
+    r1 += w * texelFetch(u_joints, ivec2(1, y), 0);
+    r2 += w * texelFetch(u_joints, ivec2(2, y), 0);
+    n0 += w * texelFetch(u_joints, ivec2(3, y), 0).xyz;
+    n1 += w * texelFetch(u_joints, ivec2(4, y), 0).xyz;
+    n2 += w * texelFetch(u_joints, ivec2(5, y), 0).xyz;
+}
+
+void add_set(uvec4 j, vec4 w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
+             inout vec3 n0, inout vec3 n1, inout vec3 n2) {
+    add_joint(j.x, w.x, r0, r1, r2, n0, n1, n2);
+    add_joint(j.y, w.y, r0, r1, r2, n0, n1, n2);
+    add_joint(j.z, w.z, r0, r1, r2, n0, n1, n2);
+    add_joint(j.w, w.w, r0, r1, r2, n0, n1, n2);
+}
+#endif
+
+// World-space position and (unnormalised) normal of this vertex.
+void deform(out vec3 world_pos, out vec3 world_normal) {
+    vec3 p = in_position;
+#if HAS_NORMALS
+    vec3 n = in_normal;
+#else
+    vec3 n = vec3(0.0, 0.0, 1.0);
+#endif
+#if MORPH_TARGETS > 0
+    for (int t = 0; t < MORPH_TARGETS; ++t) {
+        float w = u_morph_weights[t];
+        if (w != 0.0) {
+            p += w * morph_delta(t, 0);
+#if MORPH_NORMALS
+            n += w * morph_delta(t, 1);
+#endif
+        }
+    }
+#endif
+#if INFLUENCE_SETS > 0
+    vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);
+    vec3 n0 = vec3(0.0), n1 = vec3(0.0), n2 = vec3(0.0);
+    add_set(in_joints0, in_weights0, r0, r1, r2, n0, n1, n2);
+#if INFLUENCE_SETS > 1
+    add_set(in_joints1, in_weights1, r0, r1, r2, n0, n1, n2);
+#endif
+#if INFLUENCE_SETS > 2
+    add_set(in_joints2, in_weights2, r0, r1, r2, n0, n1, n2);
+#endif
+#if INFLUENCE_SETS > 3
+    add_set(in_joints3, in_weights3, r0, r1, r2, n0, n1, n2);
+#endif
+    vec4 ph = vec4(p, 1.0);
+    world_pos = vec3(dot(r0, ph), dot(r1, ph), dot(r2, ph));
+    world_normal = vec3(dot(n0, n), dot(n1, n), dot(n2, n));
+#else
+    world_pos = (u_node_world * vec4(p, 1.0)).xyz;
+    world_normal = u_node_normal * n;
+#endif
+}
