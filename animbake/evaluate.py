@@ -100,7 +100,10 @@ class Evaluation:
     def skin_matrices(self, skin: int) -> np.ndarray:
         """(F, J, 4, 4) float64 ``jointWorld * inverseBind`` of one skin."""
         s = self.model.skins[skin]
-        return cpu.joint_matrices(self.world, s.joints, s.inverse_bind)
+        with np.errstate(all="ignore"):  # overflow is checked just below
+            m = cpu.joint_matrices(self.world, s.joints, s.inverse_bind)
+        _check_finite(m, self.times, f"skins[{skin}] matrix of joint")
+        return m
 
     def morph_weights(self, inst: Instance) -> np.ndarray | None:
         """(F, T) float64 morph weights of an instance, or None."""
@@ -129,11 +132,18 @@ class Evaluation:
         return out
 
 
+def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
+    """Public form of the overflow check, for other deformation paths."""
+    _check_finite(a, times, what)
+
+
 def _check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
     """Raise when evaluation overflowed: (F, X, ...) array, first axis = frames."""
     if a.size == 0:
         return
-    ok = np.isfinite(a.reshape(a.shape[0], a.shape[1], -1)).all(axis=2)
+    flat = a.reshape(a.shape[0], a.shape[1], -1)
+    # finite, and within float32 range: the GPU and every output are 32-bit
+    ok = (np.abs(flat) <= np.finfo(np.float32).max).all(axis=2)
     if not ok.all():
         f, x = (int(v) for v in np.argwhere(~ok)[0])
         raise AnimbakeError(f"{what} {x} is not finite at t={times[f]:g}s "

@@ -26,11 +26,6 @@ vec3 srgb_to_linear(vec3 c) {
     return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(0.04045, c));
 }
 
-vec3 linear_to_srgb(vec3 c) {
-    c = clamp(c, 0.0, 1.0);
-    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, c));
-}
-
 void main() {
     vec4 base = u_base_color * v_color;
     if (u_has_texture) {
@@ -59,5 +54,6 @@ void main() {
         color = base.rgb * (0.25 + 0.85 * key + 0.3 * fill) + vec3(spec + rim);
     }
     float alpha = u_alpha_mode == 2 ? base.a : 1.0;
-    f_color = vec4(linear_to_srgb(color), alpha);
+    // linear light: the sRGB framebuffer encodes it (after blending)
+    f_color = vec4(color, alpha);
 }

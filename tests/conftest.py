@@ -1,18 +1,10 @@
-import os
 import sys
 from pathlib import Path
 
 import pytest
 
-TESTS = Path(__file__).resolve().parent
-ROOT = TESTS.parent
-SAMPLES = ROOT / "samples"
-sys.path.insert(0, str(TESTS))
-
-#: every sample model bundled in samples/ (tests use these, never ../shared)
-SAMPLE_FILES = sorted(
-    [str(p) for p in SAMPLES.glob("*.gl*")] + [str(p) for p in SAMPLES.glob("blender-io/*/*.gltf")]
-)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "render"))
 
 
 @pytest.fixture
@@ -29,13 +21,11 @@ def run_cli():
     return run
 
 
-def assert_clean_error(code, out, err, contains=None):
-    """Exit 1, exactly one 'error: ...' line on stderr, no traceback."""
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}, stderr: {err!r}"
-    assert "Traceback" not in err and "Traceback" not in out
-    assert lines and lines[-1].startswith("error: "), f"stderr: {err!r}"
-    assert sum(ln.startswith("error:") for ln in lines) == 1, f"stderr: {err!r}"
-    assert "internal error" not in err, err
-    if contains:
-        assert contains in lines[-1], f"{contains!r} not in {lines[-1]!r}"
+@pytest.fixture
+def gl():
+    """The real headless EGL context; fails the test if a GL error is left set."""
+    from animbake.render.context import get_context
+    ctx = get_context()  # no skip: CI installs Mesa's EGL, a missing GL is a failure
+    assert ctx.error == "GL_NO_ERROR"
+    yield ctx
+    assert ctx.error == "GL_NO_ERROR", f"GL error left by the test: {ctx.error}"

@@ -8,7 +8,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from conftest import SAMPLES, assert_clean_error
+from helpers import SAMPLES, assert_clean_error
 from gltfbuild import Builder, triangle_mesh
 
 

@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from animbake.cli import cli
-from conftest import SAMPLES
+from helpers import SAMPLES
 
 CASES = int(os.environ.get("ANIMBAKE_FUZZ_CASES", "4000"))
 SOURCES = ["SimpleSkin.gltf", "blender-io/01_cs_rotate/01_cs_rotate.gltf",
@@ -117,8 +117,13 @@ def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
                 (tmp_path / sib.name).write_bytes(sib.read_bytes())
         target.write_bytes(mutant)
         out = tmp_path / "v.npz"
-        cmd = ["bake", str(target), "--fps", "4", "--vertices", str(out), "-a", "all"] \
-            if case % 2 else ["info", "--json", str(target)]
+        if case % 10 == 5:
+            out = tmp_path / "r.png"
+            cmd = ["render", str(target), "--time", "0.3", "--size", "24x24", "-o", str(out)]
+        elif case % 2:
+            cmd = ["bake", str(target), "--fps", "4", "--vertices", str(out), "-a", "all"]
+        else:
+            cmd = ["info", "--json", str(target)]
         r = runner.invoke(cli, cmd, catch_exceptions=False)
         err = r.stderr
         assert r.exit_code in (0, 1), f"case {case} ({p.name}): exit {r.exit_code}: {err}"

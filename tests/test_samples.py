@@ -5,7 +5,7 @@ import pytest
 
 from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.io import load
-from conftest import SAMPLE_FILES
+from helpers import SAMPLE_FILES
 
 
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=lambda p: p.split("samples/")[-1])

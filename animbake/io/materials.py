@@ -74,8 +74,10 @@ def materials(model: Model) -> list[Material]:
         w = f"materials[{i}]"
         mat = Material(name=S.string(m, "name", w, default=""))
         pbr = S.obj(m, "pbrMetallicRoughness", w)
-        mat.base_color = np.asarray(S.numbers(pbr, "baseColorFactor", f"{w}.pbrMetallicRoughness",
-                                              4, [1, 1, 1, 1]), np.float32)
+        bc = S.numbers(pbr, "baseColorFactor", f"{w}.pbrMetallicRoughness", 4, [1, 1, 1, 1])
+        if not all(0.0 <= x <= 1.0 for x in bc):  # 3.9.2: each component in [0, 1]
+            raise AnimbakeError(f"{w}.pbrMetallicRoughness.baseColorFactor must be in [0, 1]")
+        mat.base_color = np.asarray(bc, np.float32)
         ti = S.obj(pbr, "baseColorTexture", f"{w}.pbrMetallicRoughness")
         if ti:
             wt = f"{w}.pbrMetallicRoughness.baseColorTexture"
@@ -96,6 +98,8 @@ def materials(model: Model) -> list[Material]:
         if mat.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             raise AnimbakeError(f"{w}.alphaMode '{mat.alpha_mode}' is not OPAQUE, MASK or BLEND")
         mat.alpha_cutoff = S.number(m, "alphaCutoff", w, default=0.5)
+        if mat.alpha_cutoff < 0:  # 3.9.4
+            raise AnimbakeError(f"{w}.alphaCutoff must be >= 0")
         ds = m.get("doubleSided", False)
         if not isinstance(ds, bool):
             raise AnimbakeError(f"{w}.doubleSided must be true or false")
@@ -116,7 +120,12 @@ def decode_image(model: Model, index: int) -> np.ndarray:
         if uri.startswith("data:"):
             data = container.decode_data_uri(uri, w)
         else:
-            data = container.read_file(container.resolve_uri(uri, model.base_dir, w))
+            path = container.resolve_uri(uri, model.base_dir, w)
+            try:
+                with open(path, "rb") as f:
+                    data = f.read()
+            except OSError as e:
+                raise AnimbakeError(f"{w}: cannot read '{uri}' ({e.strerror})") from None
     else:
         from .accessors import AccessorReader
         v = S.index(img, "bufferView", len(S.array(doc, "bufferViews", "gltf")), w,

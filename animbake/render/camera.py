@@ -111,12 +111,11 @@ def orbit(bounds_min: np.ndarray, bounds_max: np.ndarray, aspect: float, yaw: fl
 def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) -> Camera:
     """A camera from the glTF ``cameras`` array, placed by its node's world matrix."""
     kind = cam.get("type")
-    with np.errstate(all="ignore"):
-        view = np.linalg.inv(node_world)
-    if not np.isfinite(view).all():
-        raise AnimbakeError(f"{where}: the camera node's matrix is not invertible")
+    norms = np.linalg.norm(node_world[:3, :3], axis=0)
+    if not (np.isfinite(node_world).all() and (norms > 1e-12).all()):
+        raise AnimbakeError(f"{where}: the camera node's matrix is degenerate (zero scale)")
     # remove scale from the view (3.10.1: camera transforms ignore scale)
-    basis = node_world[:3, :3] / np.linalg.norm(node_world[:3, :3], axis=0)
+    basis = node_world[:3, :3] / norms
     rigid = np.eye(4)
     rigid[:3, :3] = basis
     rigid[:3, 3] = node_world[:3, 3]

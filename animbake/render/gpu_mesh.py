@@ -13,6 +13,7 @@ import numpy as np
 import moderngl
 
 from ..model import Primitive
+from ..skeleton.transforms import normal_matrices
 from ..skin.cpu import normalize_weights
 from . import shaders
 
@@ -56,9 +57,7 @@ def joint_texture_data(skin_mats: np.ndarray) -> np.ndarray:
     j = skin_mats.shape[0]
     out = np.zeros((j, 6, 4), np.float32)
     out[:, :3, :] = skin_mats[:, :3, :]
-    with np.errstate(all="ignore"):
-        inv = np.linalg.inv(skin_mats[:, :3, :3]) if j else np.zeros((0, 3, 3))
-    out[:, 3:, :3] = np.swapaxes(inv, -1, -2)
+    out[:, 3:, :3] = normal_matrices(skin_mats[:, :3, :3])
     return out
 
 
@@ -176,8 +175,7 @@ class GpuPrimitive:
             set_uniform(prog, "u_joints", 0)
         elif node_world is not None:
             m = np.asarray(node_world, np.float64)
-            with np.errstate(all="ignore"):
-                nm = np.linalg.inv(m[:3, :3]).T
+            nm = normal_matrices(m[:3, :3])
             prog["u_node_world"].write(m.T.astype(np.float32).tobytes())
             if "u_node_normal" in prog:
                 prog["u_node_normal"].write(nm.T.astype(np.float32).tobytes())

@@ -33,6 +33,8 @@ GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
             6: moderngl.TRIANGLE_FAN}
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
+GL_SRGB8_ALPHA8 = 0x8C43
+GL_FRAMEBUFFER_SRGB = 0x8DB9
 
 
 @dataclass
@@ -103,11 +105,15 @@ class Renderer:
         return lo, hi
 
     def _setup_framebuffers(self):
+        # sRGB colour buffers: shaders write linear light, blending, MSAA
+        # resolve and the final encoding happen in the right space.
         ctx, w, h = self.ctx, self.opts.width, self.opts.height
-        self.resolve_rb = ctx.renderbuffer((w, h), 4)
+        # (moderngl ignores internal_format for renderbuffers: use textures)
+        self.resolve_rb = ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
         self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
         if self.samples > 1:
-            self.ms_rb = ctx.renderbuffer((w, h), 4, samples=self.samples)
+            self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
+                                     internal_format=GL_SRGB8_ALPHA8)
             self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
             self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
                                        depth_attachment=self.ms_depth)
@@ -233,7 +239,10 @@ class Renderer:
         self.fbo.use()
         ctx.viewport = (0, 0, o.width, o.height)
         transparent = o.background[3] < 1.0
-        bg = (0.0, 0.0, 0.0, 0.0) if transparent else tuple(o.background)
+        # with GL_FRAMEBUFFER_SRGB on, the clear colour is linear and gets encoded
+        bg = (0.0, 0.0, 0.0, 0.0) if transparent else \
+            tuple(float(x) for x in srgb_to_linear(np.asarray(o.background[:3]))) + (1.0,)
+        ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         self.fbo.clear(*bg, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
@@ -266,8 +275,8 @@ class Renderer:
             prog, vao, _ = self._grid
             prog["u_view_proj"].write(vp)
             lum = sum(o.background[:3]) / 3
-            prog["u_color"].value = (1.0, 1.0, 1.0, 0.35) if lum < 0.5 or transparent else \
-                (0.0, 0.0, 0.0, 0.35)
+            prog["u_color"].value = (1.0, 1.0, 1.0, 0.12) if lum < 0.5 or transparent else \
+                (0.0, 0.0, 0.0, 0.25)
             ctx.enable(moderngl.BLEND)
             ctx.depth_mask = False
             vao.render(moderngl.LINES)
@@ -275,6 +284,7 @@ class Renderer:
             ctx.disable(moderngl.BLEND)
         if self.fbo is not self.resolve:
             ctx.copy_framebuffer(self.resolve, self.fbo)
+        ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
         data = self.resolve.read(components=4, alignment=1)
         check_error(ctx, "render")
         img = np.frombuffer(data, np.uint8).reshape(o.height, o.width, 4)[::-1].copy()
@@ -330,11 +340,22 @@ class Renderer:
         self.ctx.extra["fbo"].use()
 
 
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear light (IEC 61966-2-1)."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
 def _unpremultiply(img: np.ndarray, background) -> np.ndarray:
-    """Undo the black-background premultiplication of a transparent render."""
-    a = img[..., 3:4].astype(np.float32)
-    rgb = img[..., :3].astype(np.float32)
-    out = np.where(a > 0, np.clip(rgb * 255.0 / np.maximum(a, 1), 0, 255), 0)
+    """Undo the premultiplication (over black, in linear light) of a transparent render."""
+    a = img[..., 3:4].astype(np.float64) / 255.0
+    lin = srgb_to_linear(img[..., :3] / 255.0)
+    lin = np.where(a > 0, lin / np.maximum(a, 1e-6), 0.0)
     res = img.copy()
-    res[..., :3] = out.astype(np.uint8)
+    res[..., :3] = np.round(linear_to_srgb(lin) * 255.0).astype(np.uint8)
     return res

@@ -25,21 +25,23 @@ class ShaderError(RuntimeError):
     """A shader failed to compile or link; the message names file:line."""
 
 
-def read_source(name: str) -> str:
+def read_source(name: str, root=None) -> str:
+    """Text of shader file ``name`` from the installed package (or ``root``)."""
     try:
-        return resources.files("animbake.shaders").joinpath(name).read_text()
+        base = resources.files("animbake.shaders") if root is None else root
+        return (base / name).read_text() if root is not None else base.joinpath(name).read_text()
     except FileNotFoundError:
         raise ShaderError(f"shader file {name} is missing from the installation") from None
 
 
-def assemble(name: str, defines: dict | None = None) -> tuple[str, list[str]]:
+def assemble(name: str, defines: dict | None = None, root=None) -> tuple[str, list[str]]:
     """The full source of shader ``name`` and the file of each source string.
 
     Returns
     -------
     (source, files) : ``files[k]`` is the file that ``#line L k`` refers to.
     """
-    text = read_source(name)
+    text = read_source(name, root)
     lines = text.splitlines()
     if not lines or not lines[0].startswith("#version"):
         raise ShaderError(f"shaders/{name}:1: the first line must be #version")
@@ -54,7 +56,7 @@ def assemble(name: str, defines: dict | None = None) -> tuple[str, list[str]]:
             inc = m.group(1)
             files.append(inc)
             sid = len(files) - 1
-            body = read_source(inc).splitlines()
+            body = read_source(inc, root).splitlines()
             out.append(f"#line 1 {sid}")
             out.extend(body)
             out.append(f"#line {i + 1} 0")
@@ -76,10 +78,10 @@ def _explain(log: str, files: list[str], stage: str) -> str:
 
 
 def program(ctx: moderngl.Context, vertex: str, fragment: str | None = None,
-            defines: dict | None = None, varyings: tuple = ()) -> moderngl.Program:
-    """Compile and link a program from shader files."""
-    vs, vfiles = assemble(vertex, defines)
-    fs, ffiles = assemble(fragment, defines) if fragment else (None, [])
+            defines: dict | None = None, varyings: tuple = (), root=None) -> moderngl.Program:
+    """Compile and link a program from shader files (``root``: another folder)."""
+    vs, vfiles = assemble(vertex, defines, root)
+    fs, ffiles = assemble(fragment, defines, root) if fragment else (None, [])
     try:
         return ctx.program(vertex_shader=vs, fragment_shader=fs, varyings=list(varyings))
     except moderngl.Error as e:

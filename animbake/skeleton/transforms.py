@@ -148,3 +148,28 @@ def transform_points(m: np.ndarray, p: np.ndarray) -> np.ndarray:
     """
     m = np.asarray(m, np.float64)
     return p @ np.swapaxes(m[..., :3, :3], -1, -2) + m[..., None, :3, 3]
+
+
+def normal_matrices(m: np.ndarray) -> np.ndarray:
+    """Normal matrices ``inverse(M)^T`` of 3x3 blocks, safe for singular ones.
+
+    Parameters
+    ----------
+    m : (..., 3, 3) float
+
+    Returns
+    -------
+    (..., 3, 3) float64. Computed as cofactor(M) / det(M), so a singular
+    matrix (a joint scaled to 0, which glTF allows to hide parts) gives its
+    cofactor matrix instead of failing; normals are renormalised later.
+    """
+    m = np.asarray(m, np.float64)
+    c0, c1, c2 = m[..., :, 0], m[..., :, 1], m[..., :, 2]
+    cof = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], -1)
+    det = np.einsum("...i,...i->...", c0, cof[..., :, 0])
+    small = np.abs(det) < 1e-30
+    with np.errstate(all="ignore"):
+        out = cof / np.where(small, 1.0, det)[..., None, None]
+    # nearly singular: the direction is all a normal needs; keep it in float32 range
+    big = np.max(np.abs(out), axis=(-1, -2), keepdims=True)
+    return np.where(big > 1e30, out * (1e30 / np.where(big > 1e30, big, 1.0)), out)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
+from ..skeleton.transforms import normal_matrices
 
 
 @dataclass
@@ -173,8 +174,7 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     v = joints.shape[0]
     rows = skin_mats[:, :, :3, :].astype(np.float32)          # (F, J, 3, 4)
     if normals is not None:
-        inv = np.linalg.inv(skin_mats[:, :, :3, :3])           # rows of inv^T = cols of inv
-        nrows = np.swapaxes(inv, -1, -2).astype(np.float32)    # (F, J, 3, 3)
+        nrows = normal_matrices(skin_mats[:, :, :3, :3]).astype(np.float32)  # (F, J, 3, 3)
     pos_out = np.empty((f, v, 3), np.float32)
     nrm_out = np.empty((f, v, 3), np.float32) if normals is not None else None
     vblock = max(1, min(v, defaults.SKIN_DENSE_ELEMENTS // max(nj, 1)))
@@ -224,8 +224,8 @@ def rigid(positions: np.ndarray, normals: np.ndarray | None, node_world: np.ndar
     pos = (p @ np.swapaxes(m[:, :3, :3], 1, 2) + m[:, None, :3, 3]).astype(np.float32)
     nrm = None
     if normals is not None:
-        # row-vector form of (M^-1)^T n  is  n @ M^-1
-        nmat = np.linalg.inv(node_world[:, :3, :3]).astype(np.float32)
+        # row-vector form of N n with N = (M^-1)^T  is  n @ N^T
+        nmat = np.swapaxes(normal_matrices(node_world[:, :3, :3]), 1, 2).astype(np.float32)
         n = normals if normals.ndim == 3 else normals[None]
         nrm = np.array(n @ nmat, np.float32)
         _normalize(nrm)

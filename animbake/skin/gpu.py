@@ -11,7 +11,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ..evaluate import Deformed, Evaluation
+from ..evaluate import Deformed, Evaluation, check_finite
 from ..model import Instance
 
 
@@ -31,6 +31,7 @@ def deform_gpu(ev: Evaluation, inst: Instance, normals: bool = True,
         pos, nrm, limited = transform_feedback(
             prim, smats if prim.joints is not None else None, ev.world[:, inst.node], wts,
             normals)
+        check_finite(pos, ev.times, f"positions of node {inst.node} primitive {p}, vertex")
         if limited and warn:
             warn(f"node {inst.node} primitive {p}: more than 16 influences per vertex; "
                  "the GPU keeps the 16 largest (use --device cpu for all of them)")

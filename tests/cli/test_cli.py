@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from animbake.io import load
-from conftest import SAMPLES
+from helpers import SAMPLES
 
 JSON_KEYS = {"file", "asset", "extensions", "scene", "scenes", "nodes", "meshes", "skins",
              "animations", "overrides", "warnings"}
@@ -85,7 +85,7 @@ def test_vertex_cache_start_end(run_cli, tmp_path):
 def test_vertex_cache_matches_library(run_cli, tmp_path):
     from animbake.evaluate import Evaluation
     out = tmp_path / "v.npz"
-    run_cli("bake", SAMPLES / "SimpleSkin.gltf", "--fps", "2", "--vertices", out)
+    run_cli("bake", SAMPLES / "SimpleSkin.gltf", "--fps", "2", "--device", "cpu", "--vertices", out)
     z = np.load(out)
     m = load(str(SAMPLES / "SimpleSkin.gltf"))
     ev = Evaluation.create(m, "0", z["times"])

@@ -8,7 +8,7 @@ import pytest
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from animbake.skin import cpu
-from conftest import SAMPLES
+from helpers import SAMPLES
 from gltfbuild import Builder
 
 

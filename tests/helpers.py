@@ -1,0 +1,24 @@
+"""Shared test helpers (importable from any test module)."""
+
+from pathlib import Path
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+SAMPLES = ROOT / "samples"
+
+#: every sample model bundled in samples/ (tests use these, never ../shared)
+SAMPLE_FILES = sorted(
+    [str(p) for p in SAMPLES.glob("*.gl*")] + [str(p) for p in SAMPLES.glob("blender-io/*/*.gltf")]
+)
+
+
+def assert_clean_error(code, out, err, contains=None):
+    """Exit 1, exactly one 'error: ...' line on stderr, no traceback."""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 1, f"exit {code}, stderr: {err!r}"
+    assert "Traceback" not in err and "Traceback" not in out
+    assert lines and lines[-1].startswith("error: "), f"stderr: {err!r}"
+    assert sum(ln.startswith("error:") for ln in lines) == 1, f"stderr: {err!r}"
+    assert "internal error" not in err, err
+    if contains:
+        assert contains in lines[-1], f"{contains!r} not in {lines[-1]!r}"

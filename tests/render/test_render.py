@@ -1,0 +1,177 @@
+"""Rendering: reference images, motion, framing, synthetic rigs, cameras."""
+
+import math
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from animbake.evaluate import Evaluation, clip_range, frame_times
+from animbake.io import load
+from animbake.render.renderer import Renderer, RenderOptions
+from helpers import SAMPLE_FILES
+from gltfbuild import Builder, synthetic_rig
+from refcases import CASES, REF, render_case
+
+#: reference tolerance, in 8-bit levels: mean over all pixels, and max after
+#: a 4x4 box filter (single edge pixels may move between Mesa versions)
+MEAN_TOL, MAX_TOL = 1.5, 48
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_matches_reference(name, gl):
+    got = render_case(name).astype(np.float32)
+    ref = np.asarray(Image.open(REF / f"{name}.png"), np.float32)
+    assert got.shape == ref.shape
+    diff = np.abs(got - ref)
+    mean = float(diff.mean())
+    h, w = diff.shape[:2]
+    boxed = diff[:h // 4 * 4, :w // 4 * 4].reshape(h // 4, 4, w // 4, 4, 4).mean((1, 3))
+    assert mean <= MEAN_TOL and boxed.max() <= MAX_TOL, \
+        f"{name}: mean error {mean:.2f}, max (4x4) {boxed.max():.1f}; " \
+        "if intended, run tests/render/make_references.py"
+
+
+def _render_all(m, anim, times, **kw):
+    ev = Evaluation.create(m, anim, times)
+    r = Renderer(m, ev, RenderOptions(width=96, height=96, background=(0, 0, 0, 0), samples=0,
+                                      **kw))
+    try:
+        return [r.render(k) for k in range(times.size)]
+    finally:
+        r.release()
+
+
+@pytest.mark.parametrize("path", SAMPLE_FILES, ids=lambda p: p.split("samples/")[-1])
+def test_frames_differ_and_silhouette_stays_inside(path, gl):
+    m = load(path)
+    for clip in m.clips if len(m.clips) <= 3 else [None]:
+        anim = "all" if clip is None else str(clip.index)
+        s, e = clip_range(m, anim)
+        times = frame_times(s, e, 8)
+        imgs = _render_all(m, anim, times)
+        for k, im in enumerate(imgs):
+            a = im[..., 3]
+            assert a.any(), f"{anim} frame {k}: nothing drawn"
+            border = np.concatenate([a[0], a[-1], a[:, 0], a[:, -1]])
+            assert not border.any(), f"{anim} frame {k} (t={times[k]:.3f}): touches the edge"
+        diffs = [np.abs(imgs[k].astype(int) - imgs[0]).mean() for k in range(1, len(imgs))]
+        assert max(diffs) > 0.2, f"{anim}: frames do not change"
+
+
+def _baked_twin(model, ev, frame, path):
+    """A static model whose mesh holds the CPU-skinned positions of one frame."""
+    b = Builder()
+    inst = ev.instances[0]
+    d = ev.deform_cpu(inst)[0]
+    prim = model.meshes[inst.mesh].primitives[0]
+    b.doc["meshes"] = [{"primitives": [{"attributes": {
+        "POSITION": b.accessor(d.positions[frame], minmax=True),
+        "NORMAL": b.accessor(d.normals[frame])}, "indices": b.accessor(prim.indices)}]}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    return load(b.save(path))
+
+
+@pytest.mark.parametrize("joints,influences", [(300, 4), (48, 8)])
+def test_synthetic_rig_renders_like_its_cpu_skinned_twin(joints, influences, tmp_path, gl):
+    m = load(synthetic_rig(tmp_path / "rig.glb", vertices=4000, joints=joints,
+                           influences=influences, keys=6, duration=1.0))
+    t = np.array([0.55])
+    ev = Evaluation.create(m, "0", t)
+    twin = _baked_twin(m, ev, 0, tmp_path / "twin.gltf")
+    ev2 = Evaluation.create(twin, "0", t)
+    opts = RenderOptions(width=128, height=128, samples=0)
+    bounds = (np.array([-1.0, -1.0, -1.0]), np.array([1.0, 2.0, 1.0]))
+    r1 = Renderer(m, ev, opts, bounds=bounds)
+    r2 = Renderer(twin, ev2, opts, bounds=bounds)
+    a, b = r1.render(0).astype(int), r2.render(0).astype(int)
+    r1.release()
+    r2.release()
+    assert (a != b).any(axis=2).mean() < 0.005, "GPU-skinned image differs from its CPU twin"
+    rest = Renderer(m, Evaluation.create(m, "0", np.array([0.0])), opts, bounds=bounds)
+    c = rest.render(0).astype(int)
+    rest.release()
+    assert (a != c).any(axis=2).mean() > 0.01, "the pose must actually change the image"
+
+
+def test_turntable_orbits(gl):
+    m = load([p for p in SAMPLE_FILES if p.endswith("SimpleSkin.gltf")][0])
+    imgs = _render_all(m, "0", np.zeros(4), turntable=True)
+    assert np.abs(imgs[1].astype(int) - imgs[0]).mean() > 0.5
+
+
+def _camera_model(tmp_path, animated):
+    #   0 camera node at (0, 0, 5) looking down -Z (its default), translation animated in x
+    #   1 cube mesh at the origin
+    from gltfbuild import triangle_mesh
+    b = Builder()
+    q = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    triangle_mesh(b, q)
+    b.doc["meshes"][0]["primitives"][0]["indices"] = b.accessor(np.array([0, 1, 2, 0, 2, 3],
+                                                                         np.uint16))
+    b.doc["cameras"] = [{"name": "cam", "type": "perspective",
+                         "perspective": {"yfov": math.radians(60), "znear": 0.1}}]
+    b.doc["nodes"] = [{"camera": 0, "translation": [0, 0, 5]}, {"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    if animated:
+        b.animation([(0, "translation", [0, 1], [[0, 0, 5], [3, 0, 5]], "LINEAR")])
+    return load(b.save(tmp_path / "cam.gltf"))
+
+
+def test_gltf_camera_is_used_and_followed(tmp_path, gl):
+    m = _camera_model(tmp_path, animated=True)
+    imgs = _render_all(m, "0", np.array([0.0, 1.0]), camera="cam")
+    a0, a1 = imgs[0][..., 3] > 0, imgs[1][..., 3] > 0
+    cols0 = np.flatnonzero(a0.any(0))
+    cols1 = np.flatnonzero(a1.any(0))
+    # the quad is centred when the camera is at x=0 ...
+    assert abs((cols0[0] + cols0[-1]) / 2 - 47.5) < 2
+    # ... and slides left in the image when the camera moves right
+    assert (cols1[0] + cols1[-1]) / 2 < 47.5 - 10
+    # yfov 60 deg at distance 5: the 2-unit quad spans 2 / (2 * 5 tan 30) of the height
+    rows0 = np.flatnonzero(a0.any(1))
+    frac = (rows0[-1] - rows0[0] + 1) / 96
+    assert frac == pytest.approx(2 / (2 * 5 * math.tan(math.radians(30))), abs=0.03)
+
+
+def test_camera_errors(tmp_path, gl, run_cli):
+    from helpers import assert_clean_error
+    m = _camera_model(tmp_path, animated=False)
+    code, out, err = run_cli("render", m.path, "--camera", "nope", "-o", tmp_path / "x.png")
+    assert_clean_error(code, out, err, "no camera")
+    code, out, err = run_cli("render", m.path, "--camera", "3", "-o", tmp_path / "x.png")
+    assert_clean_error(code, out, err, "camera")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_alpha_modes_and_double_sided(tmp_path, gl):
+    """MASK discards below the cutoff, BLEND mixes, single-sided back faces are culled."""
+    from gltfbuild import triangle_mesh
+    b = Builder()
+    quad = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    triangle_mesh(b, quad)
+    b.doc["meshes"][0]["primitives"][0]["indices"] = b.accessor(np.array([0, 1, 2, 0, 2, 3],
+                                                                         np.uint16))
+    b.doc["meshes"][0]["primitives"][0]["material"] = 0
+    b.doc["nodes"] = [{"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+
+    def draw(material, yaw=0.0):
+        b.doc["materials"] = [material]
+        m = load(b.save(tmp_path / "q.gltf"))
+        ev = Evaluation.create(m, "0", np.array([0.0]))
+        r = Renderer(m, ev, RenderOptions(width=32, height=32, samples=0, yaw=yaw, pitch=0,
+                                          background=(0, 0, 0, 1)))
+        img = r.render(0)
+        r.release()
+        return img[16, 16]
+
+    red = {"pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 0.4]}}
+    assert draw({**red, "extensions": {"KHR_materials_unlit": {}}})[0] == 255  # OPAQUE ignores alpha
+    assert tuple(draw({**red, "alphaMode": "MASK", "alphaCutoff": 0.5})[:3]) == (0, 0, 0)
+    assert draw({**red, "alphaMode": "MASK", "alphaCutoff": 0.3})[0] > 100
+    blended = draw({**red, "alphaMode": "BLEND", "extensions": {"KHR_materials_unlit": {}}})
+    assert 120 < blended[0] < 200, blended  # 0.4 red over black, sRGB-encoded
+    assert tuple(draw(red, yaw=180)[:3]) == (0, 0, 0), "back face culled"
+    assert draw({**red, "doubleSided": True}, yaw=180)[0] > 50, "double-sided back face drawn"
