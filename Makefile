@@ -21,7 +21,8 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: setup
-	$(VENV)/bin/animbake info samples/CesiumMan.glb
+	$(VENV)/bin/animbake info samples/Fox.glb
+	$(VENV)/bin/animbake render samples/Fox.glb --animation Run --fps 24 --grid -o $(OUTDIR)/fox_run.gif --contact-sheet $(OUTDIR)/fox_run_sheet.png
 	$(VENV)/bin/animbake bake samples/CesiumMan.glb --animation all --fps 30 --vertices $(OUTDIR)/CesiumMan_vertices.npz
 
 test: setup

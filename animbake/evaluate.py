@@ -93,6 +93,15 @@ class Evaluation:
         _check_finite(world, pose.times, "world matrix of node")
         return cls(model, clip, pose.times, pose, world, overrides)
 
+    def frame(self, k: int) -> "Evaluation":
+        """This evaluation restricted to frame ``k`` (views, no recomputation)."""
+        sl = slice(k, k + 1)
+        p = self.pose
+        pose = Pose(p.times[sl], p.translation[sl], p.rotation[sl], p.scale[sl], p.animated,
+                    {n: w[sl] for n, w in p.weights.items()})
+        return Evaluation(self.model, self.clip, self.times[sl], pose, self.world[sl],
+                          self.overrides)
+
     @property
     def instances(self) -> list[Instance]:
         return self.model.instances()

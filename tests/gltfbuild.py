@@ -156,10 +156,16 @@ def synthetic_rig(path, vertices=50_000, joints=60, influences=4, keys=60, durat
     nodes.append({"name": "mesh", "mesh": 0, "skin": 0})
     b.doc["nodes"] = nodes
     b.doc["scenes"] = [{"nodes": [0, joints]}]
+    # a closed-ish tube around the joint tree: rings x segments, like a limb
     lo, hi = world.min(0) - 0.1, world.max(0) + 0.1
-    pos = (lo + rng.random((vertices, 3)) * (hi - lo)).astype(np.float32)
-    nrm = rng.normal(size=(vertices, 3)).astype(np.float32)
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    seg = 64
+    rings = -(-vertices // seg)
+    k = np.arange(rings * seg)[:vertices]
+    theta = 2 * np.pi * (k % seg) / seg
+    y = lo[1] + (hi[1] - lo[1]) * (k // seg) / max(1, rings - 1)
+    radius = 0.5 * max(hi[0] - lo[0], hi[2] - lo[2], 0.2)
+    pos = np.stack([radius * np.cos(theta), y, radius * np.sin(theta)], 1).astype(np.float32)
+    nrm = np.stack([np.cos(theta), 0 * theta, np.sin(theta)], 1).astype(np.float32)
     sets = -(-influences // 4)
     jidx = np.zeros((vertices, sets * 4), np.uint16)
     wts = np.zeros((vertices, sets * 4), np.float32)
@@ -170,7 +176,11 @@ def synthetic_rig(path, vertices=50_000, joints=60, influences=4, keys=60, durat
     for s in range(sets):
         attrs[f"JOINTS_{s}"] = b.accessor(jidx[:, 4 * s:4 * s + 4])
         attrs[f"WEIGHTS_{s}"] = b.accessor(wts[:, 4 * s:4 * s + 4])
-    tri = rng.integers(0, vertices, size=(min(vertices, 20000) * 3,)).astype(np.uint32)
+    r, c = np.meshgrid(np.arange(rings - 1), np.arange(seg), indexing="ij")
+    a = r * seg + c
+    b_ = r * seg + (c + 1) % seg
+    quads = np.stack([a, a + seg, b_, b_, a + seg, b_ + seg], -1).reshape(-1, 3)
+    tri = quads[(quads < vertices).all(1)].reshape(-1).astype(np.uint32)
     b.doc["meshes"] = [{"primitives": [{"attributes": attrs, "indices": b.accessor(tri)}]}]
     ibm = np.tile(np.eye(4, dtype=np.float32), (joints, 1, 1))
     ibm[:, :3, 3] = -world

@@ -13,6 +13,7 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -23,7 +24,7 @@ import moderngl
 from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..io import materials as M
-from ..model import Model
+from ..model import Model, MorphTargets
 from . import camera as C
 from .context import check_error, get_context
 from .gpu_mesh import GpuPrimitive, JointTexture, set_uniform
@@ -59,6 +60,9 @@ class RenderOptions:
     camera: str | None = None
     #: Draw a ground grid under the model (makes root motion visible).
     grid: bool = False
+    #: Deform on the CPU and upload vertices every frame instead of skinning
+    #: in the vertex shader (for comparison; slower).
+    cpu_skinning: bool = False
 
 
 class Renderer:
@@ -164,6 +168,11 @@ class Renderer:
                 if prim.vertex_count == 0:
                     continue
                 skinned = inst.skin is not None and prim.joints is not None
+                if self.opts.cpu_skinning:
+                    # world-space vertices arrive every frame: a plain rigid draw
+                    prim = dataclasses.replace(prim, joints=None, weights=None,
+                                               targets=MorphTargets(0))
+                    skinned = False
                 gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
                 prog = self.cache.get("mesh.vert", "mesh.frag", gp.defines)
                 vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
@@ -249,6 +258,8 @@ class Renderer:
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         for skin, jt in self.joint_tex.items():
             jt.update(self.skin_mats[skin][k])
+        if o.cpu_skinning:
+            self._upload_cpu_frame(k)
         inv_view = np.linalg.inv(cam.view)
         key = inv_view[:3, :3] @ np.array([0.45, -0.6, -0.65])
         fill = inv_view[:3, :3] @ np.array([-0.7, -0.1, -0.7])
@@ -292,10 +303,23 @@ class Renderer:
             img = _unpremultiply(img, o.background)
         return img
 
+    def _upload_cpu_frame(self, k: int) -> None:
+        """CPU-skinning mode: deform frame k on the CPU, upload positions and normals."""
+        ev = self.ev.frame(k)
+        done: dict[int, list] = {}
+        for inst, prim, gp, *_ in self.draws:
+            key = id(inst)
+            if key not in done:
+                done[key] = [d for d in ev.deform_cpu(inst) if d.positions.shape[1]]
+            d = done[key].pop(0)
+            gp.buffers[0][0].write(np.ascontiguousarray(d.positions[0], np.float32).tobytes())
+            if gp.has_normals and d.normals is not None:
+                gp.buffers[1][0].write(np.ascontiguousarray(d.normals[0], np.float32).tobytes())
+
     def _draw(self, k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill):
         ctx = self.ctx
         prog["u_view_proj"].write(vp)
-        node_world = self.ev.world[k, inst.node]
+        node_world = np.eye(4) if self.opts.cpu_skinning else self.ev.world[k, inst.node]
         jt = self.joint_tex.get(inst.skin) if gp.influence_sets else None
         wts = self.ev.morph_weights(inst)
         gp.bind_frame(prog, jt, None if wts is None else wts[k], node_world)

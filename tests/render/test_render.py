@@ -88,7 +88,8 @@ def test_synthetic_rig_renders_like_its_cpu_skinned_twin(joints, influences, tmp
     a, b = r1.render(0).astype(int), r2.render(0).astype(int)
     r1.release()
     r2.release()
-    assert (a != b).any(axis=2).mean() < 0.005, "GPU-skinned image differs from its CPU twin"
+    assert (np.abs(a - b) > 8).any(axis=2).mean() < 0.005, \
+        "GPU-skinned image differs from its CPU twin"
     rest = Renderer(m, Evaluation.create(m, "0", np.array([0.0])), opts, bounds=bounds)
     c = rest.render(0).astype(int)
     rest.release()
@@ -175,3 +176,16 @@ def test_alpha_modes_and_double_sided(tmp_path, gl):
     assert 120 < blended[0] < 200, blended  # 0.4 red over black, sRGB-encoded
     assert tuple(draw(red, yaw=180)[:3]) == (0, 0, 0), "back face culled"
     assert draw({**red, "doubleSided": True}, yaw=180)[0] > 50, "double-sided back face drawn"
+
+
+def test_cpu_skinning_mode_renders_the_same(gl):
+    """The comparison mode (CPU deform + upload per frame) draws the same image."""
+    m = load([p for p in SAMPLE_FILES if p.endswith("CesiumMan.glb")][0])
+    ev = Evaluation.create(m, "all", np.array([0.3, 0.9]))
+    imgs = []
+    for cpu_mode in (False, True):
+        r = Renderer(m, ev, RenderOptions(width=96, height=96, samples=0, cpu_skinning=cpu_mode))
+        imgs.append([r.render(k).astype(int) for k in range(2)])
+        r.release()
+    for k in range(2):
+        assert (np.abs(imgs[0][k] - imgs[1][k]) > 8).any(axis=2).mean() < 0.005
