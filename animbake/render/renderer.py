@@ -337,6 +337,8 @@ class Renderer:
             tex.use(2)
             set_uniform(prog, "u_texture", 2)
             set_uniform(prog, "u_texcoord", int(mat.texcoord))
+            set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
+                                           mat.sampler.wrap_t == M.MIRRORED_REPEAT))
         if mat.double_sided:
             ctx.disable(moderngl.CULL_FACE)
         else:
