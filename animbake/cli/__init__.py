@@ -58,12 +58,14 @@ def cli():
 
 
 from . import bake as _bake  # noqa: E402
+from . import curves as _curves  # noqa: E402
 from . import info as _info  # noqa: E402
 from . import render as _render  # noqa: E402
 
 cli.add_command(_info.info)
 cli.add_command(_bake.bake)
 cli.add_command(_render.render)
+cli.add_command(_curves.curves)
 
 
 def main(argv=None):

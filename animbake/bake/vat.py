@@ -1,0 +1,93 @@
+"""Vertex animation textures (VAT) for crowds and other GPU playback.
+
+Layout (``OUT.png`` + ``OUT.json``, and ``OUT_normals.png`` when normals exist)::
+
+    row f (top = frame 0) ... one row per frame
+    column v ............... one texel per vertex: every primitive drawn by the
+                             default scene, concatenated in the order listed in
+                             the JSON ("primitives": name, first, count)
+    positions .............. 16-bit RGB PNG; channel c of texel (v, f) holds
+                             (p_c - bounds_min_c) / (bounds_max_c - bounds_min_c) * 65535
+    normals ................ 16-bit RGB PNG; n_c * 0.5 + 0.5, scaled by 65535
+
+Decode a position as ``bounds_min + texel / 65535 * (bounds_max - bounds_min)``
+(sample with point filtering, texel centres). Positions are world space.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from ..fsutil import atomic_path
+
+#: Widest texture the common engines accept.
+MAX_WIDTH = 16384
+
+
+def png16(path_tmp: str, rgb: np.ndarray) -> None:
+    """Write (H, W, 3) uint16 as a 16-bit RGB PNG (Pillow cannot write 48-bit PNG)."""
+    h, w, _ = rgb.shape
+    raw = rgb.astype(">u2").reshape(h, w * 3)
+    rows = np.concatenate([np.zeros((h, 1), np.uint8), raw.view(np.uint8).reshape(h, -1)], 1)
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(
+            ">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    with open(path_tmp, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n")
+        f.write(chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)))
+        f.write(chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)))
+        f.write(chunk(b"IEND", b""))
+
+
+def write_vat(path: str, ev, positions: list, normals: list, names: list, fps: float,
+              inputs=(), warn=None) -> list[str]:
+    """Write the VAT files; ``positions``/``normals``: lists of (F, V, 3) arrays."""
+    if not path.lower().endswith(".png"):
+        raise AnimbakeError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
+    if not positions:
+        raise AnimbakeError(f"--vat {path}: the default scene draws no mesh")
+    p = np.concatenate(positions, 1).astype(np.float64)
+    f, v = p.shape[:2]
+    if v > MAX_WIDTH and warn:
+        warn(f"--vat: {v} vertices make a texture {v} texels wide; many engines stop at "
+             f"{MAX_WIDTH}")
+    lo, hi = p.reshape(-1, 3).min(0), p.reshape(-1, 3).max(0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    q = np.round((p - lo) / span * 65535).clip(0, 65535).astype(np.uint16)
+    stem = os.path.splitext(path)[0]
+    files = [path, stem + ".json"]
+    have_normals = all(n is not None for n in normals) and normals
+    meta = {
+        "format": "animbake-vat-1", "frames": int(f), "vertices": int(v), "fps": fps,
+        "times": [float(t) for t in ev.times],
+        "bounds_min": [float(x) for x in lo], "bounds_max": [float(x) for x in hi],
+        "positions": os.path.basename(path),
+        "normals": os.path.basename(stem + "_normals.png") if have_normals else None,
+        "layout": "row = frame (top row = frame 0), column = vertex; "
+                  "value = bounds_min + texel/65535 * (bounds_max - bounds_min)",
+        "primitives": [], "space": "world",
+    }
+    first = 0
+    for name, arr in zip(names, positions):
+        meta["primitives"].append({"name": name, "first": first, "count": int(arr.shape[1])})
+        first += int(arr.shape[1])
+    with atomic_path(path, inputs) as tp:
+        png16(tp, q)
+        if have_normals:
+            n = np.concatenate(normals, 1).astype(np.float64)
+            nq = np.round((n * 0.5 + 0.5) * 65535).clip(0, 65535).astype(np.uint16)
+            with atomic_path(stem + "_normals.png", inputs) as tn:
+                png16(tn, nq)
+            files.append(stem + "_normals.png")
+        with atomic_path(stem + ".json", inputs) as tj:
+            with open(tj, "w") as fh:
+                json.dump(meta, fh, indent=1)
+    return files

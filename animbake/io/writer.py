@@ -1,0 +1,340 @@
+"""Write a model back to glTF with some animations replaced.
+
+Everything that is not a replaced animation stays as it was: meshes,
+materials, textures, images, cameras, skins, nodes (and their order),
+scenes, names, extras and extensions. Accessors and bufferViews that only
+the replaced animations used are dropped, the rest renumbered, and all
+binary data packed into one buffer (the GLB BIN chunk, or ``<stem>.bin``
+beside a ``.gltf``). External images are embedded in a GLB; for a
+``.gltf`` written to another folder their URIs are rewritten to still
+reach the original files.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import mimetypes
+import os
+import struct
+import urllib.parse
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from ..fsutil import atomic_path, check_output_path
+from ..model import Clip, Model
+from ..skin.cpu import normalize_weights
+from . import container
+from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader
+
+CTYPE = {np.dtype("<i1"): 5120, np.dtype("<u1"): 5121, np.dtype("<i2"): 5122,
+         np.dtype("<u2"): 5123, np.dtype("<u4"): 5125, np.dtype("<f4"): 5126}
+ARRAY_BUFFER = 34962  # bufferView.target of vertex attributes (3.6.1)
+TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+
+
+@dataclass
+class WriteReport:
+    bytes_before: int = 0
+    bytes_after: int = 0
+    weights_renormalized: int = 0
+    files: list = field(default_factory=list)
+
+
+class _Packer:
+    """Collects bufferViews into one new buffer."""
+
+    def __init__(self):
+        self.data = bytearray()
+        self.views: list[dict] = []
+
+    def add(self, raw: bytes, template: dict | None = None) -> int:
+        while len(self.data) % 4:
+            self.data.append(0)
+        v = {k: val for k, val in (template or {}).items() if k not in ("buffer", "byteOffset",
+                                                                         "byteLength")}
+        v = {"buffer": 0, "byteOffset": len(self.data), "byteLength": len(raw), **v}
+        self.data += raw
+        self.views.append(v)
+        return len(self.views) - 1
+
+
+def _accessor_refs(doc: dict):
+    """Yield (container, key) for every accessor reference the writer knows."""
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            attrs = p.get("attributes", {})
+            for k in list(attrs):
+                yield attrs, k
+            if "indices" in p:
+                yield p, "indices"
+            for t in p.get("targets", []):
+                for k in list(t):
+                    yield t, k
+    for s in doc.get("skins", []):
+        if "inverseBindMatrices" in s:
+            yield s, "inverseBindMatrices"
+    for a in doc.get("animations", []):
+        for s in a.get("samplers", []):
+            yield s, "input"
+            yield s, "output"
+    for n in doc.get("nodes", []):
+        inst = n.get("extensions", {}).get("EXT_mesh_gpu_instancing")
+        if isinstance(inst, dict):
+            attrs = inst.get("attributes", {})
+            for k in list(attrs):
+                yield attrs, k
+
+
+def _view_refs(doc: dict):
+    for a in doc.get("accessors", []):
+        if "bufferView" in a:
+            yield a, "bufferView"
+        sp = a.get("sparse")
+        if sp:
+            yield sp["indices"], "bufferView"
+            yield sp["values"], "bufferView"
+    for im in doc.get("images", []):
+        if "bufferView" in im:
+            yield im, "bufferView"
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            d = p.get("extensions", {}).get("KHR_draco_mesh_compression")
+            if isinstance(d, dict) and "bufferView" in d:
+                yield d, "bufferView"
+
+
+def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
+                renormalize_weights: bool = True) -> WriteReport:
+    """Write ``model`` to ``path`` (.glb or .gltf) with animations replaced.
+
+    Parameters
+    ----------
+    clips : dict animation index -> Clip
+        The new content of those animations; their names, extras and
+        extensions are kept, and channels the reader skipped (e.g.
+        KHR_animation_pointer) are carried over untouched.
+    renormalize_weights : bool
+        Rewrite WEIGHTS_n so every vertex's weights sum to 1 (glTF 3.7.3.3).
+    """
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".glb", ".gltf"):
+        raise AnimbakeError(f"-o {path}: the output must be .glb or .gltf")
+    check_output_path(path, inputs)
+    src = model.gltf
+    doc = copy.deepcopy(src)
+    reader = AccessorReader(src, model.buffers)
+    rep = WriteReport(bytes_before=_input_size(model))
+    new_accessors: list[tuple[dict, bytes]] = []  # appended after the kept ones
+
+    def add_accessor(arr: np.ndarray, atype: str | None = None, minmax: bool = False,
+                     normalized: bool = False, target: int | None = None) -> int:
+        a = np.ascontiguousarray(arr)
+        a2 = a.reshape(len(a), -1)
+        acc = {"componentType": CTYPE[a2.dtype.newbyteorder("<")], "count": int(len(a2)),
+               "type": atype or TYPES[a2.shape[1]]}
+        if normalized:
+            acc["normalized"] = True
+        if minmax:
+            acc["min"] = [float(x) for x in a2.min(0)]
+            acc["max"] = [float(x) for x in a2.max(0)]
+        new_accessors.append((acc, a2.astype(a2.dtype.newbyteorder("<")).tobytes(), target))
+        return len(src.get("accessors", [])) + len(new_accessors) - 1
+
+    # 1. skin weights renormalised on write
+    if renormalize_weights:
+        done: dict[tuple, list[int]] = {}
+        for m in doc.get("meshes", []):
+            for p in m.get("primitives", []):
+                attrs = p.get("attributes", {})
+                sets = []
+                k = 0
+                while f"WEIGHTS_{k}" in attrs and f"JOINTS_{k}" in attrs:
+                    sets.append(k)
+                    k += 1
+                if not sets:
+                    continue
+                key = tuple(attrs[f"WEIGHTS_{s}"] for s in sets) + \
+                    tuple(attrs[f"JOINTS_{s}"] for s in sets)
+                if key not in done:
+                    done[key] = _renormalized(reader, attrs, sets, add_accessor, rep)
+                for s, acc in zip(sets, done[key]):
+                    if acc is not None:
+                        attrs[f"WEIGHTS_{s}"] = acc
+
+    # 2. animations: replaced ones get new samplers; skipped channels carried over
+    for ai, clip in clips.items():
+        an = doc["animations"][ai]
+        old_samplers = an.get("samplers", [])
+        samplers, channels = [], []
+        for ch in clip.channels:
+            t = ch.times.astype(np.float32)
+            inp = add_accessor(t, "SCALAR", minmax=True)
+            v = ch.values.astype(np.float32)
+            out = add_accessor(v.reshape(-1) if ch.path == "weights" else v,
+                               "SCALAR" if ch.path == "weights" else None)
+            samplers.append({"input": inp, "output": out, "interpolation": ch.interpolation})
+            channels.append({"sampler": len(samplers) - 1,
+                             "target": {"node": int(ch.node), "path": ch.path}})
+        for oc in an.get("channels", []):
+            tgt = oc.get("target", {})
+            if tgt.get("path") in ("translation", "rotation", "scale", "weights") and \
+                    "node" in tgt:
+                continue  # evaluated by animbake: replaced above
+            samplers.append(copy.deepcopy(old_samplers[oc["sampler"]]))
+            c = copy.deepcopy(oc)
+            c["sampler"] = len(samplers) - 1
+            channels.append(c)
+        an["samplers"], an["channels"] = samplers, channels
+
+    # 3. compaction: keep the accessors still referenced, renumber them
+    n_old = len(src.get("accessors", []))
+    all_acc = [copy.deepcopy(a) for a in src.get("accessors", [])] + \
+        [a for a, _, _ in new_accessors]
+    used = sorted({c[k] for c, k in _accessor_refs(doc)})
+    remap = {old: new for new, old in enumerate(used)}
+    for c, k in _accessor_refs(doc):
+        c[k] = remap[c[k]]
+    packer = _Packer()
+    view_map: dict[int, int] = {}
+    src_views = src.get("bufferViews", [])
+
+    def keep_view(v: int) -> int:
+        if v not in view_map:
+            data, _ = reader._view(v, f"bufferViews[{v}]")
+            view_map[v] = packer.add(bytes(data), src_views[v])
+        return view_map[v]
+
+    accessors = []
+    for old in used:
+        a = all_acc[old]
+        if old >= n_old:  # new data
+            a = dict(a)
+            _, raw, target = new_accessors[old - n_old]
+            a["bufferView"] = packer.add(raw, {"target": target} if target else None)
+        else:
+            if "bufferView" in a:
+                a["bufferView"] = keep_view(a["bufferView"])
+            sp = a.get("sparse")
+            if sp:
+                sp["indices"]["bufferView"] = keep_view(sp["indices"]["bufferView"])
+                sp["values"]["bufferView"] = keep_view(sp["values"]["bufferView"])
+        accessors.append(a)
+    doc["accessors"] = accessors
+    if not accessors:
+        doc.pop("accessors", None)
+
+    # 4. images: bufferView images kept; external files embedded (GLB) or re-pointed
+    out_dir = os.path.dirname(os.path.abspath(path))
+    for ii, im in enumerate(doc.get("images", [])):
+        if "bufferView" in im:
+            im["bufferView"] = keep_view(im["bufferView"])
+        elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
+            where = f"images[{ii}]"
+            target = container.resolve_uri(im["uri"], model.base_dir, where)
+            if ext == ".glb":
+                data = container.read_file(target)
+                im.pop("uri")
+                im["bufferView"] = packer.add(data)
+                im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
+            elif os.path.abspath(model.base_dir) != out_dir:
+                rel = os.path.relpath(target, out_dir).replace(os.sep, "/")
+                im["uri"] = urllib.parse.quote(rel)
+    for c, k in _view_refs({"meshes": doc.get("meshes", [])}):
+        c[k] = keep_view(c[k])
+    doc["bufferViews"] = packer.views
+    if not packer.views:
+        doc.pop("bufferViews", None)
+
+    # 5. one buffer
+    while len(packer.data) % 4:
+        packer.data.append(0)
+    if packer.data:
+        buf = {"byteLength": len(packer.data)}
+        old_buf = (src.get("buffers") or [{}])[0]
+        for k in ("name", "extras", "extensions"):
+            if k in old_buf:
+                buf[k] = copy.deepcopy(old_buf[k])
+        if ext == ".gltf":
+            buf["uri"] = urllib.parse.quote(os.path.splitext(os.path.basename(path))[0] + ".bin")
+        doc["buffers"] = [buf]
+    else:
+        doc.pop("buffers", None)
+
+    js = json.dumps(doc, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    if ext == ".glb":
+        js += b" " * ((-len(js)) % 4)
+        body = struct.pack("<II", len(js), container.CHUNK_JSON) + js
+        if packer.data:
+            body += struct.pack("<II", len(packer.data), container.CHUNK_BIN) + bytes(packer.data)
+        blob = struct.pack("<III", container.GLB_MAGIC, 2, 12 + len(body)) + body
+        with atomic_path(path, inputs) as tmp:
+            with open(tmp, "wb") as f:
+                f.write(blob)
+        rep.files = [path]
+        rep.bytes_after = len(blob)
+    else:
+        binpath = os.path.join(out_dir, os.path.splitext(os.path.basename(path))[0] + ".bin")
+        # both files complete under temporary names before either is renamed
+        with atomic_path(binpath, inputs) as tb, atomic_path(path, inputs) as tg:
+            with open(tb, "wb") as f:
+                f.write(bytes(packer.data))
+            with open(tg, "wb") as f:
+                f.write(json.dumps(doc, indent=1, ensure_ascii=False).encode("utf-8"))
+        rep.files = [path, binpath] if packer.data else [path]
+        rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath) if packer.data else 0)
+    return rep
+
+
+def _renormalized(reader: AccessorReader, attrs: dict, sets: list[int], add_accessor,
+                  rep: WriteReport) -> list:
+    """New WEIGHTS accessors for a primitive whose weights do not sum to 1 (else Nones)."""
+    raw = [reader.raw(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}") for s in sets]
+    heads = [reader.info(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}") for s in sets]
+    floats = np.concatenate([reader.floats(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}")
+                             for s in sets], 1)
+    joints = np.concatenate([reader.raw(attrs[f"JOINTS_{s}"], f"JOINTS_{s}") for s in sets], 1)
+    w, wr = normalize_weights(joints.astype(np.uint32), floats)
+    ctypes = {h["componentType"] for h in heads}
+    if len(ctypes) == 1 and 5126 not in ctypes:
+        # normalised integers: exact sums need integer rounding (largest remainder)
+        ct = ctypes.pop()
+        d = int(NORMALIZE_DIVISOR[ct])
+        off = np.concatenate(raw, 1).astype(np.int64).sum(1) != d
+        if not off.any():
+            return [None] * len(sets)
+        q = _round_to_sum(w.astype(np.float64) * d, d)
+        rep.weights_renormalized += int(off.sum())
+        dt = COMPONENT_DTYPE[ct]
+        return [add_accessor(q[:, 4 * i:4 * i + 4].astype(dt), "VEC4", normalized=True,
+                             target=ARRAY_BUFFER) for i in range(len(sets))]
+    if wr.renormalized == 0 and wr.zero == 0:
+        # float weights within tolerance: keep unless float32 sums are off
+        s = floats.astype(np.float64).sum(1)
+        if np.all(np.abs(s - 1) <= 2e-7 * np.maximum(1, (floats > 0).sum(1))):
+            return [None] * len(sets)
+        w = (floats / s[:, None]).astype(np.float32)
+    rep.weights_renormalized += wr.renormalized + wr.zero
+    return [add_accessor(np.ascontiguousarray(w[:, 4 * i:4 * i + 4], np.float32), "VEC4",
+                         target=ARRAY_BUFFER) for i in range(len(sets))]
+
+
+def _round_to_sum(x: np.ndarray, total: int) -> np.ndarray:
+    """Round rows of non-negative x to integers summing to ``total`` (largest remainder)."""
+    fl = np.floor(x).astype(np.int64)
+    short = total - fl.sum(1)
+    order = np.argsort(-(x - fl), axis=1, kind="stable")
+    ranks = np.argsort(order, axis=1)
+    fl += (ranks < short[:, None]).astype(np.int64)
+    return fl
+
+
+def _input_size(model: Model) -> int:
+    size = os.path.getsize(model.path)
+    for b in model.gltf.get("buffers", []):
+        uri = b.get("uri")
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            size += os.path.getsize(container.resolve_uri(uri, model.base_dir, "buffer"))
+    return size
