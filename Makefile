@@ -5,9 +5,18 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps demo test bench clean
+.PHONY: setup system-deps validator demo test bench clean
 
-setup: $(STAMP)
+setup: $(STAMP) validator
+
+# The Khronos glTF-Validator (npm, pinned in tools/validator/package-lock.json),
+# installed when Node.js is present; the test that uses it says so when it is not.
+validator:
+	@if command -v npm >/dev/null 2>&1; then \
+	  [ -d tools/validator/node_modules/gltf-validator ] || \
+	  npm ci --prefix tools/validator --no-audit --no-fund --silent || \
+	  echo "warning: could not install gltf-validator; its test will be skipped"; \
+	else echo "note: Node.js not found; the glTF-Validator test will be skipped"; fi
 
 # Mesa's EGL + llvmpipe give headless OpenGL on machines without a GPU.
 system-deps:

@@ -39,3 +39,7 @@ SKIN_BLOCK_BYTES = 32 << 20
 #: GPU and CPU vertices must agree within this fraction of the bounding-box
 #: diagonal (issue 3).
 GPU_CPU_REL_TOL = 1e-5
+
+#: Relative difference below which baked values count as equal: glTF stores
+#: 32-bit floats, so smaller differences do not survive writing anyway.
+BAKE_EQUAL_EPS = 2e-7

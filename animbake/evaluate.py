@@ -41,7 +41,10 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
     if end < start:
         raise AnimbakeError(f"--end {end:g} is before --start {start:g}")
     span = (end - start) * fps
-    n = math.ceil(span - defaults.FRAME_COUNT_EPS) if span > 0 else 0
+    # key times are float32 in glTF: an end time one float32 step past a frame
+    # is that frame, not one more
+    eps = defaults.FRAME_COUNT_EPS + span * 2.0 ** -22
+    n = math.ceil(span - eps) if span > 0 else 0
     if n + 1 > defaults.MAX_FRAMES:
         raise AnimbakeError(f"{n + 1} frames requested; the limit is {defaults.MAX_FRAMES}")
     t = start + np.arange(n + 1, dtype=np.float64) / fps

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import defaults
 from ..anim.interp import evaluate, slerp_pairs
 from ..anim.sample import pose_clip
 from ..evaluate import Evaluation
@@ -181,11 +182,13 @@ def _morph_points(model: Model, ev: Evaluation) -> np.ndarray:
 
 
 def measure_points(model: Model, clip: Clip, times: np.ndarray, metric: str,
-                   lengths: np.ndarray) -> np.ndarray:
+                   lengths: np.ndarray, ev: Evaluation | None = None) -> np.ndarray:
     """Points whose distance between two clips is the error. (F, P, 3) float64."""
-    pose = pose_clip(model, clip, times)
-    world = world_matrices(model.rig, local_matrices(model.rig, pose))
-    ev = Evaluation(model, clip, pose.times, pose, world)
+    if ev is None:
+        pose = pose_clip(model, clip, times)
+        world = world_matrices(model.rig, local_matrices(model.rig, pose))
+        ev = Evaluation(model, clip, pose.times, pose, world)
+    world = ev.world
     if metric == "vertices":
         parts = [d.positions.astype(np.float64) for inst in ev.instances
                  for d in ev.deform_cpu(inst, normals=False)]
@@ -221,10 +224,11 @@ def reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
     The error is measured against ``source`` at the grid times.
     """
     lengths = _bone_lengths(model)
-    ref = measure_points(model, source, grid, opts.metric, lengths)
-    before = _count(resampled)
     pose = pose_clip(model, source, grid)
     ref_world = world_matrices(model.rig, local_matrices(model.rig, pose))
+    ref = measure_points(model, source, grid, opts.metric, lengths,
+                         Evaluation(model, source, pose.times, pose, ref_world))
+    before = _count(resampled)
     jpts = ref if opts.metric == "joints" else probe_points(model, ref_world, lengths)
     reach = _reach(model, ref_world, jpts, lengths)
     parent_scale = np.ones(model.rig.count)
@@ -282,6 +286,8 @@ def _reduce_tracks(model, clip: Clip, tol: float, reach, parent_scale, morph_gai
         if ch.interpolation == "CUBICSPLINE":  # not produced by resampling; keep as is
             out.append(ch)
             continue
+        # float32 round-off is no change: it does not survive writing
+        t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, float(np.abs(v).max())))
         # constant track: one key; equal to the rest pose: dropped
         dev = _distance(ch.path, v, v[0])
         if dev.max() <= t:
@@ -290,7 +296,9 @@ def _reduce_tracks(model, clip: Clip, tol: float, reach, parent_scale, morph_gai
                 continue
             out.append(Channel(n, ch.path, ch.interpolation, ch.times[:1], v[:1], ch.sampler))
             continue
-        if ch.interpolation == "STEP":
+        if tol == 0.0:  # tolerance 0 keeps every frame (only constant tracks shrink)
+            idx = np.arange(ch.times.size)
+        elif ch.interpolation == "STEP":
             idx = _simplify_step(v, ch.path, t)
         else:
             idx = simplify(ch.times, v, ch.path, t)

@@ -54,8 +54,14 @@ def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
 
 
 def clip_grid(clip: Clip, fps: float) -> np.ndarray:
-    """(F,) float64 grid from the clip's start to its end."""
-    return frame_times(clip.start, clip.end, fps)
+    """(F,) float64 grid from the clip's start to its end.
+
+    The times are rounded to float32 first: glTF stores key times as 32-bit
+    floats, and values are sampled at exactly the times the file will hold.
+    """
+    g = frame_times(clip.start, clip.end, fps).astype(np.float32).astype(np.float64)
+    keep = np.concatenate([np.diff(g) > 0, [True]])  # frames that collapsed in float32
+    return g[keep]
 
 
 def resample_clip(clip: Clip, opts: ResampleOptions) -> tuple[Clip, np.ndarray]:

@@ -5,9 +5,9 @@ materials, textures, images, cameras, skins, nodes (and their order),
 scenes, names, extras and extensions. Accessors and bufferViews that only
 the replaced animations used are dropped, the rest renumbered, and all
 binary data packed into one buffer (the GLB BIN chunk, or ``<stem>.bin``
-beside a ``.gltf``). External images are embedded in a GLB; for a
-``.gltf`` written to another folder their URIs are rewritten to still
-reach the original files.
+beside a ``.gltf``). External images are embedded in a GLB, and in a
+``.gltf`` written to another folder (which could not reach back out of its
+own folder); a ``.gltf`` beside its source keeps the URIs as they were.
 """
 
 from __future__ import annotations
@@ -234,14 +234,13 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
             where = f"images[{ii}]"
             target = container.resolve_uri(im["uri"], model.base_dir, where)
-            if ext == ".glb":
+            if ext == ".glb" or os.path.abspath(model.base_dir) != out_dir:
+                # GLB, or a .gltf in another folder (which may not reach back
+                # out of its own folder): embed the image in the buffer
                 data = container.read_file(target)
                 im.pop("uri")
                 im["bufferView"] = packer.add(data)
                 im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
-            elif os.path.abspath(model.base_dir) != out_dir:
-                rel = os.path.relpath(target, out_dir).replace(os.sep, "/")
-                im["uri"] = urllib.parse.quote(rel)
     for c, k in _view_refs({"meshes": doc.get("meshes", [])}):
         c[k] = keep_view(c[k])
     doc["bufferViews"] = packer.views

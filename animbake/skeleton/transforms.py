@@ -23,22 +23,20 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     (..., 3, 3) float64
     """
     q = np.asarray(q, np.float64)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    q = q / np.where(n > 0, n, 1.0)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
+    n2 = np.einsum("...i,...i->...", q, q)
+    s = 2.0 / np.where(n2 > 0, n2, 1.0)  # normalising folded into the factor 2
+    x, y, z, w = (q[..., i] for i in range(4))
+    xs, ys, zs = x * s, y * s, z * s
     m = np.empty(q.shape[:-1] + (3, 3))
-    m[..., 0, 0] = 1 - 2 * (yy + zz)
-    m[..., 0, 1] = 2 * (xy - wz)
-    m[..., 0, 2] = 2 * (xz + wy)
-    m[..., 1, 0] = 2 * (xy + wz)
-    m[..., 1, 1] = 1 - 2 * (xx + zz)
-    m[..., 1, 2] = 2 * (yz - wx)
-    m[..., 2, 0] = 2 * (xz - wy)
-    m[..., 2, 1] = 2 * (yz + wx)
-    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    m[..., 0, 0] = 1 - (y * ys + z * zs)
+    m[..., 0, 1] = x * ys - w * zs
+    m[..., 0, 2] = x * zs + w * ys
+    m[..., 1, 0] = x * ys + w * zs
+    m[..., 1, 1] = 1 - (x * xs + z * zs)
+    m[..., 1, 2] = y * zs - w * xs
+    m[..., 2, 0] = x * zs - w * ys
+    m[..., 2, 1] = y * zs + w * xs
+    m[..., 2, 2] = 1 - (x * xs + y * ys)
     return m
 
 
@@ -55,10 +53,9 @@ def compose_trs(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
     -------
     (..., 4, 4) float64
     """
-    t = np.asarray(t, np.float64)
     rot = quat_to_matrix(r)
     m = np.zeros(rot.shape[:-2] + (4, 4))
-    m[..., :3, :3] = rot * np.asarray(s, np.float64)[..., None, :]
+    np.multiply(rot, np.asarray(s, np.float64)[..., None, :], out=m[..., :3, :3])
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     return m
