@@ -196,3 +196,11 @@ def synthetic_rig(path, vertices=50_000, joints=60, influences=4, keys=60, durat
         chans.append((k, "rotation", t, q, "LINEAR"))
     b.animation(chans, name="synthetic")
     return b.save(path)
+
+
+def quad_mesh(b: Builder) -> int:
+    """A 2x2 quad in the z = 0 plane facing +z (two triangles); returns the mesh index."""
+    m = triangle_mesh(b, [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    b.doc["meshes"][m]["primitives"][0]["indices"] = b.accessor(
+        np.array([0, 1, 2, 0, 2, 3], np.uint16))
+    return m

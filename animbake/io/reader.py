@@ -105,10 +105,7 @@ class _Builder:
         skins = self._skins(rig.count)
         scenes = S.objects(doc, "scenes", "gltf")
         for si, sc in enumerate(scenes):
-            for k, n in enumerate(S.array(sc, "nodes", f"scenes[{si}]")):
-                if not (isinstance(n, int) and not isinstance(n, bool) and 0 <= n < rig.count):
-                    raise AnimbakeError(f"scenes[{si}].nodes[{k}] = {n!r} is out of range "
-                                        f"({rig.count} nodes)")
+            for k, n in enumerate(S.indices(sc, "nodes", rig.count, f"scenes[{si}]", "nodes")):
                 if rig.parents[n] >= 0:
                     raise AnimbakeError(f"scenes[{si}].nodes[{k}]: node {n} is not a root "
                                         f"(its parent is node {rig.parents[n]})")
@@ -197,10 +194,8 @@ class _Builder:
         for i, nd in enumerate(nodes):
             w = f"nodes[{i}]"
             names.append(S.string(nd, "name", w, default=""))
-            kids = S.array(nd, "children", w)
-            for k, c in enumerate(kids):
-                if not (isinstance(c, int) and not isinstance(c, bool) and 0 <= c < n):
-                    raise AnimbakeError(f"{w}.children[{k}] = {c!r} is out of range ({n} nodes)")
+            kids = S.indices(nd, "children", n, w, "nodes")
+            for c in kids:
                 if c == i:
                     raise AnimbakeError(f"{w} lists itself as a child (node cycle)")
                 if parents[c] >= 0:
@@ -392,13 +387,9 @@ class _Builder:
         out = []
         for si, sk in enumerate(S.objects(self.doc, "skins", "gltf")):
             w = f"skins[{si}]"
-            joints = S.array(sk, "joints", w)
+            joints = S.indices(sk, "joints", nnodes, w, "nodes")
             if not joints:
                 raise AnimbakeError(f"{w}.joints must not be empty")
-            for k, j in enumerate(joints):
-                if not (isinstance(j, int) and not isinstance(j, bool) and 0 <= j < nnodes):
-                    raise AnimbakeError(f"{w}.joints[{k}] = {j!r} is out of range "
-                                        f"({nnodes} nodes)")
             if len(set(joints)) != len(joints):
                 raise AnimbakeError(f"{w}.joints lists a node twice")
             nj = len(joints)

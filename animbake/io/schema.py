@@ -111,3 +111,12 @@ def strings(d: dict, key: str, where: str) -> list[str]:
     if not all(isinstance(x, str) for x in v):
         raise AnimbakeError(f"{where}.{key} must be an array of strings")
     return v
+
+
+def indices(d: dict, key: str, n: int, where: str, what: str) -> list[int]:
+    """``d[key]`` as a list of indices into an array of length ``n``."""
+    v = array(d, key, where)
+    for k, x in enumerate(v):
+        if not (_is_int(x) and 0 <= x < n):
+            raise AnimbakeError(f"{where}.{key}[{k}] = {x!r:.40} is out of range ({n} {what})")
+    return v

@@ -105,12 +105,9 @@ def test_turntable_orbits(gl):
 def _camera_model(tmp_path, animated):
     #   0 camera node at (0, 0, 5) looking down -Z (its default), translation animated in x
     #   1 cube mesh at the origin
-    from gltfbuild import triangle_mesh
+    from gltfbuild import quad_mesh
     b = Builder()
-    q = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
-    triangle_mesh(b, q)
-    b.doc["meshes"][0]["primitives"][0]["indices"] = b.accessor(np.array([0, 1, 2, 0, 2, 3],
-                                                                         np.uint16))
+    quad_mesh(b)
     b.doc["cameras"] = [{"name": "cam", "type": "perspective",
                          "perspective": {"yfov": math.radians(60), "znear": 0.1}}]
     b.doc["nodes"] = [{"camera": 0, "translation": [0, 0, 5]}, {"mesh": 0}]
@@ -148,12 +145,9 @@ def test_camera_errors(tmp_path, gl, run_cli):
 
 def test_alpha_modes_and_double_sided(tmp_path, gl):
     """MASK discards below the cutoff, BLEND mixes, single-sided back faces are culled."""
-    from gltfbuild import triangle_mesh
+    from gltfbuild import quad_mesh
     b = Builder()
-    quad = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
-    triangle_mesh(b, quad)
-    b.doc["meshes"][0]["primitives"][0]["indices"] = b.accessor(np.array([0, 1, 2, 0, 2, 3],
-                                                                         np.uint16))
+    quad_mesh(b)
     b.doc["meshes"][0]["primitives"][0]["material"] = 0
     b.doc["nodes"] = [{"mesh": 0}]
     b.doc["scenes"] = [{"nodes": [0]}]
