@@ -120,6 +120,9 @@ def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
         if case % 10 == 5:
             out = tmp_path / "r.png"
             cmd = ["render", str(target), "--time", "0.3", "--size", "24x24", "-o", str(out)]
+        elif case % 10 == 7:
+            out = tmp_path / "b.glb"
+            cmd = ["bake", str(target), "--fps", "6", "-o", str(out), "--tolerance", "1%"]
         elif case % 2:
             cmd = ["bake", str(target), "--fps", "4", "--vertices", str(out), "-a", "all"]
         else:

@@ -74,7 +74,12 @@ def parse_tolerance(spec: str, model: Model) -> tuple[float, str]:
     if not math.isfinite(v) or v < 0:
         raise AnimbakeError(f"--tolerance {spec!r}: must be zero or positive")
     if pct:
-        return v / 100.0 * model_diagonal(model), s
+        with np.errstate(all="ignore"):
+            t = v / 100.0 * model_diagonal(model)
+        if not math.isfinite(t):
+            raise AnimbakeError(f"--tolerance {spec}: the model's extent overflows; give "
+                                "the tolerance in model units")
+        return t, s
     return v, s
 
 
@@ -112,6 +117,7 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     errs = []
     for clip in clips:
         res, grid = resample_clip(clip, ResampleOptions(opts.fps, opts.step_as_linear))
+        Evaluation.create(model, str(clip.index), grid)  # a clean error if values overflow
         red = reduce_clip(model, clip, res, grid, ReduceOptions(tol, opts.error_metric))
         replaced[clip.index] = red.clip
         src_keys = {p: int(sum(c.times.size for c in clip.channels if c.path == p))

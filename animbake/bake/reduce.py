@@ -32,6 +32,7 @@ import numpy as np
 from .. import defaults
 from ..anim.interp import evaluate, slerp_pairs
 from ..anim.sample import pose_clip
+from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..model import Channel, Clip, Model
 from ..skeleton.world import local_matrices, world_matrices
@@ -222,7 +223,23 @@ def reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
     """Reduce ``resampled`` (a clip of :func:`resample_clip`) under ``opts.tolerance``.
 
     The error is measured against ``source`` at the grid times.
+
+    Raises
+    ------
+    AnimbakeError
+        When the model's values are so large that the error cannot be
+        measured in floating point.
     """
+    with np.errstate(all="ignore"):  # extreme values are caught by the check below
+        res = _reduce_clip(model, source, resampled, grid, opts)
+    if not np.isfinite(res.errors).all():
+        raise AnimbakeError(f"animation {source.index}: values too large to measure the "
+                            "reduction error in floating point")
+    return res
+
+
+def _reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
+                 opts: ReduceOptions) -> ReduceResult:
     lengths = _bone_lengths(model)
     pose = pose_clip(model, source, grid)
     ref_world = world_matrices(model.rig, local_matrices(model.rig, pose))
