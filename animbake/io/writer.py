@@ -122,6 +122,8 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".glb", ".gltf"):
         raise AnimbakeError(f"-o {path}: the output must be .glb or .gltf")
+    # never write over anything the source reads (its .bin, its images)
+    inputs = tuple(inputs) + source_files(model)
     check_output_path(path, inputs)
     src = model.gltf
     doc = copy.deepcopy(src)
@@ -328,6 +330,17 @@ def _round_to_sum(x: np.ndarray, total: int) -> np.ndarray:
     ranks = np.argsort(order, axis=1)
     fl += (ranks < short[:, None]).astype(np.int64)
     return fl
+
+
+def source_files(model: Model) -> tuple[str, ...]:
+    """The files a model was read from: the glTF, external buffers and images."""
+    out = [model.path]
+    for key in ("buffers", "images"):
+        for i, item in enumerate(model.gltf.get(key, [])):
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                out.append(container.resolve_uri(uri, model.base_dir, f"{key}[{i}]"))
+    return tuple(out)
 
 
 def _input_size(model: Model) -> int:

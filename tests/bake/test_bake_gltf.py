@@ -354,3 +354,24 @@ def test_grid_is_strictly_increasing_in_float32(path, fps):
 def test_frame_times_float32_end():
     assert frame_times(0, float(np.float32(6.3333333)), 30).size == 191
     assert frame_times(0, 1.0, 30).size == 31
+
+
+def test_never_overwrites_the_sources_bin(tmp_path, run_cli):
+    import shutil
+    src = SAMPLES / "blender-io/01_cs_rotate"
+    for f in src.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    before = (tmp_path / "01_cs_rotate.bin").read_bytes()
+    # -o 01_cs_rotate.glb is fine; -o <stem>.gltf whose .bin is the source's own is not
+    code, o, err = run_cli("bake", tmp_path / "01_cs_rotate.gltf", "-o",
+                           tmp_path / "sub" / ".." / "01_cs_rotate.gltf")
+    assert_clean_error(code, o, err, "overwrite")
+    import json as _j
+    d = _j.loads((tmp_path / "01_cs_rotate.gltf").read_text())
+    d["buffers"][0]["uri"] = "shared.bin"
+    (tmp_path / "shared.bin").write_bytes(before)
+    (tmp_path / "a.gltf").write_text(_j.dumps(d))
+    code, o, err = run_cli("bake", tmp_path / "a.gltf", "-o", tmp_path / "shared.gltf")
+    assert_clean_error(code, o, err, "overwrite")
+    assert (tmp_path / "shared.bin").read_bytes() == before
+    assert not (tmp_path / "shared.gltf").exists()

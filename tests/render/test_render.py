@@ -183,3 +183,33 @@ def test_cpu_skinning_mode_renders_the_same(gl):
         r.release()
     for k in range(2):
         assert (np.abs(imgs[0][k] - imgs[1][k]) > 8).any(axis=2).mean() < 0.005
+
+
+def test_odd_root_transform_comes_out_upright_and_whole(tmp_path, gl):
+    """A Z-up export: root rotated -90 deg about X, scaled 100, moved far away.
+
+        0 root (rotation -90 deg about x, scale 100, translation (5000, -300, 20))
+        └── 1 tall box mesh, 1 wide and 3 high along local +Z (= world +Y)
+    """
+    from gltfbuild import triangle_mesh
+    b = Builder()
+    box = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (0, 3)],
+                   np.float32)
+    tris = np.array([0, 1, 3, 0, 3, 2, 4, 6, 7, 4, 7, 5, 0, 4, 5, 0, 5, 1,
+                     2, 3, 7, 2, 7, 6, 0, 2, 6, 0, 6, 4, 1, 5, 7, 1, 7, 3], np.uint16)
+    triangle_mesh(b, box)
+    b.doc["meshes"][0]["primitives"][0]["indices"] = b.accessor(tris)
+    b.doc["meshes"][0]["primitives"][0]["material"] = 0
+    b.doc["materials"] = [{"doubleSided": True}]
+    s = math.sin(-math.pi / 4)
+    b.doc["nodes"] = [{"children": [1], "rotation": [s, 0, 0, math.cos(-math.pi / 4)],
+                       "scale": [100, 100, 100], "translation": [5000, -300, 20]},
+                      {"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    m = load(b.save(tmp_path / "zup.gltf"))
+    img = _render_all(m, "0", np.array([0.0]), pitch=0.0)[0]
+    a = img[..., 3] > 0
+    assert a.any() and not np.concatenate([a[0], a[-1], a[:, 0], a[:, -1]]).any(), "whole"
+    rows, cols = np.flatnonzero(a.any(1)), np.flatnonzero(a.any(0))
+    height, width = rows[-1] - rows[0], cols[-1] - cols[0]
+    assert height > 2 * width, f"upright: {height} px tall, {width} px wide"
