@@ -70,6 +70,8 @@ def render(model, output, contact_sheet, fps, animation, start, end, frames, tim
     if not quiet:
         for msg in m.warnings:
             warn(msg)
+        if not m.instances():
+            warn(f"{model}: the default scene draws no mesh; the images will be empty")
     if verbose:
         from ..render.context import gl_info
         gi = gl_info()
