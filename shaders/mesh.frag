@@ -12,6 +12,7 @@ uniform vec4 u_base_color;        // linear RGBA factor
 uniform bool u_has_texture;
 uniform int u_texcoord;           // which TEXCOORD_n the texture uses
 uniform sampler2D u_texture;      // sRGB-encoded RGBA8 (decoded here)
+uniform mat3 u_uv_transform;      // KHR_texture_transform (identity without it)
 uniform bvec2 u_mirror;           // MIRRORED_REPEAT per axis (3.8.4), on a repeating texture
 uniform int u_alpha_mode;         // 0 OPAQUE, 1 MASK, 2 BLEND
 uniform float u_alpha_cutoff;
@@ -30,7 +31,7 @@ vec3 srgb_to_linear(vec3 c) {
 void main() {
     vec4 base = u_base_color * v_color;
     if (u_has_texture) {
-        vec2 uv = u_texcoord == 1 ? v_uv1 : v_uv0;
+        vec2 uv = (u_uv_transform * vec3(u_texcoord == 1 ? v_uv1 : v_uv0, 1.0)).xy;
         vec2 m = 1.0 - abs(fract(uv * 0.5) * 2.0 - 1.0);
         uv = vec2(u_mirror.x ? m.x : uv.x, u_mirror.y ? m.y : uv.y);
         vec4 t = texture(u_texture, uv);

@@ -54,6 +54,8 @@ class Material:
     image: int | None = None
     sampler: Sampler = field(default_factory=Sampler)
     texcoord: int = 0
+    #: (3, 3) float32 UV transform (KHR_texture_transform), identity without it
+    uv_transform: np.ndarray = field(default_factory=lambda: np.eye(3, dtype=np.float32))
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
     double_sided: bool = False
@@ -83,6 +85,11 @@ def materials(model: Model) -> list[Material]:
             wt = f"{w}.pbrMetallicRoughness.baseColorTexture"
             t = S.index(ti, "index", len(textures), wt, "textures", required=True)
             mat.texcoord = S.integer(ti, "texCoord", wt, default=0, minimum=0)
+            tt = S.obj(S.obj(ti, "extensions", wt), "KHR_texture_transform", f"{wt}.extensions")
+            if tt:
+                mat.uv_transform, tc = uv_transform(tt, f"{wt}.extensions.KHR_texture_transform")
+                if tc is not None:
+                    mat.texcoord = tc
             tex = textures[t]
             mat.image = S.index(tex, "source", len(images), f"textures[{t}]", "images")
             si = S.index(tex, "sampler", len(samplers), f"textures[{t}]", "samplers")
@@ -107,6 +114,25 @@ def materials(model: Model) -> list[Material]:
         mat.unlit = "KHR_materials_unlit" in S.obj(m, "extensions", w)
         out.append(mat)
     return out
+
+
+def uv_transform(tt: dict, where: str) -> tuple[np.ndarray, int | None]:
+    """KHR_texture_transform as a 3x3 matrix acting on (u, v, 1), and its texCoord.
+
+    ``uv' = T(offset) * R(rotation) * S(scale) * uv`` with the rotation
+    turning UVs counter-clockwise: u' = cos r u + sin r v, v' = -sin r u + cos r v
+    (the convention the extension's example -- offset [0, 1], rotation pi/2,
+    scale 0.5 selects the lower-left quadrant -- requires).
+    """
+    off = S.numbers(tt, "offset", where, 2, [0.0, 0.0])
+    rot = S.number(tt, "rotation", where, default=0.0)
+    sc = S.numbers(tt, "scale", where, 2, [1.0, 1.0])
+    tc = S.integer(tt, "texCoord", where, minimum=0)
+    c, s = np.cos(rot), np.sin(rot)
+    t = np.array([[1, 0, off[0]], [0, 1, off[1]], [0, 0, 1]])
+    r = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    k = np.diag([sc[0], sc[1], 1.0])
+    return (t @ r @ k).astype(np.float32), tc
 
 
 def decode_image(model: Model, index: int) -> np.ndarray:

@@ -29,6 +29,7 @@ from .accessors import AccessorReader
 SUPPORTED_REQUIRED = {
     "KHR_mesh_quantization",  # any attribute component type: our decoder is generic
     "KHR_materials_unlit",    # rendered without lighting
+    "KHR_texture_transform",  # base-colour UV transform in the renderer
 }
 
 #: glTF primitive modes (3.7.2.1).

@@ -337,6 +337,8 @@ class Renderer:
             tex.use(2)
             set_uniform(prog, "u_texture", 2)
             set_uniform(prog, "u_texcoord", int(mat.texcoord))
+            if "u_uv_transform" in prog:
+                prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
             set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
                                            mat.sampler.wrap_t == M.MIRRORED_REPEAT))
         if mat.double_sided:

@@ -213,3 +213,60 @@ def test_odd_root_transform_comes_out_upright_and_whole(tmp_path, gl):
     rows, cols = np.flatnonzero(a.any(1)), np.flatnonzero(a.any(0))
     height, width = rows[-1] - rows[0], cols[-1] - cols[0]
     assert height > 2 * width, f"upright: {height} px tall, {width} px wide"
+
+
+def _textured_quad(tmp_path, tex_ext=None, wrap=None):
+    """A quad filling the view, UV (0,0) at the top-left, with a 2x2 texture:
+    red (top-left), green (top-right), blue (bottom-left), white (bottom-right)."""
+    from PIL import Image as PImage
+    from gltfbuild import quad_mesh
+    b = Builder()
+    quad_mesh(b)
+    p = b.doc["meshes"][0]["primitives"][0]
+    p["attributes"]["TEXCOORD_0"] = b.accessor(np.array([[0, 1], [1, 1], [1, 0], [0, 0]],
+                                                        np.float32))
+    p["material"] = 0
+    info = {"index": 0}
+    if tex_ext:
+        info["extensions"] = {"KHR_texture_transform": tex_ext}
+    b.doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": info},
+                           "extensions": {"KHR_materials_unlit": {}}}]
+    b.doc["samplers"] = [{"magFilter": 9728, "minFilter": 9728, **(wrap or {})}]
+    b.doc["textures"] = [{"source": 0, "sampler": 0}]
+    b.doc["images"] = [{"uri": "t.png"}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    px = np.array([[[255, 0, 0, 255], [0, 255, 0, 255]], [[0, 0, 255, 255], [255] * 4]],
+                  np.uint8)
+    PImage.fromarray(px).save(tmp_path / "t.png")
+    m = load(b.save(tmp_path / "q.gltf"))
+    ev = Evaluation.create(m, "0", np.array([0.0]))
+    # distance 3 with the 35 deg orbit fov: the quad just fills the view
+    r = Renderer(m, ev, RenderOptions(width=64, height=64, samples=0, yaw=0, pitch=0,
+                                      distance=3.0))
+    img = r.render(0)
+    r.release()
+    return lambda y, x: tuple(int(c) for c in img[int(y * 63), int(x * 63), :3])
+
+
+def test_texture_orientation_and_nearest_filter(tmp_path, gl):
+    at = _textured_quad(tmp_path)
+    assert at(0.25, 0.25) == (255, 0, 0), "UV (0,0) is the image's top-left texel"
+    assert at(0.25, 0.75) == (0, 255, 0)
+    assert at(0.75, 0.25) == (0, 0, 255)
+    assert at(0.75, 0.75) == (255, 255, 255)
+
+
+def test_khr_texture_transform_example(tmp_path, gl):
+    """The extension's example: offset [0, 1], rotation pi/2, scale 0.5 shows only
+    the lower-left quadrant (blue here) of the image."""
+    at = _textured_quad(tmp_path, {"offset": [0, 1], "rotation": math.pi / 2,
+                                   "scale": [0.5, 0.5]})
+    for y, x in ((0.3, 0.3), (0.3, 0.7), (0.7, 0.3), (0.7, 0.7)):
+        assert at(y, x) == (0, 0, 255), (y, x, at(y, x))
+
+
+def test_mirrored_repeat(tmp_path, gl):
+    """scale 2 with MIRRORED_REPEAT: the right half mirrors the left half."""
+    at = _textured_quad(tmp_path, {"scale": [2, 1]}, {"wrapS": 33648})
+    assert at(0.25, 0.1) == (255, 0, 0) and at(0.25, 0.4) == (0, 255, 0)
+    assert at(0.25, 0.6) == (0, 255, 0) and at(0.25, 0.9) == (255, 0, 0)
