@@ -148,8 +148,8 @@ def _apply(y: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
 
 
 def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
-         weights: np.ndarray, skin_mats: np.ndarray
-         ) -> tuple[np.ndarray, np.ndarray | None]:
+         weights: np.ndarray, skin_mats: np.ndarray, out_positions: np.ndarray | None = None,
+         out_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Linear blend skinning of every vertex at every frame.
 
     The blend ``sum_i w_i M_i`` is one matrix product per batch of frames:
@@ -164,6 +164,8 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     joints : (V, K) uint32, indices into the skin's joints
     weights : (V, K) float32, already normalised
     skin_mats : (F, J, 4, 4) float64, from :func:`joint_matrices`
+    out_positions, out_normals : (F, V, 3) float32, optional
+        Caller-owned buffers to write into (every element is written).
 
     Returns
     -------
@@ -175,8 +177,10 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     rows = skin_mats[:, :, :3, :].astype(np.float32)          # (F, J, 3, 4)
     if normals is not None:
         nrows = normal_matrices(skin_mats[:, :, :3, :3]).astype(np.float32)  # (F, J, 3, 3)
-    pos_out = np.empty((f, v, 3), np.float32)
-    nrm_out = np.empty((f, v, 3), np.float32) if normals is not None else None
+    pos_out = np.empty((f, v, 3), np.float32) if out_positions is None else out_positions
+    nrm_out = None
+    if normals is not None:
+        nrm_out = np.empty((f, v, 3), np.float32) if out_normals is None else out_normals
     vblock = max(1, min(v, defaults.SKIN_DENSE_ELEMENTS // max(nj, 1)))
     for lo in range(0, v, vblock):
         hi = min(v, lo + vblock)

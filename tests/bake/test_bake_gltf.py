@@ -375,3 +375,23 @@ def test_never_overwrites_the_sources_bin(tmp_path, run_cli):
     assert_clean_error(code, o, err, "overwrite")
     assert (tmp_path / "shared.bin").read_bytes() == before
     assert not (tmp_path / "shared.gltf").exists()
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_a_third_party_reader_reads_the_output(ext, run_cli, tmp_path):
+    """pygltflib, an independent implementation, parses what bake -o writes."""
+    import pygltflib
+    out = tmp_path / f"fox{ext}"
+    _bake(run_cli, SAMPLES / "Fox.glb", out, "--tolerance", "0.2%")
+    g = pygltflib.GLTF2().load(str(out))
+    mine = load(str(out))
+    assert [a.name for a in g.animations] == ["Survey", "Walk", "Run"]
+    assert len(g.accessors) == len(mine.gltf["accessors"])
+    assert len(g.nodes) == 26 and len(g.meshes) == 1 and len(g.skins) == 1
+    # decode one animation input through pygltflib's own buffer handling
+    acc = g.accessors[g.animations[1].samplers[0].input]
+    view = g.bufferViews[acc.bufferView]
+    blob = g.binary_blob() if ext == ".glb" else (tmp_path / "fox.bin").read_bytes()
+    t = np.frombuffer(blob, np.float32, acc.count, view.byteOffset + (acc.byteOffset or 0))
+    np.testing.assert_array_equal(t, mine.clips[1].channels[0].times.astype(np.float32))
+    assert acc.max[0] == pytest.approx(mine.clips[1].end)

@@ -270,3 +270,24 @@ def test_mirrored_repeat(tmp_path, gl):
     at = _textured_quad(tmp_path, {"scale": [2, 1]}, {"wrapS": 33648})
     assert at(0.25, 0.1) == (255, 0, 0) and at(0.25, 0.4) == (0, 255, 0)
     assert at(0.25, 0.6) == (0, 255, 0) and at(0.25, 0.9) == (255, 0, 0)
+
+
+@pytest.mark.parametrize("colors", [np.tile(np.float32([1, 0.5, 0]), (4, 1)),
+                                    np.tile(np.uint8([255, 128, 0, 255]), (4, 1))])
+def test_vertex_colors(colors, tmp_path, gl):
+    """COLOR_0 (float VEC3, or normalised ubyte VEC4) multiplies the base colour."""
+    from gltfbuild import quad_mesh
+    b = Builder()
+    quad_mesh(b)
+    p = b.doc["meshes"][0]["primitives"][0]
+    p["attributes"]["COLOR_0"] = b.accessor(colors, normalized=colors.dtype == np.uint8)
+    p["material"] = 0
+    b.doc["materials"] = [{"extensions": {"KHR_materials_unlit": {}}}]
+    b.doc["nodes"] = [{"mesh": 0}]
+    m = load(b.save(tmp_path / "c.gltf"))
+    r = Renderer(m, Evaluation.create(m, "0", np.array([0.0])),
+                 RenderOptions(width=16, height=16, samples=0, yaw=0, pitch=0))
+    px = r.render(0)[8, 8]
+    r.release()
+    # linear 0.5 (or 128/255) green, sRGB-encoded on output: 188
+    assert px[0] == 255 and abs(int(px[1]) - 188) <= 1 and px[2] == 0, px

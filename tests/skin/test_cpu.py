@@ -198,3 +198,33 @@ def test_dense_weights_sums_repeated_joints():
     j = np.array([[1, 1, 0, 2]], np.uint32)
     w = np.array([[0.25, 0.25, 0.5, 0.0]], np.float32)
     np.testing.assert_allclose(cpu.dense_weights(j, w, 3)[:, 0], [0.5, 0.5, 0.0])
+
+
+def test_every_output_slot_is_written_across_blocks(monkeypatch):
+    """ozz-style: pre-fill the outputs with a sentinel; tiny vertex blocks and frame
+    batches must still write every slot, and agree with one big block."""
+    from animbake import defaults
+    rng = np.random.default_rng(7)
+    f, v, j = 7, 101, 9
+    pos = rng.normal(size=(v, 3)).astype(np.float32)
+    nrm = rng.normal(size=(v, 3)).astype(np.float32)
+    jt = rng.integers(0, j, size=(v, 8)).astype(np.uint32)
+    w = rng.random((v, 8)).astype(np.float32)
+    w /= w.sum(1, keepdims=True)
+    m = np.tile(np.eye(4), (f, j, 1, 1))
+    m[:, :, :3, :] += rng.normal(size=(f, j, 3, 4)) * 0.2
+    ref_p, ref_n = cpu.skin(pos, nrm, jt, w, m)
+    monkeypatch.setattr(defaults, "SKIN_DENSE_ELEMENTS", j * 10)   # blocks of 10 vertices
+    monkeypatch.setattr(defaults, "SKIN_BLOCK_BYTES", 48 * 10 * 2)  # batches of 2 frames
+    op = np.full((f, v, 3), np.nan, np.float32)
+    on = np.full((f, v, 3), np.nan, np.float32)
+    p, n = cpu.skin(pos, nrm, jt, w, m, out_positions=op, out_normals=on)
+    assert p is op and n is on
+    assert np.isfinite(op).all() and np.isfinite(on).all(), "a slot was not written"
+    np.testing.assert_allclose(op, ref_p, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(on, ref_n, rtol=1e-5, atol=1e-5)
+    # per-frame morphed positions take the same path
+    morphed = np.repeat(pos[None], f, 0) + rng.normal(size=(f, v, 3)).astype(np.float32) * 0.01
+    op[:] = np.nan
+    cpu.skin(morphed, None, jt, w, m, out_positions=op)
+    assert np.isfinite(op).all()
