@@ -39,6 +39,8 @@ from ..skeleton.world import local_matrices, world_matrices
 
 #: Halvings of the local tolerances tried before keeping every key.
 MAX_ROUNDS = 12
+#: Doublings tried after a first round that is already within the bound.
+MAX_LOOSEN = 2
 
 
 @dataclass
@@ -255,29 +257,51 @@ def _reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
     morph_gain = _morph_gain(model, ref_world)
     tol = float(opts.tolerance)
     rounds = 0
-    scale = 1.0
-    while True:
-        local = scale * tol if rounds < MAX_ROUNDS else 0.0
-        clip = _reduce_tracks(model, resampled, local, reach, parent_scale, morph_gain)
-        clip = _keep_span(clip, resampled)
+
+    def attempt(scale):
+        nonlocal rounds
+        rounds += 1
+        local = scale * tol
+        clip = _keep_span(_reduce_tracks(model, resampled, local, reach, parent_scale,
+                                         morph_gain), resampled)
         errors = np.linalg.norm(measure_points(model, clip, grid, opts.metric, lengths) - ref,
                                 axis=-1)
-        rounds += 1
-        if errors.size == 0 or errors.max() <= tol or local == 0.0:
-            break
+        ok = errors.size == 0 or errors.max() <= tol
+        return clip, errors, ok
+
+    # the local tolerances are bounds, usually loose: halve them until the
+    # measured error is within T, then try looser ones while it stays within T
+    scale = 1.0
+    clip, errors, ok = attempt(scale)
+    while not ok and rounds < MAX_ROUNDS:
         scale *= 0.5
+        clip, errors, ok = attempt(scale)
+    if not ok:
+        clip, errors, ok = attempt(0.0)
+    elif tol > 0 and rounds == 1:
+        for _ in range(MAX_LOOSEN):
+            scale *= 2.0
+            c2, e2, ok2 = attempt(scale)
+            if not ok2 or _total(c2) >= _total(clip):
+                break
+            clip, errors = c2, e2
     return ReduceResult(clip, errors, before, _count(clip), rounds)
 
 
 def _morph_gain(model: Model, world: np.ndarray) -> dict:
-    """node -> world displacement per unit of weight error (sum of max deltas)."""
+    """node -> world displacement per unit of weight error.
+
+    |sum_t dw_t d_t| <= |dw|_2 * sqrt(sum_t max|d_t|^2) (Cauchy-Schwarz), and the
+    simplifier bounds |dw|_2.
+    """
     gain = {}
     for inst in model.instances():
         s = float(np.linalg.norm(world[:, inst.node, :3, :3], axis=1).max())
         g = 0.0
         for prim in model.meshes[inst.mesh].primitives:
             if prim.targets.positions is not None:
-                g = max(g, float(np.linalg.norm(prim.targets.positions, axis=2).max(1).sum()))
+                g = max(g, float(np.sqrt((np.linalg.norm(prim.targets.positions, axis=2)
+                                          .max(1) ** 2).sum())))
         gain[inst.node] = max(g * s, 1e-9)
     return gain
 
@@ -349,6 +373,10 @@ def _keep_span(clip: Clip, full: Clip) -> Clip:
         t, v = np.concatenate([t, [end]]), np.concatenate([v, v[-1:]])
     chans[i] = Channel(ch.node, ch.path, ch.interpolation, t, v, ch.sampler)
     return Clip(clip.name, clip.index, chans, list(clip.skipped))
+
+
+def _total(clip: Clip) -> int:
+    return int(sum(ch.times.size for ch in clip.channels))
 
 
 def _count(clip: Clip) -> dict:
