@@ -17,6 +17,10 @@ FRAME_COUNT_EPS = 1e-6
 #: weights that were rounded by exporters.
 WEIGHT_SUM_TOL = 2e-3
 
+#: glTF 2.0 3.7.3.3's own bound for float weights: the sum may differ from 1
+#: by this much per non-zero weight. The writer keeps weights within it as is.
+SPEC_WEIGHT_EPS = 2e-7
+
 #: Quaternion dot product above which slerp falls back to normalised lerp.
 SLERP_LINEAR_DOT = 0.9995
 

@@ -89,12 +89,19 @@ class Evaluation:
     @classmethod
     def create(cls, model: Model, animation: str | int | None, times: np.ndarray
                ) -> "Evaluation":
+        """Evaluate the clips selected by ``animation`` (INDEX, NAME or all)."""
         clip, overrides = active_clip(model, animation)
+        return cls.from_clip(model, clip, times, overrides)
+
+    @classmethod
+    def from_clip(cls, model: Model, clip: Clip | None, times: np.ndarray,
+                  overrides: list | None = None) -> "Evaluation":
+        """Evaluate one clip (None: the rest pose) at ``times``."""
         with np.errstate(all="ignore"):  # overflow is checked just below
             pose = pose_clip(model, clip, times)
             world = world_matrices(model.rig, local_matrices(model.rig, pose))
-        _check_finite(world, pose.times, "world matrix of node")
-        return cls(model, clip, pose.times, pose, world, overrides)
+        check_finite(world, pose.times, "world matrix of node")
+        return cls(model, clip, pose.times, pose, world, list(overrides or []))
 
     def frame(self, k: int) -> "Evaluation":
         """This evaluation restricted to frame ``k`` (views, no recomputation)."""
@@ -114,7 +121,7 @@ class Evaluation:
         s = self.model.skins[skin]
         with np.errstate(all="ignore"):  # overflow is checked just below
             m = cpu.joint_matrices(self.world, s.joints, s.inverse_bind)
-        _check_finite(m, self.times, f"skins[{skin}] matrix of joint")
+        check_finite(m, self.times, f"skins[{skin}] matrix of joint")
         return m
 
     def morph_weights(self, inst: Instance) -> np.ndarray | None:
@@ -139,17 +146,12 @@ class Evaluation:
                     p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
                 else:
                     p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
-            _check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")
+            check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")
             out.append(Deformed(p, n))
         return out
 
 
 def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
-    """Public form of the overflow check, for other deformation paths."""
-    _check_finite(a, times, what)
-
-
-def _check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
     """Raise when evaluation overflowed: (F, X, ...) array, first axis = frames."""
     if a.size == 0:
         return
@@ -170,6 +172,18 @@ def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:
     if len(clips) == 1:
         return clips[0], []
     return merge_clips(clips)
+
+
+def primitive_name(inst: Instance, p: int) -> str:
+    """The key of primitive ``p`` of an instance in every per-primitive output."""
+    return f"node{inst.node}_prim{p}"
+
+
+def selection_times(model: Model, animation, fps: float, start: float | None = None,
+                    end: float | None = None) -> np.ndarray:
+    """The frame grid of a selection; ``start``/``end`` default to :func:`clip_range`."""
+    s0, e0 = clip_range(model, animation)
+    return frame_times(s0 if start is None else start, e0 if end is None else end, fps)
 
 
 def clip_range(model: Model, animation) -> tuple[float, float]:

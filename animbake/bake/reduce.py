@@ -31,11 +31,9 @@ import numpy as np
 
 from .. import defaults
 from ..anim.interp import evaluate, slerp_pairs
-from ..anim.sample import pose_clip
 from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..model import Channel, Clip, Model
-from ..skeleton.world import local_matrices, world_matrices
 
 #: Halvings of the local tolerances tried before keeping every key.
 MAX_ROUNDS = 12
@@ -184,19 +182,15 @@ def _morph_points(model: Model, ev: Evaluation) -> np.ndarray:
     return np.concatenate(out, 1)
 
 
-def measure_points(model: Model, clip: Clip, times: np.ndarray, metric: str,
-                   lengths: np.ndarray, ev: Evaluation | None = None) -> np.ndarray:
-    """Points whose distance between two clips is the error. (F, P, 3) float64."""
-    if ev is None:
-        pose = pose_clip(model, clip, times)
-        world = world_matrices(model.rig, local_matrices(model.rig, pose))
-        ev = Evaluation(model, clip, pose.times, pose, world)
+def measure_points(ev: Evaluation, metric: str, lengths: np.ndarray) -> np.ndarray:
+    """Points whose distance between two evaluations is the error. (F, P, 3) float64."""
+    model = ev.model
     world = ev.world
     if metric == "vertices":
         parts = [d.positions.astype(np.float64) for inst in ev.instances
                  for d in ev.deform_cpu(inst, normals=False)]
         if not parts:
-            return np.zeros((times.size, 0, 3))
+            return np.zeros((ev.times.size, 0, 3))
         return np.concatenate(parts, 1)
     return np.concatenate([probe_points(model, world, lengths), _morph_points(model, ev)], 1)
 
@@ -243,10 +237,9 @@ def reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
 def _reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
                  opts: ReduceOptions) -> ReduceResult:
     lengths = _bone_lengths(model)
-    pose = pose_clip(model, source, grid)
-    ref_world = world_matrices(model.rig, local_matrices(model.rig, pose))
-    ref = measure_points(model, source, grid, opts.metric, lengths,
-                         Evaluation(model, source, pose.times, pose, ref_world))
+    ref_ev = Evaluation.from_clip(model, source, grid)
+    ref_world = ref_ev.world
+    ref = measure_points(ref_ev, opts.metric, lengths)
     before = _count(resampled)
     jpts = ref if opts.metric == "joints" else probe_points(model, ref_world, lengths)
     reach = _reach(model, ref_world, jpts, lengths)
@@ -264,8 +257,9 @@ def _reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
         local = scale * tol
         clip = _keep_span(_reduce_tracks(model, resampled, local, reach, parent_scale,
                                          morph_gain), resampled)
-        errors = np.linalg.norm(measure_points(model, clip, grid, opts.metric, lengths) - ref,
-                                axis=-1)
+        errors = np.linalg.norm(
+            measure_points(Evaluation.from_clip(model, clip, grid), opts.metric, lengths) - ref,
+            axis=-1)
         ok = errors.size == 0 or errors.max() <= tol
         return clip, errors, ok
 

@@ -24,6 +24,7 @@ import zlib
 import numpy as np
 
 from ..errors import AnimbakeError
+from ..evaluate import Evaluation, primitive_name
 from ..fsutil import atomic_path
 
 #: Widest texture the common engines accept.
@@ -47,11 +48,22 @@ def png16(path_tmp: str, rgb: np.ndarray) -> None:
         f.write(chunk(b"IEND", b""))
 
 
-def write_vat(path: str, ev, positions: list, normals: list, names: list, fps: float,
-              inputs=(), warn=None) -> list[str]:
-    """Write the VAT files; ``positions``/``normals``: lists of (F, V, 3) arrays."""
+def check_vat_path(path: str) -> None:
+    """Refuse a VAT path that is not a .png."""
     if not path.lower().endswith(".png"):
         raise AnimbakeError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
+
+
+def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> list[str]:
+    """Write the VAT files of every primitive the evaluation draws; returns their paths."""
+    check_vat_path(path)
+    positions, normals, names = [], [], []
+    for inst in ev.instances:
+        for p, d in enumerate(ev.deform_cpu(inst)):
+            if d.positions.shape[1]:
+                positions.append(d.positions)
+                normals.append(d.normals)
+                names.append(primitive_name(inst, p))
     if not positions:
         raise AnimbakeError(f"--vat {path}: the default scene draws no mesh")
     p = np.concatenate(positions, 1).astype(np.float64)
@@ -64,7 +76,7 @@ def write_vat(path: str, ev, positions: list, normals: list, names: list, fps: f
     q = np.round((p - lo) / span * 65535).clip(0, 65535).astype(np.uint16)
     stem = os.path.splitext(path)[0]
     files = [path, stem + ".json"]
-    have_normals = all(n is not None for n in normals) and normals
+    have_normals = all(n is not None for n in normals)
     meta = {
         "format": "animbake-vat-1", "frames": int(f), "vertices": int(v), "fps": fps,
         "times": [float(t) for t in ev.times],

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
-from ..evaluate import Evaluation, clip_range, frame_times
+from ..errors import AnimbakeError
+from ..evaluate import Evaluation, primitive_name, selection_times
 from ..fsutil import atomic_path
 from ..model import Model
 
@@ -48,21 +49,24 @@ class VertexCacheOptions:
 
 def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
     """Evaluate the vertex cache; returns the arrays to store (see module doc)."""
-    s0, e0 = clip_range(model, opts.animation)
-    start = s0 if opts.start is None else opts.start
-    end = e0 if opts.end is None else opts.end
-    times = frame_times(start, end, opts.fps)
+    times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
     ev = Evaluation.create(model, opts.animation, times)
     out: dict[str, np.ndarray] = {"times": times}
     if opts.device == "gpu":
         from ..skin.gpu import deform_gpu_all
         for inst, p, pos in deform_gpu_all(ev, warn=opts.warn):
-            out[f"node{inst.node}_prim{p}"] = pos
+            out[primitive_name(inst, p)] = pos
         return out
     for inst in ev.instances:
         for p, d in enumerate(ev.deform_cpu(inst, normals=False)):
-            out[f"node{inst.node}_prim{p}"] = np.ascontiguousarray(d.positions, np.float32)
+            out[primitive_name(inst, p)] = np.ascontiguousarray(d.positions, np.float32)
     return out
+
+
+def check_npz_path(option: str, path: str) -> None:
+    """Refuse an .npz output (``--vertices``, ``--poses``) with another extension."""
+    if not path.lower().endswith(".npz"):
+        raise AnimbakeError(f"{option} {path}: write an .npz file")
 
 
 def write_npz(path: str, arrays: dict[str, np.ndarray], inputs: tuple[str, ...] = ()) -> None:

@@ -8,23 +8,27 @@ import time
 import click
 
 from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
-from ..bake.vertex_cache import VertexCacheOptions, bake_vertex_cache, write_npz
+from ..bake.poses import pose_arrays
+from ..bake.vat import check_vat_path, write_vat
+from ..bake.vertex_cache import (VertexCacheOptions, bake_vertex_cache, check_npz_path,
+                                 write_npz)
 from ..errors import AnimbakeError
+from ..evaluate import Evaluation, selection_times
 from ..io import load
-from .options import (device_opt, end_opt, fps_opt, json_opt, model_arg, quiet_opt, start_opt,
-                      warn)
+from ..io.writer import check_model_path
+from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
+                      path_option, quiet_opt, start_opt, warn)
 
 _B = BakeOptions()
 
 
 @click.command()
 @model_arg
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="Write the baked model (.glb, or .gltf + .bin).")
+@path_option("-o", "--output", help="Write the baked model (.glb, or .gltf + .bin).")
 @fps_opt
-@click.option("--animation", "-a", default=None, metavar="INDEX|NAME|all",
-              help="Animations to bake [default: all for -o, each kept as its own; 0 for the "
-                   "vertex cache, poses and VAT].")
+@animation_option(default=None,
+                  help="Animations to bake [default: all for -o, each kept as its own; 0 for "
+                       "the vertex cache, poses and VAT].")
 @start_opt
 @end_opt
 @click.option("--tolerance", default=_B.tolerance, show_default=True, metavar="T|T%",
@@ -36,12 +40,10 @@ _B = BakeOptions()
 @click.option("--step-as-linear", is_flag=True, help="Resample STEP channels onto the grid.")
 @click.option("--keep-weights", is_flag=True,
               help="Keep skin weights as they are (default: renormalise them to sum to 1).")
-@click.option("--vertices", type=click.Path(dir_okay=False), default=None,
-              help="Write a vertex cache (.npz): world-space positions per frame.")
-@click.option("--poses", type=click.Path(dir_okay=False), default=None,
-              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
-@click.option("--vat", type=click.Path(dir_okay=False), default=None,
-              help="Write a vertex animation texture (16-bit .png + .json).")
+@path_option("--vertices", help="Write a vertex cache (.npz): world-space positions per frame.")
+@path_option("--poses",
+             help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
+@path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
 @device_opt
 @json_opt
 @quiet_opt
@@ -50,19 +52,21 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
     """Bake MODEL's animation onto a fixed frame grid."""
     if not any((output, vertices, poses, vat)):
         raise AnimbakeError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
+    # every output name is checked before any work, so a bad one never follows a good write
     for opt, path in (("--vertices", vertices), ("--poses", poses)):
-        if path is not None and not path.lower().endswith(".npz"):
-            raise AnimbakeError(f"{opt} {path}: write an .npz file")
-    if vat is not None and not vat.lower().endswith(".png"):
-        raise AnimbakeError(f"--vat {vat}: write a 16-bit .png (EXR is not supported)")
-    if output is not None and not output.lower().endswith((".glb", ".gltf")):
-        raise AnimbakeError(f"-o {output}: the output must be .glb or .gltf")
+        if path is not None:
+            check_npz_path(opt, path)
+    if vat is not None:
+        check_vat_path(vat)
+    if output is not None:
+        check_model_path(output)
     outs = [p for p in (output, vertices, poses, vat) if p]
     if len(set(outs)) != len(outs):
         raise AnimbakeError("two outputs name the same file")
     t0 = time.perf_counter()
     m = load(model)
-    if not quiet and not as_json:
+    talk = not quiet and not as_json
+    if talk:
         for w in m.warnings:
             warn(w)
     report: dict = {}
@@ -74,57 +78,39 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
                                      error_metric=error_metric, step_as_linear=step_as_linear,
                                      keep_weights=keep_weights), output, inputs=(model,))
         report["gltf"] = r.as_dict()
-        if not quiet and not as_json:
+        if talk:
             click.echo(format_report(r), err=True)
-    if vertices or poses or vat:
-        from ..evaluate import Evaluation, clip_range, frame_times
-        anim = animation or "0"
-        dev = device
-        if device == "auto":
-            from ..render.context import gl_available
-            dev = "gpu" if gl_available() else "cpu"
-        elif device == "gpu":
-            from ..render.context import get_context
-            get_context()  # a clear error now when there is no GL
-        if vertices:
-            opts = VertexCacheOptions(fps=fps, animation=anim, start=start, end=end, device=dev,
-                                      warn=None if quiet else warn)
-            arrays = bake_vertex_cache(m, opts)
-            write_npz(vertices, arrays, inputs=(model,))
-            n = arrays["times"].size
-            verts = sum(a.shape[1] for k, a in arrays.items() if k != "times")
-            report["vertices"] = {"file": vertices, "frames": int(n), "vertices": int(verts),
-                                  "device": dev}
-            if not quiet and not as_json:
-                click.echo(f"wrote {vertices}: {n} frames x {verts} vertices in "
-                           f"{len(arrays) - 1} primitive(s) ({dev})", err=True)
-        if poses or vat:
-            s0, e0 = clip_range(m, anim)
-            times = frame_times(s0 if start is None else start, e0 if end is None else end, fps)
-            ev = Evaluation.create(m, anim, times)
-            if poses:
-                from ..bake.poses import pose_arrays
-                arr = pose_arrays(ev)
-                write_npz(poses, arr, inputs=(model,))
-                report["poses"] = {"file": poses, "frames": int(times.size),
-                                   "animated_nodes": int(arr["nodes"].size)}
-                if not quiet and not as_json:
-                    click.echo(f"wrote {poses}: {times.size} frames, {arr['nodes'].size} "
-                               f"animated nodes, {len(m.skins)} skin(s)", err=True)
-            if vat:
-                from ..bake.vat import write_vat
-                pos, nrm, names = [], [], []
-                for inst in ev.instances:
-                    for p, d in enumerate(ev.deform_cpu(inst)):
-                        if d.positions.shape[1]:
-                            pos.append(d.positions)
-                            nrm.append(d.normals)
-                            names.append(f"node{inst.node}_prim{p}")
-                files = write_vat(vat, ev, pos, nrm, names, fps, inputs=(model,),
-                                  warn=None if quiet else warn)
-                report["vat"] = {"files": files, "frames": int(times.size)}
-                if not quiet and not as_json:
-                    click.echo(f"wrote {', '.join(files)}", err=True)
+    anim = animation or "0"
+    if vertices:
+        from ..render.context import resolve_device
+        dev = resolve_device(device)
+        arrays = bake_vertex_cache(m, VertexCacheOptions(
+            fps=fps, animation=anim, start=start, end=end, device=dev,
+            warn=None if quiet else warn))
+        write_npz(vertices, arrays, inputs=(model,))
+        n = arrays["times"].size
+        verts = sum(a.shape[1] for k, a in arrays.items() if k != "times")
+        report["vertices"] = {"file": vertices, "frames": int(n), "vertices": int(verts),
+                              "device": dev}
+        if talk:
+            click.echo(f"wrote {vertices}: {n} frames x {verts} vertices in "
+                       f"{len(arrays) - 1} primitive(s) ({dev})", err=True)
+    if poses or vat:
+        times = selection_times(m, anim, fps, start, end)
+        ev = Evaluation.create(m, anim, times)
+        if poses:
+            arr = pose_arrays(ev)
+            write_npz(poses, arr, inputs=(model,))
+            report["poses"] = {"file": poses, "frames": int(times.size),
+                               "animated_nodes": int(arr["nodes"].size)}
+            if talk:
+                click.echo(f"wrote {poses}: {times.size} frames, {arr['nodes'].size} "
+                           f"animated nodes, {len(m.skins)} skin(s)", err=True)
+        if vat:
+            files = write_vat(vat, ev, fps, inputs=(model,), warn=None if quiet else warn)
+            report["vat"] = {"files": files, "frames": int(times.size)}
+            if talk:
+                click.echo(f"wrote {', '.join(files)}", err=True)
     report["seconds"] = time.perf_counter() - t0
     if as_json:
         click.echo(json.dumps(report, indent=2))

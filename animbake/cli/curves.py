@@ -6,18 +6,16 @@ import click
 
 from ..curves import plot_curves
 from ..io import load
-from .options import animation_opt, model_arg, quiet_opt
+from .options import animation_opt, model_arg, path_option, quiet_opt
 
 
 @click.command()
 @model_arg
-@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
-              help="The plot (.png).")
+@path_option("-o", "--output", required=True, help="The plot (.png).")
 @animation_opt
 @click.option("--node", "nodes", multiple=True, metavar="NAME|INDEX",
               help="Plot only these nodes (repeatable) [default: every animated node].")
-@click.option("--baked", type=click.Path(dir_okay=False), default=None,
-              help="Overlay the keys of a baked file (same node order).")
+@path_option("--baked", help="Overlay the keys of a baked file (same node order).")
 @quiet_opt
 def curves(model, output, animation, nodes, baked, quiet):
     """Plot MODEL's animation curves: source keys, evaluated curve, baked keys."""

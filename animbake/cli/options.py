@@ -9,10 +9,21 @@ from .. import defaults
 
 model_arg = click.argument("model", type=click.Path(dir_okay=False))
 
-animation_opt = click.option(
-    "--animation", "-a", default=defaults.ANIMATION, show_default=True,
-    metavar="INDEX|NAME|all",
-    help="Animation to play; 'all' plays every animation together (later ones win).")
+def animation_option(default=defaults.ANIMATION,
+                     help="Animation to play; 'all' plays every animation together "
+                          "(later ones win)."):
+    """``--animation/-a INDEX|NAME|all``; commands with their own default pass it."""
+    return click.option("--animation", "-a", default=default, show_default=default is not None,
+                        metavar="INDEX|NAME|all", help=help)
+
+
+animation_opt = animation_option()
+
+
+def path_option(*decls, help: str, required: bool = False):
+    """An output or input file option (a file path, never a folder)."""
+    return click.option(*decls, type=click.Path(dir_okay=False), default=None,
+                        required=required, help=help)
 
 fps_opt = click.option(
     "--fps", type=float, default=defaults.FPS, show_default=True,

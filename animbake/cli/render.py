@@ -10,8 +10,8 @@ import click
 from ..errors import AnimbakeError
 from ..io import load
 from ..render.renderer import RenderOptions
-from .options import (animation_opt, end_opt, fps_opt, model_arg, quiet_opt, start_opt,
-                      verbose_opt, warn)
+from .options import (animation_opt, end_opt, fps_opt, model_arg, path_option, quiet_opt,
+                      start_opt, verbose_opt, warn)
 
 _D = RenderOptions()
 
@@ -25,10 +25,9 @@ def _size(spec: str) -> tuple[int, int]:
 
 @click.command()
 @model_arg
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="frames/walk_####.png (or %04d), one .png, .gif, .webp, .apng or .mp4.")
-@click.option("--contact-sheet", type=click.Path(dir_okay=False), default=None,
-              help="Also write a PNG tiling the frames, numbered and timed.")
+@path_option("-o", "--output",
+             help="frames/walk_####.png (or %04d), one .png, .gif, .webp, .apng or .mp4.")
+@path_option("--contact-sheet", help="Also write a PNG tiling the frames, numbered and timed.")
 @fps_opt
 @animation_opt
 @start_opt
@@ -77,13 +76,12 @@ def render(model, output, contact_sheet, fps, animation, start, end, frames, tim
         gi = gl_info()
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
-    n = len(plan_times(m, job)[1]) if output or contact_sheet else 0
-    show = not quiet and sys.stderr.isatty()
-    if show:
-        with click.progressbar(length=n, label="rendering", file=sys.stderr) as bar:
-            res = run(m, job, inputs=(model,), progress=bar.update)
+    plan = plan_times(m, job) if output or contact_sheet else None
+    if plan is not None and not quiet and sys.stderr.isatty():
+        with click.progressbar(length=len(plan[1]), label="rendering", file=sys.stderr) as bar:
+            res = run(m, job, inputs=(model,), progress=bar.update, plan=plan)
     else:
-        res = run(m, job, inputs=(model,))
+        res = run(m, job, inputs=(model,), plan=plan)
     if not quiet:
         what = res.files[0] if len(res.files) == 1 else f"{len(res.files)} files"
         click.echo(f"wrote {what}: {res.frames} frame(s) {w}x{h}", err=True)

@@ -128,7 +128,7 @@ class AccessorReader:
                     f"over the {defaults.MAX_ZERO_ACCESSOR_BYTES}-byte limit")
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
-            data, view_stride = self._view(view_index, f"{w}.bufferView")
+            data, view_stride = self.view(view_index, f"{w}.bufferView")
             stride = view_stride or size
             if stride < size:
                 raise AnimbakeError(
@@ -171,7 +171,7 @@ class AccessorReader:
         return arr.astype(np.float32)
 
     # -- internals --------------------------------------------------------
-    def _view(self, v: int, where: str) -> tuple[memoryview, int | None]:
+    def view(self, v: int, where: str) -> tuple[memoryview, int | None]:
         bv = self.views[v]
         w = f"bufferViews[{v}]"
         b = S.index(bv, "buffer", len(self.buffers), w, "buffers", required=True)
@@ -203,8 +203,8 @@ class AccessorReader:
         vv = S.index(val, "bufferView", len(self.views), wv, "bufferViews", required=True)
         ioff = S.integer(ind, "byteOffset", wi, default=0, minimum=0)
         voff = S.integer(val, "byteOffset", wv, default=0, minimum=0)
-        idata, _ = self._view(iv, f"{wi}.bufferView")
-        vdata, _ = self._view(vv, f"{wv}.bufferView")
+        idata, _ = self.view(iv, f"{wi}.bufferView")
+        vdata, _ = self.view(vv, f"{wv}.bufferView")
         if ioff + n * idtype.itemsize > len(idata):
             raise AnimbakeError(f"{wi}: {n} indices reach past bufferViews[{iv}]")
         if voff + n * size > len(vdata):

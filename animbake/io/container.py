@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import binascii
 import json
-import math
 import os
 import struct
 import urllib.parse
@@ -186,6 +185,3 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
 def is_glb(data: bytes) -> bool:
     return len(data) >= 4 and struct.unpack_from("<I", data, 0)[0] == GLB_MAGIC
 
-
-def finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

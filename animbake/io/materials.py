@@ -27,6 +27,8 @@ NEAREST, LINEAR = 9728, 9729
 NEAREST_MIPMAP_NEAREST, LINEAR_MIPMAP_NEAREST = 9984, 9985
 NEAREST_MIPMAP_LINEAR, LINEAR_MIPMAP_LINEAR = 9986, 9987
 CLAMP_TO_EDGE, MIRRORED_REPEAT, REPEAT = 33071, 33648, 10497
+MIPMAP_FILTERS = (NEAREST_MIPMAP_NEAREST, LINEAR_MIPMAP_NEAREST, NEAREST_MIPMAP_LINEAR,
+                  LINEAR_MIPMAP_LINEAR)
 
 
 @dataclass
@@ -156,7 +158,7 @@ def decode_image(model: Model, index: int) -> np.ndarray:
         from .accessors import AccessorReader
         v = S.index(img, "bufferView", len(S.array(doc, "bufferViews", "gltf")), w,
                     "bufferViews", required=True)
-        data, _ = AccessorReader(doc, model.buffers)._view(v, f"{w}.bufferView")
+        data, _ = AccessorReader(doc, model.buffers).view(v, f"{w}.bufferView")
         data = bytes(data)
     try:
         with warnings.catch_warnings():

@@ -98,7 +98,7 @@ class _Builder:
         # Validate bufferView bounds up front, even unused ones (a broken file
         # should not pass just because nothing reads the broken part).
         for v in range(len(self.acc.views)):
-            self.acc._view(v, f"bufferViews[{v}]")
+            self.acc.view(v, f"bufferViews[{v}]")
 
         rig, node_mesh, node_skin, node_camera, node_weights_raw = self._nodes()
         self.rig = rig
@@ -511,6 +511,4 @@ class _Builder:
             n = np.linalg.norm(vals, axis=-1)
             if np.any(n == 0):
                 raise AnimbakeError(f"{w}.output: accessor {oi} has a zero quaternion")
-        if k == 0 or math.isnan(times[0]):
-            raise AnimbakeError(f"{w}.input has no keys")
         return interp, times, vals

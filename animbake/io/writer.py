@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError
 from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
@@ -99,11 +100,22 @@ def _view_refs(doc: dict):
     for im in doc.get("images", []):
         if "bufferView" in im:
             yield im, "bufferView"
+    yield from _draco_view_refs(doc)
+
+
+def _draco_view_refs(doc: dict):
+    """bufferView references of KHR_draco_mesh_compression primitives."""
     for m in doc.get("meshes", []):
         for p in m.get("primitives", []):
             d = p.get("extensions", {}).get("KHR_draco_mesh_compression")
             if isinstance(d, dict) and "bufferView" in d:
                 yield d, "bufferView"
+
+
+def check_model_path(path: str) -> None:
+    """Refuse a model output that is not .glb or .gltf."""
+    if os.path.splitext(path)[1].lower() not in (".glb", ".gltf"):
+        raise AnimbakeError(f"-o {path}: the output must be .glb or .gltf")
 
 
 def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
@@ -119,9 +131,8 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     renormalize_weights : bool
         Rewrite WEIGHTS_n so every vertex's weights sum to 1 (glTF 3.7.3.3).
     """
+    check_model_path(path)
     ext = os.path.splitext(path)[1].lower()
-    if ext not in (".glb", ".gltf"):
-        raise AnimbakeError(f"-o {path}: the output must be .glb or .gltf")
     # never write over anything the source reads (its .bin, its images)
     inputs = tuple(inputs) + source_files(model)
     check_output_path(path, inputs)
@@ -205,7 +216,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
 
     def keep_view(v: int) -> int:
         if v not in view_map:
-            data, _ = reader._view(v, f"bufferViews[{v}]")
+            data, _ = reader.view(v, f"bufferViews[{v}]")
             view_map[v] = packer.add(bytes(data), src_views[v])
         return view_map[v]
 
@@ -243,7 +254,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
                 im.pop("uri")
                 im["bufferView"] = packer.add(data)
                 im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
-    for c, k in _view_refs({"meshes": doc.get("meshes", [])}):
+    for c, k in _draco_view_refs(doc):
         c[k] = keep_view(c[k])
     doc["bufferViews"] = packer.views
     if not packer.views:
@@ -292,34 +303,35 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
 def _renormalized(reader: AccessorReader, attrs: dict, sets: list[int], add_accessor,
                   rep: WriteReport) -> list:
     """New WEIGHTS accessors for a primitive whose weights do not sum to 1 (else Nones)."""
-    raw = [reader.raw(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}") for s in sets]
-    heads = [reader.info(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}") for s in sets]
-    floats = np.concatenate([reader.floats(attrs[f"WEIGHTS_{s}"], f"WEIGHTS_{s}")
-                             for s in sets], 1)
-    joints = np.concatenate([reader.raw(attrs[f"JOINTS_{s}"], f"JOINTS_{s}") for s in sets], 1)
-    w, wr = normalize_weights(joints.astype(np.uint32), floats)
-    ctypes = {h["componentType"] for h in heads}
+    ids = [attrs[f"WEIGHTS_{s}"] for s in sets]
+
+    def accessors(w: np.ndarray, dtype, normalized: bool = False) -> list[int]:
+        return [add_accessor(np.ascontiguousarray(w[:, 4 * i:4 * i + 4], dtype), "VEC4",
+                             normalized=normalized, target=ARRAY_BUFFER)
+                for i in range(len(sets))]
+
+    floats = np.concatenate([reader.floats(i, "WEIGHTS") for i in ids], 1)
+    joints = np.concatenate([reader.raw(attrs[f"JOINTS_{s}"], "JOINTS") for s in sets], 1)
+    w, wr = normalize_weights(joints, floats)
+    ctypes = {reader.info(i, "WEIGHTS")["componentType"] for i in ids}
     if len(ctypes) == 1 and 5126 not in ctypes:
         # normalised integers: exact sums need integer rounding (largest remainder)
         ct = ctypes.pop()
         d = int(NORMALIZE_DIVISOR[ct])
-        off = np.concatenate(raw, 1).astype(np.int64).sum(1) != d
+        raw = np.concatenate([reader.raw(i, "WEIGHTS") for i in ids], 1)
+        off = raw.astype(np.int64).sum(1) != d
         if not off.any():
             return [None] * len(sets)
-        q = _round_to_sum(w.astype(np.float64) * d, d)
         rep.weights_renormalized += int(off.sum())
-        dt = COMPONENT_DTYPE[ct]
-        return [add_accessor(q[:, 4 * i:4 * i + 4].astype(dt), "VEC4", normalized=True,
-                             target=ARRAY_BUFFER) for i in range(len(sets))]
+        return accessors(_round_to_sum(w.astype(np.float64) * d, d), COMPONENT_DTYPE[ct], True)
     if wr.renormalized == 0 and wr.zero == 0:
-        # float weights within tolerance: keep unless float32 sums are off
+        # within our tolerance: keep, unless outside the spec's own float bound
         s = floats.astype(np.float64).sum(1)
-        if np.all(np.abs(s - 1) <= 2e-7 * np.maximum(1, (floats > 0).sum(1))):
+        if np.all(np.abs(s - 1) <= defaults.SPEC_WEIGHT_EPS * np.maximum(1, (floats > 0).sum(1))):
             return [None] * len(sets)
         w = (floats / s[:, None]).astype(np.float32)
     rep.weights_renormalized += wr.renormalized + wr.zero
-    return [add_accessor(np.ascontiguousarray(w[:, 4 * i:4 * i + 4], np.float32), "VEC4",
-                         target=ARRAY_BUFFER) for i in range(len(sets))]
+    return accessors(w, np.float32)
 
 
 def _round_to_sum(x: np.ndarray, total: int) -> np.ndarray:

@@ -60,6 +60,19 @@ def gl_available() -> bool:
         return False
 
 
+def resolve_device(choice: str) -> str:
+    """``auto`` -> ``gpu`` when an OpenGL context can be made, else ``cpu``.
+
+    ``gpu`` raises :class:`GLUnavailableError` now, before any work, when
+    there is no context.
+    """
+    if choice == "auto":
+        return "gpu" if gl_available() else "cpu"
+    if choice == "gpu":
+        get_context()
+    return choice
+
+
 def gl_info() -> dict:
     """Renderer and version of the context in use, or the reason there is none."""
     try:

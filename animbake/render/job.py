@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
-from ..evaluate import Evaluation, clip_range, frame_times
+from ..evaluate import Evaluation, selection_times
 from ..model import Model
 from .frames import parse_frames
 from .output import (AnimatedWriter, SequenceWriter, VideoWriter, contact_sheet, output_kind,
@@ -78,7 +78,6 @@ class RenderJob:
 class RenderResult:
     files: list
     frames: int
-    gl: dict
 
 
 def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
@@ -89,10 +88,7 @@ def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
         if not math.isfinite(job.time):
             raise AnimbakeError("--time must be a finite number")
         return np.array([job.time], np.float64), [1]
-    s0, e0 = clip_range(model, job.animation)
-    start = s0 if job.start is None else job.start
-    end = e0 if job.end is None else job.end
-    grid = frame_times(start, end, job.fps)
+    grid = selection_times(model, job.animation, job.fps, job.start, job.end)
     if job.frames is not None:
         nums = parse_frames(job.frames, grid.size)
     elif job.output is None and job.contact_sheet is not None:
@@ -103,17 +99,16 @@ def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
     return grid[np.asarray(nums) - 1], nums
 
 
-def run(model: Model, job: RenderJob, inputs=(), progress=None) -> RenderResult:
+def run(model: Model, job: RenderJob, inputs=(), progress=None,
+        plan: tuple[np.ndarray, list[int]] | None = None) -> RenderResult:
     """Render and write everything the job asks for; returns the files written."""
-    from .context import gl_info
-
     if job.output is None and job.contact_sheet is None:
         raise AnimbakeError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     if job.contact_sheet is not None and not job.contact_sheet.lower().endswith(".png"):
         raise AnimbakeError(f"--contact-sheet {job.contact_sheet}: the sheet is a .png")
     if not (math.isfinite(job.fps) and job.fps > 0):
         raise AnimbakeError(f"--fps {job.fps:g}: must be a positive number")
-    times, nums = plan_times(model, job)
+    times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
@@ -127,7 +122,7 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None) -> RenderResult:
         if kind == "sequence":
             writer = SequenceWriter(job.output, inputs)
         elif kind == "animated":
-            writer = AnimatedWriter(job.output, job.fps, inputs, o.background[3] < 1)
+            writer = AnimatedWriter(job.output, job.fps, inputs)
         elif kind == "video":
             writer = VideoWriter(job.output, job.fps, (o.width, o.height), inputs)
         for k, n in enumerate(nums):
@@ -153,4 +148,4 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None) -> RenderResult:
         raise
     finally:
         renderer.release()
-    return RenderResult(files, len(nums), gl_info())
+    return RenderResult(files, len(nums))

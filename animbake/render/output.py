@@ -66,10 +66,9 @@ class SequenceWriter:
 class AnimatedWriter:
     """GIF / WebP / APNG at the frame rate (frames kept in memory, written at close)."""
 
-    def __init__(self, path: str, fps: float, inputs=(), transparent: bool = False):
+    def __init__(self, path: str, fps: float, inputs=()):
         check_output_path(path, inputs)
         self.path, self.fps, self.inputs = path, fps, inputs
-        self.transparent = transparent
         self.frames: list[Image.Image] = []
 
     def add(self, n: int, px: np.ndarray) -> None:

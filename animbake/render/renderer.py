@@ -78,7 +78,6 @@ class Renderer:
         self.mats = M.materials(model)
         self._textures: dict[int, moderngl.Texture] = {}
         self.samples = max(0, min(int(opts.samples), int(ctx.info.get("GL_MAX_SAMPLES", 1))))
-        self.per_frame_bounds = None
         if bounds is None:
             bounds = self._clip_bounds()
         self.bounds = bounds
@@ -93,18 +92,13 @@ class Renderer:
         """World bounds over every frame (so the framing holds for the whole clip)."""
         lo = np.full(3, np.inf)
         hi = np.full(3, -np.inf)
-        per = np.stack([np.full((self.ev.times.size, 3), np.inf),
-                        np.full((self.ev.times.size, 3), -np.inf)], 0)
         for inst in self.ev.instances:
             for d in self.ev.deform_cpu(inst, normals=False):
-                if d.positions.shape[1] == 0:
-                    continue
-                per[0] = np.minimum(per[0], d.positions.min(1))
-                per[1] = np.maximum(per[1], d.positions.max(1))
-        self.per_frame_bounds = per
-        if np.isfinite(per).all():
-            lo, hi = per[0].min(0), per[1].max(0)
-        else:
+                if d.positions.shape[1]:
+                    pts = d.positions.reshape(-1, 3)
+                    lo = np.minimum(lo, pts.min(0))
+                    hi = np.maximum(hi, pts.max(0))
+        if not np.isfinite(lo).all():  # nothing drawn: a unit box at the origin
             lo, hi = -np.ones(3), np.ones(3)
         return lo, hi
 
@@ -139,16 +133,13 @@ class Renderer:
                 (max(1, int(px.shape[1] * s)), max(1, int(px.shape[0] * s)))))
         # glTF UV (0, 0) is the image's top-left texel = the first row uploaded
         tex = self.ctx.texture((px.shape[1], px.shape[0]), 4, np.ascontiguousarray(px).tobytes())
-        mipmap = sampler.min_filter in (M.NEAREST_MIPMAP_NEAREST, M.LINEAR_MIPMAP_NEAREST,
-                                        M.NEAREST_MIPMAP_LINEAR, M.LINEAR_MIPMAP_LINEAR)
+        # 3.8.3: unknown filter values fall back to LINEAR
+        mipmap = sampler.min_filter in M.MIPMAP_FILTERS
         if mipmap:
             tex.build_mipmaps()
-        minf = sampler.min_filter if sampler.min_filter in (
-            M.NEAREST, M.LINEAR, M.NEAREST_MIPMAP_NEAREST, M.LINEAR_MIPMAP_NEAREST,
-            M.NEAREST_MIPMAP_LINEAR, M.LINEAR_MIPMAP_LINEAR) else M.LINEAR_MIPMAP_LINEAR
-        magf = sampler.mag_filter if sampler.mag_filter in (M.NEAREST, M.LINEAR) else M.LINEAR
-        if not mipmap and minf not in (M.NEAREST, M.LINEAR):
-            minf = M.LINEAR
+        plain = (M.NEAREST, M.LINEAR)
+        minf = sampler.min_filter if mipmap or sampler.min_filter in plain else M.LINEAR
+        magf = sampler.mag_filter if sampler.mag_filter in plain else M.LINEAR
         tex.filter = (minf, magf)
         tex.repeat_x = sampler.wrap_s != M.CLAMP_TO_EDGE
         tex.repeat_y = sampler.wrap_t != M.CLAMP_TO_EDGE

@@ -131,22 +131,6 @@ def decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, r, s
 
 
-def transform_points(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Apply affine matrices to points.
-
-    Parameters
-    ----------
-    m : (..., 4, 4) float
-    p : (V, 3) float
-
-    Returns
-    -------
-    (..., V, 3) float64
-    """
-    m = np.asarray(m, np.float64)
-    return p @ np.swapaxes(m[..., :3, :3], -1, -2) + m[..., None, :3, 3]
-
-
 def normal_matrices(m: np.ndarray) -> np.ndarray:
     """Normal matrices ``inverse(M)^T`` of 3x3 blocks, safe for singular ones.
 
