@@ -395,3 +395,17 @@ def test_a_third_party_reader_reads_the_output(ext, run_cli, tmp_path):
     t = np.frombuffer(blob, np.float32, acc.count, view.byteOffset + (acc.byteOffset or 0))
     np.testing.assert_array_equal(t, mine.clips[1].channels[0].times.astype(np.float32))
     assert acc.max[0] == pytest.approx(mine.clips[1].end)
+
+
+def test_report_gives_keys_error_bytes_and_time(run_cli, tmp_path):
+    out = tmp_path / "r.glb"
+    rep = _bake(run_cli, SAMPLES / "Fox.glb", out, "--tolerance", "0.2%")
+    assert set(rep["keys_before"]) == set(rep["keys_after"]) == {
+        "translation", "rotation", "scale", "weights"}
+    assert rep["keys_before"]["rotation"] == 2520 > rep["keys_after"]["rotation"]
+    assert rep["bytes_before"] == (SAMPLES / "Fox.glb").stat().st_size
+    assert rep["bytes_after"] == out.stat().st_size
+    assert rep["seconds"] > 0 and 0 <= rep["p99_error"] <= rep["max_error"] <= rep["tolerance"]
+    assert [a["name"] for a in rep["animations"]] == ["Survey", "Walk", "Run"]
+    code, o, err = run_cli("bake", SAMPLES / "Fox.glb", "-o", tmp_path / "t.glb")
+    assert code == 0 and "keys before" in err and "bytes:" in err and "error (measured)" in err

@@ -160,3 +160,32 @@ def test_animated_matrix_node_is_decomposed_with_warning(tmp_path):
     b.doc["nodes"][0]["matrix"] = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]
     m = load(b.save(tmp_path / "m.gltf"))
     assert any("matrix" in w for w in m.warnings)
+
+
+def test_several_skins_and_tangent_morph_deltas(tmp_path):
+    """Two different skins in one file, and TANGENT morph deltas read with the others.
+
+        0 joint A (translation animated +x)     2 mesh node (skin 0: joint A)
+        1 joint B (rest)                        3 mesh node (skin 1: joint B)
+    """
+    b = Builder()
+    pos = np.array(TRI, np.float32)
+    tan = np.tile(np.float32([1, 0, 0, 1]), (3, 1))
+    dt = np.tile(np.float32([0, 1, 0]), (3, 1))
+    b.doc["meshes"] = [{"weights": [1.0], "primitives": [{"attributes": {
+        "POSITION": b.accessor(pos, minmax=True), "TANGENT": b.accessor(tan),
+        "JOINTS_0": b.accessor(np.zeros((3, 4), np.uint8)),
+        "WEIGHTS_0": b.accessor(np.tile(np.float32([1, 0, 0, 0]), (3, 1)))},
+        "targets": [{"POSITION": b.accessor(np.zeros((3, 3), np.float32)),
+                     "TANGENT": b.accessor(dt)}]}]}]
+    b.doc["nodes"] = [{}, {}, {"mesh": 0, "skin": 0}, {"mesh": 0, "skin": 1}]
+    b.doc["scenes"] = [{"nodes": [0, 1, 2, 3]}]
+    b.doc["skins"] = [{"joints": [0]}, {"joints": [1]}]
+    b.animation([(0, "translation", [0, 1], [[0, 0, 0], [4, 0, 0]], "LINEAR")])
+    m = load(b.save(tmp_path / "two.gltf"))
+    assert [list(s.joints) for s in m.skins] == [[0], [1]]
+    np.testing.assert_array_equal(m.meshes[0].primitives[0].targets.tangents[0], dt)
+    ev = Evaluation.create(m, "0", np.array([1.0]))
+    a, c = (ev.deform_cpu(i)[0].positions[0] for i in ev.instances)
+    np.testing.assert_allclose(a, pos + [4, 0, 0], atol=1e-6, err_msg="skin 0 follows joint A")
+    np.testing.assert_allclose(c, pos, atol=1e-6, err_msg="skin 1 stays with joint B")

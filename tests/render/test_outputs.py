@@ -171,3 +171,50 @@ def test_info_reports_gl(run_cli, gl):
 def test_render_verbose_reports_gl(run_cli, tmp_path, gl):
     code, out, err = run_cli("render", FOX, "--time", "0", "-o", tmp_path / "a.png", "-v", *SMALL)
     assert code == 0 and "OpenGL:" in err
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    """stderr a terminal: a progress bar; --quiet: none."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    def run(*extra):
+        master, slave = pty.openpty()
+        p = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-a", "Walk",
+                            "-o", str(tmp_path / "a.gif"), "--size", "32x32", *extra],
+                           stderr=slave, stdout=subprocess.DEVNULL)
+        os.close(slave)
+        out = b""
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                break
+            if not chunk:
+                break
+            out += chunk
+        os.close(master)
+        return p.returncode, out.decode(errors="replace")
+
+    code, err = run()
+    assert code == 0 and "rendering" in err and "100%" in err
+    code, err = run("--quiet")
+    assert code == 0 and err == ""
+
+
+@pytest.mark.parametrize("out", ["a.gif", "a.mp4", "a.webp"])
+def test_failure_mid_render_leaves_no_output(out, run_cli, tmp_path, monkeypatch):
+    from animbake.errors import AnimbakeError
+    from animbake.render.renderer import Renderer
+    real = Renderer.render
+
+    def failing(self, k):
+        if k == 3:  # e.g. a frame whose values overflow
+            raise AnimbakeError("frame 4: values overflow")
+        return real(self, k)
+    monkeypatch.setattr(Renderer, "render", failing)
+    code, o, err = run_cli("render", FOX, "-a", "Walk", "-o", tmp_path / out, *SMALL[:2])
+    assert code == 1 and "error:" in err
+    assert list(tmp_path.iterdir()) == [], "no output and no temporary file left"

@@ -291,3 +291,44 @@ def test_vertex_colors(colors, tmp_path, gl):
     r.release()
     # linear 0.5 (or 128/255) green, sRGB-encoded on output: 188
     assert px[0] == 255 and abs(int(px[1]) - 188) <= 1 and px[2] == 0, px
+
+
+@pytest.mark.parametrize("path", SAMPLE_FILES, ids=lambda p: p.split("samples/")[-1])
+def test_silhouette_inside_on_every_clip(path, gl):
+    """Every clip on its own, also the 19 single-node clips of CesiumMan."""
+    m = load(path)
+    for clip in m.clips:
+        s, e = clip_range(m, str(clip.index))
+        times = frame_times(s, e, 6)
+        for k, im in enumerate(_render_all(m, str(clip.index), times)):
+            a = im[..., 3]
+            border = np.concatenate([a[0], a[-1], a[:, 0], a[:, -1]])
+            assert a.any() and not border.any(), f"clip {clip.index} frame {k}"
+
+
+def test_zoom_and_distance(gl):
+    m = load([p for p in SAMPLE_FILES if p.endswith("Fox.glb")][0])
+    t = np.array([0.0])
+
+    def area(**kw):
+        return int((_render_all(m, "0", t, **kw)[0][..., 3] > 0).sum())
+
+    base = area()
+    assert area(zoom=1.5) > 1.8 * base, "zoom 1.5 makes the model ~2.25x larger in area"
+    assert area(distance=2000.0) < base, "a far camera makes it smaller"
+
+
+def test_one_draw_call_per_primitive_per_frame(gl, monkeypatch):
+    import moderngl
+    m = load([p for p in SAMPLE_FILES if p.endswith("MorphStressTest.gltf")][0])
+    ev = Evaluation.create(m, "0", np.array([0.0, 0.5, 1.0]))
+    r = Renderer(m, ev, RenderOptions(width=32, height=32, samples=0))
+    calls = []
+    real = moderngl.VertexArray.render
+    monkeypatch.setattr(moderngl.VertexArray, "render",
+                        lambda self, *a, **k: (calls.append(self), real(self, *a, **k))[1])
+    for k in range(3):
+        r.render(k)
+    r.release()
+    nprims = sum(len(m.meshes[i.mesh].primitives) for i in ev.instances)
+    assert nprims == 2 and len(calls) == 3 * nprims
