@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .diagnostics import Diagnostics
 from .anim.select import merge_clips
 from .model import Model
 from .skin.cpu import normalize_weights
@@ -101,8 +102,15 @@ def describe(model: Model) -> dict:
                    for i, s in enumerate(model.scenes)],
         "nodes": nodes, "meshes": meshes, "skins": skins, "animations": anims,
         "overrides": overrides,
-        "warnings": list(model.warnings),
+        # once per kind, with a count (the same list every --json output carries)
+        "warnings": _grouped(model.warnings),
     }
+
+
+def _grouped(messages) -> list[dict]:
+    d = Diagnostics()
+    d.extend(messages)
+    return d.as_list()
 
 
 def _opt(v) -> int | None:
@@ -165,7 +173,8 @@ def format_text(d: dict) -> str:
     if d["warnings"]:
         out.append("")
         out.append("warnings:")
-        out.extend(f"  {w}" for w in d["warnings"])
+        out.extend(f"  {w['message']}" + (f" ({w['count']} times)" if w["count"] > 1 else "")
+                   for w in d["warnings"])
     return "\n".join(out)
 
 

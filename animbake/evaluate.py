@@ -18,7 +18,7 @@ import numpy as np
 from . import defaults
 from .anim.sample import Pose, pose_clip
 from .anim.select import merge_clips, select_clips
-from .errors import AnimbakeError
+from .errors import AnimbakeError, UsageError
 from .model import Clip, Instance, Model
 from .skeleton.world import local_matrices, world_matrices
 from .skin import cpu
@@ -35,18 +35,18 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
     (F,) float64, F >= 1
     """
     if not (math.isfinite(fps) and fps > 0):
-        raise AnimbakeError(f"--fps {fps:g}: must be a positive number")
+        raise UsageError(f"--fps {fps:g}: must be a positive number")
     if not (math.isfinite(start) and math.isfinite(end)):
-        raise AnimbakeError("--start/--end must be finite numbers")
+        raise UsageError("--start/--end must be finite numbers")
     if end < start:
-        raise AnimbakeError(f"--end {end:g} is before --start {start:g}")
+        raise UsageError(f"--end {end:g} is before --start {start:g}")
     span = (end - start) * fps
     # key times are float32 in glTF: an end time one float32 step past a frame
     # is that frame, not one more
     eps = defaults.FRAME_COUNT_EPS + span * 2.0 ** -22
     n = math.ceil(span - eps) if span > 0 else 0
     if n + 1 > defaults.MAX_FRAMES:
-        raise AnimbakeError(f"{n + 1} frames requested; the limit is {defaults.MAX_FRAMES}")
+        raise UsageError(f"{n + 1} frames requested; the limit is {defaults.MAX_FRAMES}")
     t = start + np.arange(n + 1, dtype=np.float64) / fps
     np.minimum(t, end, out=t)
     return t

@@ -12,10 +12,10 @@ SAMPLE_FILES = sorted(
 )
 
 
-def assert_clean_error(code, out, err, contains=None):
-    """Exit 1, exactly one 'error: ...' line on stderr, no traceback."""
+def assert_clean_error(code, out, err, contains=None, exit_code=1):
+    """Exit 1 (bad input; 2 for usage errors), exactly one 'error: ...' line on stderr, no traceback."""
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}, stderr: {err!r}"
+    assert code == exit_code, f"exit {code}, stderr: {err!r}"
     assert "Traceback" not in err and "Traceback" not in out
     assert lines and lines[-1].startswith("error: "), f"stderr: {err!r}"
     assert sum(ln.startswith("error:") for ln in lines) == 1, f"stderr: {err!r}"

@@ -180,23 +180,24 @@ def test_billion_vertex_accessor_fails_fast_without_allocating(tmp_path, run_cli
     assert peak < 50 << 20, f"peak {peak} bytes allocated for a hostile file"
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--fps", "0"], "--fps"),
-    (["--fps", "-3"], "--fps"),
-    (["--fps", "nan"], "--fps"),
-    (["--animation", "nope"], "no animation"),
-    (["--animation", "40"], "animation"),
-    (["--start", "2", "--end", "1"], "before"),
-    (["--fps", "1e9", "--end", "100"], "limit"),
-    ([], "nothing to write"),
-    (["--vertices", "x.txt"], ".npz"),
-    (["--bogus"], "bogus"),
+@pytest.mark.parametrize("args,contains,exit_code", [
+    (["--fps", "0"], "--fps", 2),
+    (["--fps", "-3"], "--fps", 2),
+    (["--fps", "nan"], "--fps", 2),
+    (["--animation", "nope"], "no animation", 1),
+    (["--animation", "40"], "animation", 1),
+    (["--start", "2", "--end", "1"], "before", 2),
+    (["--fps", "1e9", "--end", "100"], "limit", 2),
+    ([], "nothing to write", 2),
+    (["--vertices", "x.txt"], ".npz", 2),
+    (["--bogus"], "bogus", 2),
 ])
-def test_bad_options(args, contains, tmp_path, run_cli):
+def test_bad_options(args, contains, exit_code, tmp_path, run_cli):
+    """Data errors exit 1, usage errors (bad or contradicting options) exit 2."""
     if args and args[0] != "--vertices" and "nothing" not in contains:
         args = args + ["--vertices", str(tmp_path / "v.npz")]
     code, out, err = run_cli("bake", SAMPLES / "Fox.glb", *args)
-    assert_clean_error(code, out, err, contains)
+    assert_clean_error(code, out, err, contains, exit_code)
     assert not (tmp_path / "v.npz").exists()
 
 

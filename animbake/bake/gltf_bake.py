@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import defaults
 from ..anim.select import select_clips
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, frame_times
 from ..io.writer import write_model
 from ..model import Model
@@ -69,10 +69,10 @@ def parse_tolerance(spec: str, model: Model) -> tuple[float, str]:
     try:
         v = float(s[:-1] if pct else s)
     except ValueError:
-        raise AnimbakeError(f"--tolerance {spec!r}: give a distance or a percentage "
+        raise UsageError(f"--tolerance {spec!r}: give a distance or a percentage "
                             "(e.g. 0.5 or 1%)") from None
     if not math.isfinite(v) or v < 0:
-        raise AnimbakeError(f"--tolerance {spec!r}: must be zero or positive")
+        raise UsageError(f"--tolerance {spec!r}: must be zero or positive")
     if pct:
         with np.errstate(all="ignore"):
             t = v / 100.0 * model_diagonal(model)
@@ -105,9 +105,9 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     """Resample, reduce and write; returns what was done (measured)."""
     t0 = time.perf_counter()
     if opts.error_metric not in METRICS:
-        raise AnimbakeError(f"--error-metric {opts.error_metric!r}: use joints or vertices")
+        raise UsageError(f"--error-metric {opts.error_metric!r}: use joints or vertices")
     if not (math.isfinite(opts.fps) and opts.fps > 0):
-        raise AnimbakeError(f"--fps {opts.fps:g}: must be a positive number")
+        raise UsageError(f"--fps {opts.fps:g}: must be a positive number")
     clips = select_clips(model, opts.animation)
     tol, _ = parse_tolerance(opts.tolerance, model)
     rep = BakeReport(output=output, tolerance=tol)

@@ -23,7 +23,7 @@ import zlib
 
 import numpy as np
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name
 from ..fsutil import atomic_path
 
@@ -51,7 +51,7 @@ def png16(path_tmp: str, rgb: np.ndarray) -> None:
 def check_vat_path(path: str) -> None:
     """Refuse a VAT path that is not a .png."""
     if not path.lower().endswith(".png"):
-        raise AnimbakeError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
+        raise UsageError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
 
 
 def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> list[str]:

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name, selection_times
 from ..fsutil import atomic_path
 from ..model import Model
@@ -66,7 +66,7 @@ def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.nd
 def check_npz_path(option: str, path: str) -> None:
     """Refuse an .npz output (``--vertices``, ``--poses``) with another extension."""
     if not path.lower().endswith(".npz"):
-        raise AnimbakeError(f"{option} {path}: write an .npz file")
+        raise UsageError(f"{option} {path}: write an .npz file")
 
 
 def write_npz(path: str, arrays: dict[str, np.ndarray], inputs: tuple[str, ...] = ()) -> None:

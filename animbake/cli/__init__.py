@@ -1,9 +1,20 @@
 """The ``animbake`` command. Only this package imports click.
 
-Library errors (:class:`~animbake.errors.AnimbakeError`) and click usage
-errors both become exit code 1 and one line ``error: <what, where>`` on
-stderr. Anything else is a bug: exit code 2, ``error: internal error ...``,
-and a traceback only with ``ANIMBAKE_DEBUG=1``.
+Exit codes (the README's table):
+
+* 0: done;
+* 1: bad input (a broken or hostile file, data that cannot be written): one
+  line ``error: <what, where>`` on stderr, from
+  :class:`~animbake.errors.AnimbakeError`;
+* 2: a usage error (an unknown option, a bad value, options that contradict
+  each other): ``error: ...`` too, from click's ``UsageError`` or
+  :class:`~animbake.errors.UsageError`;
+* 3: a bug: ``error: internal error ...``, with a traceback only when
+  ``ANIMBAKE_DEBUG=1``.
+
+Warnings are collected in one :class:`~animbake.diagnostics.Diagnostics`
+per command and printed once per kind when it ends (before the error line
+when it fails).
 """
 
 from __future__ import annotations
@@ -15,25 +26,36 @@ import traceback
 import click
 
 from .. import __version__
-from ..errors import AnimbakeError
+from ..diagnostics import Diagnostics
+from ..errors import AnimbakeError, UsageError
+from . import options
 
 
 class AnimbakeGroup(click.Group):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
+        diag = Diagnostics(sink=lambda s: click.echo(s, err=True))
+        token = options._CURRENT.set(diag)
         try:
-            return super().main(args=args, prog_name=prog_name or "animbake",
-                                complete_var=complete_var, standalone_mode=False, **extra)
+            rv = super().main(args=args, prog_name=prog_name or "animbake",
+                              complete_var=complete_var, standalone_mode=False, **extra)
+            diag.flush()
+            return rv
         except click.exceptions.Exit as e:
+            diag.flush()
             sys.exit(e.exit_code)
         except click.exceptions.Abort:
-            _fail("aborted")
+            _fail(diag, "aborted")
+        except click.UsageError as e:
+            _fail(diag, e.format_message().replace("\n", " "), 2)
         except click.ClickException as e:
-            _fail(e.format_message().replace("\n", " "))
+            _fail(diag, e.format_message().replace("\n", " "))
+        except UsageError as e:
+            _fail(diag, str(e).replace("\n", " "), 2)
         except AnimbakeError as e:
-            _fail(str(e).replace("\n", " "))
+            _fail(diag, str(e).replace("\n", " "))
         except MemoryError:
-            _fail("out of memory")
+            _fail(diag, "out of memory")
         except KeyboardInterrupt:
             sys.exit(130)
         except BrokenPipeError:
@@ -41,14 +63,16 @@ class AnimbakeGroup(click.Group):
         except Exception as e:  # a bug: say so, never a bare traceback
             if os.environ.get("ANIMBAKE_DEBUG"):
                 traceback.print_exc()
-            click.echo(f"error: internal error: {type(e).__name__}: {e} "
-                       "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", err=True)
-            sys.exit(2)
+            _fail(diag, f"internal error: {type(e).__name__}: {e} "
+                  "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
+        finally:
+            options._CURRENT.reset(token)
 
 
-def _fail(msg: str):
+def _fail(diag: Diagnostics, msg: str, code: int = 1):
+    diag.flush()
     click.echo(f"error: {msg}", err=True)
-    sys.exit(1)
+    sys.exit(code)
 
 
 @click.group(cls=AnimbakeGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -12,12 +12,12 @@ from ..bake.poses import pose_arrays
 from ..bake.vat import check_vat_path, write_vat
 from ..bake.vertex_cache import (VertexCacheOptions, bake_vertex_cache, check_npz_path,
                                  write_npz)
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, selection_times
 from ..io import load
 from ..io.writer import check_model_path
 from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
-                      path_option, quiet_opt, start_opt, warn)
+                      diagnostics, path_option, quiet_opt, set_quiet, start_opt, warn)
 
 _B = BakeOptions()
 
@@ -51,7 +51,7 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
          keep_weights, vertices, poses, vat, device, as_json, quiet):
     """Bake MODEL's animation onto a fixed frame grid."""
     if not any((output, vertices, poses, vat)):
-        raise AnimbakeError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
+        raise UsageError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
     # every output name is checked before any work, so a bad one never follows a good write
     for opt, path in (("--vertices", vertices), ("--poses", poses)):
         if path is not None:
@@ -62,17 +62,16 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
         check_model_path(output)
     outs = [p for p in (output, vertices, poses, vat) if p]
     if len(set(outs)) != len(outs):
-        raise AnimbakeError("two outputs name the same file")
+        raise UsageError("two outputs name the same file")
     t0 = time.perf_counter()
+    set_quiet(quiet or as_json)
     m = load(model)
     talk = not quiet and not as_json
-    if talk:
-        for w in m.warnings:
-            warn(w)
+    diagnostics().extend(m.warnings)
     report: dict = {}
     if output is not None:
         if start is not None or end is not None:
-            raise AnimbakeError("--start/--end apply to --vertices/--poses/--vat; -o bakes "
+            raise UsageError("--start/--end apply to --vertices/--poses/--vat; -o bakes "
                                 "whole clips")
         r = bake_gltf(m, BakeOptions(fps=fps, animation=animation or "all", tolerance=tolerance,
                                      error_metric=error_metric, step_as_linear=step_as_linear,
@@ -86,7 +85,7 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
         dev = resolve_device(device)
         arrays = bake_vertex_cache(m, VertexCacheOptions(
             fps=fps, animation=anim, start=start, end=end, device=dev,
-            warn=None if quiet else warn))
+            warn=warn))
         write_npz(vertices, arrays, inputs=(model,))
         n = arrays["times"].size
         verts = sum(a.shape[1] for k, a in arrays.items() if k != "times")
@@ -107,10 +106,11 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
                 click.echo(f"wrote {poses}: {times.size} frames, {arr['nodes'].size} "
                            f"animated nodes, {len(m.skins)} skin(s)", err=True)
         if vat:
-            files = write_vat(vat, ev, fps, inputs=(model,), warn=None if quiet else warn)
+            files = write_vat(vat, ev, fps, inputs=(model,), warn=warn)
             report["vat"] = {"files": files, "frames": int(times.size)}
             if talk:
                 click.echo(f"wrote {', '.join(files)}", err=True)
     report["seconds"] = time.perf_counter() - t0
+    report["warnings"] = diagnostics().as_list()
     if as_json:
         click.echo(json.dumps(report, indent=2))

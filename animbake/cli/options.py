@@ -3,11 +3,16 @@
 
 from __future__ import annotations
 
+import contextvars
+
 import click
 
 from .. import defaults
+from ..diagnostics import Diagnostics
 
-model_arg = click.argument("model", type=click.Path(dir_okay=False))
+_CURRENT: contextvars.ContextVar = contextvars.ContextVar("animbake_diagnostics", default=None)
+
+model_arg = click.argument("model")  # checked by the reader (a bad file is exit 1, not usage)
 
 def animation_option(default=defaults.ANIMATION,
                      help="Animation to play; 'all' plays every animation together "
@@ -47,5 +52,25 @@ device_opt = click.option(
     help="Where to deform vertices: the GPU vertex shader (OpenGL) or the numpy reference.")
 
 
-def warn(msg: str) -> None:
-    click.echo(f"warning: {msg}", err=True)
+def diagnostics() -> Diagnostics:
+    """The current command's :class:`~animbake.diagnostics.Diagnostics` (made by the group)."""
+    d = _CURRENT.get()
+    if d is None:  # a command invoked outside the group (tests calling it directly)
+        d = Diagnostics(sink=lambda s: click.echo(s, err=True))
+        _CURRENT.set(d)
+    return d
+
+
+def warn(msg: str, kind: str | None = None) -> None:
+    """Record a warning; it is printed once per kind, with a count, when the command ends."""
+    diagnostics().warn(msg, kind)
+
+
+def note(msg: str, kind: str | None = None) -> None:
+    """Record a ``note:`` line (advice, not a problem)."""
+    diagnostics().note(msg, kind)
+
+
+def set_quiet(quiet: bool) -> None:
+    """``--quiet``/``--json``: collect warnings (for JSON) but print none."""
+    diagnostics().quiet = bool(quiet)

@@ -7,11 +7,11 @@ import sys
 
 import click
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..io import load
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, end_opt, fps_opt, model_arg, path_option, quiet_opt,
-                      start_opt, verbose_opt, warn)
+                      diagnostics, set_quiet, start_opt, verbose_opt, warn)
 
 _D = RenderOptions()
 
@@ -19,7 +19,7 @@ _D = RenderOptions()
 def _size(spec: str) -> tuple[int, int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", spec or "")
     if not m:
-        raise AnimbakeError(f"--size {spec!r}: use WIDTHxHEIGHT, e.g. 512x512")
+        raise UsageError(f"--size {spec!r}: use WIDTHxHEIGHT, e.g. 512x512")
     return int(m.group(1)), int(m.group(2))
 
 
@@ -59,18 +59,17 @@ def render(model, output, contact_sheet, fps, animation, start, end, frames, tim
 
     w, h = _size(size)
     if samples < 0:
-        raise AnimbakeError("--samples must be >= 0")
+        raise UsageError("--samples must be >= 0")
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
                          turntable=turntable, camera=camera, grid=grid)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
                     start=start, end=end, frames=frames, time=time_, options=opts)
+    set_quiet(quiet)
     m = load(model)
-    if not quiet:
-        for msg in m.warnings:
-            warn(msg)
-        if not m.instances():
-            warn(f"{model}: the default scene draws no mesh; the images will be empty")
+    diagnostics().extend(m.warnings)
+    if not m.instances():
+        warn(f"{model}: the default scene draws no mesh; the images will be empty")
     if verbose:
         from ..render.context import gl_info
         gi = gl_info()

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
 from ..skin.cpu import normalize_weights
@@ -115,7 +115,7 @@ def _draco_view_refs(doc: dict):
 def check_model_path(path: str) -> None:
     """Refuse a model output that is not .glb or .gltf."""
     if os.path.splitext(path)[1].lower() not in (".glb", ".gltf"):
-        raise AnimbakeError(f"-o {path}: the output must be .glb or .gltf")
+        raise UsageError(f"-o {path}: the output must be .glb or .gltf")
 
 
 def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 
 #: Vertical field of view of the orbit camera (degrees).
 ORBIT_FOV = 35.0
@@ -95,11 +95,11 @@ def orbit(bounds_min: np.ndarray, bounds_max: np.ndarray, aspect: float, yaw: fl
     hfov = 2 * math.atan(math.tan(vfov / 2) * aspect)
     if distance is None:
         if not (zoom > 0 and math.isfinite(zoom)):
-            raise AnimbakeError(f"--zoom {zoom:g}: must be a positive number")
+            raise UsageError(f"--zoom {zoom:g}: must be a positive number")
         half = min(vfov, hfov) / 2 * FRAME_MARGIN
         distance = radius / math.sin(half) / zoom
     elif not (distance > 0 and math.isfinite(distance)):
-        raise AnimbakeError(f"--distance {distance:g}: must be a positive number")
+        raise UsageError(f"--distance {distance:g}: must be a positive number")
     y, p = math.radians(yaw), math.radians(pitch)
     d = np.array([math.sin(y) * math.cos(p), math.sin(p), math.cos(y) * math.cos(p)])
     eye = center + distance * d

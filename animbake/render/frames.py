@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 
 _RANGE = re.compile(r"^(\d+)(?:-(\d+)(?:[x:](\d+))?)?$")
 
@@ -26,15 +26,15 @@ def parse_frames(spec: str, last: int) -> list[int]:
     for part in spec.replace(" ", "").split(","):
         m = _RANGE.match(part)
         if not m:
-            raise AnimbakeError(f"--frames {spec!r}: cannot read {part!r} "
+            raise UsageError(f"--frames {spec!r}: cannot read {part!r} "
                                 "(use e.g. 1-100, 1-100x2, 1-3,5,7-20:2)")
         a = int(m.group(1))
         b = int(m.group(2)) if m.group(2) else a
         step = int(m.group(3)) if m.group(3) else 1
         if step < 1 or b < a:
-            raise AnimbakeError(f"--frames {spec!r}: {part!r} is an empty range")
+            raise UsageError(f"--frames {spec!r}: {part!r} is an empty range")
         if a < 1 or b > last:
-            raise AnimbakeError(f"--frames {spec!r}: {part!r} is outside frames 1-{last}")
+            raise UsageError(f"--frames {spec!r}: {part!r} is outside frames 1-{last}")
         out.update(range(a, b + 1, step))
     return sorted(out)
 

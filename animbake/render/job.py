@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, selection_times
 from ..model import Model
 from .frames import parse_frames
@@ -56,7 +56,7 @@ def parse_color(spec: str) -> tuple[float, float, float, float]:
             v = [x / 255 for x in v]
         if max(v) <= 1:
             return tuple(v + [1.0] * (4 - len(v)))
-    raise AnimbakeError(f"--background {spec!r}: use a name, #rrggbb, r,g,b or transparent")
+    raise UsageError(f"--background {spec!r}: use a name, #rrggbb, r,g,b or transparent")
 
 
 @dataclass
@@ -84,9 +84,9 @@ def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
     """Times and frame numbers to render."""
     if job.time is not None:
         if job.frames is not None:
-            raise AnimbakeError("--time and --frames cannot be combined")
+            raise UsageError("--time and --frames cannot be combined")
         if not math.isfinite(job.time):
-            raise AnimbakeError("--time must be a finite number")
+            raise UsageError("--time must be a finite number")
         return np.array([job.time], np.float64), [1]
     grid = selection_times(model, job.animation, job.fps, job.start, job.end)
     if job.frames is not None:
@@ -103,16 +103,16 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
         plan: tuple[np.ndarray, list[int]] | None = None) -> RenderResult:
     """Render and write everything the job asks for; returns the files written."""
     if job.output is None and job.contact_sheet is None:
-        raise AnimbakeError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
+        raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     if job.contact_sheet is not None and not job.contact_sheet.lower().endswith(".png"):
-        raise AnimbakeError(f"--contact-sheet {job.contact_sheet}: the sheet is a .png")
+        raise UsageError(f"--contact-sheet {job.contact_sheet}: the sheet is a .png")
     if not (math.isfinite(job.fps) and job.fps > 0):
-        raise AnimbakeError(f"--fps {job.fps:g}: must be a positive number")
+        raise UsageError(f"--fps {job.fps:g}: must be a positive number")
     times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
-        raise AnimbakeError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
+        raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
     ev = Evaluation.create(model, job.animation, times)
     renderer = Renderer(model, ev, o)
     writer = None

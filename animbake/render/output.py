@@ -11,7 +11,7 @@ import os
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
 from .frames import frame_name, is_pattern
 
@@ -32,9 +32,9 @@ def output_kind(path: str, frames: int) -> str:
             return "sequence"
         if frames == 1:
             return "still"
-        raise AnimbakeError(f"-o {path}: {frames} frames need a pattern such as "
+        raise UsageError(f"-o {path}: {frames} frames need a pattern such as "
                             f"{os.path.splitext(path)[0]}_####.png (or one --time)")
-    raise AnimbakeError(f"-o {path}: unknown output type '{ext}' "
+    raise UsageError(f"-o {path}: unknown output type '{ext}' "
                         "(use .png, a #### .png pattern, .gif, .webp, .apng or .mp4)")
 
 
@@ -107,7 +107,7 @@ class VideoWriter:
                                 "'animbake[video]'") from None
         w, h = size
         if w % 2 or h % 2:
-            raise AnimbakeError(f"--size {w}x{h}: H.264 needs even width and height")
+            raise UsageError(f"--size {w}x{h}: H.264 needs even width and height")
         self.path, self.inputs = path, inputs
         self._ctx = atomic_path(path, inputs)
         self._tmp = self._ctx.__enter__()

@@ -21,7 +21,7 @@ import numpy as np
 
 import moderngl
 
-from ..errors import AnimbakeError
+from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..io import materials as M
 from ..model import Model, MorphTargets
@@ -71,7 +71,7 @@ class Renderer:
     def __init__(self, model: Model, ev: Evaluation, opts: RenderOptions,
                  bounds: tuple[np.ndarray, np.ndarray] | None = None):
         if not (1 <= opts.width <= 16384 and 1 <= opts.height <= 16384):
-            raise AnimbakeError(f"--size {opts.width}x{opts.height}: each side must be 1..16384")
+            raise UsageError(f"--size {opts.width}x{opts.height}: each side must be 1..16384")
         self.model, self.ev, self.opts = model, ev, opts
         self.ctx = ctx = get_context()
         self.cache = program_cache()

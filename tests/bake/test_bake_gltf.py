@@ -294,19 +294,19 @@ def test_output_passes_the_khronos_validator(path, run_cli, tmp_path):
         assert not new, f"{os.path.basename(path)} -> {ext}: new validator errors {new}"
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--fps", "0"], "--fps"),
-    (["--fps", "-1"], "--fps"),
-    (["--tolerance", "-1"], "--tolerance"),
-    (["--tolerance", "abc"], "--tolerance"),
-    (["--tolerance", "-2%"], "--tolerance"),
-    (["-a", "Dance"], "no animation"),
-    (["--start", "1"], "--start"),
+@pytest.mark.parametrize("args,contains,exit_code", [
+    (["--fps", "0"], "--fps", 2),
+    (["--fps", "-1"], "--fps", 2),
+    (["--tolerance", "-1"], "--tolerance", 2),
+    (["--tolerance", "abc"], "--tolerance", 2),
+    (["--tolerance", "-2%"], "--tolerance", 2),
+    (["-a", "Dance"], "no animation", 1),
+    (["--start", "1"], "--start", 2),
 ])
-def test_bad_options_write_nothing(args, contains, run_cli, tmp_path):
+def test_bad_options_write_nothing(args, contains, exit_code, run_cli, tmp_path):
     out = tmp_path / "o.glb"
     code, o, err = run_cli("bake", SAMPLES / "Fox.glb", "-o", out, *args)
-    assert_clean_error(code, o, err, contains)
+    assert_clean_error(code, o, err, contains, exit_code)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -318,7 +318,7 @@ def test_bad_output_names(run_cli, tmp_path):
                     (["--vertices", tmp_path / "a.npz", "--poses", tmp_path / "a.npz"],
                      "same file")):
         code, o, err = run_cli("bake", SAMPLES / "Fox.glb", *args)
-        assert_clean_error(code, o, err, c)
+        assert_clean_error(code, o, err, c, exit_code=2)  # a wrong output name is a usage error
     assert list(tmp_path.iterdir()) == []
 
 

@@ -104,25 +104,26 @@ def test_outputs_are_readable_by_others(run_cli, tmp_path):
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["-o", "x.png"], "pattern"),
-    (["-o", "x.bmp"], "unknown output"),
-    (["--frames", "1-999", "-o", "f_####.png"], "outside"),
-    (["--size", "10"], "WIDTHxHEIGHT"),
-    (["--size", "0x10", "-o", "a.gif"], "1..16384"),
-    (["--size", "63x48", "-o", "a.mp4"], "even"),
-    (["--background", "chartreuse-ish", "-o", "a.gif"], "--background"),
-    (["--zoom", "-1", "-o", "a.gif"], "--zoom"),
-    (["--fps", "0", "-o", "a.gif"], "--fps"),
-    (["--time", "1", "--frames", "1", "-o", "a.png"], "cannot be combined"),
-    ([], "nothing to write"),
-    (["--contact-sheet", "s.jpg"], ".png"),
-    (["-a", "Dance", "-o", "a.gif"], "no animation"),
+@pytest.mark.parametrize("args,contains,exit_code", [
+    (["-o", "x.png"], "pattern", 2),
+    (["-o", "x.bmp"], "unknown output", 2),
+    (["--frames", "1-999", "-o", "f_####.png"], "outside", 2),
+    (["--size", "10"], "WIDTHxHEIGHT", 2),
+    (["--size", "0x10", "-o", "a.gif"], "1..16384", 2),
+    (["--size", "63x48", "-o", "a.mp4"], "even", 2),
+    (["--background", "chartreuse-ish", "-o", "a.gif"], "--background", 2),
+    (["--zoom", "-1", "-o", "a.gif"], "--zoom", 2),
+    (["--fps", "0", "-o", "a.gif"], "--fps", 2),
+    (["--time", "1", "--frames", "1", "-o", "a.png"], "cannot be combined", 2),
+    ([], "nothing to write", 2),
+    (["--contact-sheet", "s.jpg"], ".png", 2),
+    (["-a", "Dance", "-o", "a.gif"], "no animation", 1),
 ])
-def test_render_errors_write_nothing(args, contains, run_cli, tmp_path, monkeypatch):
+def test_render_errors_write_nothing(args, contains, exit_code, run_cli, tmp_path, monkeypatch):
+    """Usage errors exit 2, data errors 1; neither writes anything."""
     monkeypatch.chdir(tmp_path)
     code, out, err = run_cli("render", FOX, *args)
-    assert_clean_error(code, out, err, contains)
+    assert_clean_error(code, out, err, contains, exit_code)
     assert list(tmp_path.iterdir()) == [], "nothing written on error"
 
 
