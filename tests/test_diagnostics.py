@@ -73,3 +73,12 @@ def test_exit_codes(tmp_path, run_cli):
     assert code == 2 and err.startswith("error: "), (code, err)
     code, _, err = run_cli("info", tmp_path / "missing.glb")
     assert code == 1 and err.startswith("error: "), (code, err)
+
+
+def test_error_and_warning_lines_escape_control_characters(tmp_path, run_cli):
+    """A file cannot forge output lines: names are printed escaped."""
+    from animbake.text import printable
+    assert printable("a\x1b[31m\r\nerror: x\x00") == "a\\x1b[31m\\r\\nerror: x\\x00"
+    assert printable("\ud800") == "\\ud800"
+    code, _, err = run_cli("info", tmp_path / "x\x1b[2J\r\nerror: forged.glb")
+    assert code == 1 and err.count("\n") == 1 and "\x1b" not in err, repr(err)

@@ -28,13 +28,14 @@ import click
 from .. import __version__
 from ..diagnostics import Diagnostics
 from ..errors import AnimbakeError, UsageError
+from ..text import printable
 from . import options
 
 
 class AnimbakeGroup(click.Group):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
-        diag = Diagnostics(sink=lambda s: click.echo(s, err=True))
+        diag = Diagnostics(sink=_say)
         token = options._CURRENT.set(diag)
         try:
             rv = super().main(args=args, prog_name=prog_name or "animbake",
@@ -69,9 +70,14 @@ class AnimbakeGroup(click.Group):
             options._CURRENT.reset(token)
 
 
+def _say(line: str) -> None:
+    click.echo(printable(line), err=True)
+
+
 def _fail(diag: Diagnostics, msg: str, code: int = 1):
     diag.flush()
-    click.echo(f"error: {msg}", err=True)
+    # names and URIs from a file are data: never raw control characters on a terminal
+    click.echo(f"error: {printable(msg)}", err=True)
     sys.exit(code)
 
 

@@ -9,6 +9,7 @@ import click
 
 from .. import defaults
 from ..diagnostics import Diagnostics
+from ..text import printable
 
 _CURRENT: contextvars.ContextVar = contextvars.ContextVar("animbake_diagnostics", default=None)
 
@@ -56,7 +57,7 @@ def diagnostics() -> Diagnostics:
     """The current command's :class:`~animbake.diagnostics.Diagnostics` (made by the group)."""
     d = _CURRENT.get()
     if d is None:  # a command invoked outside the group (tests calling it directly)
-        d = Diagnostics(sink=lambda s: click.echo(s, err=True))
+        d = Diagnostics(sink=lambda s: click.echo(printable(s), err=True))
         _CURRENT.set(d)
     return d
 
