@@ -32,6 +32,16 @@ MAX_ZERO_ACCESSOR_BYTES = 1 << 30
 #: Largest number of key frames a bake or render may ask for (frames).
 MAX_FRAMES = 1_000_000
 
+#: Highest ``--fps`` accepted (frames per second).
+MAX_FPS = 10_000.0
+
+#: Largest ``|--start|``, ``|--end|`` and ``|--time|`` accepted (seconds, about 115 days).
+MAX_SECONDS = 1e7
+
+#: An evaluation (pose and world matrices of every node at every frame) may
+#: take at most this fraction of the memory the system reports available.
+MEMORY_FRACTION = 0.8
+
 #: CPU skinning works on blocks of vertices whose dense (joints x vertices)
 #: weight matrix has at most this many elements (64 Mi = 256 MiB float32) ...
 SKIN_DENSE_ELEMENTS = 1 << 26

@@ -34,10 +34,12 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
     -------
     (F,) float64, F >= 1
     """
-    if not (math.isfinite(fps) and fps > 0):
-        raise UsageError(f"--fps {fps:g}: must be a positive number")
-    if not (math.isfinite(start) and math.isfinite(end)):
-        raise UsageError("--start/--end must be finite numbers")
+    if not (math.isfinite(fps) and 0 < fps <= defaults.MAX_FPS):
+        raise UsageError(f"--fps {fps:g}: must be a number in (0, {defaults.MAX_FPS:g}]")
+    for opt, v in (("--start", start), ("--end", end)):
+        if not (math.isfinite(v) and abs(v) <= defaults.MAX_SECONDS):
+            raise UsageError(f"{opt} {v:g}: must be a number of seconds in "
+                             f"[-{defaults.MAX_SECONDS:g}, {defaults.MAX_SECONDS:g}]")
     if end < start:
         raise UsageError(f"--end {end:g} is before --start {start:g}")
     span = (end - start) * fps
@@ -46,7 +48,8 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
     eps = defaults.FRAME_COUNT_EPS + span * 2.0 ** -22
     n = math.ceil(span - eps) if span > 0 else 0
     if n + 1 > defaults.MAX_FRAMES:
-        raise UsageError(f"{n + 1} frames requested; the limit is {defaults.MAX_FRAMES}")
+        raise UsageError(f"--fps {fps:g} over {end - start:g} s gives {n + 1} frames; the "
+                         f"limit is {defaults.MAX_FRAMES} (lower --fps or set --start/--end)")
     t = start + np.arange(n + 1, dtype=np.float64) / fps
     np.minimum(t, end, out=t)
     return t
@@ -97,6 +100,8 @@ class Evaluation:
     def from_clip(cls, model: Model, clip: Clip | None, times: np.ndarray,
                   overrides: list | None = None) -> "Evaluation":
         """Evaluate one clip (None: the rest pose) at ``times``."""
+        check_memory(evaluation_bytes(model, times.size), f"evaluating {times.size} frames "
+                     f"of {model.rig.count} nodes", "lower --fps or select a shorter range")
         with np.errstate(all="ignore"):  # overflow is checked just below
             pose = pose_clip(model, clip, times)
             world = world_matrices(model.rig, local_matrices(model.rig, pose))
@@ -149,6 +154,59 @@ class Evaluation:
             check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")
             out.append(Deformed(p, n))
         return out
+
+
+#: float64 values held per frame and node: TRS (10), local and world matrices (32)
+_VALUES_PER_NODE_FRAME = 42
+
+
+def evaluation_bytes(model: Model, frames: int) -> int:
+    """Bytes an evaluation of ``frames`` frames allocates (pose + local + world matrices)."""
+    weights = sum(len(m.weights) for m in model.meshes) if model.meshes else 0
+    return int(frames) * (model.rig.count * _VALUES_PER_NODE_FRAME + weights) * 8
+
+
+def available_memory() -> int | None:
+    """Bytes the system says can be allocated now (MemAvailable, or the cgroup limit)."""
+    best = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    best = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError):
+        pass
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(path) as f:
+                raw = f.read().strip()
+            if raw.isdigit():
+                lim = int(raw)
+                with open(path.replace("max", "current").replace("limit_in_bytes",
+                                                                 "usage_in_bytes")) as g:
+                    lim -= int(g.read().strip())
+                best = lim if best is None else min(best, lim)
+        except (OSError, ValueError):
+            continue
+    return best
+
+
+def check_memory(need: int, what: str, advice: str) -> None:
+    """Refuse at once, before allocating, a request that cannot fit in memory."""
+    avail = available_memory()
+    if avail is not None and need > avail * defaults.MEMORY_FRACTION:
+        raise AnimbakeError(f"{what} needs {format_bytes(need)}, but {format_bytes(avail)} "
+                            f"of memory is available; {advice}")
+
+
+def format_bytes(n: float) -> str:
+    """``1536`` -> ``'1.5 KiB'``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB"
 
 
 def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:

@@ -64,6 +64,47 @@ def atomic_path(path: str, inputs: tuple[str, ...] = ()):
         raise
 
 
+@contextlib.contextmanager
+def atomic_paths(paths: list[str], inputs: tuple[str, ...] = ()):
+    """Several files of one output, which appear together or not at all.
+
+    Every path is checked before anything is written (a folder in the way of
+    the third file fails before the first is made). Yields the temporary
+    paths, in order; on success all are renamed into place; on any failure
+    none is left, and those already renamed are removed again.
+    """
+    if len(set(map(os.path.abspath, paths))) != len(paths):
+        raise AnimbakeError("two files of one output have the same name")
+    for p in paths:
+        check_output_path(p, inputs)
+    with contextlib.ExitStack() as stack:
+        tmps = []
+        for p in paths:
+            ap = os.path.abspath(p)
+            d, base = os.path.split(ap)
+            stem, ext = os.path.splitext(base)
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
+            except OSError as e:
+                raise AnimbakeError(f"{p}: cannot write ({e.strerror})") from None
+            os.close(fd)
+            stack.callback(_unlink, tmp)  # a no-op for the renamed ones
+            tmps.append(tmp)
+        yield tmps
+        mask = os.umask(0)
+        os.umask(mask)
+        done = []
+        try:
+            for p, tmp in zip(paths, tmps):
+                os.chmod(tmp, 0o666 & ~mask)
+                os.replace(tmp, os.path.abspath(p))
+                done.append(p)
+        except OSError as e:
+            for q in done:
+                _unlink(os.path.abspath(q))
+            raise AnimbakeError(f"{p}: cannot write ({e.strerror})") from None
+
+
 def _unlink(p: str) -> None:
     with contextlib.suppress(FileNotFoundError):
         os.unlink(p)

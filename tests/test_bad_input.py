@@ -187,7 +187,7 @@ def test_billion_vertex_accessor_fails_fast_without_allocating(tmp_path, run_cli
     (["--animation", "nope"], "no animation", 1),
     (["--animation", "40"], "animation", 1),
     (["--start", "2", "--end", "1"], "before", 2),
-    (["--fps", "1e9", "--end", "100"], "limit", 2),
+    (["--fps", "1e9", "--end", "100"], "--fps", 2),
     ([], "nothing to write", 2),
     (["--vertices", "x.txt"], ".npz", 2),
     (["--bogus"], "bogus", 2),
@@ -216,3 +216,34 @@ def test_console_script_no_traceback(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 1 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
     assert r.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["--fps", "1e308"], "--fps 1e+308: must be a number in (0, 10000]"),
+    (["--start", "-1e308", "--end", "1e308"], "--start -1e+308: must be a number of seconds"),
+    (["--end", "inf"], "--end inf"),
+    (["--fps", "1000", "--end", "2000"], "limit is 1000000"),
+])
+def test_option_ranges_are_usage_errors(args, contains, tmp_path, run_cli):
+    """issue 13: options that got past validation are refused, naming the range (exit 2)."""
+    code, out, err = run_cli("bake", SAMPLES / "Fox.glb", "--vertices", tmp_path / "v.npz", *args)
+    assert_clean_error(code, out, err, contains, exit_code=2)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, run_cli,
+                                                                       monkeypatch):
+    """issue 13: a small file asking for a huge evaluation fails at once with the size needed."""
+    import time
+
+    import animbake.evaluate as E
+    b = base()
+    path = b.save(tmp_path / "m.glb")
+    monkeypatch.setattr(E, "available_memory", lambda: 64 << 20)  # a 64 MiB machine
+    t0 = time.perf_counter()
+    code, out, err = run_cli("bake", path, "--fps", "10000", "--end", "99",
+                             "--vertices", tmp_path / "v.npz")
+    assert time.perf_counter() - t0 < 5
+    assert_clean_error(code, out, err, "needs")
+    assert "GiB" in err or "MiB" in err, err
+    assert not (tmp_path / "v.npz").exists()

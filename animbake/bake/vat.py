@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name
-from ..fsutil import atomic_path
+from ..fsutil import atomic_paths
 
 #: Widest texture the common engines accept.
 MAX_WIDTH = 16384
@@ -91,15 +91,15 @@ def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> li
     for name, arr in zip(names, positions):
         meta["primitives"].append({"name": name, "first": first, "count": int(arr.shape[1])})
         first += int(arr.shape[1])
-    with atomic_path(path, inputs) as tp:
-        png16(tp, q)
+    if have_normals:
+        files.append(stem + "_normals.png")
+    # the texture(s) and the JSON layout are one output: all appear, or none
+    with atomic_paths(files, inputs) as tmps:
+        png16(tmps[0], q)
+        with open(tmps[1], "w") as fh:
+            json.dump(meta, fh, indent=1)
         if have_normals:
             n = np.concatenate(normals, 1).astype(np.float64)
             nq = np.round((n * 0.5 + 0.5) * 65535).clip(0, 65535).astype(np.uint16)
-            with atomic_path(stem + "_normals.png", inputs) as tn:
-                png16(tn, nq)
-            files.append(stem + "_normals.png")
-        with atomic_path(stem + ".json", inputs) as tj:
-            with open(tj, "w") as fh:
-                json.dump(meta, fh, indent=1)
+            png16(tmps[2], nq)
     return files

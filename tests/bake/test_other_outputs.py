@@ -103,3 +103,30 @@ def test_curves_errors(args, contains, run_cli, tmp_path, monkeypatch):
     code, o, err = run_cli("curves", FOX, "-o", "c.png", *args)
     assert_clean_error(code, o, err, contains)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_vat_leaves_no_file_of_the_set(run_cli, tmp_path):
+    """issue 13: OUT.json being a folder fails before OUT.png or OUT_normals.png appear."""
+    vat = tmp_path / "c.png"
+    (tmp_path / "c.json").mkdir()
+    code, out, err = run_cli("bake", FOX, "-a", "Run", "--fps", "4", "--vat", vat)
+    assert code == 1 and err.startswith("error: ") and "c.json" in err, (code, err)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["c.json"], f"files left behind: {left}"
+
+
+def test_atomic_paths_rolls_back_on_failure(tmp_path):
+    import pytest
+
+    from animbake.fsutil import atomic_paths
+    a, b = str(tmp_path / "a.txt"), str(tmp_path / "b.txt")
+    with pytest.raises(RuntimeError):
+        with atomic_paths([a, b]) as (ta, tb):
+            open(ta, "w").write("a")
+            raise RuntimeError("mid-write")
+    assert list(tmp_path.iterdir()) == [], list(tmp_path.iterdir())
+    with atomic_paths([a, b]) as (ta, tb):
+        open(ta, "w").write("a")
+        open(tb, "w").write("b")
+    assert open(a).read() == "a" and open(b).read() == "b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
