@@ -82,3 +82,20 @@ def test_error_and_warning_lines_escape_control_characters(tmp_path, run_cli):
     assert printable("\ud800") == "\\ud800"
     code, _, err = run_cli("info", tmp_path / "x\x1b[2J\r\nerror: forged.glb")
     assert code == 1 and err.count("\n") == 1 and "\x1b" not in err, repr(err)
+
+
+def test_a_command_imports_only_its_own_module():
+    """issue 9 start-up: `animbake info` does not import the bake, render or GL code."""
+    import subprocess
+    import sys
+
+    from helpers import SAMPLES
+    code = ("import sys\nfrom animbake.cli import main\n"
+            "try:\n    main(['info', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
+            "bad = sorted(m for m in sys.modules if m.startswith(('animbake.bake', "
+            "'animbake.render', 'animbake.gl', 'moderngl', 'PIL')))\n"
+            "print('LOADED', bad, file=sys.stderr)\n")
+    r = subprocess.run([sys.executable, "-c", code, str(SAMPLES / "Fox.glb")],
+                       capture_output=True, text=True, timeout=60)
+    line = [ln for ln in r.stderr.splitlines() if ln.startswith("LOADED")][0]
+    assert line == "LOADED []", line

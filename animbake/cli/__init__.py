@@ -19,6 +19,7 @@ when it fails).
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import traceback
@@ -81,21 +82,36 @@ def _fail(diag: Diagnostics, msg: str, code: int = 1):
     sys.exit(code)
 
 
-@click.group(cls=AnimbakeGroup, context_settings={"help_option_names": ["-h", "--help"]})
+#: command name -> module of this package defining it (a function of the same name).
+#: Modules are imported only when their command runs, so a call pays only for
+#: what it uses (batch scripts call animbake thousands of times).
+COMMANDS = {
+    "info": "info",
+    "bake": "bake",
+    "render": "render",
+    "curves": "curves",
+}
+
+
+class LazyGroup(AnimbakeGroup):
+    def list_commands(self, ctx):
+        return sorted(set(COMMANDS) | set(self.commands))
+
+    def get_command(self, ctx, name):
+        if name in self.commands:
+            return self.commands[name]
+        mod = COMMANDS.get(name)
+        if mod is None:
+            return None
+        cmd = getattr(importlib.import_module(f"{__name__}.{mod}"), name.replace("-", "_"))
+        self.commands[name] = cmd
+        return cmd
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="animbake")
 def cli():
     """Bake and render glTF 2.0 animation, headless."""
-
-
-from . import bake as _bake  # noqa: E402
-from . import curves as _curves  # noqa: E402
-from . import info as _info  # noqa: E402
-from . import render as _render  # noqa: E402
-
-cli.add_command(_info.info)
-cli.add_command(_bake.bake)
-cli.add_command(_render.render)
-cli.add_command(_curves.curves)
 
 
 def main(argv=None):
