@@ -47,3 +47,36 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+# --- Limits on hostile input (issues 12, 13; README "Limits") --------------
+#: Largest .gltf JSON text (or GLB JSON chunk), in bytes. The parsed document
+#: costs about ten times this in memory.
+MAX_JSON_BYTES = 256 << 20
+
+#: Deepest nesting of JSON arrays and objects anywhere in the document
+#: (``extras`` included). glTF itself needs about 8; deeper files are
+#: refused at read, so nothing later (copying, writing) can recurse too deep.
+MAX_JSON_DEPTH = 64
+
+#: Largest model file and largest external buffer or image file, in bytes
+#: (a GLB cannot be larger: its length field is 32 bits).
+MAX_FILE_BYTES = 1 << 32
+
+#: Longest relative URI of a buffer or image (data: URIs are bounded by
+#: MAX_JSON_BYTES instead); PATH_MAX on Linux.
+MAX_URI_CHARS = 4096
+
+#: Most nodes in one file.
+MAX_NODES = 1_000_000
+
+#: Most morph targets of one mesh.
+MAX_MORPH_TARGETS = 4096
+
+#: Largest decoded morph target stack of one primitive and attribute
+#: (targets x vertices x 3 float32), in bytes; it is decoded only by the
+#: commands that deform (``info`` never decodes morph targets).
+MAX_MORPH_BYTES = 2 << 30
+
+#: Most bytes all accessors without a bufferView of one file may decode to
+#: together (MAX_ZERO_ACCESSOR_BYTES bounds each one).
+MAX_ZERO_FILL_BYTES = 256 << 20

@@ -13,6 +13,7 @@ import numpy as np
 from .diagnostics import Diagnostics
 from .anim.select import merge_clips
 from .model import Model
+from .text import printable
 from .skin.cpu import normalize_weights
 
 INTERP_ORDER = ("STEP", "LINEAR", "CUBICSPLINE")
@@ -89,8 +90,11 @@ def describe(model: Model) -> dict:
             "paths": [x for x in PATH_ORDER if x in paths],
             "keys": int(sum(ch.times.size for ch in c.channels)),
             "skipped": list(c.skipped),
+            # why the animation cannot be played (None when it can): issue 7
+            "broken": c.broken,
         })
-    overrides = merge_clips(model.clips)[1] if len(model.clips) > 1 else []
+    playable = [c for c in model.clips if not c.broken]
+    overrides = merge_clips(playable)[1] if len(playable) > 1 else []
     return {
         "file": model.path,
         "asset": {k: asset.get(k) for k in ("version", "generator", "copyright")
@@ -118,30 +122,36 @@ def _opt(v) -> int | None:
 
 
 def format_text(d: dict) -> str:
-    """A readable multi-section table of :func:`describe`'s output."""
+    """A readable multi-section table of :func:`describe`'s output.
+
+    Every string that comes from the file (names, generator, extension
+    names, messages quoting them) goes through :func:`animbake.text.printable`:
+    a name cannot put raw control characters on the terminal or forge a line.
+    """
+    P = printable
     out = []
     a = d["asset"]
-    out.append(f"{d['file']}  (glTF {a.get('version', '?')}"
-               + (f", {a['generator']}" if a.get("generator") else "") + ")")
+    out.append(f"{P(d['file'])}  (glTF {P(a.get('version', '?'))}"
+               + (f", {P(a['generator'])}" if a.get("generator") else "") + ")")
     ext = d["extensions"]
     if ext["used"] or ext["required"]:
-        out.append(f"extensions: used {', '.join(ext['used']) or '-'}; "
-                   f"required {', '.join(ext['required']) or '-'}")
+        out.append(f"extensions: used {P(', '.join(ext['used'])) or '-'}; "
+                   f"required {P(', '.join(ext['required'])) or '-'}")
     out.append("")
     out.append(f"scenes ({len(d['scenes'])}, default {d['scene']})")
     for s in d["scenes"]:
-        out.append(f"  {s['index']:>3}  {s['name'] or '-':<24} roots {s['nodes']}")
+        out.append(f"  {s['index']:>3}  {_name(s['name']):<24} roots {s['nodes']}")
     out.append("")
     out.append(f"nodes ({len(d['nodes'])})")
     out.append(f"  {'#':>3}  {'name':<24} {'parent':>6}  {'mesh':>4}  {'skin':>4}  children")
     for n in d["nodes"]:
-        out.append(f"  {n['index']:>3}  {n['name'][:24] or '-':<24} {_s(n['parent']):>6}  "
+        out.append(f"  {n['index']:>3}  {_name(n['name'], 24):<24} {_s(n['parent']):>6}  "
                    f"{_s(n['mesh']):>4}  {_s(n['skin']):>4}  "
                    f"{','.join(map(str, n['children'])) or '-'}")
     out.append("")
     out.append(f"meshes ({len(d['meshes'])})")
     for m in d["meshes"]:
-        out.append(f"  {m['index']:>3}  {m['name'] or '-'}  morph targets {m['morph_targets']}")
+        out.append(f"  {m['index']:>3}  {_name(m['name'])}  morph targets {m['morph_targets']}")
         for p in m["primitives"]:
             out.append(f"       prim {p['index']}: {p['vertices']} vertices, "
                        f"{_s(p['indices'])} indices, mode {p['mode']}, "
@@ -149,7 +159,7 @@ def format_text(d: dict) -> str:
     out.append("")
     out.append(f"skins ({len(d['skins'])})")
     for s in d["skins"]:
-        out.append(f"  {s['index']:>3}  {s['name'] or '-':<24} {s['joints']} joints, "
+        out.append(f"  {s['index']:>3}  {_name(s['name']):<24} {s['joints']} joints, "
                    f"max {s['max_influences']} influences/vertex "
                    f"({s['influence_sets']} set(s)); weights renormalised "
                    f"{s['weights_renormalized']}, all-zero {s['weights_all_zero']}")
@@ -158,24 +168,35 @@ def format_text(d: dict) -> str:
     out.append(f"  {'#':>3}  {'name':<24} {'duration':>9}  {'channels':>8}  "
                "interpolation / paths")
     for c in d["animations"]:
-        out.append(f"  {c['index']:>3}  {c['name'][:24] or '-':<24} {c['duration']:>8.3f}s  "
+        if c.get("broken"):
+            out.append(f"  {c['index']:>3}  {_name(c['name'], 24):<24} BROKEN: {P(c['broken'])}")
+            continue
+        out.append(f"  {c['index']:>3}  {_name(c['name'], 24):<24} {c['duration']:>8.3f}s  "
                    f"{c['channels']:>8}  {','.join(c['interpolations']) or '-'} / "
                    f"{','.join(c['paths']) or '-'}")
         for s in c["skipped"]:
-            out.append(f"       skipped: {s}")
+            out.append(f"       skipped: {P(s)}")
     if d["overrides"]:
         out.append("")
         out.append("with --animation all, later animations win:")
         for o in d["overrides"][:20]:
-            out.append(f"  {o}")
+            out.append(f"  {P(o)}")
         if len(d["overrides"]) > 20:
             out.append(f"  ... {len(d['overrides']) - 20} more")
     if d["warnings"]:
         out.append("")
         out.append("warnings:")
-        out.extend(f"  {w['message']}" + (f" ({w['count']} times)" if w["count"] > 1 else "")
+        out.extend(f"  {P(w['message'])}" + (f" ({w['count']} times)" if w["count"] > 1 else "")
                    for w in d["warnings"])
     return "\n".join(out)
+
+
+def _name(name, width: int | None = None) -> str:
+    """A name from the file, escaped for the terminal, cut to ``width``, '-' when empty."""
+    if not name:
+        return "-"
+    text = printable(name)
+    return text[:width] if width else text
 
 
 def _s(v) -> str:

@@ -65,22 +65,59 @@ class Rig:
         return len(self.names)
 
 
-@dataclass
 class MorphTargets:
     """Morph target deltas of one primitive (glTF 3.7.2.2 "Morph Targets").
 
+    The reader validates every target's accessors at load but decodes the
+    deltas only on first use (``info`` never does): a file can declare
+    thousands of targets over a large mesh, gigabytes decoded, in a few
+    bytes of JSON.
+
     Attributes
     ----------
+    count : int
+        Number of targets, T.
     positions : (T, V, 3) float32 or None
     normals : (T, V, 3) float32 or None
     tangents : (T, V, 3) float32 or None
         Deltas for the xyz of TANGENT (the w handedness is not morphed).
+        Each is decoded on first access; None where no target has it.
     """
 
-    count: int
-    positions: np.ndarray | None = None
-    normals: np.ndarray | None = None
-    tangents: np.ndarray | None = None
+    FIELDS = ("positions", "normals", "tangents")
+
+    def __init__(self, count: int, positions=None, normals=None, tangents=None,
+                 loader=None, present=()):
+        self.count = count
+        self._data = {"positions": positions, "normals": normals, "tangents": tangents}
+        #: loader(field) -> (T, V, 3) float32: decodes a field named in ``present``
+        self._loader = loader
+        self._present = set(present)
+
+    def has(self, field: str) -> bool:
+        """Whether some target has ``field``, without decoding it."""
+        return self._data[field] is not None or field in self._present
+
+    def _get(self, field):
+        if self._data[field] is None and field in self._present and self._loader is not None:
+            self._data[field] = self._loader(field)
+            self._present.discard(field)
+        return self._data[field]
+
+    def _set(self, field, value):
+        self._data[field] = value
+        self._present.discard(field)
+
+    positions = property(lambda self: self._get("positions"),
+                         lambda self, v: self._set("positions", v))
+    normals = property(lambda self: self._get("normals"),
+                       lambda self, v: self._set("normals", v))
+    tangents = property(lambda self: self._get("tangents"),
+                        lambda self, v: self._set("tangents", v))
+
+    def __repr__(self) -> str:
+        have = [f for f in self.FIELDS if self.has(f)]
+        return f"MorphTargets(count={self.count}, {'/'.join(have) or 'no deltas'})"
 
 
 @dataclass
@@ -189,6 +226,10 @@ class Clip:
     index: int
     channels: list[Channel]
     skipped: list[str] = field(default_factory=list)
+    #: Why the animation cannot be evaluated (non-increasing key times, a bad
+    #: accessor, ...), or None. A broken clip has no channels; ``info`` lists
+    #: it with this reason and selecting it is an error (issue 7).
+    broken: str | None = None
     #: (start, end) of the clips this one was merged from, overriding the
     #: channels' own range (overridden channels still count for the span).
     span: tuple[float, float] | None = None

@@ -45,8 +45,8 @@ CASES = {
     "directory": (lambda tp: str(tp), "directory"),
     "truncated glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:50]), "GLB"),
     "truncated glb header": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:7]), "header"),
-    "mis-sized glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp) + b"\0\0\0\0"),
-                      "header says"),
+    "mis-sized glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:8] + struct.pack(
+        "<I", len(_glb_bytes(tp)) + 4) + _glb_bytes(tp)[12:]), "header says"),
     "glb version 1": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:4] + struct.pack("<I", 1)
                                         + _glb_bytes(tp)[8:]), "version"),
     "glb chunk too long": (lambda tp: _write(
@@ -149,6 +149,12 @@ def _special(name, tmp_path):
     return b.save(tmp_path / "bad.gltf"), None
 
 
+#: Cases that break only the animation: ``info`` lists it as broken with the
+#: reason (issue 7), a command that selects it fails.
+ANIMATION_CASES = {"sampler count mismatch", "non-increasing times", "NaN keyframe",
+                   "Inf keyframe", "unknown interpolation", "wrong accessor type for rotation"}
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 @pytest.mark.parametrize("command", ["info", "bake"])
 def test_bad_input_is_one_clean_error(name, command, tmp_path, run_cli):
@@ -163,6 +169,11 @@ def test_bad_input_is_one_clean_error(name, command, tmp_path, run_cli):
     args = ["info", path] if command == "info" else ["bake", path, "--vertices", out_path]
     before = set(os.listdir(tmp_path))
     code, out, err = run_cli(*args)
+    if command == "info" and name in ANIMATION_CASES:
+        assert code == 0, err
+        line = [ln for ln in out.splitlines() if "BROKEN" in ln]
+        assert len(line) == 1 and contains in line[0], out
+        return
     assert_clean_error(code, out, err, contains)
     assert not out_path.exists(), "no output on failure"
     assert set(os.listdir(tmp_path)) - before <= {"out"}, "nothing else written"

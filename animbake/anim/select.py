@@ -20,8 +20,22 @@ def select_clips(model: Model, spec: str | int | None) -> list[Clip]:
     Raises
     ------
     AnimbakeError
-        For an index out of range or a name that no animation has.
+        For an index out of range or a name that no animation has, and for
+        a selection that includes a broken animation (``all`` included: it
+        names the broken one, never plays the rest silently).
     """
+    return _checked(_select(model, spec))
+
+
+def _checked(clips: list[Clip]) -> list[Clip]:
+    for c in clips:
+        if c.broken:
+            raise AnimbakeError(f"animation {c.index}" + (f" ('{c.name}')" if c.name else "")
+                                + f" is broken: {c.broken}")
+    return clips
+
+
+def _select(model: Model, spec) -> list[Clip]:
     clips = model.clips
     if spec is None:
         spec = "0"

@@ -40,6 +40,7 @@ class AnimbakeGroup(click.Group):
         try:
             rv = super().main(args=args, prog_name=prog_name or "animbake",
                               complete_var=complete_var, standalone_mode=False, **extra)
+            _flush_stdout()
             diag.flush()
             return rv
         except click.exceptions.Exit as e:
@@ -61,13 +62,55 @@ class AnimbakeGroup(click.Group):
             sys.exit(130)
         except BrokenPipeError:
             sys.exit(1)
+        except OSError as e:
+            if _from_echo(e) and _stdout_failed():  # info > /dev/full: say the output is lost
+                _fail(diag, f"cannot write to standard output ({e.strerror or e})")
+            _internal(diag, e)
         except Exception as e:  # a bug: say so, never a bare traceback
-            if os.environ.get("ANIMBAKE_DEBUG"):
-                traceback.print_exc()
-            _fail(diag, f"internal error: {type(e).__name__}: {e} "
-                  "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
+            _internal(diag, e)
         finally:
             options._CURRENT.reset(token)
+
+
+def _flush_stdout() -> None:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as e:
+        _stdout_failed()
+        raise AnimbakeError(f"cannot write to standard output ({e.strerror or e})") from None
+
+
+def _from_echo(e: BaseException) -> bool:
+    """Whether ``e`` was raised while ``click.echo`` wrote the command's output."""
+    tb = e.__traceback__
+    while tb is not None:
+        f = tb.tb_frame
+        if f.f_code.co_name == "echo" and f.f_globals.get("__name__") == "click.utils":
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _stdout_failed() -> bool:
+    """Point a failed stdout at /dev/null, so that the interpreter's own
+    flush at exit does not fail again; True (the failure is reported)."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+        sys.stdout.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+    return True
+
+
+def _internal(diag: Diagnostics, e: BaseException):
+    if os.environ.get("ANIMBAKE_DEBUG"):
+        traceback.print_exc()
+    _fail(diag, f"internal error: {type(e).__name__}: {e} "
+          "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
 
 
 def _say(line: str) -> None:

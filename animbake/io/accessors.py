@@ -78,6 +78,8 @@ class AccessorReader:
         self.accessors = S.objects(doc, "accessors", "gltf")
         self.views = S.objects(doc, "bufferViews", "gltf")
         self._cache: dict[int, tuple[np.ndarray, dict]] = {}
+        #: bytes decoded so far from accessors without a bufferView
+        self.zero_fill_bytes = 0
 
     # -- public -----------------------------------------------------------
     def info(self, i: int, where: str) -> dict:
@@ -102,6 +104,69 @@ class AccessorReader:
         return {"componentType": ctype, "type": atype, "count": count,
                 "normalized": normalized}
 
+    def check(self, i: int, where: str) -> None:
+        """Validate accessor ``i`` (header, bufferView range, byte bounds,
+        sparse structure) without decoding it."""
+        h = self.info(i, where)
+        a = self.accessors[i]
+        w = f"accessors[{i}]"
+        size, cols, rows, _ = element_layout(h["componentType"], h["type"])
+        count = h["count"]
+        view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
+        offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
+        if view_index is None:
+            if offset:
+                raise AnimbakeError(f"{w}: byteOffset without a bufferView")
+            self._zero_size(count, cols * rows * COMPONENT_DTYPE[h["componentType"]].itemsize,
+                            w, account=False)
+        else:
+            data, view_stride = self.view(view_index, f"{w}.bufferView")
+            stride = view_stride or size
+            if stride < size:
+                raise AnimbakeError(
+                    f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
+                    f"the element size {size}")
+            need = offset + stride * (count - 1) + size
+            if need > len(data):
+                raise AnimbakeError(
+                    f"{w}: {count} elements at offset {offset} with stride {stride} need "
+                    f"{need} bytes; bufferViews[{view_index}] has {len(data)}")
+        sparse = a.get("sparse")
+        if sparse is not None:
+            ws = f"{w}.sparse"
+            if not isinstance(sparse, dict):
+                raise AnimbakeError(f"{ws} must be an object")
+            n = S.integer(sparse, "count", ws, required=True, minimum=1, maximum=count)
+            for part, isize in (("indices", None), ("values", size)):
+                wp = f"{ws}.{part}"
+                o = S.obj(sparse, part, ws, required=True)
+                v = S.index(o, "bufferView", len(self.views), wp, "bufferViews", required=True)
+                off = S.integer(o, "byteOffset", wp, default=0, minimum=0)
+                if isize is None:
+                    ct = S.integer(o, "componentType", wp, required=True)
+                    if ct not in SPARSE_INDEX_TYPES:
+                        raise AnimbakeError(f"{wp}.componentType must be 5121, 5123 or 5125")
+                    isize = COMPONENT_DTYPE[ct].itemsize
+                data, _ = self.view(v, f"{wp}.bufferView")
+                if off + n * isize > len(data):
+                    raise AnimbakeError(f"{wp}: {n} {part} reach past bufferViews[{v}]")
+
+    def _zero_size(self, count: int, elem: int, w: str, account: bool = True) -> None:
+        """Refuse an accessor without a bufferView that would decode past the limits."""
+        nbytes = count * elem
+        if nbytes > defaults.MAX_ZERO_ACCESSOR_BYTES:
+            raise AnimbakeError(
+                f"{w}: declares {count} elements ({nbytes} bytes) with no bufferView; "
+                f"over the {defaults.MAX_ZERO_ACCESSOR_BYTES}-byte limit "
+                "(MAX_ZERO_ACCESSOR_BYTES)")
+        total = self.zero_fill_bytes + nbytes
+        if total > defaults.MAX_ZERO_FILL_BYTES:
+            raise AnimbakeError(
+                f"{w}: accessors without a bufferView would decode to {total} bytes in all, "
+                f"over the {defaults.MAX_ZERO_FILL_BYTES}-byte limit (MAX_ZERO_FILL_BYTES)")
+        if account:
+            self.zero_fill_bytes = total
+
     def raw(self, i: int, where: str) -> np.ndarray:
         """Accessor ``i`` as stored: shape (count, components), component dtype.
 
@@ -121,11 +186,7 @@ class AccessorReader:
         if view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
-            nbytes = count * ncomp * dtype.itemsize
-            if nbytes > defaults.MAX_ZERO_ACCESSOR_BYTES:
-                raise AnimbakeError(
-                    f"{w}: declares {count} elements ({nbytes} bytes) with no bufferView; "
-                    f"over the {defaults.MAX_ZERO_ACCESSOR_BYTES}-byte limit")
+            self._zero_size(count, ncomp * dtype.itemsize, w)
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
             data, view_stride = self.view(view_index, f"{w}.bufferView")

@@ -10,35 +10,118 @@ import base64
 import binascii
 import json
 import os
+import math
+import stat
 import struct
 import urllib.parse
 
+from .. import defaults
 from ..errors import AnimbakeError
+from ..text import printable, shorten
 
 GLB_MAGIC = 0x46546C67  # b"glTF"
 CHUNK_JSON = 0x4E4F534A
 CHUNK_BIN = 0x004E4942
 
 
-def read_file(path: str) -> bytes:
-    """Read a whole file, turning OS errors into :class:`AnimbakeError`."""
+def read_file(path: str, max_bytes: int | None = None, what: str | None = None) -> bytes:
+    """Read a regular file (at most ``max_bytes`` bytes of it), turning OS
+    errors into :class:`AnimbakeError`.
+
+    The file is opened non-blocking and checked with ``fstat`` before any
+    read: a FIFO, a device or a socket is refused (reading one could block
+    forever or never end), and so is a file over
+    :data:`animbake.defaults.MAX_FILE_BYTES`.
+
+    Parameters
+    ----------
+    max_bytes : int, optional
+        Read only this many bytes (a buffer's ``byteLength``); the caller
+        checks the file is long enough first (see :func:`file_size`).
+    what : str, optional
+        How the error names the file (default: the path, shortened).
+    """
+    name = what or shorten(path)
+    fd = _open_regular(path, name)
+    with os.fdopen(fd, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        n = size if max_bytes is None else min(size, max_bytes)
+        if n > defaults.MAX_FILE_BYTES:
+            raise AnimbakeError(f"{name}: {n} bytes is over the {defaults.MAX_FILE_BYTES}-byte "
+                                "file limit")
+        try:
+            data = f.read(n)
+        except OSError as e:
+            raise AnimbakeError(f"{name}: cannot read ({e.strerror})") from None
+    if len(data) != n:
+        raise AnimbakeError(f"{name}: file changed while being read ({len(data)} of {n} bytes)")
+    return data
+
+
+def file_size(path: str, what: str | None = None) -> int:
+    """Size in bytes of the regular file ``path`` (refusing FIFOs, devices, folders)."""
+    fd = _open_regular(path, what or shorten(path))
     try:
-        with open(path, "rb") as f:
-            return f.read()
+        return os.fstat(fd).st_size
+    finally:
+        os.close(fd)
+
+
+def _open_regular(path: str, name: str) -> int:
+    """An fd of ``path`` opened read-only and non-blocking, checked to be a regular file."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
-        raise AnimbakeError(f"{path}: no such file") from None
+        raise AnimbakeError(f"{name}: no such file") from None
     except IsADirectoryError:
-        raise AnimbakeError(f"{path}: is a directory, not a glTF file") from None
+        raise AnimbakeError(f"{name}: is a directory, not a file") from None
     except OSError as e:
-        raise AnimbakeError(f"{path}: cannot read ({e.strerror})") from None
+        raise AnimbakeError(f"{name}: cannot read ({e.strerror})") from None
+    try:
+        st = os.fstat(fd)
+    except OSError as e:
+        os.close(fd)
+        raise AnimbakeError(f"{name}: cannot read ({e.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        if stat.S_ISDIR(st.st_mode):
+            raise AnimbakeError(f"{name}: is a directory, not a glTF file")
+        raise AnimbakeError(f"{name}: is {kind} (a FIFO, device or socket); "
+                            "only regular files are read")
+    return fd
 
 
 def _reject_constant(name: str):
     raise ValueError(f"invalid number {name}")
 
 
+def _parse_float(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        # 1e400 parses to inf, which no JSON writer can write back
+        raise ValueError(f"number {shorten(text, 40)} is outside the 64-bit float range")
+    return v
+
+
+def _parse_int(text: str):
+    v = int(text)
+    if -(1 << 63) <= v < (1 << 64):
+        return v
+    return _parse_float(text)  # as a float, like any JSON reader outside Python
+
+
 def parse_json(text: bytes, where: str) -> dict:
-    """Parse the glTF JSON; NaN and Infinity literals are not JSON."""
+    """Parse the glTF JSON.
+
+    NaN and Infinity literals are not JSON, and numbers outside the double
+    range (``1e400``) are refused too. The document must nest at most
+    :data:`animbake.defaults.MAX_JSON_DEPTH` deep and every ``extensions``
+    value outside ``extras`` must be an object (glTF 2.0 3.12).
+    """
+    if len(text) > defaults.MAX_JSON_BYTES:
+        raise AnimbakeError(f"{where}: the JSON is {len(text)} bytes, over the "
+                            f"{defaults.MAX_JSON_BYTES}-byte limit")
     try:
         s = text.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -46,20 +129,52 @@ def parse_json(text: bytes, where: str) -> dict:
     if s.startswith("\ufeff"):
         s = s[1:]  # glTF 3.3: a BOM is tolerated by implementations
     try:
-        doc = json.loads(s, parse_constant=_reject_constant)
+        doc = json.loads(s, parse_constant=_reject_constant, parse_float=_parse_float,
+                         parse_int=_parse_int)
     except RecursionError:
-        raise AnimbakeError(f"{where}: JSON nested too deeply") from None
+        raise AnimbakeError(f"{where}: JSON nested too deeply (limit "
+                            f"{defaults.MAX_JSON_DEPTH} levels)") from None
     except ValueError as e:
         msg = getattr(e, "msg", str(e))
         pos = f" at line {e.lineno} column {e.colno}" if hasattr(e, "lineno") else ""
         raise AnimbakeError(f"{where}: invalid JSON{pos}: {msg}") from None
     if not isinstance(doc, dict):
         raise AnimbakeError(f"{where}: the JSON document is not an object")
+    check_structure(doc, where)
     return doc
 
 
-def split_glb(data: bytes, where: str) -> tuple[dict, bytes | None]:
+def check_structure(doc: dict, where: str) -> None:
+    """Bound the nesting depth and check ``extensions`` are objects, without recursion."""
+    limit = defaults.MAX_JSON_DEPTH
+    stack = [(doc, 1, "", False)]
+    while stack:
+        obj, depth, path, in_extras = stack.pop()
+        if depth > limit:
+            raise AnimbakeError(f"{where}: JSON nested more than {limit} levels deep at "
+                                f"{printable(shorten(path or '/', 80))} (limit "
+                                "MAX_JSON_DEPTH)")
+        if isinstance(obj, dict):
+            for k, v in obj.items():
+                if not in_extras and k == "extensions" and not isinstance(v, dict):
+                    raise AnimbakeError(f"{where}: {printable(shorten(path[1:] or 'gltf', 80))}"
+                                        ".extensions must be an object (3.12)")
+                if isinstance(v, (dict, list)):
+                    stack.append((v, depth + 1, f"{path}.{k}" if depth < 12 else path,
+                                  in_extras or k == "extras"))
+        else:
+            for i, v in enumerate(obj):
+                if isinstance(v, (dict, list)):
+                    stack.append((v, depth + 1, f"{path}[{i}]" if depth < 12 else path,
+                                  in_extras))
+
+
+def split_glb(data: bytes, where: str, warn=None) -> tuple[dict, bytes | None]:
     """Split a GLB (glTF 2.0 4 "Binary glTF Layout") into JSON and BIN chunk.
+
+    Bytes after the header's declared length are ignored with a warning
+    (``warn(message)``), as the Khronos validator allows; a file shorter
+    than its declared length is an error.
 
     Returns
     -------
@@ -72,10 +187,17 @@ def split_glb(data: bytes, where: str) -> tuple[dict, bytes | None]:
         raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
     if version != 2:
         raise AnimbakeError(f"{where}: GLB container version {version}, only 2 is supported")
-    if length != len(data):
+    if length > len(data):
         raise AnimbakeError(
             f"{where}: GLB header says {length} bytes but the file has {len(data)}"
         )
+    if length < len(data):
+        if warn is not None:
+            warn(f"{where}: {len(data) - length} bytes after the GLB's declared length "
+                 f"({length}) are ignored")
+        data = memoryview(data)[:length]
+    if length < 12:
+        raise AnimbakeError(f"{where}: GLB header says {length} bytes, less than the header")
     offset = 12
     chunks: list[tuple[int, bytes]] = []
     while offset < length:
@@ -88,7 +210,7 @@ def split_glb(data: bytes, where: str) -> tuple[dict, bytes | None]:
                 f"{where}: GLB chunk {len(chunks)} at byte {offset} claims {clen} bytes, "
                 f"only {length - start} remain"
             )
-        chunks.append((ctype, data[start:start + clen]))
+        chunks.append((ctype, bytes(data[start:start + clen])))
         offset = start + clen
         # chunks are 4-byte aligned (4.4.3); tolerate missing padding at the end
         offset += (-clen) % 4 if offset < length else 0
@@ -123,10 +245,13 @@ def resolve_uri(uri: str, base_dir: str, where: str) -> str:
     files inside the model's folder: no absolute paths, no ``..`` escape, no
     scheme other than ``data:``.
     """
+    if len(uri) > defaults.MAX_URI_CHARS:
+        raise AnimbakeError(f"{where}: URI '{shorten(uri)}' is {len(uri)} characters long, "
+                            f"over the {defaults.MAX_URI_CHARS}-character limit")
     parsed = urllib.parse.urlsplit(uri)
     if parsed.scheme or parsed.netloc:
         raise AnimbakeError(
-            f"{where}: URI scheme '{parsed.scheme or '//'}' is not allowed "
+            f"{where}: URI scheme '{shorten(parsed.scheme or '//', 40)}' is not allowed "
             "(only relative paths and data: URIs)"
         )
     rel = urllib.parse.unquote(parsed.path)
@@ -137,11 +262,11 @@ def resolve_uri(uri: str, base_dir: str, where: str) -> str:
     if rel.startswith("/") or rel.startswith("\\") or os.path.isabs(rel) or (
         len(rel) > 1 and rel[1] == ":"
     ):
-        raise AnimbakeError(f"{where}: absolute URI '{uri}' is not allowed")
+        raise AnimbakeError(f"{where}: absolute URI '{shorten(uri)}' is not allowed")
     base = os.path.realpath(base_dir)
     target = os.path.realpath(os.path.join(base, rel))
     if os.path.commonpath([base, target]) != base:
-        raise AnimbakeError(f"{where}: URI '{uri}' points outside the model's folder")
+        raise AnimbakeError(f"{where}: URI '{shorten(uri)}' points outside the model's folder")
     return target
 
 
@@ -158,6 +283,9 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
         n = b.get("byteLength")
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise AnimbakeError(f"{w}.byteLength must be an integer >= 1")
+        if n > defaults.MAX_FILE_BYTES:
+            raise AnimbakeError(f"{w}.byteLength {n} is over the {defaults.MAX_FILE_BYTES}-byte "
+                                "limit")
         uri = b.get("uri")
         if uri is None:
             if i != 0 or binchunk is None:
@@ -169,13 +297,14 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
             data = decode_data_uri(uri, w)
         else:
             path = resolve_uri(uri, base_dir, w)
-            try:
-                size = os.path.getsize(path)
-            except OSError:
-                raise AnimbakeError(f"{w}: buffer file '{uri}' not found") from None
+            name = f"{w}: buffer file '{shorten(uri)}'"
+            if not os.path.exists(path):
+                raise AnimbakeError(f"{name} not found")
+            size = file_size(path, name)
             if size < n:
-                raise AnimbakeError(f"{w}: '{uri}' has {size} bytes, byteLength says {n}")
-            data = read_file(path)
+                raise AnimbakeError(f"{w}: '{shorten(uri)}' has {size} bytes, byteLength says {n}")
+            # only byteLength bytes, whatever lies beyond them
+            data = read_file(path, max_bytes=n, what=name)
         if len(data) < n:
             raise AnimbakeError(f"{w}: holds {len(data)} bytes, byteLength says {n}")
         out.append(bytes(data[:n]) if len(data) != n else data)

@@ -15,6 +15,7 @@ import numpy as np
 from PIL import Image
 
 from ..errors import AnimbakeError
+from ..text import shorten
 from ..model import Model
 from . import container
 from . import schema as S
@@ -149,11 +150,8 @@ def decode_image(model: Model, index: int) -> np.ndarray:
             data = container.decode_data_uri(uri, w)
         else:
             path = container.resolve_uri(uri, model.base_dir, w)
-            try:
-                with open(path, "rb") as f:
-                    data = f.read()
-            except OSError as e:
-                raise AnimbakeError(f"{w}: cannot read '{uri}' ({e.strerror})") from None
+            # a regular file only (never blocks on a FIFO), its size checked first
+            data = container.read_file(path, what=f"{w}: '{shorten(uri)}'")
     else:
         from .accessors import AccessorReader
         v = S.index(img, "bufferView", len(S.array(doc, "bufferViews", "gltf")), w,

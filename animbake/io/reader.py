@@ -15,12 +15,14 @@ import os
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError
 from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
 from . import container
 from . import schema as S
+from ..text import printable, shorten
 from .accessors import AccessorReader
 
 #: Extensions animbake implements. A file that *requires* any other fails
@@ -31,6 +33,11 @@ SUPPORTED_REQUIRED = {
     "KHR_materials_unlit",    # rendered without lighting
     "KHR_texture_transform",  # base-colour UV transform in the renderer
 }
+
+#: Sampler enums (3.8.3 "Samplers").
+MAG_FILTERS = (9728, 9729)
+MIN_FILTERS = (9728, 9729, 9984, 9985, 9986, 9987)
+WRAPS = (33071, 33648, 10497)
 
 #: glTF primitive modes (3.7.2.1).
 MODES = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP",
@@ -55,10 +62,11 @@ def load(path: str) -> Model:
         For any file that is not valid glTF 2.0 or that uses a required
         extension animbake does not support; the message names the place.
     """
-    where = os.path.basename(path) or path
+    where = printable(shorten(os.path.basename(path) or path))
     data = container.read_file(path)
+    early: list[str] = []
     if container.is_glb(data):
-        doc, binchunk = container.split_glb(data, where)
+        doc, binchunk = container.split_glb(data, where, early.append)
     else:
         if path.lower().endswith(".glb"):
             raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
@@ -67,7 +75,9 @@ def load(path: str) -> Model:
         # Numeric edge cases (huge values, signalling NaNs) are checked
         # explicitly below; numpy's warnings about them are not the report.
         with np.errstate(all="ignore"):
-            return _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path).build()
+            builder = _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path)
+            builder.warnings.extend(early)
+            return builder.build()
     except AnimbakeError as e:
         msg = str(e)
         if msg.startswith("gltf: "):
@@ -81,6 +91,7 @@ class _Builder:
         self.binchunk = binchunk
         self.base_dir = base_dir
         self.path = path
+        self.where = printable(shorten(os.path.basename(path) or path))
         self.warnings: list[str] = []
 
     # ------------------------------------------------------------------
@@ -99,6 +110,11 @@ class _Builder:
         # should not pass just because nothing reads the broken part).
         for v in range(len(self.acc.views)):
             self.acc.view(v, f"bufferViews[{v}]")
+        # Every accessor too, without decoding: the writer carries unused and
+        # unknown ones (custom attributes) through, so they must be sound.
+        for a in range(len(self.acc.accessors)):
+            self.acc.check(a, f"accessors[{a}]")
+        self._check_passthrough()
 
         rig, node_mesh, node_skin, node_camera, node_weights_raw = self._nodes()
         self.rig = rig
@@ -152,12 +168,16 @@ class _Builder:
                     node_weights[n] = np.asarray(nw, np.float64)
 
         clips = self._animations(rig, meshes, node_mesh)
-        return Model(
+        model = Model(
             path=self.path, rig=rig, meshes=meshes, skins=skins, clips=clips,
             scenes=scenes, scene=scene, node_mesh=node_mesh, node_skin=node_skin,
             node_weights=node_weights, cameras=cameras, node_camera=node_camera,
             extensions_used=used, extensions_required=required,
             warnings=self.warnings, gltf=doc, buffers=buffers, base_dir=self.base_dir)
+        # materials, textures and samplers as the renderer reads them (3.8, 3.9)
+        from .materials import materials
+        materials(model)
+        return model
 
     def warn(self, msg: str) -> None:
         self.warnings.append(msg)
@@ -166,6 +186,8 @@ class _Builder:
     def _check_asset(self):
         asset = S.obj(self.doc, "asset", "gltf", required=True)
         version = S.string(asset, "version", "asset", required=True)
+        for key in ("generator", "copyright"):
+            S.string(asset, key, "asset")
         minv = S.string(asset, "minVersion", "asset")
         major = version.split(".")[0]
         if major != "2":
@@ -179,19 +201,130 @@ class _Builder:
                 raise AnimbakeError(f"asset.minVersion {minv}: animbake reads glTF 2.0")
 
     # ------------------------------------------------------------------
+    def _check_passthrough(self):
+        """Types and ranges of what only the writer and the renderer read.
+
+        ``bake -o`` copies images, textures, samplers, cameras, extensions
+        and extras through, and ``render`` reads materials and images: each
+        reference is checked here, so neither meets a list where an object
+        belongs or an index past its array.
+        """
+        doc = self.doc
+        n_views = len(self.acc.views)
+        n_acc = len(self.acc.accessors)
+        images = S.objects(doc, "images", "gltf")
+        for i, im in enumerate(images):
+            w = f"images[{i}]"
+            uri = S.string(im, "uri", w)
+            S.index(im, "bufferView", n_views, w, "bufferViews")
+            S.string(im, "mimeType", w)
+            if uri is None and "bufferView" not in im:
+                raise AnimbakeError(f"{w} has neither a uri nor a bufferView (3.8.4)")
+            if uri is not None and "bufferView" in im:
+                raise AnimbakeError(f"{w} has both a uri and a bufferView (3.8.4)")
+        samplers = S.objects(doc, "samplers", "gltf")
+        for i, sm in enumerate(samplers):
+            w = f"samplers[{i}]"
+            for key, allowed in (("magFilter", MAG_FILTERS), ("minFilter", MIN_FILTERS),
+                                 ("wrapS", WRAPS), ("wrapT", WRAPS)):
+                v = S.integer(sm, key, w)
+                if v is not None and v not in allowed:  # 3.8.3 "Samplers"
+                    raise AnimbakeError(f"{w}.{key} = {v} is not one of "
+                                        f"{', '.join(map(str, allowed))}")
+        textures = S.objects(doc, "textures", "gltf")
+        for i, t in enumerate(textures):
+            w = f"textures[{i}]"
+            S.index(t, "source", len(images), w, "images")
+            S.index(t, "sampler", len(samplers), w, "samplers")
+        for i, m in enumerate(S.objects(doc, "materials", "gltf")):
+            w = f"materials[{i}]"
+            pbr = S.obj(m, "pbrMetallicRoughness", w)
+            infos = [(pbr, k, f"{w}.pbrMetallicRoughness")
+                     for k in ("baseColorTexture", "metallicRoughnessTexture")]
+            infos += [(m, k, w) for k in ("normalTexture", "occlusionTexture",
+                                           "emissiveTexture")]
+            for parent, key, wp in infos:
+                ti = S.obj(parent, key, wp)
+                if ti:
+                    S.index(ti, "index", len(textures), f"{wp}.{key}", "textures",
+                            required=True)
+                    S.integer(ti, "texCoord", f"{wp}.{key}", minimum=0)
+        for i, c in enumerate(S.objects(doc, "cameras", "gltf")):
+            w = f"cameras[{i}]"
+            kind = S.string(c, "type", w, required=True)
+            if kind not in ("perspective", "orthographic"):  # 3.10
+                raise AnimbakeError(f"{w}.type '{printable(shorten(kind, 40))}' is not "
+                                    "perspective or orthographic")
+            sub = S.obj(c, kind, w, required=True)
+            keys = (("yfov", "znear"), ("aspectRatio", "zfar")) if kind == "perspective" \
+                else (("xmag", "ymag", "znear", "zfar"), ())
+            for key in keys[0]:
+                if S.number(sub, key, f"{w}.{kind}") is None:
+                    raise AnimbakeError(f"{w}.{kind}: missing required '{key}'")
+            for key in keys[1]:
+                S.number(sub, key, f"{w}.{kind}")
+        for mi, m in enumerate(S.objects(doc, "meshes", "gltf")):
+            for pi, p in enumerate(S.objects(m, "primitives", f"meshes[{mi}]")):
+                w = f"meshes[{mi}].primitives[{pi}]"
+                draco = S.obj(S.obj(p, "extensions", w), "KHR_draco_mesh_compression",
+                              f"{w}.extensions")
+                if draco:
+                    wd = f"{w}.extensions.KHR_draco_mesh_compression"
+                    S.index(draco, "bufferView", n_views, wd, "bufferViews", required=True)
+                    for k, v in S.obj(draco, "attributes", wd).items():
+                        if not (isinstance(v, int) and not isinstance(v, bool)):
+                            raise AnimbakeError(f"{wd}.attributes.{printable(shorten(k, 40))}"
+                                                " must be an integer")
+                for k, v in S.obj(p, "attributes", w, required=True).items():
+                    self._check_ref(v, n_acc, f"{w}.attributes.{printable(shorten(k, 40))}")
+                for ti, tgt in enumerate(S.array(p, "targets", w)):
+                    if not isinstance(tgt, dict):
+                        raise AnimbakeError(f"{w}.targets[{ti}] must be an object")
+                    for k, v in tgt.items():
+                        self._check_ref(v, n_acc,
+                                        f"{w}.targets[{ti}].{printable(shorten(k, 40))}")
+        for ni, nd in enumerate(S.objects(doc, "nodes", "gltf")):
+            inst = S.obj(S.obj(nd, "extensions", f"nodes[{ni}]"), "EXT_mesh_gpu_instancing",
+                         f"nodes[{ni}].extensions")
+            wi = f"nodes[{ni}].extensions.EXT_mesh_gpu_instancing"
+            for k, v in S.obj(inst, "attributes", wi).items():
+                self._check_ref(v, n_acc, f"{wi}.attributes.{printable(shorten(k, 40))}")
+        for i, sc in enumerate(S.objects(doc, "scenes", "gltf")):
+            S.string(sc, "name", f"scenes[{i}]")
+        for key in ("meshes", "skins", "animations", "nodes", "materials", "cameras"):
+            for i, item in enumerate(S.objects(doc, key, "gltf")):
+                S.string(item, "name", f"{key}[{i}]")
+
+    @staticmethod
+    def _check_ref(v, n: int, where: str):
+        if not (isinstance(v, int) and not isinstance(v, bool)):
+            raise AnimbakeError(f"{where} must be an accessor index")
+        if not 0 <= v < n:
+            raise AnimbakeError(f"{where}: accessor {v} is out of range ({n} accessors)")
+
+    # ------------------------------------------------------------------
     def _nodes(self):
+        """Nodes as arrays. One Python pass reads the JSON; every transform
+        is then computed vectorised over all nodes (issue 13: 100k nodes)."""
         nodes = S.objects(self.doc, "nodes", "gltf")
         n = len(nodes)
+        if n > defaults.MAX_NODES:
+            raise AnimbakeError(f"gltf: {n} nodes, over the limit of {defaults.MAX_NODES} "
+                                "(MAX_NODES)")
         parents = np.full(n, -1, np.int32)
-        names, t, r, s = [], np.zeros((n, 3)), np.zeros((n, 4)), np.ones((n, 3))
-        mats = np.tile(np.eye(4), (n, 1, 1))
-        has_matrix = np.zeros(n, bool)
+        names = []
         node_mesh = np.full(n, -1, np.int32)
         node_skin = np.full(n, -1, np.int32)
         node_camera = np.full(n, -1, np.int32)
         node_weights: dict[int, list[float]] = {}
         children: list[list[int]] = []
+        counts = {k: len(S.array(self.doc, k, "gltf")) for k in ("meshes", "skins", "cameras")}
+        t, r, s = np.zeros((n, 3)), np.zeros((n, 4)), np.ones((n, 3))
         r[:, 3] = 1.0
+        has_matrix = np.zeros(n, bool)
+        given = np.zeros(n, bool)  # TRS from the file (not defaults)
+        mat_rows: list[int] = []
+        mat_vals: list[list[float]] = []
         for i, nd in enumerate(nodes):
             w = f"nodes[{i}]"
             names.append(S.string(nd, "name", w, default=""))
@@ -204,41 +337,48 @@ class _Builder:
                         f"node {c} has two parents (nodes {parents[c]} and {i}); "
                         "glTF nodes form strict trees (3.5.1)")
                 parents[c] = i
-            children.append(list(kids))
+            children.append(kids)
             for arr, key, what in ((node_mesh, "mesh", "meshes"), (node_skin, "skin", "skins"),
                                    (node_camera, "camera", "cameras")):
-                v = S.index(nd, key, len(S.array(self.doc, what, "gltf")), w, what)
-                arr[i] = -1 if v is None else v
-            m = S.numbers(nd, "matrix", w, length=16)
-            if m is not None:
+                if key in nd:
+                    arr[i] = S.index(nd, key, counts[what], w, what)
+            if "matrix" in nd:
+                m = S.numbers(nd, "matrix", w, length=16)
                 if any(k in nd for k in ("translation", "rotation", "scale")):
                     raise AnimbakeError(f"{w} has both 'matrix' and TRS properties (3.5.2)")
-                mat = np.asarray(m, np.float64).reshape(4, 4).T  # column-major
-                if not np.allclose(mat[3], [0, 0, 0, 1]):
-                    raise AnimbakeError(f"{w}.matrix is not affine (last row must be 0 0 0 1)")
-                mats[i] = mat
-                has_matrix[i] = True
-                t[i], r[i], s[i] = decompose(mat)
-            else:
+                mat_rows.append(i)
+                mat_vals.append(m)
+            elif "translation" in nd or "rotation" in nd or "scale" in nd:
+                given[i] = True
                 t[i] = S.numbers(nd, "translation", w, 3, [0.0, 0.0, 0.0])
-                q = np.asarray(S.numbers(nd, "rotation", w, 4, [0.0, 0.0, 0.0, 1.0]))
-                ln = float(np.linalg.norm(q))
-                if ln == 0:
-                    raise AnimbakeError(f"{w}.rotation is a zero quaternion")
-                if not math.isfinite(ln):
-                    raise AnimbakeError(f"{w}.rotation is too large to normalise")
-                if abs(ln - 1) > 1e-3:
-                    self.warn(f"{w}.rotation is not unit length ({ln:.4g}); normalised")
-                r[i] = q / ln
+                r[i] = S.numbers(nd, "rotation", w, 4, [0.0, 0.0, 0.0, 1.0])
                 s[i] = S.numbers(nd, "scale", w, 3, [1.0, 1.0, 1.0])
-                mats[i] = compose_trs(t[i], r[i], s[i])
-            nw = S.numbers(nd, "weights", w)
-            if nw is not None:
-                node_weights[i] = nw
+            if "weights" in nd:
+                node_weights[i] = S.numbers(nd, "weights", w)
+        # rotations: non-zero, normalisable, unit (within a tolerance)
+        ln = np.sqrt(np.einsum("ij,ij->i", r, r))
+        bad = np.flatnonzero(given & (ln == 0))
+        if bad.size:
+            raise AnimbakeError(f"nodes[{bad[0]}].rotation is a zero quaternion")
+        bad = np.flatnonzero(given & ~np.isfinite(ln))
+        if bad.size:
+            raise AnimbakeError(f"nodes[{bad[0]}].rotation is too large to normalise")
+        for i in np.flatnonzero(given & (np.abs(ln - 1) > 1e-3)):
+            self.warn(f"nodes[{i}].rotation is not unit length ({ln[i]:.4g}); normalised")
+        r[given] /= ln[given, None]
+        mats = compose_trs(t, r, s)
+        if mat_rows:
+            rows = np.asarray(mat_rows)
+            mm = np.asarray(mat_vals, np.float64).reshape(-1, 4, 4).transpose(0, 2, 1)
+            affine = np.all(np.isclose(mm[:, 3], [0, 0, 0, 1]), axis=1)
+            if not affine.all():
+                raise AnimbakeError(f"nodes[{rows[np.argmin(affine)]}].matrix is not affine "
+                                    "(last row must be 0 0 0 1)")
+            mats[rows] = mm  # column-major in the file
+            has_matrix[rows] = True
+            t[rows], r[rows], s[rows] = decompose(mm)
         order = []
-        for root in range(n):
-            if parents[root] >= 0:
-                continue
+        for root in np.flatnonzero(parents < 0).tolist():
             stack = [root]
             while stack:
                 x = stack.pop()
@@ -359,23 +499,52 @@ class _Builder:
             prim.indices = idx
         targets = S.array(p, "targets", w)
         if targets:
-            tt = MorphTargets(len(targets))
-            for name, field in (("POSITION", "positions"), ("NORMAL", "normals"),
-                                ("TANGENT", "tangents")):
-                if any(isinstance(t, dict) and name in t for t in targets):
-                    stack = np.zeros((len(targets), v, 3), np.float32)
-                    for ti, tgt in enumerate(targets):
-                        wt = f"{w}.targets[{ti}]"
-                        if not isinstance(tgt, dict):
-                            raise AnimbakeError(f"{wt} must be an object")
-                        i = self._attr(tgt, name, wt, v, comps=("VEC3",))
-                        if i is not None:
-                            d = self.acc.floats(i, f"{wt}.{name}")
-                            self._finite(d, f"{wt}.{name}")
-                            stack[ti] = d
-                    setattr(tt, field, stack)
-            prim.targets = tt
+            prim.targets = self._targets(targets, v, w)
         return prim
+
+    def _targets(self, targets: list, v: int, w: str) -> MorphTargets:
+        """Morph targets checked now, decoded on first use (3.7.2.2)."""
+        t = len(targets)
+        if t > defaults.MAX_MORPH_TARGETS:
+            raise AnimbakeError(f"{w}.targets: {t} morph targets, over the limit of "
+                                f"{defaults.MAX_MORPH_TARGETS} (MAX_MORPH_TARGETS)")
+        fields = {"POSITION": "positions", "NORMAL": "normals", "TANGENT": "tangents"}
+        present = []
+        for name, field in fields.items():
+            has = False
+            for ti, tgt in enumerate(targets):
+                if not isinstance(tgt, dict):
+                    raise AnimbakeError(f"{w}.targets[{ti}] must be an object")
+                if self._attr(tgt, name, f"{w}.targets[{ti}]", v, comps=("VEC3",)) is not None:
+                    has = True
+            if has:
+                present.append(field)
+        acc, where = self.acc, self.where
+
+        def load(field: str) -> np.ndarray:
+            name = {f: n for n, f in fields.items()}[field]
+            need = t * v * 3 * 4
+            if need > defaults.MAX_MORPH_BYTES:
+                raise AnimbakeError(
+                    f"{where}: {w}.targets: {t} {name} morph targets x {v} vertices need "
+                    f"{need} bytes, over the {defaults.MAX_MORPH_BYTES}-byte limit "
+                    "(MAX_MORPH_BYTES)")
+            stack = np.zeros((t, v, 3), np.float32)
+            for ti, tgt in enumerate(targets):
+                i = tgt.get(name)
+                if i is None:
+                    continue
+                wt = f"{w}.targets[{ti}].{name}"
+                try:
+                    with np.errstate(all="ignore"):
+                        d = acc.floats(i, wt)
+                        self._finite(d, wt)
+                except AnimbakeError as e:
+                    raise AnimbakeError(f"{where}: {e}") from None
+                stack[ti] = d
+            return stack
+
+        return MorphTargets(t, loader=load, present=present)
 
     @staticmethod
     def _finite(a: np.ndarray, where: str):
@@ -419,53 +588,77 @@ class _Builder:
         for ai, an in enumerate(S.objects(self.doc, "animations", "gltf")):
             w = f"animations[{ai}]"
             name = S.string(an, "name", w, default="")
-            samplers = S.objects(an, "samplers", w)
-            chans = S.objects(an, "channels", w)
-            clip = Clip(name=name, index=ai, channels=[])
-            decoded: dict[int, tuple] = {}
-            seen: dict[tuple, int] = {}
-            for ci, ch in enumerate(chans):
-                wc = f"{w}.channels[{ci}]"
-                si = S.index(ch, "sampler", len(samplers), wc, "samplers", required=True)
-                target = S.obj(ch, "target", wc, required=True)
-                path = S.string(target, "path", f"{wc}.target", required=True)
-                node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
-                if path not in PATHS:
-                    msg = f"{wc}: target path '{path}' is not supported; channel skipped"
-                    clip.skipped.append(msg)
-                    self.warn(msg)
-                    continue
-                if node is None:
-                    msg = f"{wc}: no target node; channel skipped"
-                    clip.skipped.append(msg)
-                    self.warn(msg)
-                    continue
-                ntargets = None
-                if path == "weights":
-                    mi = node_mesh[node]
-                    ntargets = len(meshes[mi].weights) if 0 <= mi < len(meshes) else 0
-                    if ntargets == 0:
-                        msg = (f"{wc}: animates weights of node {node}, which has no morph "
-                               "targets; channel skipped")
-                        clip.skipped.append(msg)
-                        self.warn(msg)
-                        continue
-                if si not in decoded or decoded[si][3] != ntargets:
-                    decoded[si] = self._sampler(samplers[si], f"{w}.samplers[{si}]", path,
-                                                ntargets) + (ntargets,)
-                interp, times, values, _ = decoded[si]
-                if rig.has_matrix[node] and path != "weights":
-                    self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
-                              "allowed by 3.5.2); its matrix is decomposed into TRS")
-                key = (node, path)
-                if key in seen:
-                    self.warn(f"{wc}: node {node} {path} is already animated by channel "
-                              f"{seen[key]} of the same animation; the later one wins")
-                seen[key] = ci
-                clip.channels.append(Channel(node=node, path=path, interpolation=interp,
-                                             times=times, values=values, sampler=si))
-            clips.append(clip)
+            before = len(self.warnings)
+            try:
+                clips.append(self._animation(an, ai, name, rig, meshes, node_mesh))
+            except AnimbakeError as e:
+                # one broken animation does not break the file (issue 7): it is
+                # listed with its reason, and only selecting it fails
+                reason = str(e)
+                if reason.startswith("gltf: "):
+                    reason = reason[len("gltf: "):]
+                del self.warnings[before:]
+                n_acc = len(self.acc.accessors)
+                kept = ("bake -o keeps it as it is" if S.animation_refs_sound(an, n_acc)
+                        else "bake -o leaves it out (its references are broken)")
+                self.warn(f"{w} ('{name}') is broken and cannot be played: {reason}; {kept}")
+                clips.append(Clip(name=name, index=ai, channels=[], broken=reason))
         return clips
+
+    def _animation(self, an: dict, ai: int, name: str, rig: Rig, meshes: list[Mesh],
+                   node_mesh) -> Clip:
+        w = f"animations[{ai}]"
+        samplers = S.objects(an, "samplers", w)
+        chans = S.objects(an, "channels", w)
+        clip = Clip(name=name, index=ai, channels=[])
+        decoded: dict[int, tuple] = {}
+        seen: dict[tuple, int] = {}
+        for ci, ch in enumerate(chans):
+            wc = f"{w}.channels[{ci}]"
+            si = S.index(ch, "sampler", len(samplers), wc, "samplers", required=True)
+            target = S.obj(ch, "target", wc, required=True)
+            path = S.string(target, "path", f"{wc}.target", required=True)
+            node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
+            if path not in PATHS:
+                msg = f"{wc}: target path '{path}' is not supported; channel skipped"
+                clip.skipped.append(msg)
+                self.warn(msg)
+                continue
+            if node is None:
+                msg = f"{wc}: no target node; channel skipped"
+                clip.skipped.append(msg)
+                self.warn(msg)
+                continue
+            ntargets = None
+            if path == "weights":
+                mi = node_mesh[node]
+                ntargets = len(meshes[mi].weights) if 0 <= mi < len(meshes) else 0
+                if ntargets == 0:
+                    msg = (f"{wc}: animates weights of node {node}, which has no morph "
+                           "targets; channel skipped")
+                    clip.skipped.append(msg)
+                    self.warn(msg)
+                    continue
+            if si not in decoded or decoded[si][3] != ntargets:
+                decoded[si] = self._sampler(samplers[si], f"{w}.samplers[{si}]", path,
+                                            ntargets) + (ntargets,)
+            interp, times, values, _ = decoded[si]
+            if rig.has_matrix[node] and path != "weights":
+                self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
+                          "allowed by 3.5.2); its matrix is decomposed into TRS")
+            key = (node, path)
+            if key in seen:
+                self.warn(f"{wc}: node {node} {path} is already animated by channel "
+                          f"{seen[key]} of the same animation; the later one wins")
+            seen[key] = ci
+            clip.channels.append(Channel(node=node, path=path, interpolation=interp,
+                                         times=times, values=values, sampler=si))
+        # samplers no channel uses (or only skipped ones) are still written back
+        for si, smp in enumerate(samplers):
+            for key in ("input", "output"):
+                self._check_ref(smp.get(key), len(self.acc.accessors),
+                                f"{w}.samplers[{si}].{key}")
+        return clip
 
     def _sampler(self, smp: dict, w: str, path: str, ntargets):
         interp = S.string(smp, "interpolation", w, default="LINEAR")

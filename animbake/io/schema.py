@@ -120,3 +120,28 @@ def indices(d: dict, key: str, n: int, where: str, what: str) -> list[int]:
         if not (_is_int(x) and 0 <= x < n):
             raise AnimbakeError(f"{where}.{key}[{k}] = {x!r:.40} is out of range ({n} {what})")
     return v
+
+
+def animation_refs_sound(an, n_accessors: int) -> bool:
+    """Whether an animation's references are well-formed (channels name
+    samplers in range, samplers name accessors in range), so that a writer
+    can renumber them; its data may still be broken."""
+    if not isinstance(an, dict):
+        return False
+    samplers, channels = an.get("samplers", []), an.get("channels", [])
+    if not (isinstance(samplers, list) and isinstance(channels, list)):
+        return False
+    for smp in samplers:
+        if not isinstance(smp, dict):
+            return False
+        for key in ("input", "output"):
+            v = smp.get(key)
+            if not (_is_int(v) and 0 <= v < n_accessors):
+                return False
+    for ch in channels:
+        if not (isinstance(ch, dict) and isinstance(ch.get("target"), dict)):
+            return False
+        v = ch.get("sampler")
+        if not (_is_int(v) and 0 <= v < len(samplers)):
+            return False
+    return True

@@ -27,7 +27,9 @@ from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
 from ..skin.cpu import normalize_weights
+from ..text import shorten
 from . import container
+from . import schema as S
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader
 
 CTYPE = {np.dtype("<i1"): 5120, np.dtype("<u1"): 5121, np.dtype("<i2"): 5122,
@@ -138,6 +140,15 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     check_output_path(path, inputs)
     src = model.gltf
     doc = copy.deepcopy(src)
+    # broken animations (issue 7) are carried through as they are when their
+    # references are sound, else left out (the reader's warning says which)
+    n_acc = len(src.get("accessors", []))
+    broken = {c.index for c in model.clips if c.broken}
+    dropped = sorted(i for i in broken
+                     if not S.animation_refs_sound(doc["animations"][i], n_acc))
+    if dropped:
+        for i in dropped:
+            doc["animations"][i] = {"samplers": [], "channels": []}  # removed below
     reader = AccessorReader(src, model.buffers)
     rep = WriteReport(bytes_before=_input_size(model))
     new_accessors: list[tuple[dict, bytes]] = []  # appended after the kept ones
@@ -202,6 +213,11 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
             channels.append(c)
         an["samplers"], an["channels"] = samplers, channels
 
+    if dropped:
+        doc["animations"] = [a for i, a in enumerate(doc["animations"]) if i not in dropped]
+        if not doc["animations"]:
+            doc.pop("animations")
+
     # 3. compaction: keep the accessors still referenced, renumber them
     n_old = len(src.get("accessors", []))
     all_acc = [copy.deepcopy(a) for a in src.get("accessors", [])] + \
@@ -250,7 +266,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
             if ext == ".glb" or os.path.abspath(model.base_dir) != out_dir:
                 # GLB, or a .gltf in another folder (which may not reach back
                 # out of its own folder): embed the image in the buffer
-                data = container.read_file(target)
+                data = container.read_file(target, what=f"{where}: '{shorten(im['uri'])}'")
                 im.pop("uri")
                 im["bufferView"] = packer.add(data)
                 im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
@@ -275,7 +291,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     else:
         doc.pop("buffers", None)
 
-    js = json.dumps(doc, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    js = _json_bytes(doc, separators=(",", ":"))
     if ext == ".glb":
         js += b" " * ((-len(js)) % 4)
         body = struct.pack("<II", len(js), container.CHUNK_JSON) + js
@@ -294,10 +310,29 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
             with open(tb, "wb") as f:
                 f.write(bytes(packer.data))
             with open(tg, "wb") as f:
-                f.write(json.dumps(doc, indent=1, ensure_ascii=False).encode("utf-8"))
+                f.write(_json_bytes(doc, indent=1))
         rep.files = [path, binpath] if packer.data else [path]
         rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath) if packer.data else 0)
     return rep
+
+
+def _json_bytes(doc: dict, **kw) -> bytes:
+    """``doc`` as UTF-8 JSON text that any JSON reader accepts.
+
+    Names are data: a lone surrogate (``"\\ud800"`` in the source) cannot be
+    encoded as UTF-8, so such a document is written with ASCII escapes
+    instead, which read back to the same string. Non-finite numbers are not
+    JSON: the reader refuses them, and one produced here is an error, never
+    an ``Infinity`` literal.
+    """
+    try:
+        text = json.dumps(doc, ensure_ascii=False, allow_nan=False, **kw)
+    except ValueError as e:
+        raise AnimbakeError(f"cannot write the glTF JSON: {e} (a value overflows)") from None
+    try:
+        return text.encode("utf-8")
+    except UnicodeEncodeError:
+        return json.dumps(doc, ensure_ascii=True, allow_nan=False, **kw).encode("ascii")
 
 
 def _renormalized(reader: AccessorReader, attrs: dict, sets: list[int], add_accessor,
