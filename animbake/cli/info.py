@@ -21,6 +21,26 @@ def info(model, as_json):
     if as_json:
         from ..render.context import gl_info
         d["gl"] = gl_info()
-        click.echo(json.dumps(d, indent=2))
+        click.echo(dumps(d))
     else:
         click.echo(format_text(d))
+
+
+def dumps(d: dict) -> str:
+    """The JSON text of ``info --json``: one top-level key per line group,
+    each item of a list (nodes, meshes, ...) compact on its own line.
+
+    The same document as ``json.dumps(d, indent=2)`` would give, written by
+    json's C encoder (the indenting encoder is pure Python: 6 s for a file
+    of 100k nodes instead of 0.3 s).
+    """
+    enc = json.JSONEncoder(separators=(", ", ": "))
+    out = []
+    for k, v in d.items():
+        if isinstance(v, list) and v:
+            items = ",\n".join("    " + enc.encode(x) for x in v)
+            body = "[\n" + items + "\n  ]"
+        else:
+            body = json.dumps(v, indent=2).replace("\n", "\n  ")
+        out.append(f"  {json.dumps(k)}: {body}")
+    return "{\n" + ",\n".join(out) + "\n}"

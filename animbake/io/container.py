@@ -11,6 +11,7 @@ import binascii
 import json
 import os
 import math
+import re
 import stat
 import struct
 import urllib.parse
@@ -96,6 +97,9 @@ def _reject_constant(name: str):
     raise ValueError(f"invalid number {name}")
 
 
+_RISKY_NUMBER = re.compile(r"[eE][+]?0*[1-9]\d\d|\d{19,}")
+
+
 def _parse_float(text: str) -> float:
     v = float(text)
     if not math.isfinite(v):
@@ -128,9 +132,12 @@ def parse_json(text: bytes, where: str) -> dict:
         raise AnimbakeError(f"{where}: JSON is not valid UTF-8 (byte {e.start})") from None
     if s.startswith("\ufeff"):
         s = s[1:]  # glTF 3.3: a BOM is tolerated by implementations
+    # Number hooks cost a Python call per number: only used when some literal
+    # could overflow a double (a 3-digit exponent or a very long digit run).
+    hooks = {"parse_float": _parse_float, "parse_int": _parse_int} \
+        if _RISKY_NUMBER.search(s) else {}
     try:
-        doc = json.loads(s, parse_constant=_reject_constant, parse_float=_parse_float,
-                         parse_int=_parse_int)
+        doc = json.loads(s, parse_constant=_reject_constant, **hooks)
     except RecursionError:
         raise AnimbakeError(f"{where}: JSON nested too deeply (limit "
                             f"{defaults.MAX_JSON_DEPTH} levels)") from None
@@ -147,26 +154,56 @@ def parse_json(text: bytes, where: str) -> dict:
 def check_structure(doc: dict, where: str) -> None:
     """Bound the nesting depth and check ``extensions`` are objects, without recursion."""
     limit = defaults.MAX_JSON_DEPTH
-    stack = [(doc, 1, "", False)]
+    stack = [(doc, 1, False)]
+    pop, push = stack.pop, stack.append
     while stack:
-        obj, depth, path, in_extras = stack.pop()
+        obj, depth, in_extras = pop()
         if depth > limit:
             raise AnimbakeError(f"{where}: JSON nested more than {limit} levels deep at "
-                                f"{printable(shorten(path or '/', 80))} (limit "
-                                "MAX_JSON_DEPTH)")
-        if isinstance(obj, dict):
+                                f"{_deep_path(doc, limit)} (limit MAX_JSON_DEPTH)")
+        if type(obj) is dict:
             for k, v in obj.items():
-                if not in_extras and k == "extensions" and not isinstance(v, dict):
-                    raise AnimbakeError(f"{where}: {printable(shorten(path[1:] or 'gltf', 80))}"
-                                        ".extensions must be an object (3.12)")
-                if isinstance(v, (dict, list)):
-                    stack.append((v, depth + 1, f"{path}.{k}" if depth < 12 else path,
-                                  in_extras or k == "extras"))
+                t = type(v)
+                if k == "extensions" and t is not dict and not in_extras:
+                    raise AnimbakeError(f"{where}: {_path_to(doc, v) or 'gltf'}.extensions "
+                                        "must be an object (3.12)")
+                if t is dict or t is list:
+                    push((v, depth + 1, in_extras or k == "extras"))
         else:
-            for i, v in enumerate(obj):
-                if isinstance(v, (dict, list)):
-                    stack.append((v, depth + 1, f"{path}[{i}]" if depth < 12 else path,
-                                  in_extras))
+            for v in obj:
+                t = type(v)
+                if t is dict or t is list:
+                    push((v, depth + 1, in_extras))
+
+
+def _deep_path(doc, limit: int) -> str:
+    """Where the document first nests deeper than ``limit`` (for the error)."""
+    stack = [(doc, 1, "")]
+    while stack:
+        obj, depth, path = stack.pop()
+        if depth > limit:
+            return printable(shorten(path or "/", 80))
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            if isinstance(v, (dict, list)):
+                key = f".{k}" if isinstance(obj, dict) else f"[{k}]"
+                stack.append((v, depth + 1, path + key if depth < 12 else path))
+    return "/"
+
+
+def _path_to(doc, target) -> str:
+    """The JSON path of the container holding ``target`` (for the error)."""
+    stack = [(doc, "")]
+    while stack:
+        obj, path = stack.pop()
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            if v is target and k == "extensions":
+                return printable(shorten(path.lstrip("."), 80))
+            if isinstance(v, (dict, list)):
+                key = f".{k}" if isinstance(obj, dict) else f"[{k}]"
+                stack.append((v, path + key))
+    return ""
 
 
 def split_glb(data: bytes, where: str, warn=None) -> tuple[dict, bytes | None]:

@@ -34,6 +34,9 @@ SUPPORTED_REQUIRED = {
     "KHR_texture_transform",  # base-colour UV transform in the renderer
 }
 
+#: Python types of JSON numbers (bool is not one: ``type(True) is bool``).
+_NUMBER_TYPES = (int, float)
+
 #: Sampler enums (3.8.3 "Samplers").
 MAG_FILTERS = (9728, 9729)
 MIN_FILTERS = (9728, 9729, 9984, 9985, 9986, 9987)
@@ -311,37 +314,48 @@ class _Builder:
         if n > defaults.MAX_NODES:
             raise AnimbakeError(f"gltf: {n} nodes, over the limit of {defaults.MAX_NODES} "
                                 "(MAX_NODES)")
-        parents = np.full(n, -1, np.int32)
         names = []
-        node_mesh = np.full(n, -1, np.int32)
-        node_skin = np.full(n, -1, np.int32)
-        node_camera = np.full(n, -1, np.int32)
+        plist = [-1] * n
+        refs = {"mesh": ([], []), "skin": ([], []), "camera": ([], [])}
         node_weights: dict[int, list[float]] = {}
         children: list[list[int]] = []
-        counts = {k: len(S.array(self.doc, k, "gltf")) for k in ("meshes", "skins", "cameras")}
+        counts = {"mesh": len(S.array(self.doc, "meshes", "gltf")),
+                  "skin": len(S.array(self.doc, "skins", "gltf")),
+                  "camera": len(S.array(self.doc, "cameras", "gltf"))}
+        plural = {"mesh": "meshes", "skin": "skins", "camera": "cameras"}
         t, r, s = np.zeros((n, 3)), np.zeros((n, 4)), np.ones((n, 3))
         r[:, 3] = 1.0
         has_matrix = np.zeros(n, bool)
-        given = np.zeros(n, bool)  # TRS from the file (not defaults)
+        given_rows: list[int] = []  # nodes with TRS from the file (not defaults)
         mat_rows: list[int] = []
         mat_vals: list[list[float]] = []
+        trs = {"translation": (3, [], []), "rotation": (4, [], []), "scale": (3, [], [])}
         for i, nd in enumerate(nodes):
             w = f"nodes[{i}]"
-            names.append(S.string(nd, "name", w, default=""))
-            kids = S.indices(nd, "children", n, w, "nodes")
-            for c in kids:
-                if c == i:
-                    raise AnimbakeError(f"{w} lists itself as a child (node cycle)")
-                if parents[c] >= 0:
-                    raise AnimbakeError(
-                        f"node {c} has two parents (nodes {parents[c]} and {i}); "
-                        "glTF nodes form strict trees (3.5.1)")
-                parents[c] = i
-            children.append(kids)
-            for arr, key, what in ((node_mesh, "mesh", "meshes"), (node_skin, "skin", "skins"),
-                                   (node_camera, "camera", "cameras")):
+            name = nd.get("name", "")
+            names.append(name if type(name) is str else S.string(nd, "name", w, default=""))
+            kids = nd.get("children")
+            if kids is not None:
+                if not (type(kids) is list and all(type(c) is int and 0 <= c < n
+                                                   for c in kids)):
+                    S.indices(nd, "children", n, w, "nodes")  # raises, naming the problem
+                for c in kids:
+                    if c == i:
+                        raise AnimbakeError(f"{w} lists itself as a child (node cycle)")
+                    if plist[c] >= 0:
+                        raise AnimbakeError(
+                            f"node {c} has two parents (nodes {plist[c]} and {i}); "
+                            "glTF nodes form strict trees (3.5.1)")
+                    plist[c] = i
+                children.append(kids)
+            else:
+                children.append(())
+            for key in refs:
                 if key in nd:
-                    arr[i] = S.index(nd, key, counts[what], w, what)
+                    v = S.index(nd, key, counts[key], w, plural[key])
+                    if v is not None:
+                        refs[key][0].append(i)
+                        refs[key][1].append(v)
             if "matrix" in nd:
                 m = S.numbers(nd, "matrix", w, length=16)
                 if any(k in nd for k in ("translation", "rotation", "scale")):
@@ -349,12 +363,33 @@ class _Builder:
                 mat_rows.append(i)
                 mat_vals.append(m)
             elif "translation" in nd or "rotation" in nd or "scale" in nd:
-                given[i] = True
-                t[i] = S.numbers(nd, "translation", w, 3, [0.0, 0.0, 0.0])
-                r[i] = S.numbers(nd, "rotation", w, 4, [0.0, 0.0, 0.0, 1.0])
-                s[i] = S.numbers(nd, "scale", w, 3, [1.0, 1.0, 1.0])
+                given_rows.append(i)
+                for key, (n_, rows, vals) in trs.items():
+                    v = nd.get(key)
+                    if v is None:
+                        continue
+                    if not (type(v) is list and len(v) == n_
+                            and all(type(x) in _NUMBER_TYPES for x in v)):
+                        S.numbers(nd, key, w, n_)  # raises, naming the problem
+                    rows.append(i)
+                    vals.append(v)
             if "weights" in nd:
                 node_weights[i] = S.numbers(nd, "weights", w)
+        parents = np.asarray(plist, np.int32).reshape(n)
+        node_mesh, node_skin, node_camera = (np.full(n, -1, np.int32) for _ in range(3))
+        for arr, key in ((node_mesh, "mesh"), (node_skin, "skin"), (node_camera, "camera")):
+            if refs[key][0]:
+                arr[refs[key][0]] = refs[key][1]
+        given = np.zeros(n, bool)
+        given[given_rows] = True
+        t_rows, t_vals = trs["translation"][1:]
+        r_rows, r_vals = trs["rotation"][1:]
+        s_rows, s_vals = trs["scale"][1:]
+        for rows, vals, arr in ((t_rows, t_vals, t), (r_rows, r_vals, r), (s_rows, s_vals, s)):
+            if rows:
+                arr[rows] = np.asarray(vals, np.float64)
+        if not (np.isfinite(t).all() and np.isfinite(r).all() and np.isfinite(s).all()):
+            raise AnimbakeError("a node's translation, rotation or scale is not finite")
         # rotations: non-zero, normalisable, unit (within a tolerance)
         ln = np.sqrt(np.einsum("ij,ij->i", r, r))
         bad = np.flatnonzero(given & (ln == 0))

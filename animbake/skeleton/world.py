@@ -31,14 +31,50 @@ def local_matrices(rig: Rig, pose: Pose) -> np.ndarray:
     return out
 
 
+def depth_levels(parents: np.ndarray) -> list[np.ndarray]:
+    """Node indices grouped by depth in the hierarchy (roots first).
+
+    Parameters
+    ----------
+    parents : (N,) int
+        Parent of each node, -1 for roots; must form a forest (the reader
+        refuses cycles).
+
+    Returns
+    -------
+    list of (n_d,) int64, one array per depth d = 0, 1, ...; within a level,
+    nodes are in index order. Computed by pointer doubling: O(N log depth)
+    in numpy, no per-node Python loop.
+    """
+    parents = np.asarray(parents, np.int64)
+    n = parents.size
+    if n == 0:
+        return []
+    # jump[i]: an ancestor of i (or -1 past the root); depth[i]: edges from i to it
+    jump = parents.copy()
+    depth = (parents >= 0).astype(np.int64)
+    live = jump >= 0
+    while live.any():
+        j = jump[live]
+        depth[live] += depth[j]
+        jump[live] = jump[j]
+        live = jump >= 0
+    order = np.argsort(depth, kind="stable")
+    bounds = np.searchsorted(depth[order], np.arange(int(depth.max()) + 2))
+    return [order[bounds[d]:bounds[d + 1]] for d in range(len(bounds) - 1)]
+
+
 def world_matrices(rig: Rig, local: np.ndarray) -> np.ndarray:
-    """World matrices, computed from the roots down.
+    """World matrices, computed from the roots down, one depth level at a time.
+
+    glTF 2.0 3.5.3: a node's world matrix is its parent's world matrix times
+    its own local matrix. Every node of one level is multiplied in one numpy
+    call, so a wide hierarchy costs a few calls; a chain costs one call per
+    node, still linear.
 
     Parameters
     ----------
     rig : Rig
-        ``rig.order`` is parents-first, so each parent is finished before
-        its children read it.
     local : (F, N, 4, 4) float64
 
     Returns
@@ -46,11 +82,25 @@ def world_matrices(rig: Rig, local: np.ndarray) -> np.ndarray:
     (F, N, 4, 4) float64
     """
     world = np.empty_like(local)
-    parents = rig.parents
-    for node in rig.order:
-        p = parents[node]
-        if p < 0:
-            world[:, node] = local[:, node]
+    parents = np.asarray(rig.parents)
+    for d, nodes in enumerate(_levels(rig)):
+        if d == 0:
+            world[:, nodes] = local[:, nodes]
+        elif nodes.size == 1:
+            k = int(nodes[0])
+            np.matmul(world[:, parents[k]], local[:, k], out=world[:, k])
         else:
-            np.matmul(world[:, p], local[:, node], out=world[:, node])
+            world[:, nodes] = np.matmul(world[:, parents[nodes]], local[:, nodes])
     return world
+
+
+def _levels(rig: Rig) -> list[np.ndarray]:
+    """depth_levels of the rig, computed once per Rig object."""
+    cached = getattr(rig, "_depth_levels", None)
+    if cached is None or cached[0] is not rig.parents:
+        cached = (rig.parents, depth_levels(rig.parents))
+        try:
+            object.__setattr__(rig, "_depth_levels", cached)
+        except AttributeError:
+            pass
+    return cached[1]
