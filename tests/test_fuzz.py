@@ -1,23 +1,37 @@
-"""Fuzz the reader and evaluator: truncations, bit flips, JSON mutations.
+"""Fuzz the reader, the evaluator, the writer and the renderer: truncations,
+bit flips, JSON mutations, and targeted mutations of every field the writer
+and the renderer read (images, textures, samplers, materials, cameras,
+extensions, extras, names, URIs, and the type and range of every index).
 
-A seeded loop (reproducible; ANIMBAKE_FUZZ_CASES scales it). Every case must
-end in success or one clean 'error:' line -- never a traceback, never an
-'internal error', never a hang.
+Seeded loops (reproducible; ANIMBAKE_FUZZ_CASES scales them: 4000 by
+default for the first, 1/20 of it for each command of the second). Every
+case must end in success or one clean 'error:' line -- never a traceback,
+never an 'internal error', never a hang -- and whatever a command writes
+must read back (a baked model loads in animbake again).
 """
 
 import copy
+import io
 import json
 import os
 import random
+import signal
 import struct
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from animbake.cli import cli
+from animbake.io import load
+from gltfbuild import Builder
 from helpers import SAMPLES
 
 CASES = int(os.environ.get("ANIMBAKE_FUZZ_CASES", "4000"))
+#: cases per command of the every-command loop
+COMMAND_CASES = max(1, CASES // 20)
+#: seconds one case may take before it counts as a hang
+CASE_TIMEOUT = int(os.environ.get("ANIMBAKE_FUZZ_TIMEOUT", "60"))
 SOURCES = ["SimpleSkin.gltf", "blender-io/01_cs_rotate/01_cs_rotate.gltf",
            "blender-io/01_morphed_cube/01_morphed_cube.gltf", "CesiumMan.glb", "Fox.glb",
            "blender-io/03_skinned_cylinder/03_skinned_cylinder.gltf"]
@@ -26,6 +40,197 @@ NASTY = [None, -1, 0, 1, 2, 3, 7, 2**31, 2**32 + 1, 10**12, -(2**40), 0.5, 1e308
          "", "x", "../../etc/passwd", [], [1, 2], [None], {}, {"a": 1}, True, False,
          "SCALAR", "MAT4", "CUBICSPLINE", "STEP", "rotation", "weights", 5126, 5121, 5120, 5125,
          "data:application/octet-stream;base64,AAAA"]
+
+#: Strings a name (or any string) may hold: escapes, NUL, forged lines,
+#: lone surrogates, bidi overrides, very long ones.
+NASTY_NAMES = ["\x1b[31mred\x1b[0m", "a\x00b", "x\r\nerror: forged", "\ud800", "\udfff\ud800",
+               "\u202eevil", "\u2028", "\x07" * 5, "n" * 5000, "", "名前", "\ufeff"]
+
+#: URIs of images and buffers: escapes, a FIFO, a folder, long, odd schemes.
+NASTY_URIS = ["pipe.bin", "folder", "a" * 5000, "../x.bin", "/etc/passwd", "file:///etc/passwd",
+              "%2e%2e/x.bin", "x%00.bin", "data:image/png;base64,@@", "data:,", "nul\x00",
+              "http://example.com/x.png", "C:/x.png", "\\\\server\\x.png", "missing.png"]
+
+#: Keys whose values are indices into some array of the document.
+INDEX_KEYS = {"bufferView", "buffer", "source", "sampler", "index", "texCoord", "material",
+              "mesh", "skin", "camera", "node", "input", "output", "indices", "scene",
+              "inverseBindMatrices", "skeleton", "POSITION", "NORMAL", "TANGENT", "TEXCOORD_0",
+              "JOINTS_0", "WEIGHTS_0", "COLOR_0", "byteOffset", "byteLength", "byteStride",
+              "count", "componentType", "magFilter", "minFilter", "wrapS", "wrapT"}
+
+
+def _deep(depth: int):
+    v = []
+    for _ in range(depth):
+        v = [v]
+    return v
+
+
+def _nasty_value(rng: random.Random):
+    """A value for any field: NASTY, a nasty name, a deep or non-finite-ish value."""
+    k = rng.random()
+    if k < 0.5:
+        return rng.choice(NASTY)
+    if k < 0.75:
+        return rng.choice(NASTY_NAMES)
+    if k < 0.85:
+        return _deep(rng.choice([10, 60, 63, 64, 65, 200, 900]))
+    return rng.choice([1.7e308, -1.7e308, 2**63, 2**64 + 1, 10**30, 5e-324, -0.0,
+                       {"extensions": []}, {"extras": {"extensions": "x"}}])
+
+
+def _objects(doc, key):
+    v = doc.get(key)
+    return [x for x in v if isinstance(x, dict)] if isinstance(v, list) else []
+
+
+def _targeted(rng: random.Random, d: dict) -> None:
+    """One mutation of a field the writer or the renderer reads."""
+    k = rng.randrange(10)
+    if k == 0:  # an index field anywhere: wrong type or out of range
+        refs = [(o, key) for o in _all_dicts(d) for key in o if key in INDEX_KEYS]
+        if refs:
+            o, key = rng.choice(refs)
+            o[key] = rng.choice([-1, 1, 5, 99, 2**31, 0.5, "0", [0], {}, None, True])
+    elif k == 1:  # an element of images/textures/samplers/materials/cameras replaced
+        key = rng.choice(["images", "textures", "samplers", "materials", "cameras", "buffers",
+                          "bufferViews", "accessors", "skins", "scenes"])
+        arr = d.get(key)
+        if isinstance(arr, list) and arr:
+            arr[rng.randrange(len(arr))] = rng.choice([[1, 2], None, "x", 7, {}, [None]])
+        else:
+            d[key] = rng.choice([[{}], [[]], [None], {}, "x", [{"uri": "pipe.bin"}]])
+    elif k == 2:  # extensions of the wrong type, or unknown extensions
+        o = rng.choice(_all_dicts(d))
+        o["extensions"] = rng.choice([[1], "x", 3, None, {"KHR_draco_mesh_compression": {
+            "bufferView": rng.choice([0, 99, "x"]), "attributes": {"POSITION": 0}}},
+            {"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": 999}}},
+            {"KHR_texture_transform": {"offset": "x", "texCoord": -1}},
+            {"KHR_materials_unlit": []}])
+    elif k == 3:  # extras: deep, huge, strange
+        o = rng.choice(_all_dicts(d))
+        o["extras"] = _nasty_value(rng)
+    elif k == 4:  # names
+        o = rng.choice(_all_dicts(d))
+        o["name"] = rng.choice(NASTY_NAMES + [5, [], None])
+    elif k == 5:  # URIs of images and buffers
+        arr = _objects(d, rng.choice(["images", "buffers"]))
+        if arr:
+            rng.choice(arr)["uri"] = rng.choice(NASTY_URIS)
+        else:
+            d["images"] = [{"uri": rng.choice(NASTY_URIS)}]
+    elif k == 6:  # primitives: unknown attributes, targets, material
+        prims = [p for m in _objects(d, "meshes") for p in _objects(m, "primitives")]
+        if prims:
+            p = rng.choice(prims)
+            c = rng.randrange(4)
+            if c == 0 and isinstance(p.get("attributes"), dict):
+                p["attributes"]["_CUSTOM"] = rng.choice([0, 999, -1, "x"])
+            elif c == 1:
+                p["targets"] = rng.choice([[None], [{}], [{"POSITION": 999}], "x", [[]]])
+            elif c == 2:
+                p["material"] = rng.choice([0, 5, -1, "0"])
+            else:
+                p["mode"] = rng.choice([0, 1, 3, 5, 6, 7, "x"])
+    elif k == 7:  # materials: texture infos, factors, alpha
+        mats = _objects(d, "materials")
+        if mats:
+            m = rng.choice(mats)
+            key = rng.choice(["normalTexture", "occlusionTexture", "emissiveTexture",
+                              "alphaMode", "alphaCutoff", "doubleSided", "pbrMetallicRoughness"])
+            m[key] = rng.choice([{"index": 99}, {"index": "0"}, {"index": 0, "texCoord": 7},
+                                 [], "BLEND", -1, 2.0, "x", {"baseColorFactor": [2, 0, 0, 1]},
+                                 {"baseColorTexture": {"index": 0, "texCoord": 3}}])
+    elif k == 8:  # samplers and textures
+        d.setdefault("samplers", [{}])
+        for o in _objects(d, "samplers")[:1]:
+            o[rng.choice(["magFilter", "minFilter", "wrapS", "wrapT"])] = rng.choice(
+                [0, 9728, 9987, 33071, 1, "x", 2.5])
+        for o in _objects(d, "textures")[:1]:
+            o[rng.choice(["source", "sampler"])] = rng.choice([0, 1, 99, -1, None, "0"])
+    else:  # scale: many nodes or targets, zero-filled accessors
+        c = rng.randrange(3)
+        if c == 0:
+            nodes = d.get("nodes") if isinstance(d.get("nodes"), list) else []
+            n0 = len(nodes)
+            extra = rng.choice([100, 3000])
+            nodes += [{"children": [n0 + i + 1]} for i in range(extra - 1)] + [{}]
+            d["nodes"] = nodes
+        elif c == 1:
+            accs = _objects(d, "accessors")
+            if accs:
+                a = rng.choice(accs)
+                a.pop("bufferView", None)
+                a["count"] = rng.choice([10**6, 89 * 10**6, 10**9])
+        else:
+            prims = [p for m in _objects(d, "meshes") for p in _objects(m, "primitives")]
+            if prims and isinstance(prims[0].get("attributes"), dict):
+                pos = prims[0]["attributes"].get("POSITION", 0)
+                prims[0]["targets"] = [{"POSITION": pos}] * rng.choice([10, 5000])
+
+
+def _all_dicts(doc) -> list:
+    out, stack = [], [doc]
+    while stack:
+        o = stack.pop()
+        if isinstance(o, dict):
+            out.append(o)
+            stack.extend(v for v in o.values() if isinstance(v, (dict, list)))
+        elif isinstance(o, list):
+            stack.extend(v for v in o if isinstance(v, (dict, list)))
+    return out
+
+
+def rich_source(path) -> str:
+    """A small file with everything the writer and renderer read: a skinned,
+    morphing, textured triangle pair, an external and an embedded image,
+    samplers, a camera, a sparse accessor, extras and extensions, and two
+    animations (LINEAR and CUBICSPLINE, STEP weights)."""
+    from PIL import Image
+    b = Builder()
+    pos = np.float32([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    png = io.BytesIO()
+    Image.new("RGBA", (4, 4), (200, 100, 50, 255)).save(png, "PNG")
+    (path.parent / "tex.png").write_bytes(png.getvalue())
+    attrs = {"POSITION": b.accessor(pos, minmax=True),
+             "NORMAL": b.accessor(np.tile(np.float32([0, 0, 1]), (4, 1))),
+             "TEXCOORD_0": b.accessor(pos[:, :2].copy()),
+             "JOINTS_0": b.accessor(np.uint8([[0, 1, 0, 0]] * 4)),
+             "WEIGHTS_0": b.accessor(np.float32([[0.5, 0.5, 0, 0]] * 4)),
+             "_CUSTOM": b.accessor(np.float32([1, 2, 3, 4]))}
+    delta = b.accessor(np.float32([[0, 0, 1]] * 4))
+    b.doc["accessors"].append({"componentType": 5126, "count": 4, "type": "VEC3", "sparse": {
+        "count": 1, "indices": {"bufferView": b.view(np.uint16([2, 0]).tobytes()),
+                                "componentType": 5123},
+        "values": {"bufferView": b.view(np.float32([0, 1, 0]).tobytes())}}})
+    sparse = len(b.doc["accessors"]) - 1
+    b.doc["meshes"] = [{"name": "quad", "weights": [0.0, 0.0], "primitives": [{
+        "attributes": attrs, "indices": b.accessor(np.uint16([0, 1, 2, 2, 1, 3])),
+        "material": 0, "targets": [{"POSITION": delta}, {"POSITION": sparse}],
+        "extras": {"k": [1, {"deep": [[[]]]}]}}]}]
+    b.doc["images"] = [{"uri": "tex.png"},
+                       {"bufferView": b.view(png.getvalue()), "mimeType": "image/png"}]
+    b.doc["samplers"] = [{"magFilter": 9728, "minFilter": 9987, "wrapS": 33071}]
+    b.doc["textures"] = [{"source": 0, "sampler": 0}, {"source": 1}]
+    b.doc["materials"] = [{"name": "mat", "pbrMetallicRoughness": {
+        "baseColorTexture": {"index": 0, "extensions": {"KHR_texture_transform": {
+            "offset": [0.1, 0], "scale": [2, 2]}}},
+        "metallicRoughnessTexture": {"index": 1}}, "normalTexture": {"index": 1},
+        "alphaMode": "MASK", "doubleSided": True, "extensions": {"EXT_unknown": {"a": 1}}}]
+    b.doc["cameras"] = [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.01}}]
+    b.doc["nodes"] = [{"name": "root", "children": [1, 3]}, {"name": "j1", "translation": [0, 1, 0]},
+                      {"name": "mesh", "mesh": 0, "skin": 0, "extras": {"n": 1}},
+                      {"name": "cam", "camera": 0, "translation": [0, 0, 5]}]
+    b.doc["nodes"][0]["children"] = [1, 3]
+    b.doc["scenes"] = [{"name": "scene", "nodes": [0, 2]}]
+    b.doc["skins"] = [{"joints": [0, 1], "name": "skin"}]
+    b.doc["extensionsUsed"] = ["KHR_texture_transform", "EXT_unknown"]
+    b.doc["extras"] = {"app": {"version": 3}}
+    b.animation([(1, "rotation", [0, 1], [[0, 0, 0, 1], [0, 0, 0.7071, 0.7071]], "LINEAR"),
+                 (0, "translation", [0, 1], [[0, 0, 0]] * 3 + [[1, 0, 0]] * 3, "CUBICSPLINE")],
+                name="move")
+    b.animation([(2, "weights", [0, 0.5, 1], [0, 0, 1, 0, 0, 1], "STEP")], name="morph")
+    return b.save(path, external=True)
 
 
 def _paths(obj, prefix=()):
@@ -57,7 +262,10 @@ def _split(data: bytes):
 
 
 def _join(doc, rest):
-    js = json.dumps(doc).encode()
+    try:
+        js = json.dumps(doc, allow_nan=False).encode("utf-8", "surrogatepass")
+    except (ValueError, RecursionError):
+        js = b"{}"
     if rest is None:
         return js
     js += b" " * ((-len(js)) % 4)
@@ -83,27 +291,65 @@ def _mutant(rng: random.Random, src: bytes, doc, rest, paths):
             b[i] = rng.randrange(256)
         return _join(doc, bytes(b))
     d = copy.deepcopy(doc)
+    if rng.random() < 0.5:
+        for _ in range(rng.randint(1, 3)):
+            _targeted(rng, d)
+        return _join(d, rest)
     for _ in range(rng.randint(1, 3)):
         p = rng.choice(paths)
         try:
             if rng.random() < 0.3:
                 _set(d, p, None, delete=True)
             else:
-                _set(d, p, rng.choice(NASTY))
+                _set(d, p, _nasty_value(rng) if rng.random() < 0.3 else rng.choice(NASTY))
         except (KeyError, IndexError, TypeError):
             pass
     return _join(d, rest)
 
 
+def _workdir(tmp_path):
+    """The mutants' folder: a FIFO and a folder to point URIs at, the rich source."""
+    os.mkfifo(tmp_path / "pipe.bin")
+    (tmp_path / "folder").mkdir()
+    src = tmp_path / "src"
+    src.mkdir()
+    rich = rich_source(src / "rich.gltf")
+    (tmp_path / "tex.png").write_bytes((src / "tex.png").read_bytes())
+    return [rich]
+
+
+def _sources(tmp_path, names=SOURCES):
+    srcs = []
+    for s in [SAMPLES / n for n in names] + [__import__("pathlib").Path(p)
+                                             for p in _workdir(tmp_path)]:
+        data = s.read_bytes()
+        doc, rest = _split(data)
+        srcs.append((s, data, doc, rest, list(_paths(doc))))
+    return srcs
+
+
+def _place(tmp_path, p, mutant):
+    """Write the mutant beside copies of its source's .bin files."""
+    target = tmp_path / p.name
+    for sib in p.parent.iterdir():
+        if sib.suffix == ".bin" and not (tmp_path / sib.name).exists():
+            (tmp_path / sib.name).write_bytes(sib.read_bytes())
+    target.write_bytes(mutant)
+    return target
+
+
+class _Hang(Exception):
+    pass
+
+
+def _alarm(*_):
+    raise _Hang()
+
+
 @pytest.mark.parametrize("shard", range(4))
 def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
     rng = random.Random(1234 + shard)
-    srcs = []
-    for s in SOURCES:
-        p = SAMPLES / s
-        data = p.read_bytes()
-        doc, rest = _split(data)
-        srcs.append((p, data, doc, rest, list(_paths(doc))))
+    srcs = _sources(tmp_path)
     runner = CliRunner()
     outcomes = {0: 0, 1: 0}
     n = CASES // 4
@@ -111,11 +357,7 @@ def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
         p, data, doc, rest, paths = srcs[case % len(srcs)]
         mutant = _mutant(rng, data, doc, rest, paths)
         # keep external .bin files resolvable: write beside a copy of them
-        target = tmp_path / p.name
-        for sib in p.parent.iterdir():
-            if sib.suffix == ".bin" and not (tmp_path / sib.name).exists():
-                (tmp_path / sib.name).write_bytes(sib.read_bytes())
-        target.write_bytes(mutant)
+        target = _place(tmp_path, p, mutant)
         out = tmp_path / "v.npz"
         if case % 10 == 5:
             out = tmp_path / "r.png"
@@ -139,3 +381,85 @@ def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
         if out.exists():
             out.unlink()
     assert outcomes[1] > n // 4, f"the mutations should break most files: {outcomes}"
+
+
+#: The every-command loop: each command on every mutant class (issue 7, 12).
+COMMANDS = {
+    "info": lambda m, o: ["info", m],
+    "render": lambda m, o: ["render", m, "--time", "0.3", "--size", "16x16", "--samples", "0",
+                            "-o", o / "r.png"],
+    "vertices-cpu": lambda m, o: ["bake", m, "--fps", "4", "--vertices", o / "v.npz",
+                                  "--device", "cpu"],
+    "vertices-gpu": lambda m, o: ["bake", m, "--fps", "4", "--vertices", o / "v.npz",
+                                  "--device", "gpu", "-a", "all"],
+    "bake-o": lambda m, o: ["bake", m, "--fps", "5", "-o", o / "b.glb"],
+    "bake-o-gltf": lambda m, o: ["bake", m, "--fps", "5", "-o", o / "b.gltf", "-a", "0"],
+    "poses": lambda m, o: ["bake", m, "--fps", "4", "--poses", o / "p.npz"],
+    "vat": lambda m, o: ["bake", m, "--fps", "4", "--vat", o / "t.png"],
+    "curves": lambda m, o: ["curves", m, "-o", o / "c.png"],
+}
+#: small sources only: the slower commands run fewer, cheaper cases
+SMALL = ["SimpleSkin.gltf", "blender-io/01_cs_rotate/01_cs_rotate.gltf",
+         "blender-io/01_morphed_cube/01_morphed_cube.gltf",
+         "blender-io/03_skinned_cylinder/03_skinned_cylinder.gltf"]
+
+
+def _check_outputs(out_dir, name, case):
+    """Whatever a command wrote must read back."""
+    from PIL import Image
+    for f in sorted(os.listdir(out_dir)):
+        p = out_dir / f
+        if f.endswith((".glb", ".gltf")):
+            load(str(p))  # a baked model loads again, with no error
+        elif f.endswith(".npz"):
+            with np.load(p) as z:
+                for k in z.files:
+                    z[k]
+        elif f.endswith(".png"):
+            with Image.open(p) as im:
+                im.load()
+        elif f.endswith(".json"):
+            json.loads(p.read_text())
+    if name == "vat":
+        made = set(os.listdir(out_dir))
+        assert not made or {"t.png", "t.json"} <= made, f"case {case}: partial VAT {made}"
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_fuzz_every_command(name, tmp_path):
+    rng = random.Random(f"every-command-{name}")
+    srcs = _sources(tmp_path, SMALL)
+    runner = CliRunner()
+    out_dir = tmp_path / "out"
+    outcomes = {0: 0, 1: 0}
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        for case in range(COMMAND_CASES):
+            p, data, doc, rest, paths = srcs[case % len(srcs)]
+            target = _place(tmp_path, p, _mutant(rng, data, doc, rest, paths))
+            out_dir.mkdir()
+            signal.alarm(CASE_TIMEOUT)
+            try:
+                r = runner.invoke(cli, [str(a) for a in COMMANDS[name](target, out_dir)],
+                                  catch_exceptions=False)
+            except _Hang:
+                pytest.fail(f"{name} case {case} ({p.name}): no answer in {CASE_TIMEOUT} s")
+            finally:
+                signal.alarm(0)
+            err = r.stderr
+            assert r.exit_code in (0, 1), f"{name} case {case} ({p.name}): exit {r.exit_code}: {err}"
+            assert "Traceback" not in err and "internal error" not in err, \
+                f"{name} case {case} ({p.name}): {err}"
+            if r.exit_code == 1:
+                lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+                assert len(lines) == 1, f"{name} case {case}: {err}"
+                assert not os.listdir(out_dir), f"{name} case {case}: output left on failure"
+            else:
+                _check_outputs(out_dir, name, case)
+            outcomes[r.exit_code] += 1
+            for f in os.listdir(out_dir):
+                os.unlink(out_dir / f)
+            out_dir.rmdir()
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    assert outcomes[0] and outcomes[1], f"{name}: both outcomes should occur: {outcomes}"
