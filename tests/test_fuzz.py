@@ -153,7 +153,7 @@ def _targeted(rng: random.Random, d: dict) -> None:
         if c == 0:
             nodes = d.get("nodes") if isinstance(d.get("nodes"), list) else []
             n0 = len(nodes)
-            extra = rng.choice([100, 3000])
+            extra = rng.choice([100, 1000])  # deeper chains: bench_nodes.py
             nodes += [{"children": [n0 + i + 1]} for i in range(extra - 1)] + [{}]
             d["nodes"] = nodes
         elif c == 1:
@@ -338,7 +338,7 @@ def _place(tmp_path, p, mutant):
     return target
 
 
-class _Hang(Exception):
+class _Hang(BaseException):  # passes through the CLI's own handler
     pass
 
 

@@ -30,8 +30,11 @@ def select_clips(model: Model, spec: str | int | None) -> list[Clip]:
 def _checked(clips: list[Clip]) -> list[Clip]:
     for c in clips:
         if c.broken:
+            others = [str(x.index) for x in clips if not x.broken]
+            hint = (f"; select the others with --animation ({', '.join(others)})"
+                    if len(clips) > 1 and others else "")
             raise AnimbakeError(f"animation {c.index}" + (f" ('{c.name}')" if c.name else "")
-                                + f" is broken: {c.broken}")
+                                + f" is broken: {c.broken}{hint}")
     return clips
 
 

@@ -23,6 +23,7 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, frame_times
 from ..io.writer import write_model
 from ..model import Model
+from ..text import printable
 from .reduce import ReduceOptions, reduce_clip
 from .resample import ResampleOptions, resample_clip
 
@@ -50,9 +51,11 @@ class BakeOptions:
 def model_diagonal(model: Model) -> float:
     """Bounding-box diagonal of the drawn vertices over all clips (or of the nodes)."""
     pts = []
-    clip_times = [frame_times(c.start, c.end, 10) for c in model.clips] or [np.zeros(1)]
-    for i, t in enumerate(clip_times):
-        ev = Evaluation.create(model, str(i) if model.clips else None, t)
+    playable = [c for c in model.clips if not c.broken]  # broken ones cannot be evaluated
+    clip_times = [(str(c.index), frame_times(c.start, c.end, 10)) for c in playable] or \
+        [(None, np.zeros(1))]
+    for sel, t in clip_times:
+        ev = Evaluation.create(model, sel, t)
         for inst in ev.instances:
             for d in ev.deform_cpu(inst, normals=False):
                 if d.positions.size:
@@ -157,7 +160,7 @@ def format_report(r: BakeReport) -> str:
     if r.weights_renormalized:
         lines.append(f"  skin weights renormalised: {r.weights_renormalized} vertices")
     for a in r.animations:
-        lines.append(f"  [{a['index']}] {a['name'] or '-'}: {a['frames']} frames, "
+        lines.append(f"  [{a['index']}] {printable(a['name']) or '-'}: {a['frames']} frames, "
                      f"{sum(a['keys_before'].values())} -> {sum(a['keys_after'].values())} keys, "
                      f"max error {a['max_error']:.3g}")
     return "\n".join(lines)

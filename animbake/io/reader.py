@@ -484,6 +484,13 @@ class _Builder:
             return Primitive(positions=np.zeros((0, 3), np.float32), mode=mode,
                              material=material)
         pi = self._attr(attrs, "POSITION", w, comps=("VEC3",))
+        h = self.acc.info(pi, f"{w}.POSITION")
+        if "bufferView" not in self.acc.accessors[pi] and \
+                h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
+            raise AnimbakeError(
+                f"{w}.attributes.POSITION: accessor {pi} declares {h['count']} vertices with "
+                f"no bufferView (zeros); over the limit of "
+                f"{defaults.MAX_ZERO_POSITION_VERTICES} (MAX_ZERO_POSITION_VERTICES)")
         pos = self.acc.floats(pi, f"{w}.POSITION")
         v = pos.shape[0]
         self._finite(pos, f"{w}.attributes.POSITION")

@@ -350,6 +350,20 @@ def test_zero_filled_accessors_stop_at_the_limit(count, tmp_path, run_cli):
     assert_clean_error(code, out, err, "MAX_ZERO")
 
 
+@pytest.mark.parametrize("count,ok", [(defaults.MAX_ZERO_POSITION_VERTICES, True),
+                                      (defaults.MAX_ZERO_POSITION_VERTICES + 1, False)])
+def test_zero_filled_positions_are_bounded(count, ok, tmp_path, run_cli):
+    b = base()
+    b.doc["accessors"][0] = {"componentType": 5126, "count": count, "type": "VEC3"}
+    path = b.save(tmp_path / "z.gltf")
+    for args in (["info", path], ["bake", path, "--fps", "2", "--vertices", tmp_path / "v.npz"]):
+        code, out, err = run_cli(*args)
+        if ok:
+            assert code == 0, err
+        else:
+            assert_clean_error(code, out, err, "MAX_ZERO_POSITION_VERTICES")
+
+
 def test_many_morph_targets_stop_at_the_documented_limit(tmp_path, run_cli):
     b = base()
     d = b.accessor(np.zeros((3, 3), np.float32))
@@ -497,7 +511,9 @@ def test_one_broken_animation_breaks_only_its_selection(kind, tmp_path, run_cli)
         assert_clean_error(code, out, err, "animation 1 ('bad') is broken")
         assert not (tmp_path / "w.npz").exists()
     # bake -o of the sound one keeps the broken one as it was, or leaves it out
-    code, out, err = run_cli("bake", path, "-o", tmp_path / "o.glb", "-a", "0")
+    # (with --tolerance in %, measured over the playable animations only)
+    code, out, err = run_cli("bake", path, "-o", tmp_path / "o.glb", "-a", "0",
+                             "--tolerance", "1%")
     assert code == 0, err
     m = load(str(tmp_path / "o.glb"))
     if kind == "bad accessor":
@@ -538,7 +554,8 @@ def _validator_issues(path):
     return errs
 
 
-@pytest.mark.parametrize("case", ["surrogate names", "broken animation", "image", "trailing"])
+@pytest.mark.parametrize("case", ["surrogate names", "broken animation", "image", "trailing",
+                                  "rich"])
 def test_bake_output_passes_the_validator_with_no_new_error(case, tmp_path, run_cli):
     b = base()
     if case == "image":
@@ -554,6 +571,11 @@ def test_bake_output_passes_the_validator_with_no_new_error(case, tmp_path, run_
     if case == "trailing":
         with open(src, "ab") as f:
             f.write(b"\0\0\0\0")
+    if case == "rich":  # images (file and bufferView), samplers, camera, sparse, extras
+        sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        from test_fuzz import rich_source
+        (tmp_path / "r").mkdir()
+        src = rich_source(tmp_path / "r" / "rich.gltf")
     before = _validator_issues(src)
     for out in (tmp_path / "o.glb", tmp_path / "o.gltf"):
         code, _, err = run_cli("bake", src, "-o", out, "-a", "0")
