@@ -136,3 +136,60 @@ def test_world_equals_chain_product_random():
                 m = local[f, j] @ m
                 j = parents[j]
             np.testing.assert_allclose(world[f, i], m, atol=1e-10)
+
+
+def test_depth_levels_group_nodes_by_depth():
+    from animbake.skeleton.world import depth_levels
+    #   0      5
+    #   ├─1    └─6
+    #   │ └─2
+    #   │   └─7
+    #   └─3
+    #     └─4
+    parents = np.array([-1, 0, 1, 0, 3, -1, 5, 2])
+    assert [lv.tolist() for lv in depth_levels(parents)] == [[0, 5], [1, 3, 6], [2, 4], [7]]
+    assert depth_levels(np.zeros(0, int)) == []
+
+
+def test_depth_levels_match_a_walk_on_random_forests():
+    from animbake.skeleton.world import depth_levels
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 50, 5000):
+        parents = np.array([-1 if (i == 0 or rng.random() < 0.05) else rng.integers(0, i)
+                            for i in range(n)])
+        depth = np.zeros(n, int)
+        for i in range(n):  # parents have smaller indices here
+            depth[i] = 0 if parents[i] < 0 else depth[parents[i]] + 1
+        levels = depth_levels(parents)
+        assert sum(lv.size for lv in levels) == n
+        for d, lv in enumerate(levels):
+            assert (depth[lv] == d).all(), f"n={n}: level {d}"
+
+
+def test_world_matrices_by_level_equal_the_per_node_product():
+    # a random forest, listed in random order, random local matrices
+    rng = np.random.default_rng(5)
+    n, f = 300, 4
+    perm = rng.permutation(n)
+    par_sorted = [-1 if (i == 0 or rng.random() < 0.1) else int(rng.integers(0, i))
+                  for i in range(n)]
+    parents = np.full(n, -1)
+    for i, p in enumerate(par_sorted):
+        parents[perm[i]] = -1 if p < 0 else perm[p]
+    local = np.tile(np.eye(4), (f, n, 1, 1))
+    local[..., :3, :] = rng.normal(size=(f, n, 3, 4)) * 0.5
+    from animbake.model import Rig
+    rig = Rig(names=[""] * n, parents=parents.astype(np.int32), order=np.zeros(n, np.int32),
+              translation=np.zeros((n, 3)), rotation=np.zeros((n, 4)), scale=np.ones((n, 3)),
+              matrix=np.tile(np.eye(4), (n, 1, 1)), has_matrix=np.zeros(n, bool))
+    world = world_matrices(rig, local)
+    for i in range(n):
+        chain, k = [], i
+        while k >= 0:
+            chain.append(k)
+            k = parents[k]
+        expect = np.tile(np.eye(4), (f, 1, 1))
+        for k in reversed(chain):
+            expect = expect @ local[:, k]
+        np.testing.assert_allclose(world[:, i], expect, rtol=1e-10, atol=1e-10,
+                                   err_msg=f"node {i}")
