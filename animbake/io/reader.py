@@ -653,7 +653,7 @@ class _Builder:
         samplers = S.objects(an, "samplers", w)
         chans = S.objects(an, "channels", w)
         clip = Clip(name=name, index=ai, channels=[])
-        decoded: dict[int, tuple] = {}
+        decoded: dict[tuple, tuple] = {}
         seen: dict[tuple, int] = {}
         for ci, ch in enumerate(chans):
             wc = f"{w}.channels[{ci}]"
@@ -681,10 +681,13 @@ class _Builder:
                     clip.skipped.append(msg)
                     self.warn(msg)
                     continue
-            if si not in decoded or decoded[si][3] != ntargets:
-                decoded[si] = self._sampler(samplers[si], f"{w}.samplers[{si}]", path,
-                                            ntargets) + (ntargets,)
-            interp, times, values, _ = decoded[si]
+            # one sampler may serve several channels: decoded once per path it
+            # serves, since each path checks its own output type (3.11)
+            dk = (si, path, ntargets)
+            if dk not in decoded:
+                decoded[dk] = self._sampler(samplers[si], f"{w}.samplers[{si}]", path,
+                                            ntargets)
+            interp, times, values = decoded[dk]
             if rig.has_matrix[node] and path != "weights":
                 self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
                           "allowed by 3.5.2); its matrix is decomposed into TRS")

@@ -591,3 +591,18 @@ def test_describe_lists_broken_reason_in_json(tmp_path):
     _broken_second(b, "bad accessor")
     d = describe(load(b.save(tmp_path / "b.gltf")))
     assert d["animations"][1]["broken"].startswith("animations[1]")
+
+
+def test_a_sampler_shared_by_two_paths_is_checked_for_each(tmp_path, run_cli):
+    # a rotation sampler (VEC4) also drives a scale channel (needs VEC3)
+    b = base()
+    b.animation([(1, "rotation", [0, 1], [[0, 0, 0, 1], [0, 0, 1, 0]], "LINEAR")], name="r")
+    an = b.doc["animations"][1]
+    an["channels"].append({"sampler": 0, "target": {"node": 1, "path": "scale"}})
+    path = b.save(tmp_path / "s.gltf")
+    code, out, err = run_cli("info", "--json", path)
+    assert code == 0, err
+    assert "VEC4, scale needs VEC3" in json.loads(out)["animations"][1]["broken"]
+    code, out, err = run_cli("render", path, "-a", "1", "--time", "0", "--size", "16x16",
+                             "-o", tmp_path / "r.png")
+    assert_clean_error(code, out, err, "scale needs VEC3")
