@@ -12,7 +12,6 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from PIL import Image
 
 from ..errors import AnimbakeError
 from ..text import shorten
@@ -158,6 +157,8 @@ def decode_image(model: Model, index: int) -> np.ndarray:
                     "bufferViews", required=True)
         data, _ = AccessorReader(doc, model.buffers).view(v, f"{w}.bufferView")
         data = bytes(data)
+    from PIL import Image  # only when an image is decoded: `info` never needs Pillow
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
