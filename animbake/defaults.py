@@ -10,15 +10,10 @@ FPS = 30.0
 #: as that integer, so 1 s at 30 fps is 31 frames, not 32.
 FRAME_COUNT_EPS = 1e-6
 
-#: Skin weights whose sum differs from 1 by more than this are renormalised
-#: (and counted by ``info``). glTF 2.0 3.7.3.3 asks for sums within
-#: 2e-7 * (number of non-zero weights) of 1 for float weights; normalised
-#: integer weights are exact. We allow a little slack for unsigned-byte
-#: weights that were rounded by exporters.
-WEIGHT_SUM_TOL = 2e-3
-
 #: glTF 2.0 3.7.3.3's own bound for float weights: the sum may differ from 1
-#: by this much per non-zero weight. The writer keeps weights within it as is.
+#: by this much per non-zero weight. The one weight rule (skin/weights.py):
+#: rows within it are kept as they are, every other row is renormalised (and
+#: counted by ``info``) by the evaluator (CPU and GPU) and the writer alike.
 SPEC_WEIGHT_EPS = 2e-7
 
 #: Quaternion dot product above which slerp falls back to normalised lerp.

@@ -13,7 +13,7 @@ import numpy as np
 from .diagnostics import Diagnostics
 from .anim.select import merge_clips
 from .model import Model
-from .skin.cpu import normalize_weights
+from .skin.weights import normalize_weights
 
 INTERP_ORDER = ("STEP", "LINEAR", "CUBICSPLINE")
 PATH_ORDER = ("translation", "rotation", "scale", "weights")

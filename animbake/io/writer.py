@@ -26,7 +26,7 @@ from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
-from ..skin.cpu import normalize_weights
+from ..skin.weights import normalize_weights
 from . import container
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader
 
@@ -324,12 +324,8 @@ def _renormalized(reader: AccessorReader, attrs: dict, sets: list[int], add_acce
             return [None] * len(sets)
         rep.weights_renormalized += int(off.sum())
         return accessors(_round_to_sum(w.astype(np.float64) * d, d), COMPONENT_DTYPE[ct], True)
-    if wr.renormalized == 0 and wr.zero == 0:
-        # within our tolerance: keep, unless outside the spec's own float bound
-        s = floats.astype(np.float64).sum(1)
-        if np.all(np.abs(s - 1) <= defaults.SPEC_WEIGHT_EPS * np.maximum(1, (floats > 0).sum(1))):
-            return [None] * len(sets)
-        w = (floats / s[:, None]).astype(np.float32)
+    if wr.changed == 0:  # every row within the spec's bound (skin/weights.py)
+        return [None] * len(sets)
     rep.weights_renormalized += wr.renormalized + wr.zero
     return accessors(w, np.float32)
 

@@ -15,60 +15,11 @@ renormalised (the Khronos sample viewer does the same).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .. import defaults
 from ..skeleton.transforms import normal_matrices
-
-
-@dataclass
-class WeightReport:
-    """What :func:`normalize_weights` changed.
-
-    Attributes
-    ----------
-    renormalized : int
-        Vertices whose weights did not sum to 1 and were rescaled.
-    zero : int
-        Vertices whose weights were all zero; they follow their first
-        listed joint with full weight.
-    """
-
-    renormalized: int = 0
-    zero: int = 0
-
-
-def normalize_weights(joints: np.ndarray, weights: np.ndarray
-                      ) -> tuple[np.ndarray, WeightReport]:
-    """Renormalise skin weights per vertex.
-
-    Parameters
-    ----------
-    joints : (V, K) uint32
-    weights : (V, K) float32
-
-    Returns
-    -------
-    (V, K) float32 weights summing to 1, and a :class:`WeightReport`.
-    Vertices whose sum is off by more than ``defaults.WEIGHT_SUM_TOL`` are
-    divided by their sum (as three.js and Blender do); all-zero vertices get
-    weight 1 on influence 0 (as three.js does).
-    """
-    w = np.asarray(weights, np.float32)
-    s = w.sum(axis=1, dtype=np.float64)
-    zero = s <= 0
-    off = (~zero) & (np.abs(s - 1.0) > defaults.WEIGHT_SUM_TOL)
-    rep = WeightReport(int(off.sum()), int(zero.sum()))
-    if not (off.any() or zero.any()):
-        return w, rep
-    w = w.copy()
-    w[off] = (w[off] / s[off, None]).astype(np.float32)
-    if zero.any():
-        w[zero] = 0.0
-        w[zero, 0] = 1.0
-    return w, rep
+from .weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
 
 
 def joint_matrices(world: np.ndarray, joints: np.ndarray, inverse_bind: np.ndarray
