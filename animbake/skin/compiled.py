@@ -1,0 +1,117 @@
+"""The compiled CPU deformer: linear blend skinning in C (``_lbs.c``),
+parallel over frame ranges on all cores.
+
+Same maths as the numpy oracle :func:`animbake.skin.cpu.skin` (glTF 2.0
+3.7.3), but each vertex gathers only the influences it has (O(influences)
+per vertex), in float32 like the GPU, and the float32 output is checked for
+overflow inside the same pass.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..skeleton.transforms import normal_matrices
+from . import _lbs
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def threads() -> int:
+    """Worker threads: ``ANIMBAKE_THREADS`` or the cores this process may use."""
+    env = os.environ.get("ANIMBAKE_THREADS")
+    if env:
+        return max(1, int(env))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-skin")
+    return _POOL
+
+
+def matrix_rows(skin_mats: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """Kernel inputs from ``jointWorld * inverseBind``.
+
+    Parameters
+    ----------
+    skin_mats : (F, J, 4, 4) float64
+
+    Returns
+    -------
+    rows : (F, J, 12) float32, rows 0-2 of each matrix
+    nrows : (F, J, 12) float32 rows of the inverse-transpose 3x3 (padded with
+        a zero column), or None
+    """
+    f, j = skin_mats.shape[:2]
+    rows = np.ascontiguousarray(skin_mats[:, :, :3, :], np.float32).reshape(f, j, 12)
+    nrows = None
+    if normals:
+        nrows = np.zeros((f, j, 3, 4), np.float32)
+        nrows[..., :3] = normal_matrices(skin_mats[:, :, :3, :3])
+        nrows = nrows.reshape(f, j, 12)
+    return rows, nrows
+
+
+def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
+         weights: np.ndarray, skin_mats: np.ndarray, out_positions: np.ndarray | None = None,
+         out_normals: np.ndarray | None = None
+         ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | None]:
+    """Linear blend skinning of every vertex at every frame (compiled).
+
+    Parameters
+    ----------
+    positions : (F, V, 3) or (V, 3) float32, bind-pose (possibly morphed)
+    normals : (F, V, 3) or (V, 3) float32, or None
+    joints : (V, K) unsigned int, indices into the skin's joints
+    weights : (V, K) float32, already normalised (:mod:`animbake.skin.weights`)
+    skin_mats : (F, J, 4, 4) float64
+    out_positions, out_normals : (F, V, 3) float32 C-contiguous, optional
+
+    Returns
+    -------
+    positions : (F, V, 3) float32
+    normals : (F, V, 3) float32 unit vectors, or None
+    bad : (frame, vertex) of the first position that is not a finite float32
+        (lowest frame first), or None
+    """
+    f, nj = skin_mats.shape[:2]
+    v, k = joints.shape
+    rows, nrows = matrix_rows(skin_mats, normals is not None)
+    pos = np.ascontiguousarray(positions, np.float32)
+    nrm = None if normals is None else np.ascontiguousarray(normals, np.float32)
+    jt = np.ascontiguousarray(joints, np.int32)
+    wt = np.ascontiguousarray(weights, np.float32)
+    po = np.empty((f, v, 3), np.float32) if out_positions is None else out_positions
+    no = None
+    if normals is not None:
+        no = np.empty((f, v, 3), np.float32) if out_normals is None else out_normals
+    for a in (po, no):
+        if a is not None and not (a.flags.c_contiguous and a.dtype == np.float32
+                                  and a.shape == (f, v, 3)):
+            raise ValueError("output buffers must be C-contiguous (F, V, 3) float32")
+    if f == 0 or v == 0:
+        return po, no, None
+    args = (po, no, pos, int(pos.ndim == 3), nrm, int(nrm is not None and nrm.ndim == 3),
+            jt, wt, k, rows, nrows, v, nj, f)
+    n = min(threads(), f)
+    if n == 1:
+        bad = [_lbs.skin(*args, 0, f)]
+    else:
+        cuts = np.linspace(0, f, n + 1).astype(int)
+        bad = list(_pool().map(lambda ab: _lbs.skin(*args, int(ab[0]), int(ab[1])),
+                               zip(cuts[:-1], cuts[1:])))
+    bad = [b for b in bad if b >= 0]
+    first = None
+    if bad:
+        b = min(bad)
+        first = (b // v, b % v)
+    return po, no, first
