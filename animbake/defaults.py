@@ -42,3 +42,8 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+#: The vertex cache streams frames in chunks of at most this many bytes of
+#: positions (all primitives together): the memory bound of a bake, whatever
+#: its length.
+VERTEX_CHUNK_BYTES = 32 << 20

@@ -4,7 +4,7 @@ read -> sample -> pose -> deform, wired together for the commands::
 
     ev = Evaluation.create(model, "all", frame_times(0, ev_end, 30))
     for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst)):
+        for p, d in enumerate(ev.deform_cpu(inst)):   # deform_reference: the oracle
             d.positions  # (F, V, 3) float32
 """
 
@@ -129,7 +129,15 @@ class Evaluation:
         return self.pose.weights.get(inst.node)
 
     def deform_cpu(self, inst: Instance, normals: bool = True) -> list[Deformed]:
-        """CPU reference deformation of every primitive of an instance."""
+        """Deformation of every primitive of an instance by the compiled CPU
+        deformer (:mod:`animbake.skin.compiled`, all cores)."""
+        from .skin.compiled import skin
+        from .skin.deformer import deform_instance
+        return deform_instance(self, inst, normals, skin,
+                               lambda p: cpu.normalize_weights(p.joints, p.weights)[0])
+
+    def deform_reference(self, inst: Instance, normals: bool = True) -> list[Deformed]:
+        """The numpy reference (the oracle) of every primitive of an instance."""
         mesh = self.model.meshes[inst.mesh]
         f = self.times.size
         wts = self.morph_weights(inst)

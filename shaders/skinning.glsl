@@ -6,14 +6,23 @@
 //   MORPH_TARGETS   number of morph targets (0 = none)
 //   MORPH_NORMALS   1 when the morph texture holds normal deltas too
 //   HAS_NORMALS     1 when the primitive has NORMAL
+//   SKINNING_DQS    0 = linear blend skinning (skin_lbs); 1 = a dual-quaternion
+//                   blend (skin_dqs, to be provided with skin/dqs.py) -- the
+//                   one switch between skinning methods, same inputs/outputs
 //
-// Joint texture (RGBA32F, 6 x J): texels 0-2 of row j hold rows 0-2 of the
-// 3x4 matrix jointWorld_j * inverseBind_j; texels 3-5 hold the rows of its
-// inverse-transpose 3x3 (for normals).
+// Joint texture (RGBA32F, 2-D so 20,000+ joints fit the GL's size limit):
+// joint j owns texels x = 6 * (j % JOINTS_PER_ROW) + 0..5 of row
+// y = j / JOINTS_PER_ROW. Texels 0-2 hold rows 0-2 of the 3x4 matrix
+// jointWorld_j * inverseBind_j; texels 3-5 the rows of its inverse-transpose
+// 3x3 (for normals). Packed by animbake/gl/gpu_mesh.py JointTexture.
 // Morph texture (RGBA32F, MORPH_TEX_WIDTH wide): delta a of target t for
 // vertex v is texel (t * V + v) * MORPH_ATTRS + a, row-major.
 
 #define MORPH_TEX_WIDTH 4096
+#define JOINTS_PER_ROW 64  // must match animbake/gl/gpu_mesh.py
+#ifndef SKINNING_DQS
+#define SKINNING_DQS 0
+#endif
 #if MORPH_NORMALS
 #define MORPH_ATTRS 2
 #else
@@ -61,13 +70,13 @@ vec3 morph_delta(int t, int attr) {
 void add_joint(uint j, float w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
                inout vec3 n0, inout vec3 n1, inout vec3 n2) {
     if (w == 0.0) return;
-    int y = int(j);
-    r0 += w * texelFetch(u_joints, ivec2(0, y), 0);
-    r1 += w * texelFetch(u_joints, ivec2(1, y), 0);
-    r2 += w * texelFetch(u_joints, ivec2(2, y), 0);
-    n0 += w * texelFetch(u_joints, ivec2(3, y), 0).xyz;
-    n1 += w * texelFetch(u_joints, ivec2(4, y), 0).xyz;
-    n2 += w * texelFetch(u_joints, ivec2(5, y), 0).xyz;
+    int x = 6 * (int(j) % JOINTS_PER_ROW), y = int(j) / JOINTS_PER_ROW;
+    r0 += w * texelFetch(u_joints, ivec2(x, y), 0);
+    r1 += w * texelFetch(u_joints, ivec2(x + 1, y), 0);
+    r2 += w * texelFetch(u_joints, ivec2(x + 2, y), 0);
+    n0 += w * texelFetch(u_joints, ivec2(x + 3, y), 0).xyz;
+    n1 += w * texelFetch(u_joints, ivec2(x + 4, y), 0).xyz;
+    n2 += w * texelFetch(u_joints, ivec2(x + 5, y), 0).xyz;
 }
 
 void add_set(uvec4 j, vec4 w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
@@ -76,6 +85,27 @@ void add_set(uvec4 j, vec4 w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
     add_joint(j.y, w.y, r0, r1, r2, n0, n1, n2);
     add_joint(j.z, w.z, r0, r1, r2, n0, n1, n2);
     add_joint(j.w, w.w, r0, r1, r2, n0, n1, n2);
+}
+#endif
+
+#if INFLUENCE_SETS > 0
+// Linear blend skinning (3.7.3): blend the weighted 3x4 rows, then apply.
+void skin_lbs(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal) {
+    vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);
+    vec3 n0 = vec3(0.0), n1 = vec3(0.0), n2 = vec3(0.0);
+    add_set(in_joints0, in_weights0, r0, r1, r2, n0, n1, n2);
+#if INFLUENCE_SETS > 1
+    add_set(in_joints1, in_weights1, r0, r1, r2, n0, n1, n2);
+#endif
+#if INFLUENCE_SETS > 2
+    add_set(in_joints2, in_weights2, r0, r1, r2, n0, n1, n2);
+#endif
+#if INFLUENCE_SETS > 3
+    add_set(in_joints3, in_weights3, r0, r1, r2, n0, n1, n2);
+#endif
+    vec4 ph = vec4(p, 1.0);
+    world_pos = vec3(dot(r0, ph), dot(r1, ph), dot(r2, ph));
+    world_normal = vec3(dot(n0, n), dot(n1, n), dot(n2, n));
 }
 #endif
 
@@ -99,21 +129,11 @@ void deform(out vec3 world_pos, out vec3 world_normal) {
     }
 #endif
 #if INFLUENCE_SETS > 0
-    vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);
-    vec3 n0 = vec3(0.0), n1 = vec3(0.0), n2 = vec3(0.0);
-    add_set(in_joints0, in_weights0, r0, r1, r2, n0, n1, n2);
-#if INFLUENCE_SETS > 1
-    add_set(in_joints1, in_weights1, r0, r1, r2, n0, n1, n2);
+#if SKINNING_DQS
+    skin_dqs(p, n, world_pos, world_normal);
+#else
+    skin_lbs(p, n, world_pos, world_normal);
 #endif
-#if INFLUENCE_SETS > 2
-    add_set(in_joints2, in_weights2, r0, r1, r2, n0, n1, n2);
-#endif
-#if INFLUENCE_SETS > 3
-    add_set(in_joints3, in_weights3, r0, r1, r2, n0, n1, n2);
-#endif
-    vec4 ph = vec4(p, 1.0);
-    world_pos = vec3(dot(r0, ph), dot(r1, ph), dot(r2, ph));
-    world_normal = vec3(dot(n0, n), dot(n1, n), dot(n2, n));
 #else
     world_pos = (u_node_world * vec4(p, 1.0)).xyz;
     world_normal = u_node_normal * n;

@@ -14,24 +14,36 @@ Layout (other tools compare against it; keep it exactly):
   default scene (N = glTF node index holding the mesh, P = primitive
   index), float32, shape (frames, V, 3), V = that primitive's POSITION
   count in the original vertex order; positions after morphs and skinning.
+
+Formats, by the path given to ``--vertices``: ``OUT.npz`` (one uncompressed
+zip of .npy entries), ``DIR/`` (one .npy per array), ``OUT.usdc|.usda|.usd``
+(a USD point cache, :mod:`animbake.bake.usd_cache`).
+
+Streaming: frames are evaluated, deformed and written chunk by chunk
+(``defaults.VERTEX_CHUNK_BYTES`` of positions per chunk), so memory holds
+the model, one chunk and a fixed overhead, whatever the frame count. Before
+any work the disk's free space and the memory one frame needs are checked.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, primitive_name, selection_times
+from ..evaluate import Evaluation, active_clip, primitive_name, selection_times
 from ..fsutil import atomic_path
 from ..model import Model
 
 
 @dataclass
 class VertexCacheOptions:
-    """Options of :func:`bake_vertex_cache`."""
+    """Options of :func:`bake_vertex_cache` / :func:`write_vertex_cache`."""
 
     #: Frames per second of the grid.
     fps: float = defaults.FPS
@@ -41,30 +53,54 @@ class VertexCacheOptions:
     start: float | None = None
     #: Last frame time in seconds (default: the selection's largest key time).
     end: float | None = None
-    #: ``cpu`` (the numpy oracle) or ``gpu`` (vertex shader + transform feedback).
+    #: ``cpu`` (the compiled deformer) or ``gpu`` (vertex shader + transform
+    #: feedback); resolve ``auto`` first (:func:`animbake.gl.context.choose_device`).
     device: str = "cpu"
+    #: ``lbs`` (linear blend skinning) or another method of skin/deformer.py.
+    skinning: str = "lbs"
+    #: Bytes of positions per chunk of frames (memory bound of the stream).
+    chunk_bytes: int = defaults.VERTEX_CHUNK_BYTES
     #: Callback for warnings (e.g. influences the GPU path had to drop).
     warn: object = None
 
 
-def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
-    """Evaluate the vertex cache; returns the arrays to store (see module doc)."""
-    times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
-    ev = Evaluation.create(model, opts.animation, times)
-    out: dict[str, np.ndarray] = {"times": times}
-    if opts.device == "gpu":
-        from ..skin.gpu import deform_gpu_all
-        for inst, p, pos in deform_gpu_all(ev, warn=opts.warn):
-            out[primitive_name(inst, p)] = pos
-        return out
-    for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst, normals=False)):
-            out[primitive_name(inst, p)] = np.ascontiguousarray(d.positions, np.float32)
-    return out
+@dataclass
+class VertexCacheReport:
+    """What :func:`write_vertex_cache` wrote."""
+
+    file: str
+    format: str
+    frames: int
+    vertices: int
+    primitives: int
+    device: str
+    bytes: int
+    chunk_frames: int
+    seconds: float
+    names: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {"file": self.file, "format": self.format, "frames": self.frames,
+                "vertices": self.vertices, "primitives": self.primitives,
+                "device": self.device, "bytes": self.bytes, "chunk_frames": self.chunk_frames,
+                "seconds": self.seconds}
+
+
+def cache_format(path: str) -> str:
+    """``npz``, ``npy`` (a folder: the path ends with a separator or is one) or ``usd``."""
+    low = path.lower()
+    if path.endswith(("/", os.sep)) or os.path.isdir(path):
+        return "npy"
+    if low.endswith(".npz"):
+        return "npz"
+    if low.endswith((".usdc", ".usda", ".usd")):
+        return "usd"
+    raise UsageError(f"--vertices {path}: write OUT.npz, a folder DIR/ (one .npy per array) "
+                     "or OUT.usdc|.usda|.usd")
 
 
 def check_npz_path(option: str, path: str) -> None:
-    """Refuse an .npz output (``--vertices``, ``--poses``) with another extension."""
+    """Refuse an .npz output (``--poses``) with another extension."""
     if not path.lower().endswith(".npz"):
         raise UsageError(f"{option} {path}: write an .npz file")
 
@@ -74,3 +110,151 @@ def write_npz(path: str, arrays: dict[str, np.ndarray], inputs: tuple[str, ...] 
     with atomic_path(path, inputs) as tmp:
         with open(tmp, "wb") as f:
             np.savez(f, **arrays)
+
+
+def drawn_primitives(model: Model) -> list[tuple]:
+    """(instance, primitive index, name, vertex count) of every drawn primitive."""
+    out = []
+    for inst in model.instances():
+        for p, prim in enumerate(model.meshes[inst.mesh].primitives):
+            out.append((inst, p, primitive_name(inst, p), prim.vertex_count))
+    return out
+
+
+def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
+    """The whole vertex cache in memory (see module doc); for small jobs and
+    tests -- :func:`write_vertex_cache` streams to disk in bounded memory."""
+    from ..skin.deformer import make_deformer
+    times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
+    ev = Evaluation.create(model, opts.animation, times)
+    out: dict[str, np.ndarray] = {"times": times}
+    with make_deformer(opts.device, model, opts.skinning, opts.warn) as d:
+        for inst, prims in d.deform(ev, normals=False):
+            for p, x in enumerate(prims):
+                out[primitive_name(inst, p)] = np.ascontiguousarray(x.positions, np.float32)
+    return out
+
+
+def human(n: float) -> str:
+    """Bytes as a short human string (1.5 GiB)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB"
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the least of the system's
+    available memory, the cgroup's limit and RLIMIT_AS (None if unknown)."""
+    cands = []
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    cands.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            lim = f.read().strip()
+        if lim != "max":
+            with open("/sys/fs/cgroup/memory.current") as f:
+                cands.append(int(lim) - int(f.read().strip()))
+    except (OSError, ValueError):
+        pass
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/status") as f:
+                vm = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+            cands.append(soft - vm)
+    except (OSError, ValueError, StopIteration, ImportError):
+        pass
+    return max(0, min(cands)) if cands else None
+
+
+def _disk_free(path: str) -> tuple[int, str]:
+    d = os.path.dirname(os.path.abspath(path.rstrip("/" + os.sep) or "."))
+    if path.endswith(("/", os.sep)):
+        d = os.path.abspath(path)
+    while d and not os.path.exists(d):
+        d = os.path.dirname(d)
+    return shutil.disk_usage(d).free, d
+
+
+def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
+                       inputs: tuple[str, ...] = ()) -> VertexCacheReport:
+    """Evaluate, deform and write the vertex cache to ``path``, chunk by chunk.
+
+    Raises
+    ------
+    AnimbakeError
+        Before any work: when the disk cannot hold the output, or one frame
+        needs more memory than is available (each message gives the size
+        needed and what to change).
+    """
+    from ..skin.deformer import make_deformer
+    t0 = time.perf_counter()
+    fmt = cache_format(path)
+    times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
+    clip, overrides = active_clip(model, opts.animation)
+    prims = drawn_primitives(model)
+    if not prims:
+        raise AnimbakeError(f"--vertices {path}: the default scene draws no mesh")
+    f = int(times.size)
+    frame_bytes = sum(v * 12 for *_, v in prims)
+    arrays = [("times", (f,), "<f8")] + [(n, (f, v, 3), "<f4") for _, _, n, v in prims]
+    need = f * frame_bytes + f * 8 + 4096 * len(arrays)
+    if fmt == "usd":
+        from .usd_cache import estimate_bytes
+        need = estimate_bytes(model, prims, f)
+    free, where = _disk_free(path)
+    if need > free:
+        raise AnimbakeError(
+            f"--vertices {path}: the cache needs {human(need)} ({f} frames x "
+            f"{frame_bytes // 12} vertices) and {where} has {human(free)} free; bake fewer "
+            "frames (--fps, --start/--end) or write to a disk with room")
+    # one frame of output plus the deformer's working set (morphed inputs,
+    # matrices: about as much again) must fit, else nothing can be done
+    mem = available_memory()
+    per_frame = 2 * frame_bytes + 1
+    if mem is not None and per_frame > mem:
+        raise AnimbakeError(
+            f"--vertices {path}: one frame needs {human(per_frame)} of memory and "
+            f"{human(mem)} is available; bake fewer primitives or use a machine with more "
+            "memory")
+    budget = max(1, int(opts.chunk_bytes))
+    if mem is not None:
+        budget = min(budget, mem // 3)
+    chunk = max(1, min(f, budget // max(1, frame_bytes)))
+    if fmt == "npz":
+        from .cache_writers import NpzStream as Writer
+    elif fmt == "npy":
+        from .cache_writers import NpyDirStream as Writer
+    else:
+        from .usd_cache import UsdStream as Writer
+    bufs = {n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
+    try:
+        with make_deformer(opts.device, model, opts.skinning, opts.warn) as d, \
+                Writer(path, arrays, inputs) as w:
+            if fmt == "usd":
+                w.setup(model, prims, times, opts.fps)
+            w.write("times", 0, times)
+            for a in range(0, f, chunk):
+                b = min(f, a + chunk)
+                ev = Evaluation.from_clip(model, clip, times[a:b], overrides)
+                views = {n: buf[:b - a] for n, buf in bufs.items()}
+                for inst, res in d.deform(ev, normals=False, out=views):
+                    for p, x in enumerate(res):
+                        w.write(primitive_name(inst, p), a, x.positions)
+            written = w.total_bytes()
+    except MemoryError:
+        raise AnimbakeError(
+            f"--vertices {path}: out of memory with chunks of {chunk} frames "
+            f"({human(chunk * frame_bytes)}); {human(mem) if mem is not None else 'unknown'} "
+            "was available at the start") from None
+    return VertexCacheReport(path, fmt, f, frame_bytes // 12, len(prims), opts.device,
+                             int(written), chunk, time.perf_counter() - t0,
+                             [n for _, _, n, _ in prims])

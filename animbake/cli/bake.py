@@ -10,8 +10,8 @@ import click
 from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
 from ..bake.poses import pose_arrays
 from ..bake.vat import check_vat_path, write_vat
-from ..bake.vertex_cache import (VertexCacheOptions, bake_vertex_cache, check_npz_path,
-                                 write_npz)
+from ..bake.vertex_cache import (VertexCacheOptions, cache_format, check_npz_path,
+                                 write_vertex_cache, write_npz)
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, selection_times
 from ..io import load
@@ -40,7 +40,9 @@ _B = BakeOptions()
 @click.option("--step-as-linear", is_flag=True, help="Resample STEP channels onto the grid.")
 @click.option("--keep-weights", is_flag=True,
               help="Keep skin weights as they are (default: renormalise them to sum to 1).")
-@path_option("--vertices", help="Write a vertex cache (.npz): world-space positions per frame.")
+@click.option("--vertices", type=click.Path(), default=None,
+              help="Write a vertex cache, streamed: OUT.npz, DIR/ (one .npy per array) or "
+                   "OUT.usdc|.usda|.usd (USD point cache); world-space positions per frame.")
 @path_option("--poses",
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
 @path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
@@ -53,9 +55,10 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
     if not any((output, vertices, poses, vat)):
         raise UsageError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
     # every output name is checked before any work, so a bad one never follows a good write
-    for opt, path in (("--vertices", vertices), ("--poses", poses)):
-        if path is not None:
-            check_npz_path(opt, path)
+    if vertices is not None:
+        cache_format(vertices)
+    if poses is not None:
+        check_npz_path("--poses", poses)
     if vat is not None:
         check_vat_path(vat)
     if output is not None:
@@ -81,19 +84,15 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
             click.echo(format_report(r), err=True)
     anim = animation or "0"
     if vertices:
-        from ..render.context import resolve_device
-        dev = resolve_device(device)
-        arrays = bake_vertex_cache(m, VertexCacheOptions(
-            fps=fps, animation=anim, start=start, end=end, device=dev,
-            warn=warn))
-        write_npz(vertices, arrays, inputs=(model,))
-        n = arrays["times"].size
-        verts = sum(a.shape[1] for k, a in arrays.items() if k != "times")
-        report["vertices"] = {"file": vertices, "frames": int(n), "vertices": int(verts),
-                              "device": dev}
+        from ..gl.context import choose_device
+        dev, why = choose_device(device)
+        r = write_vertex_cache(m, VertexCacheOptions(
+            fps=fps, animation=anim, start=start, end=end, device=dev, warn=warn),
+            vertices, inputs=(model,))
+        report["vertices"] = dict(r.as_dict(), device_reason=why)
         if talk:
-            click.echo(f"wrote {vertices}: {n} frames x {verts} vertices in "
-                       f"{len(arrays) - 1} primitive(s) ({dev})", err=True)
+            click.echo(f"wrote {vertices}: {r.frames} frames x {r.vertices} vertices in "
+                       f"{r.primitives} primitive(s) ({dev}: {why})", err=True)
     if poses or vat:
         times = selection_times(m, anim, fps, start, end)
         ev = Evaluation.create(m, anim, times)

@@ -19,8 +19,10 @@ def info(model, as_json):
     m = load(model)
     d = describe(m)
     if as_json:
-        from ..render.context import gl_info
+        from ..gl.context import choose_device, gl_info
         d["gl"] = gl_info()
+        dev, why = choose_device("auto")
+        d["device"] = {"vertex_cache": dev, "reason": why}
         click.echo(json.dumps(d, indent=2))
     else:
         click.echo(format_text(d))

@@ -50,7 +50,8 @@ verbose_opt = click.option("--verbose", "-v", is_flag=True, help="Print more det
 
 device_opt = click.option(
     "--device", type=click.Choice(["auto", "gpu", "cpu"]), default="auto", show_default=True,
-    help="Where to deform vertices: the GPU vertex shader (OpenGL) or the numpy reference.")
+    help="Where to deform vertices: the GPU vertex shader (OpenGL) or the compiled CPU "
+         "deformer; auto = gpu on a hardware renderer, cpu on a software one (llvmpipe).")
 
 
 def diagnostics() -> Diagnostics:
