@@ -1,0 +1,125 @@
+"""Streaming vertex cache: formats, chunking, bounded memory, disk and memory checks,
+the device choice."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from animbake.bake import vertex_cache as vc
+from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache, write_vertex_cache
+from animbake.io import load
+from gltfbuild import synthetic_rig
+from helpers import ROOT, SAMPLE_FILES, assert_clean_error
+
+IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
+
+
+@pytest.mark.parametrize("path", SAMPLE_FILES, ids=IDS)
+def test_streamed_npz_and_npy_equal_the_in_memory_cache(path, tmp_path):
+    m = load(path)
+    opts = VertexCacheOptions(fps=24, animation="all" if m.clips else "0", device="cpu")
+    want = bake_vertex_cache(m, opts) if m.clips else None
+    if want is None:
+        pytest.skip("no animation")
+    # a chunk of ~3 frames: many chunks, primitives interleaved in the zip
+    frame = sum(a.shape[1] * 12 for k, a in want.items() if k != "times")
+    opts.chunk_bytes = 3 * frame
+    r = write_vertex_cache(m, opts, str(tmp_path / "v.npz"))
+    assert r.chunk_frames == 3 or r.frames < 3
+    z = np.load(tmp_path / "v.npz")
+    assert sorted(z.files) == sorted(want), "same arrays"
+    for k, a in want.items():
+        assert z[k].dtype == a.dtype and np.array_equal(z[k], a), f"{k} differs"
+    write_vertex_cache(m, opts, str(tmp_path / "d") + "/")
+    for k, a in want.items():
+        assert np.array_equal(np.load(tmp_path / "d" / f"{k}.npy"), a), f"{k}.npy differs"
+    assert not [f for f in os.listdir(tmp_path) if ".part" in f], "no temporary left"
+
+
+def test_zip_is_valid_for_an_independent_reader(tmp_path):
+    import zipfile
+    m = load(str(ROOT / "samples" / "CesiumMan.glb"))
+    write_vertex_cache(m, VertexCacheOptions(fps=30, chunk_bytes=1 << 16), str(tmp_path / "c.npz"))
+    with zipfile.ZipFile(tmp_path / "c.npz") as z:
+        assert z.testzip() is None, "every CRC matches"
+        assert sorted(z.namelist()) == ["node1_prim0.npy", "times.npy"]
+
+
+def _peak_rss_kb(args):
+    code = ("import resource, sys; from animbake.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    r = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return int(r.stdout.strip().splitlines()[-1])
+
+
+def test_peak_memory_is_independent_of_the_frame_count(tmp_path):
+    """10x the frames stays within 1.2x the peak RSS (the CLI in a subprocess)."""
+    rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=20000, joints=40, keys=20,
+                        duration=10.0)
+    frame_mb = 20000 * 12 / 2 ** 20
+    short = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "a.npz", "--fps", 20,
+                          "--device", "cpu", "-q"])   # 201 frames = 46 MiB of output
+    long = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "b.npz", "--fps", 200,
+                         "--device", "cpu", "-q"])    # 2001 frames = 458 MiB of output
+    assert os.path.getsize(tmp_path / "b.npz") > 2000 * frame_mb * 2 ** 20
+    print(f"peak RSS: {short} KiB at 201 frames, {long} KiB at 2001 frames")
+    assert long <= 1.2 * short, f"peak RSS {long} KiB at 10x the frames vs {short} KiB"
+
+
+def test_full_disk_is_refused_before_any_work(tmp_path, run_cli, monkeypatch):
+    """issue 13: a 2000-vertex clip at --fps 1000 asks for GiBs: say so at once."""
+    rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=4, keys=2,
+                        duration=999.0)
+    import shutil
+    from collections import namedtuple
+    du = namedtuple("du", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: du(1 << 40, 0, 5 << 30))
+    code, out, err = run_cli("bake", rig, "--vertices", tmp_path / "v.npz", "--fps", 1000)
+    # 999,001 frames x 2000 vertices x 12 bytes
+    assert_clean_error(code, out, err, "the cache needs 22.3 GiB (999001 frames x 2000 vertices)")
+    assert "5.0 GiB free" in err, err
+    assert sorted(os.listdir(tmp_path)) == ["r.glb"], "nothing written"
+
+
+def test_a_frame_larger_than_memory_is_said_clearly(tmp_path, run_cli, monkeypatch):
+    rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=4, keys=2)
+    monkeypatch.setattr(vc, "available_memory", lambda: 10_000)
+    code, out, err = run_cli("bake", rig, "--vertices", tmp_path / "v.npz")
+    assert_clean_error(code, out, err, "one frame needs 46.9 KiB of memory and 9.8 KiB")
+
+
+def test_device_auto_is_cpu_on_llvmpipe_and_reported(run_cli, gl):
+    renderer = gl.info["GL_RENDERER"]
+    path = str(ROOT / "samples" / "CesiumMan.glb")
+    code, out, err = run_cli("info", path, "--json")
+    assert code == 0, err
+    dev = json.loads(out)["device"]
+    if "llvmpipe" not in renderer:
+        pytest.skip(f"not llvmpipe: {renderer}")
+    assert dev["vertex_cache"] == "cpu" and "software renderer" in dev["reason"], dev
+    code, out, err = run_cli("bake", path, "--vertices", "/dev/null/x.npz", "--json")
+    assert code == 1
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        code, out, err = run_cli("bake", path, "--vertices", os.path.join(d, "v.npz"), "--json")
+        assert code == 0, err
+        rep = json.loads(out)["vertices"]
+        assert rep["device"] == "cpu" and "llvmpipe" in rep["device_reason"], rep
+        code, out, err = run_cli("bake", path, "--vertices", os.path.join(d, "g.npz"), "--json",
+                                 "--device", "gpu")
+        assert json.loads(out)["vertices"]["device"] == "gpu"
+        a, b = np.load(os.path.join(d, "v.npz")), np.load(os.path.join(d, "g.npz"))
+        np.testing.assert_allclose(a["node1_prim0"], b["node1_prim0"], atol=2e-5)
+
+
+def test_bad_vertices_path_is_a_usage_error(run_cli, tmp_path):
+    code, out, err = run_cli("bake", str(ROOT / "samples" / "CesiumMan.glb"), "--vertices",
+                             tmp_path / "v.txt")
+    assert_clean_error(code, out, err, "--vertices", exit_code=2)
