@@ -246,9 +246,11 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
                 b = min(f, a + chunk)
                 ev = Evaluation.from_clip(model, clip, times[a:b], overrides)
                 views = {n: buf[:b - a] for n, buf in bufs.items()}
-                for inst, res in d.deform(ev, normals=False, out=views):
+                for inst, res in d.deform(ev, normals=fmt == "usd", out=views):
                     for p, x in enumerate(res):
                         w.write(primitive_name(inst, p), a, x.positions)
+                        if x.normals is not None:
+                            w.write_normals(primitive_name(inst, p), a, x.normals)
             written = w.total_bytes()
     except MemoryError:
         raise AnimbakeError(

@@ -1,0 +1,222 @@
+"""USD point cache: ``bake --vertices OUT.usdc|.usda|.usd``.
+
+Layout of the stage::
+
+    /Root                         Xform, the default prim
+      /<NodeName>                 Xform named after the glTF node (made a valid,
+                                  unique identifier; unnamed nodes: node<N>)
+        /prim<P>                  Mesh: one per drawn primitive
+            faceVertexCounts, faceVertexIndices   static topology (triangles)
+            points                time-sampled, world space (float3)
+            normals               time-sampled, vertex interpolation (when NORMAL)
+            primvars:st           static TEXCOORD_0 as (u, 1 - v), vertex interpolation
+            extent                time-sampled
+            customData            animbake:name = node<N>_prim<P> (the .npz key),
+                                  animbake:node = N, animbake:primitive = P
+
+Time codes: ``timeCodesPerSecond`` = ``framesPerSecond`` = fps, a frame at
+``t`` seconds is time code ``t * fps``; ``startTimeCode``/``endTimeCode``
+are the first and last frame. ``upAxis`` Y and ``metersPerUnit`` 1, as in
+glTF (3.4). Triangle strips and fans become triangles; points and lines
+have points and no faces.
+
+Streaming: a ``.usdc`` (and ``.usd``, which is written as crate) layer is
+saved after every chunk; crate saves append, so memory stays bounded. A
+``.usda`` layer is text and is held in memory until the end.
+
+Needs the ``usd-core`` package (``pip install 'animbake[usd]'``).
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from ..fsutil import check_output_path
+
+#: Bytes of samples set between two saves of a crate layer.
+SAVE_BYTES = 64 << 20
+
+
+def _pxr(path: str):
+    try:
+        from pxr import Sdf, Tf, Usd, UsdGeom, Vt
+    except ImportError:
+        raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
+                            "(pip install 'animbake[usd]')") from None
+    return Sdf, Tf, Usd, UsdGeom, Vt
+
+
+def triangles(prim) -> np.ndarray | None:
+    """(T, 3) int32 triangle vertex indices of a primitive (3.7.2.1 modes 4-6),
+    or None for points and lines."""
+    v = prim.vertex_count
+    idx = np.arange(v, dtype=np.int64) if prim.indices is None else \
+        np.asarray(prim.indices, np.int64)
+    if prim.mode == 4:
+        n = idx.size // 3
+        return idx[:3 * n].reshape(n, 3).astype(np.int32)
+    if prim.mode == 5:   # strip: keep the winding of every other triangle
+        if idx.size < 3:
+            return np.zeros((0, 3), np.int32)
+        k = np.arange(idx.size - 2)
+        even = k % 2 == 0
+        t = np.stack([idx[k], np.where(even, idx[k + 1], idx[k + 2]),
+                      np.where(even, idx[k + 2], idx[k + 1])], 1)
+        return t.astype(np.int32)
+    if prim.mode == 6:   # fan
+        if idx.size < 3:
+            return np.zeros((0, 3), np.int32)
+        k = np.arange(1, idx.size - 1)
+        return np.stack([np.full(k.size, idx[0]), idx[k], idx[k + 1]], 1).astype(np.int32)
+    return None
+
+
+def estimate_bytes(model, prims, frames: int) -> int:
+    """Bytes a USD cache of ``prims`` over ``frames`` frames needs, about."""
+    n = 0
+    for inst, p, _, v in prims:
+        prim = model.meshes[inst.mesh].primitives[p]
+        per = v * 12 * (2 if prim.normals is not None else 1) + 64
+        n += frames * per + v * 8 + (prim.indices.size * 4 if prim.indices is not None else 0)
+    return n + 65536
+
+
+class UsdStream:
+    """Writer of the USD point cache (same calls as the npz/npy streams, plus
+    :meth:`setup` and :meth:`write_normals`)."""
+
+    def __init__(self, path: str, arrays, inputs=()):
+        self.Sdf, self.Tf, self.Usd, self.UsdGeom, self.Vt = _pxr(path)
+        self.path = path
+        self.ap = check_output_path(path, inputs)
+        d, base = os.path.split(self.ap)
+        stem, ext = os.path.splitext(base)
+        self.tmp = os.path.join(d, f".{stem}.{uuid.uuid4().hex[:10]}.part{ext.lower()}")
+        self.crate = ext.lower() != ".usda"
+        self.stage = self.Usd.Stage.CreateNew(self.tmp)
+        if self.stage is None:
+            raise AnimbakeError(f"{path}: cannot create a USD stage")
+        self.meshes: dict = {}
+        self.unsaved = 0
+        self.tc = None
+
+    def setup(self, model, prims, times: np.ndarray, fps: float) -> None:
+        """Define the prims and their static data."""
+        st, UsdGeom, Vt, Sdf = self.stage, self.UsdGeom, self.Vt, self.Sdf
+        self.tc = np.asarray(times, np.float64) * fps
+        st.SetTimeCodesPerSecond(fps)
+        st.SetFramesPerSecond(fps)
+        st.SetStartTimeCode(float(self.tc[0]))
+        st.SetEndTimeCode(float(self.tc[-1]))
+        UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.y)
+        UsdGeom.SetStageMetersPerUnit(st, 1.0)
+        root = UsdGeom.Xform.Define(st, "/Root")
+        st.SetDefaultPrim(root.GetPrim())
+        names: dict[int, str] = {}
+        used: set = set()
+        for inst, p, key, v in prims:
+            if inst.node not in names:
+                raw = model.rig.names[inst.node]
+                base = self.Tf.MakeValidIdentifier(raw) if raw else f"node{inst.node}"
+                name, k = base, 1
+                while name in used:
+                    k += 1
+                    name = f"{base}_{k}"
+                used.add(name)
+                names[inst.node] = name
+                UsdGeom.Xform.Define(st, f"/Root/{name}")
+            prim = model.meshes[inst.mesh].primitives[p]
+            mesh = UsdGeom.Mesh.Define(st, f"/Root/{names[inst.node]}/prim{p}")
+            mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            tri = triangles(prim)
+            if tri is None:
+                tri = np.zeros((0, 3), np.int32)
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
+                np.full(tri.shape[0], 3, np.int32)))
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tri.reshape(-1)))
+            if prim.texcoords:
+                uv = np.asarray(prim.texcoords[0], np.float32).copy()
+                uv[:, 1] = 1.0 - uv[:, 1]  # glTF v runs down the image, USD t up
+                pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+                    "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+                pv.Set(Vt.Vec2fArray.FromNumpy(uv))
+            nattr = None
+            if prim.normals is not None:
+                nattr = mesh.CreateNormalsAttr()
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            p_ = mesh.GetPrim()
+            p_.SetCustomDataByKey("animbake:name", key)
+            p_.SetCustomDataByKey("animbake:node", int(inst.node))
+            p_.SetCustomDataByKey("animbake:primitive", int(p))
+            self.meshes[key] = (mesh.CreatePointsAttr(), nattr, mesh.CreateExtentAttr())
+
+    def write(self, name: str, frame: int, a: np.ndarray) -> None:
+        """Positions (F', V, 3) float32 of frames ``frame ..`` (``times`` is the time codes)."""
+        if name == "times":
+            return
+        pts, _, ext = self.meshes[name]
+        Vt = self.Vt
+        for k in range(a.shape[0]):
+            tc = float(self.tc[frame + k])
+            x = np.ascontiguousarray(a[k], np.float32)
+            pts.Set(Vt.Vec3fArray.FromNumpy(x), tc)
+            if x.shape[0]:
+                ext.Set(Vt.Vec3fArray.FromNumpy(np.stack([x.min(0), x.max(0)])), tc)
+        self._count(a.nbytes)
+
+    def write_normals(self, name: str, frame: int, n: np.ndarray) -> None:
+        _, nattr, _ = self.meshes[name]
+        if nattr is None:
+            return
+        for k in range(n.shape[0]):
+            nattr.Set(self.Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(n[k], np.float32)),
+                      float(self.tc[frame + k]))
+        self._count(n.nbytes)
+
+    def _count(self, nbytes: int) -> None:
+        self.unsaved += nbytes
+        if self.crate and self.unsaved >= SAVE_BYTES:
+            self._save()
+
+    def _save(self) -> None:
+        if not self.stage.GetRootLayer().Save():
+            raise AnimbakeError(f"{self.path}: cannot write the USD layer")
+        self.unsaved = 0
+
+    def total_bytes(self) -> int:
+        return os.path.getsize(self.tmp) if os.path.exists(self.tmp) else 0
+
+    def commit(self) -> None:
+        try:
+            self._save()
+            self.stage = None
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(self.tmp, 0o666 & ~mask)
+            os.replace(self.tmp, self.ap)
+        except OSError as e:
+            self.abort()
+            raise AnimbakeError(f"{self.path}: cannot write ({e.strerror})") from None
+        except BaseException:
+            self.abort()
+            raise
+
+    def abort(self) -> None:
+        self.stage = None
+        try:
+            os.unlink(self.tmp)
+        except FileNotFoundError:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, et, ev, tb):
+        if et is None:
+            self.commit()
+        else:
+            self.abort()
