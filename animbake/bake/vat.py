@@ -54,16 +54,24 @@ def check_vat_path(path: str) -> None:
         raise UsageError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
 
 
-def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> list[str]:
-    """Write the VAT files of every primitive the evaluation draws; returns their paths."""
+def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
+              device: str = "cpu") -> list[str]:
+    """Write the VAT files of every primitive the evaluation draws; returns their paths.
+
+    The frames come from the deformer interface (``device`` ``cpu`` or ``gpu``).
+    The texture is encoded whole, so the evaluation should fit in memory (a
+    VAT is at most 16384 texels wide and a few thousand frames high anyway).
+    """
+    from ..skin.deformer import make_deformer
     check_vat_path(path)
     positions, normals, names = [], [], []
-    for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst)):
-            if d.positions.shape[1]:
-                positions.append(d.positions)
-                normals.append(d.normals)
-                names.append(primitive_name(inst, p))
+    with make_deformer(device, ev.model, warn=warn) as dfm:
+        for inst, prims in dfm.deform(ev, normals=True):
+            for p, d in enumerate(prims):
+                if d.positions.shape[1]:
+                    positions.append(d.positions)
+                    normals.append(d.normals)
+                    names.append(primitive_name(inst, p))
     if not positions:
         raise AnimbakeError(f"--vat {path}: the default scene draws no mesh")
     p = np.concatenate(positions, 1).astype(np.float64)

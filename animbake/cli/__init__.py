@@ -33,6 +33,18 @@ from . import options
 
 
 class AnimbakeGroup(click.Group):
+    def list_commands(self, ctx):
+        return sorted(set(super().list_commands(ctx)) | set(LAZY_COMMANDS))
+
+    def get_command(self, ctx, name):
+        cmd = super().get_command(ctx, name)
+        if cmd is None and name in LAZY_COMMANDS:
+            import importlib
+            mod, attr = LAZY_COMMANDS[name]
+            cmd = getattr(importlib.import_module(f"{__name__}.{mod}"), attr)
+            self.add_command(cmd, name)
+        return cmd
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
         diag = Diagnostics(sink=_say)
@@ -87,15 +99,11 @@ def cli():
     """Bake and render glTF 2.0 animation, headless."""
 
 
-from . import bake as _bake  # noqa: E402
-from . import curves as _curves  # noqa: E402
-from . import info as _info  # noqa: E402
-from . import render as _render  # noqa: E402
-
-cli.add_command(_info.info)
-cli.add_command(_bake.bake)
-cli.add_command(_render.render)
-cli.add_command(_curves.curves)
+#: Commands imported on first use (name -> (module of this package, attribute)),
+#: so each call imports only what its command uses: batch scripts call
+#: animbake thousands of times. Commands added with cli.add_command work too.
+LAZY_COMMANDS = {"info": ("info", "info"), "bake": ("bake", "bake"),
+                 "render": ("render", "render"), "curves": ("curves", "curves")}
 
 
 def main(argv=None):
