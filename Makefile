@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps validator demo test bench clean
+.PHONY: setup system-deps validator three-peer demo test bench clean
 
 setup: $(STAMP) validator
 
@@ -17,6 +17,15 @@ validator:
 	  npm ci --prefix tools/validator --no-audit --no-fund --silent || \
 	  echo "warning: could not install gltf-validator; its test will be skipped"; \
 	else echo "note: Node.js not found; the glTF-Validator test will be skipped"; fi
+
+# three.js (npm, pinned in tools/three-peer/package-lock.json): the vertex-cache
+# benchmark's peer; skipped with a note when Node.js is absent.
+three-peer:
+	@if command -v npm >/dev/null 2>&1; then \
+	  [ -d tools/three-peer/node_modules/three ] || \
+	  npm ci --prefix tools/three-peer --no-audit --no-fund --silent || \
+	  echo "warning: could not install three; the benchmark skips its peer"; \
+	else echo "note: Node.js not found; the benchmark skips the three.js peer"; fi
 
 # Mesa's EGL + llvmpipe give headless OpenGL on machines without a GPU.
 system-deps:
@@ -37,7 +46,7 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
-bench: setup
+bench: setup three-peer
 	$(PY) benchmarks/run.py
 
 clean:
