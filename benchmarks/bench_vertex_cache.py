@@ -27,18 +27,28 @@ PEER = ROOT / "tools" / "three-peer" / "peer.mjs"
 SOFT_GPU_LIMIT = 60e6
 
 
+#: A small launcher that spawns the command and reports its wall time and
+#: peak RSS. (A child forked straight from this benchmark would inherit the
+#: benchmark's own high-water mark in ru_maxrss; the launcher is ~10 MB.)
+LAUNCH = """
+import os, sys, time
+t = time.perf_counter()
+pid = os.posix_spawnp(sys.argv[1], sys.argv[1:], os.environ)
+_, status, ru = os.wait4(pid, 0)
+print(f"@@ {time.perf_counter() - t} {ru.ru_maxrss} {os.waitstatus_to_exitcode(status)}",
+      file=sys.stderr)
+"""
+
+
 def run(cmd) -> tuple[float, int, int]:
     """(wall seconds, peak RSS bytes, exit status) of one child process."""
-    t = time.perf_counter()
-    p = subprocess.Popen([str(c) for c in cmd], stdout=subprocess.DEVNULL,
-                         stderr=subprocess.PIPE)
-    _, status, ru = os.wait4(p.pid, 0)
-    dt = time.perf_counter() - t
-    err = p.stderr.read().decode(errors="replace")
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.returncode:
-        print(f"    failed ({p.returncode}): {err.strip().splitlines()[-1:] or ''}")
-    return dt, ru.ru_maxrss * 1024, p.returncode
+    p = subprocess.run([sys.executable, "-c", LAUNCH, *[str(c) for c in cmd]],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines = p.stderr.strip().splitlines()
+    dt, rss, code = lines[-1].split()[1:]
+    if int(code):
+        print(f"    failed ({code}): {lines[-2:-1]}")
+    return float(dt), int(rss) * 1024, int(code)
 
 
 def best(cmd, repeat=2):

@@ -50,9 +50,12 @@ def test_zip_is_valid_for_an_independent_reader(tmp_path):
 
 
 def _peak_rss_kb(args):
-    code = ("import resource, sys; from animbake.cli import main\n"
+    """Peak RSS of the CLI in a fresh process: VmHWM, the high-water mark of the
+    process's own memory map (ru_maxrss would include the forking parent's)."""
+    code = ("import sys; from animbake.cli import main\n"
             "try:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(next(ln.split()[1] for ln in open('/proc/self/status') "
+            "if ln.startswith('VmHWM:')))")
     r = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr

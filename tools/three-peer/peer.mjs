@@ -12,6 +12,11 @@ import path from 'node:path';
 import { AnimationMixer, LoopOnce, Vector3 } from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 
+// node has no ProgressEvent; three's FileLoader (data: URIs) reports progress with one
+globalThis.ProgressEvent ??= class ProgressEvent {
+  constructor(type, init = {}) { this.type = type; Object.assign(this, init); }
+};
+
 const args = process.argv.slice(2);
 const opt = (name, dflt) => {
   const i = args.indexOf(name);
