@@ -21,7 +21,7 @@ def info(model, as_json):
     if as_json:
         from ..gl.context import choose_device, gl_info
         d["gl"] = gl_info()
-        dev, why = choose_device("auto")
+        dev, why = choose_device("auto", probe=True)  # the context exists already
         d["device"] = {"vertex_cache": dev, "reason": why}
         click.echo(json.dumps(d, indent=2))
     else:

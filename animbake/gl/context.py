@@ -72,13 +72,26 @@ def is_software(renderer: str) -> bool:
     return any(s in r for s in SOFTWARE_RENDERERS)
 
 
-def choose_device(choice: str) -> tuple[str, str]:
+def gpu_device_nodes() -> list[str] | None:
+    """GPU device nodes of this machine (Linux: /dev/dri/renderD*, /dev/nvidia*,
+    WSL's /dev/dxg); None where that cannot be told (other systems)."""
+    import glob
+    import sys
+    if not sys.platform.startswith("linux"):
+        return None
+    return sorted(glob.glob("/dev/dri/renderD*") + glob.glob("/dev/nvidia[0-9]*") +
+                  glob.glob("/dev/dxg"))
+
+
+def choose_device(choice: str, probe: bool = False) -> tuple[str, str]:
     """The deformation device for ``--device`` and why.
 
     ``auto``: ``gpu`` on a hardware OpenGL renderer, ``cpu`` on a software
-    one (llvmpipe, softpipe, swrast) or when no context can be made.
-    ``gpu`` raises :class:`GLUnavailableError` now, before any work, when
-    there is no context. Returns (device, reason).
+    one (llvmpipe, softpipe, swrast) or when no context can be made. On
+    Linux with no GPU device node at all the answer is ``cpu`` without
+    creating a context (that costs ~0.3 s and 65 MB with llvmpipe), unless
+    ``probe``. ``gpu`` raises :class:`GLUnavailableError` now, before any
+    work, when there is no context. Returns (device, reason).
     """
     if choice == "cpu":
         return "cpu", "--device cpu"
@@ -88,6 +101,9 @@ def choose_device(choice: str) -> tuple[str, str]:
     if choice != "auto":
         from ..errors import UsageError
         raise UsageError(f"--device {choice}: choose auto, gpu or cpu")
+    if not probe and _CTX is None and gpu_device_nodes() == []:
+        return "cpu", ("auto: no GPU device (/dev/dri/renderD*, /dev/nvidia*), so OpenGL "
+                       "would be a software renderer; the compiled CPU deformer is faster")
     try:
         ctx = get_context()
     except GLUnavailableError:

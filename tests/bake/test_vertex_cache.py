@@ -99,27 +99,43 @@ def test_a_frame_larger_than_memory_is_said_clearly(tmp_path, run_cli, monkeypat
 
 
 def test_device_auto_is_cpu_on_llvmpipe_and_reported(run_cli, gl):
+    from animbake.gl.context import choose_device, is_software
     renderer = gl.info["GL_RENDERER"]
+    if "llvmpipe" not in renderer:
+        pytest.skip(f"not llvmpipe: {renderer}")
+    assert is_software(renderer) and not is_software("NVIDIA H100 PCIe/PCIe/SSE2")
+    dev, why = choose_device("auto", probe=True)
+    assert dev == "cpu" and "llvmpipe" in why and "software renderer" in why, why
     path = str(ROOT / "samples" / "CesiumMan.glb")
     code, out, err = run_cli("info", path, "--json")
     assert code == 0, err
-    dev = json.loads(out)["device"]
-    if "llvmpipe" not in renderer:
-        pytest.skip(f"not llvmpipe: {renderer}")
-    assert dev["vertex_cache"] == "cpu" and "software renderer" in dev["reason"], dev
-    code, out, err = run_cli("bake", path, "--vertices", "/dev/null/x.npz", "--json")
-    assert code == 1
+    d = json.loads(out)["device"]
+    assert d == {"vertex_cache": "cpu", "reason": why}, d
     import tempfile
-    with tempfile.TemporaryDirectory() as d:
-        code, out, err = run_cli("bake", path, "--vertices", os.path.join(d, "v.npz"), "--json")
+    with tempfile.TemporaryDirectory() as td:
+        code, out, err = run_cli("bake", path, "--vertices", os.path.join(td, "v.npz"), "--json")
         assert code == 0, err
         rep = json.loads(out)["vertices"]
-        assert rep["device"] == "cpu" and "llvmpipe" in rep["device_reason"], rep
-        code, out, err = run_cli("bake", path, "--vertices", os.path.join(d, "g.npz"), "--json",
+        assert rep["device"] == "cpu" and rep["device_reason"].startswith("auto:"), rep
+        code, out, err = run_cli("bake", path, "--vertices", os.path.join(td, "g.npz"), "--json",
                                  "--device", "gpu")
-        assert json.loads(out)["vertices"]["device"] == "gpu"
-        a, b = np.load(os.path.join(d, "v.npz")), np.load(os.path.join(d, "g.npz"))
+        rep = json.loads(out)["vertices"]
+        assert rep["device"] == "gpu" and llvm_named(rep["device_reason"]), rep
+        a, b = np.load(os.path.join(td, "v.npz")), np.load(os.path.join(td, "g.npz"))
         np.testing.assert_allclose(a["node1_prim0"], b["node1_prim0"], atol=2e-5)
+
+
+def llvm_named(reason):
+    return "llvmpipe" in reason
+
+
+def test_device_auto_skips_the_context_without_a_gpu_device(monkeypatch):
+    from animbake.gl import context
+    monkeypatch.setattr(context, "_CTX", None)
+    monkeypatch.setattr(context, "gpu_device_nodes", lambda: [])
+    monkeypatch.setattr(context, "get_context", lambda: pytest.fail("made a context"))
+    dev, why = context.choose_device("auto")
+    assert dev == "cpu" and "no GPU device" in why
 
 
 def test_bad_vertices_path_is_a_usage_error(run_cli, tmp_path):
