@@ -1,4 +1,5 @@
-"""CPU path: sampling + world matrices + skinning (numpy oracle)."""
+"""CPU path: sampling + world matrices + skinning (the compiled deformer, ev.deform_cpu;
+the numpy oracle is ev.deform_reference)."""
 
 from __future__ import annotations
 
@@ -41,7 +42,7 @@ def run_model(label: str, path: str, animation: str, frames: int | None = None, 
 
 
 def main():
-    header("CPU: sample + world matrices + linear blend skinning")
+    header("CPU: sample + world matrices + linear blend skinning (compiled kernel)")
     run_model("synthetic 50k v/60 j/4 inf", rig("synthetic_50k", vertices=50_000, joints=60),
               "0", frames=300)
     for name, anim in [("CesiumMan.glb", "all"), ("Fox.glb", "Survey"), ("SimpleSkin.gltf", "0"),
