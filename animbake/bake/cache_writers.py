@@ -118,6 +118,8 @@ class NpzStream(_Stream):
         return self.cd_offset + n + 56 + 20 + 22
 
     def _pwrite(self, data, offset: int) -> None:
+        if len(data) == 0 if isinstance(data, (bytes, bytearray)) else data.nbytes == 0:
+            return
         mv = memoryview(data).cast("B")
         try:
             while mv.nbytes:
@@ -215,6 +217,8 @@ class NpyDirStream(_Stream):
         try:
             if frame == 0:
                 os.pwrite(fd, e.header, 0)
+            if a.nbytes == 0:  # a primitive without vertices: the header is the file
+                return
             mv = memoryview(a).cast("B")
             off = len(e.header) + frame * e.frame_bytes
             while mv.nbytes:

@@ -142,3 +142,20 @@ def test_bad_vertices_path_is_a_usage_error(run_cli, tmp_path):
     code, out, err = run_cli("bake", str(ROOT / "samples" / "CesiumMan.glb"), "--vertices",
                              tmp_path / "v.txt")
     assert_clean_error(code, out, err, "--vertices", exit_code=2)
+
+
+def test_empty_primitive_streams_an_empty_array(tmp_path):
+    from gltfbuild import Builder, triangle_mesh
+    b = Builder()
+    m0 = triangle_mesh(b, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    b.doc["meshes"][m0]["primitives"].append(
+        {"attributes": {"NORMAL": b.accessor(np.zeros((2, 3), np.float32))}})  # no POSITION
+    b.doc["nodes"] = [{"mesh": m0}]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    m = load(b.save(str(tmp_path / "e.gltf")))
+    assert m.meshes[0].primitives[1].vertex_count == 0, "the reader keeps it, empty"
+    for out in ("e.npz", "ed/"):
+        write_vertex_cache(m, VertexCacheOptions(fps=4), f"{tmp_path}/{out}")
+    z = np.load(tmp_path / "e.npz")
+    assert z["node0_prim1"].shape == (1, 0, 3) and z["node0_prim0"].shape == (1, 3, 3)
+    assert np.load(tmp_path / "ed" / "node0_prim1.npy").shape == (1, 0, 3)
