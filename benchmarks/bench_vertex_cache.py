@@ -35,9 +35,14 @@ import os, sys, time
 t = time.perf_counter()
 pid = os.posix_spawnp(sys.argv[1], sys.argv[1:], os.environ)
 _, status, ru = os.wait4(pid, 0)
-print(f"@@ {time.perf_counter() - t} {ru.ru_maxrss} {os.waitstatus_to_exitcode(status)}",
-      file=sys.stderr)
+print(f"@@ {time.perf_counter() - t} {ru.ru_maxrss} {os.waitstatus_to_exitcode(status)} "
+      f"{ru.ru_utime + ru.ru_stime}", file=sys.stderr)
 """
+
+
+#: CPU seconds (user + system) of the last :func:`run`: on a shared machine the
+#: wall time depends on the load, the CPU time much less.
+LAST_CPU = [0.0]
 
 
 def run(cmd) -> tuple[float, int, int]:
@@ -45,16 +50,23 @@ def run(cmd) -> tuple[float, int, int]:
     p = subprocess.run([sys.executable, "-c", LAUNCH, *[str(c) for c in cmd]],
                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     lines = p.stderr.strip().splitlines()
-    dt, rss, code = lines[-1].split()[1:]
+    dt, rss, code, cpu = lines[-1].split()[1:]
+    LAST_CPU[0] = float(cpu)
     if int(code):
         print(f"    failed ({code}): {lines[-2:-1]}")
     return float(dt), int(rss) * 1024, int(code)
 
 
 def best(cmd, repeat=2):
-    res = [run(cmd) for _ in range(repeat)]
+    """Best wall time of ``repeat`` runs (and its CPU time in LAST_CPU)."""
+    res = []
+    for _ in range(repeat):
+        r = run(cmd)
+        res.append(r + (LAST_CPU[0],))
     ok = [r for r in res if r[2] == 0]
-    return min(ok) if ok else res[0]
+    b = min(ok) if ok else res[0]
+    LAST_CPU[0] = b[3]
+    return b[:3]
 
 
 def cache_shape(path) -> tuple[int, int]:
@@ -98,8 +110,9 @@ def animbake_case(label, path, fps, d, devices=("cpu", "gpu"), repeat=2, three=F
                                          "--device", dev, "-q"], reps)
         if code == 0:
             figures[dev] = dt
-            print(f"{row} | animbake {dev}: {dt:6.2f} s {f * v / dt / 1e6:7.1f} M vert/s, "
-                  f"peak RSS {rss / 2 ** 20:6.0f} MiB, {need / dt / 1e6:6.0f} MB/s out")
+            print(f"{row} | animbake {dev}: {dt:6.2f} s (cpu {LAST_CPU[0]:6.2f} s) "
+                  f"{f * v / dt / 1e6:7.1f} M vert/s, peak RSS {rss / 2 ** 20:6.0f} MiB, "
+                  f"{need / dt / 1e6:6.0f} MB/s out")
         if os.path.exists(out) and dev != devices[-1]:
             os.unlink(out)
     if three and PEER.exists() and (ROOT / "tools/three-peer/node_modules/three").exists():
@@ -110,8 +123,9 @@ def animbake_case(label, path, fps, d, devices=("cpu", "gpu"), repeat=2, three=F
             cmp = compare_three(out, tb) if os.path.exists(out) else "no npz to compare"
             cpu = figures.get("cpu")
             ratio = f", animbake cpu {dt / cpu:4.1f}x faster" if cpu else ""
-            print(f"{row} | three.js    {dt:6.2f} s {f * v / dt / 1e6:7.1f} M vert/s, "
-                  f"peak RSS {rss / 2 ** 20:6.0f} MiB{ratio}; arrays: {cmp}")
+            print(f"{row} | three.js    {dt:6.2f} s (cpu {LAST_CPU[0]:6.2f} s) "
+                  f"{f * v / dt / 1e6:7.1f} M vert/s, peak RSS {rss / 2 ** 20:6.0f} MiB{ratio}; "
+                  f"arrays: {cmp}")
         for p in (tb, tb + ".json"):
             if os.path.exists(p):
                 os.unlink(p)
@@ -152,8 +166,9 @@ def formats(path, fps, d):
             continue
         size = (sum(os.path.getsize(os.path.join(out, x)) for x in os.listdir(out))
                 if name.endswith("/") else os.path.getsize(out))
-        print(f"{name:<8} {f} fr x {v} v: {size / 1e6:8.1f} MB in {dt:5.2f} s = "
-              f"{size / dt / 1e6:6.0f} MB/s, peak RSS {rss / 2 ** 20:5.0f} MiB")
+        print(f"{name:<8} {f} fr x {v} v: {size / 1e6:8.1f} MB in {dt:5.2f} s (cpu "
+              f"{LAST_CPU[0]:5.2f} s) = {size / dt / 1e6:6.0f} MB/s, peak RSS "
+              f"{rss / 2 ** 20:5.0f} MiB")
         shutil.rmtree(out) if name.endswith("/") else os.unlink(out)
 
 
@@ -191,9 +206,9 @@ def startup():
     header("start-up (whole process, best of 5)")
     for args in (["--version"], ["info", SAMPLES / "Fox.glb"],
                  ["bake", SAMPLES / "SimpleSkin.gltf", "--vertices", "/dev/null/x.npz"]):
-        t = min(run(ANIMBAKE + args)[0] for _ in range(5))
+        t, cpu = min((run(ANIMBAKE + args)[0], LAST_CPU[0]) for _ in range(5))
         print(f"animbake {' '.join(str(a).replace(str(ROOT) + '/', '') for a in args):<60} "
-              f"{t * 1000:6.0f} ms")
+              f"{t * 1000:6.0f} ms (cpu {cpu * 1000:4.0f} ms)")
 
 
 def main():

@@ -235,22 +235,38 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
         from .cache_writers import NpyDirStream as Writer
     else:
         from .usd_cache import UsdStream as Writer
-    bufs = {n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
+    # two sets of chunk buffers: the writer thread stores chunk i (CRC, write)
+    # while the deformer fills chunk i + 1 on the other cores
+    bufsets = [{n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
+               for _ in range(2 if f > chunk else 1)]
+    from concurrent.futures import ThreadPoolExecutor
+
+    def store(a, items):
+        for name, pos, nrm in items:
+            w.write(name, a, pos)
+            if nrm is not None:
+                w.write_normals(name, a, nrm)
+
     try:
         with make_deformer(opts.device, model, opts.skinning, opts.warn) as d, \
-                Writer(path, arrays, inputs) as w:
+                Writer(path, arrays, inputs) as w, \
+                ThreadPoolExecutor(1, thread_name_prefix="animbake-write") as pool:
             if fmt == "usd":
                 w.setup(model, prims, times, opts.fps)
             w.write("times", 0, times)
-            for a in range(0, f, chunk):
+            pending = None
+            for i, a in enumerate(range(0, f, chunk)):
                 b = min(f, a + chunk)
                 ev = Evaluation.from_clip(model, clip, times[a:b], overrides)
-                views = {n: buf[:b - a] for n, buf in bufs.items()}
-                for inst, res in d.deform(ev, normals=fmt == "usd", out=views):
-                    for p, x in enumerate(res):
-                        w.write(primitive_name(inst, p), a, x.positions)
-                        if x.normals is not None:
-                            w.write_normals(primitive_name(inst, p), a, x.normals)
+                views = {n: buf[:b - a] for n, buf in bufsets[i % len(bufsets)].items()}
+                items = [(primitive_name(inst, p), x.positions, x.normals)
+                         for inst, res in d.deform(ev, normals=fmt == "usd", out=views)
+                         for p, x in enumerate(res)]
+                if pending is not None:
+                    pending.result()  # chunk i - 1 stored: its buffers are free again
+                pending = pool.submit(store, a, items)
+            if pending is not None:
+                pending.result()
             written = w.total_bytes()
     except MemoryError:
         raise AnimbakeError(
