@@ -205,10 +205,14 @@ def _timed(fn):
 def startup():
     header("start-up (whole process, best of 5)")
     for args in (["--version"], ["info", SAMPLES / "Fox.glb"],
-                 ["bake", SAMPLES / "SimpleSkin.gltf", "--vertices", "/dev/null/x.npz"]):
+                 ["bake", SAMPLES / "SimpleSkin.gltf", "--vertices",
+                  os.path.join(tempfile.gettempdir(), "animbake-startup.npz")]):
         t, cpu = min((run(ANIMBAKE + args)[0], LAST_CPU[0]) for _ in range(5))
         print(f"animbake {' '.join(str(a).replace(str(ROOT) + '/', '') for a in args):<60} "
               f"{t * 1000:6.0f} ms (cpu {cpu * 1000:4.0f} ms)")
+    tmp = os.path.join(tempfile.gettempdir(), "animbake-startup.npz")
+    if os.path.exists(tmp):
+        os.unlink(tmp)
 
 
 def main():
