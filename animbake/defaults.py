@@ -47,3 +47,31 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+# -- render (issue 7, 9, 13) ---------------------------------------------------
+
+#: Automatic framing: fraction of the frame left free on each side.
+CAMERA_MARGIN = 0.05
+
+#: The automatic camera is fitted to the whole clip's vertices at the frame
+#: grid, sampled at most this many times over the clip ...
+CAMERA_MAX_SAMPLES = 600
+
+#: ... and at most this many vertex positions in all (fewer times for big meshes).
+CAMERA_MAX_POINTS = 20_000_000
+
+#: Largest width x height x MSAA samples a render may ask for (2 GiB of
+#: colour + depth at 8 bytes per sample).
+RENDER_MAX_PIXEL_SAMPLES = 1 << 28
+
+#: PNG zlib level (0-9) of rendered frames; Pillow's default. Level 1
+#: encodes 1.5-2x faster for files ~23% larger (issue 9).
+PNG_COMPRESSION = 6
+
+#: Threads encoding frames while the next ones render, and frames waiting
+#: for them at most (memory stays flat: a few frames).
+ENCODE_THREADS = 2
+ENCODE_QUEUE = 4
+
+#: --time/--end may pass the clip's end by this much (float32 key times).
+CLIP_END_SLACK = 1e-6

@@ -1,4 +1,4 @@
-"""``animbake render MODEL -o OUTPUT``."""
+"""``animbake render MODEL [-o OUTPUT]``."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ import sys
 
 import click
 
-from ..errors import AnimbakeError, UsageError
+from .. import defaults
+from ..errors import UsageError
 from ..io import load
 from ..render.renderer import RenderOptions
-from .options import (animation_opt, end_opt, fps_opt, model_arg, path_option, quiet_opt,
-                      diagnostics, set_quiet, start_opt, verbose_opt, warn)
+from .options import (animation_opt, diagnostics, end_opt, fps_opt, model_arg, note,
+                      path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
 
 _D = RenderOptions()
 
@@ -23,11 +24,25 @@ def _size(spec: str) -> tuple[int, int]:
     return int(m.group(1)), int(m.group(2))
 
 
+def _margin(spec: str | None) -> float | None:
+    if spec is None:
+        return None
+    s = spec.strip()
+    try:
+        v = float(s[:-1]) / 100 if s.endswith("%") else float(s)
+    except ValueError:
+        raise UsageError(f"--margin {spec!r}: use a fraction of the frame (0.05) or a "
+                         "percentage (5%), in [0, 0.45]") from None
+    return v
+
+
 @click.command()
 @model_arg
 @path_option("-o", "--output",
-             help="frames/walk_####.png (or %04d), one .png, .gif, .webp, .apng or .mp4.")
-@path_option("--contact-sheet", help="Also write a PNG tiling the frames, numbered and timed.")
+             help="frames/walk_####.png (or %04d), one .png, .gif, .webp, .apng or .mp4 "
+                  "[default: ./<stem>_frames/<stem>_####.png].")
+@path_option("--contact-sheet", help="Also write a PNG tiling 12 frames (or the --frames "
+                                     "given), numbered and timed.")
 @fps_opt
 @animation_opt
 @start_opt
@@ -37,50 +52,68 @@ def _size(spec: str) -> tuple[int, int]:
 @click.option("--time", "time_", type=float, default=None, help="Render one still at T seconds.")
 @click.option("--size", default=f"{_D.width}x{_D.height}", show_default=True, metavar="WxH")
 @click.option("--samples", type=int, default=_D.samples, show_default=True,
-              help="MSAA samples (0 = off).")
+              help="MSAA samples: 0 = off, or a power of two.")
 @click.option("--background", default="dark", show_default=True,
               metavar="COLOR|transparent", help="Name, #rrggbb, r,g,b or transparent.")
-@click.option("--yaw", type=float, default=_D.yaw, show_default=True, help="Orbit yaw, degrees.")
-@click.option("--pitch", type=float, default=_D.pitch, show_default=True,
-              help="Orbit pitch, degrees.")
+@click.option("--yaw", type=float, default=None, help="Orbit yaw, degrees [default: 30].")
+@click.option("--pitch", type=float, default=None, help="Orbit pitch, degrees [default: 15].")
 @click.option("--distance", type=float, default=None, help="Orbit distance [default: fitted].")
-@click.option("--zoom", type=float, default=_D.zoom, show_default=True,
-              help="> 1 closer, < 1 further.")
-@click.option("--turntable", is_flag=True, help="One full orbit over the frames.")
+@click.option("--zoom", type=float, default=None, help="> 1 closer, < 1 further [default: 1].")
+@click.option("--margin", default=None, metavar="F|P%",
+              help="Frame left free on each side by the fit [default: 5%].")
+@click.option("--turntable", is_flag=True, help="One full orbit over the clip.")
 @click.option("--camera", default=None, metavar="NAME|INDEX", help="Use a glTF camera.")
+@path_option("--save-camera", help="Write the camera used as JSON.")
+@path_option("--load-camera", help="Use a camera written by --save-camera, as is.")
+@click.option("--png-compression", type=int, default=defaults.PNG_COMPRESSION,
+              show_default=True, help="PNG zlib level 0-9 (1: faster, larger files).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
 @quiet_opt
 @verbose_opt
-def render(model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
-           samples, background, yaw, pitch, distance, zoom, turntable, camera, grid, quiet,
-           verbose):
+@click.pass_context
+def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
+           samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
+           save_camera, load_camera, png_compression, grid, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
-    from ..render.job import RenderJob, parse_color, plan_times, run
+    from ..render.job import (RenderJob, animation_note, default_output, parse_color,
+                              plan_times, run)
 
     w, h = _size(size)
-    if samples < 0:
-        raise UsageError("--samples must be >= 0")
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
-                         turntable=turntable, camera=camera, grid=grid)
+                         margin=_margin(margin), turntable=turntable, camera=camera, grid=grid)
+    if output is None and contact_sheet is None:
+        output = default_output(model)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
-                    start=start, end=end, frames=frames, time=time_, options=opts)
+                    start=start, end=end, frames=frames, time=time_, options=opts,
+                    save_camera=save_camera, load_camera=load_camera,
+                    png_compression=png_compression)
     set_quiet(quiet)
     m = load(model)
     diagnostics().extend(m.warnings)
     if not m.instances():
         warn(f"{model}: the default scene draws no mesh; the images will be empty")
+    if ctx.get_parameter_source("animation") == click.core.ParameterSource.DEFAULT:
+        msg = animation_note(m, animation)
+        if msg:
+            note(msg, kind="animation-all")
     if verbose:
         from ..render.context import gl_info
         gi = gl_info()
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
-    plan = plan_times(m, job) if output or contact_sheet else None
-    if plan is not None and not quiet and sys.stderr.isatty():
+    plan = plan_times(m, job)
+    if not quiet and sys.stderr.isatty():
         with click.progressbar(length=len(plan[1]), label="rendering", file=sys.stderr) as bar:
-            res = run(m, job, inputs=(model,), progress=bar.update, plan=plan)
+            res = run(m, job, inputs=(model,), progress=bar.update, plan=plan, warn=warn,
+                      note=note)
     else:
-        res = run(m, job, inputs=(model,), plan=plan)
+        res = run(m, job, inputs=(model,), plan=plan, warn=warn, note=note)
     if not quiet:
-        what = res.files[0] if len(res.files) == 1 else f"{len(res.files)} files"
-        click.echo(f"wrote {what}: {res.frames} frame(s) {w}x{h}", err=True)
+        from ..render.frames import is_pattern
+        seq = job.output is not None and is_pattern(job.output)
+        parts = [f"{job.output} ({res.frames} PNG files)"] if seq else []
+        parts += [f for f in res.files if not seq or f in (contact_sheet, save_camera)]
+        what = ", ".join(parts)
+        ms = f", {res.samples}x MSAA" if res.samples > 1 else ""
+        click.echo(f"wrote {what}: {res.frames} frame(s) {w}x{h}{ms}", err=True)

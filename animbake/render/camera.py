@@ -1,5 +1,10 @@
 """Cameras: auto-framed orbit, turntable, and glTF cameras (3.10 "Cameras").
 
+The automatic camera is a :class:`ShotCamera`: fitted once to the projected
+vertices of the whole selected clip (:class:`FitAccumulator`), so it never
+depends on which frames are rendered, and saved/loaded as JSON
+(``--save-camera``/``--load-camera``).
+
 All matrices are (4, 4) float64 acting on column vectors; the view looks
 down -Z (OpenGL and glTF convention) and Y is up.
 """
@@ -17,8 +22,6 @@ from ..errors import AnimbakeError, UsageError
 ORBIT_FOV = 35.0
 #: Default orbit angles (degrees): a three-quarter view from slightly above.
 YAW, PITCH = 30.0, 15.0
-#: Fraction of the image the framed bounding sphere may fill.
-FRAME_MARGIN = 0.92
 
 
 @dataclass
@@ -73,41 +76,6 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarr
     return m
 
 
-def orbit(bounds_min: np.ndarray, bounds_max: np.ndarray, aspect: float, yaw: float = YAW,
-          pitch: float = PITCH, distance: float | None = None, zoom: float = 1.0,
-          fov: float = ORBIT_FOV) -> Camera:
-    """An orbit camera framing a bounding box.
-
-    The box's bounding sphere fits inside both the vertical and horizontal
-    field of view, so nothing inside the box can leave the image.
-
-    Parameters
-    ----------
-    bounds_min, bounds_max : (3,) float, world-space box (of the whole clip)
-    yaw, pitch : degrees; yaw 0 looks at the model's front (+Z side)
-    distance : eye distance from the box centre; default: fitted
-    zoom : > 1 moves closer, < 1 further (ignored with ``distance``)
-    """
-    lo, hi = np.asarray(bounds_min, np.float64), np.asarray(bounds_max, np.float64)
-    center = (lo + hi) / 2
-    radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
-    vfov = math.radians(fov)
-    hfov = 2 * math.atan(math.tan(vfov / 2) * aspect)
-    if distance is None:
-        if not (zoom > 0 and math.isfinite(zoom)):
-            raise UsageError(f"--zoom {zoom:g}: must be a positive number")
-        half = min(vfov, hfov) / 2 * FRAME_MARGIN
-        distance = radius / math.sin(half) / zoom
-    elif not (distance > 0 and math.isfinite(distance)):
-        raise UsageError(f"--distance {distance:g}: must be a positive number")
-    y, p = math.radians(yaw), math.radians(pitch)
-    d = np.array([math.sin(y) * math.cos(p), math.sin(p), math.cos(y) * math.cos(p)])
-    eye = center + distance * d
-    near = max(distance - radius * 1.5, distance * 1e-3, 1e-4)
-    far = distance + radius * 3
-    return Camera(look_at(eye, center), perspective(vfov, aspect, near, far), eye)
-
-
 def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) -> Camera:
     """A camera from the glTF ``cameras`` array, placed by its node's world matrix."""
     kind = cam.get("type")
@@ -144,3 +112,290 @@ def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) ->
     else:
         raise AnimbakeError(f"{where}: camera type '{kind}' is not perspective or orthographic")
     return Camera(view, proj, node_world[:3, 3].copy())
+
+
+# -- the camera of a shot -----------------------------------------------------
+
+#: Version of the ``--save-camera`` JSON format.
+CAMERA_FILE_VERSION = 1
+
+
+@dataclass
+class ShotCamera:
+    """The camera of a whole shot: what ``--save-camera`` writes.
+
+    Computed once from the model and the whole selected clip, never from the
+    frames asked for, so frame N is framed the same in any chunk.
+
+    Attributes
+    ----------
+    position, target, up : (3,) float64, world space (for a turntable: at
+        the orbit's start)
+    projection : "perspective" or "orthographic"
+    yfov : vertical field of view in degrees (perspective)
+    ymag : half the view height in world units (orthographic)
+    near, far : clip distances (> 0, far > near)
+    size : (width, height) in pixels the camera was made for
+    orbit : None, or {"start": s, "period": p, "axis": (3,)}: a turntable
+        turns the eye once about ``axis`` (world up) through ``target`` every
+        ``p`` seconds, starting from ``position`` at time ``s``
+    """
+
+    position: np.ndarray
+    target: np.ndarray
+    up: np.ndarray
+    projection: str = "perspective"
+    yfov: float | None = ORBIT_FOV
+    ymag: float | None = None
+    near: float = 0.1
+    far: float = 100.0
+    size: tuple = (512, 512)
+    orbit: dict | None = None
+
+    def at(self, t: float, aspect: float) -> Camera:
+        """The camera at time ``t`` (seconds) for an image of ``aspect`` = w / h."""
+        eye = np.asarray(self.position, np.float64)
+        tgt = np.asarray(self.target, np.float64)
+        up = np.asarray(self.up, np.float64)
+        if self.orbit is not None:
+            turns = (t - self.orbit["start"]) / self.orbit["period"]
+            a = 2 * math.pi * (turns - math.floor(turns))
+            axis = np.asarray(self.orbit.get("axis", (0.0, 1.0, 0.0)), np.float64)
+            axis = axis / np.linalg.norm(axis)
+            eye = tgt + _rotate(eye - tgt, axis, a)
+            up = _rotate(up, axis, a)
+        if self.projection == "orthographic":
+            proj = orthographic(self.ymag * aspect, self.ymag, self.near, self.far)
+        else:
+            proj = perspective(math.radians(self.yfov), aspect, self.near, self.far)
+        return Camera(look_at(eye, tgt, up), proj, eye)
+
+    def to_json(self) -> dict:
+        d = {"version": CAMERA_FILE_VERSION, "generator": "animbake",
+             "position": [float(x) for x in self.position],
+             "target": [float(x) for x in self.target],
+             "up": [float(x) for x in self.up],
+             "projection": self.projection,
+             "near": float(self.near), "far": float(self.far),
+             "size": [int(self.size[0]), int(self.size[1])],
+             "aspect": float(self.size[0]) / float(self.size[1])}
+        if self.projection == "orthographic":
+            d["ymag"] = float(self.ymag)
+        else:
+            d["yfov"] = float(self.yfov)
+        if self.orbit is not None:
+            d["orbit"] = {"start": float(self.orbit["start"]),
+                          "period": float(self.orbit["period"]),
+                          "axis": [float(x) for x in self.orbit.get("axis", (0, 1, 0))]}
+        return d
+
+    @classmethod
+    def from_json(cls, doc, where: str) -> "ShotCamera":
+        """Validate a ``--save-camera`` document; bad files are :class:`AnimbakeError`."""
+        def bad(msg):
+            return AnimbakeError(f"{where}: {msg}")
+
+        if not isinstance(doc, dict):
+            raise bad("not a camera file (a JSON object with 'version' is expected)")
+        if doc.get("version") != CAMERA_FILE_VERSION:
+            raise bad(f"version {doc.get('version')!r} is not supported "
+                      f"(this animbake reads version {CAMERA_FILE_VERSION})")
+
+        def vec(key):
+            v = doc.get(key)
+            if not (isinstance(v, list) and len(v) == 3 and all(_is_num(x) for x in v)):
+                raise bad(f"'{key}' must be a list of 3 finite numbers")
+            return np.array(v, np.float64)
+
+        def num(key, lo=None, d=doc):
+            v = d.get(key)
+            if not _is_num(v) or (lo is not None and not v > lo):
+                more = f" > {lo:g}" if lo is not None else ""
+                raise bad(f"'{key}' must be a finite number{more}")
+            return float(v)
+
+        pos, tgt, up = vec("position"), vec("target"), vec("up")
+        view = tgt - pos
+        if np.linalg.norm(view) < 1e-12:
+            raise bad("'position' and 'target' are the same point")
+        if np.linalg.norm(up) < 1e-12 or \
+                np.linalg.norm(np.cross(view / np.linalg.norm(view),
+                                        up / np.linalg.norm(up))) < 1e-9:
+            raise bad("'up' is zero or parallel to the view direction")
+        proj = doc.get("projection", "perspective")
+        if proj not in ("perspective", "orthographic"):
+            raise bad(f"'projection' {proj!r} is not perspective or orthographic")
+        yfov = ymag = None
+        if proj == "perspective":
+            yfov = num("yfov", 0.0)
+            if not yfov < 180:
+                raise bad("'yfov' must be in (0, 180) degrees")
+        else:
+            ymag = num("ymag", 0.0)
+        near, far = num("near", 0.0), num("far", 0.0)
+        if not far > near:
+            raise bad(f"'far' ({far:g}) must be greater than 'near' ({near:g})")
+        size = doc.get("size", [512, 512])
+        if not (isinstance(size, list) and len(size) == 2 and
+                all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in size)):
+            raise bad("'size' must be [width, height], positive integers")
+        orbit = doc.get("orbit")
+        if orbit is not None:
+            if not isinstance(orbit, dict):
+                raise bad("'orbit' must be an object {start, period}")
+            o = orbit
+            orbit = {"start": num("start", None, o), "period": num("period", 0.0, o)}
+            ax = o.get("axis", [0.0, 1.0, 0.0])
+            if not (isinstance(ax, list) and len(ax) == 3 and all(_is_num(x) for x in ax)
+                    and np.linalg.norm(ax) > 1e-12):
+                raise bad("'orbit.axis' must be a non-zero list of 3 finite numbers")
+            orbit["axis"] = [float(x) for x in ax]
+        return cls(pos, tgt, up, proj, yfov, ymag, near, far, tuple(size), orbit)
+
+
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues' rotation of ``v`` (3,) about the unit ``axis`` by ``angle`` radians."""
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1 - c)
+
+
+def orbit_basis(yaw: float, pitch: float) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) direction from the target to the eye, and the (3, 3) camera basis rows.
+
+    Rows: right ``s``, up ``u``, back ``d`` (the camera looks down -d), so a
+    point ``p`` has camera coordinates ``basis @ p``.
+    """
+    y, p = math.radians(yaw), math.radians(pitch)
+    d = np.array([math.sin(y) * math.cos(p), math.sin(p), math.cos(y) * math.cos(p)])
+    f = -d
+    s = np.cross(f, [0.0, 1.0, 0.0])
+    if np.linalg.norm(s) < 1e-9:  # straight down or up: keep yaw's heading
+        s = np.array([math.cos(y), 0.0, -math.sin(y)])
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    return d, np.stack([s, u, d])
+
+
+class FitAccumulator:
+    """Fit an orbit camera to points streamed in blocks (the clip's vertices).
+
+    The projected points, not a bounding sphere, are fitted: the eye is
+    placed so that every point lies inside the frustum shrunk by ``margin``
+    (a fraction of the frame on each side) and the limiting side touches it.
+    For a turntable, the distance is the largest needed over ``TURNTABLE_YAWS``
+    orbit angles about a fixed target.
+    """
+
+    def __init__(self, aspect: float, yaw: float, pitch: float, margin: float,
+                 fov: float = ORBIT_FOV, turntable: bool = False):
+        self.aspect, self.yaw, self.pitch, self.fov = aspect, yaw, pitch, fov
+        self.margin = margin
+        self.turntable = turntable
+        self.ty = (1 - 2 * margin) * math.tan(math.radians(fov) / 2)
+        self.tx = self.ty * aspect
+        yaws = [yaw + 360.0 * k / TURNTABLE_YAWS for k in range(TURNTABLE_YAWS)] \
+            if turntable else [yaw]
+        self.bases = np.stack([orbit_basis(a, pitch)[1] for a in yaws])  # (K, 3, 3)
+        self.lo = np.full(3, np.inf)
+        self.hi = np.full(3, -np.inf)
+        self._blocks: list[np.ndarray] = []  # turntable: kept per block reductions
+        self._abcd = np.full(4, -np.inf)
+        self._zr = np.array([np.inf, -np.inf])
+
+    def add(self, pts: np.ndarray) -> None:
+        """Add (N, 3) world-space points (any float dtype)."""
+        if pts.size == 0:
+            return
+        pts = np.asarray(pts, np.float64).reshape(-1, 3)
+        self.lo = np.minimum(self.lo, pts.min(0))
+        self.hi = np.maximum(self.hi, pts.max(0))
+        if self.turntable:
+            # Only the points extreme in x' +- tx z' or y' +- ty z' at some
+            # angle can limit the fit (the target only shifts them all): keep
+            # those, in sub-blocks, so memory stays bounded.
+            for i in range(0, pts.shape[0], 8192):
+                sub = pts[i:i + 8192]
+                q = np.einsum("kij,nj->kni", self.bases, sub)  # (K, N, 3)
+                keys = np.stack([q[..., 0] + self.tx * q[..., 2], -q[..., 0] + self.tx * q[..., 2],
+                                 q[..., 1] + self.ty * q[..., 2], -q[..., 1] + self.ty * q[..., 2],
+                                 q[..., 2], -q[..., 2]], axis=2)  # (K, N, 6)
+                self._blocks.append(sub[np.unique(keys.argmax(axis=1).ravel())])
+            if sum(b.shape[0] for b in self._blocks) > 4096:
+                self._blocks = [np.unique(np.concatenate(self._blocks), axis=0)]
+            return
+        q = pts @ self.bases[0].T
+        x, y, z = q[:, 0], q[:, 1], q[:, 2]
+        abcd = np.array([(x + self.tx * z).max(), (-x + self.tx * z).max(),
+                         (y + self.ty * z).max(), (-y + self.ty * z).max()])
+        self._abcd = np.maximum(self._abcd, abcd)
+        self._zr = np.array([min(self._zr[0], z.min()), max(self._zr[1], z.max())])
+
+    @property
+    def empty(self) -> bool:
+        return not np.isfinite(self.lo).all()
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(3,), (3,) world box of every point added (a unit box when none)."""
+        if self.empty:
+            return -np.ones(3), np.ones(3)
+        return self.lo.copy(), self.hi.copy()
+
+    def camera(self, size: tuple[int, int], zoom: float = 1.0, distance: float | None = None,
+               start: float = 0.0, period: float = 1.0) -> ShotCamera:
+        """The fitted camera; ``zoom`` > 1 moves closer, ``distance`` overrides the fit."""
+        lo, hi = self.bounds()
+        extent = max(float(np.max(hi - lo)), 1e-6)
+        if self.empty or float(np.max(hi - lo)) < 1e-9:  # nothing, or one point
+            acc = FitAccumulator(self.aspect, self.yaw, self.pitch, self.margin, self.fov,
+                                 self.turntable)
+            acc.add(box_corners((lo + hi) / 2 - 1.0, (lo + hi) / 2 + 1.0))
+            return acc.camera(size, zoom, distance, start, period)
+        basis = self.bases[0]
+        d = basis[2]
+        if self.turntable:
+            pts = np.concatenate(self._blocks)
+            target = (lo + hi) / 2
+            q = np.einsum("kij,nj->kni", self.bases, pts - target)
+            need = np.maximum(q[..., 2] + np.abs(q[..., 0]) / self.tx,
+                              q[..., 2] + np.abs(q[..., 1]) / self.ty)
+            fit = float(need.max())
+            zs = q[..., 2]
+            zmin, zmax = float(zs.min()), float(zs.max())
+            tz = 0.0
+        else:
+            a, b, c, dd = self._abcd
+            cz = max((a + b) / (2 * self.tx), (c + dd) / (2 * self.ty))
+            cx, cy = (a - b) / 2, (c - dd) / 2
+            zmin, zmax = float(self._zr[0]), float(self._zr[1])
+            tz = (zmin + zmax) / 2
+            target = basis.T @ np.array([cx, cy, tz])
+            fit = cz - tz
+            zmin, zmax = zmin - tz, zmax - tz
+        fit = max(fit, zmax + 1e-3 * extent)
+        if distance is None:
+            dist = fit / zoom
+        else:
+            dist = float(distance)
+        eye = target + dist * d
+        nearest, farthest = dist - zmax, dist - zmin
+        near = max(nearest * 0.5, dist * 1e-3, extent * 1e-5) if nearest > 0 else \
+            max(dist * 1e-3, extent * 1e-5)
+        far = max(farthest * 1.5, near * 2) + extent * 0.1
+        orbit = {"start": float(start), "period": float(period), "axis": [0.0, 1.0, 0.0]} \
+            if self.turntable else None
+        return ShotCamera(eye, target, basis[1].copy(), "perspective", self.fov, None,
+                          float(near), float(far), (int(size[0]), int(size[1])), orbit)
+
+
+def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(8, 3) float64 corners of the box ``lo``..``hi``."""
+    return np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                     for c in (lo[2], hi[2])], np.float64)
+
+
+#: Orbit angles a turntable's distance is fitted over (every 5 degrees).
+TURNTABLE_YAWS = 72

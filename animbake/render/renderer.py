@@ -21,6 +21,7 @@ import numpy as np
 
 import moderngl
 
+from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..io import materials as M
@@ -45,15 +46,20 @@ class RenderOptions:
     #: Image width and height in pixels.
     width: int = 512
     height: int = 512
-    #: MSAA samples (clamped to what the GL offers).
+    #: MSAA samples: 0 or 1 = off, else a power of two (above what the GL
+    #: offers: its most, with a warning).
     samples: int = 4
     #: Background as sRGB RGBA in [0, 1]; alpha 0 = transparent.
     background: tuple = (0.16, 0.17, 0.19, 1.0)
-    #: Orbit angles in degrees and distance/zoom (None = fitted to the clip's bounds).
-    yaw: float = C.YAW
-    pitch: float = C.PITCH
+    #: Orbit angles in degrees (None = the defaults, ``camera.YAW``/``PITCH``)
+    #: and distance/zoom (None = fitted to the clip's projected vertices).
+    yaw: float | None = None
+    pitch: float | None = None
     distance: float | None = None
-    zoom: float = 1.0
+    zoom: float | None = None
+    #: Fraction of the frame left free on each side by the automatic framing
+    #: (None = ``defaults.CAMERA_MARGIN``).
+    margin: float | None = None
     #: One full orbit over the frames rendered.
     turntable: bool = False
     #: glTF camera by name or index (None = orbit camera).
@@ -69,38 +75,47 @@ class Renderer:
     """Renders the frames of one :class:`Evaluation`."""
 
     def __init__(self, model: Model, ev: Evaluation, opts: RenderOptions,
-                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
-        if not (1 <= opts.width <= 16384 and 1 <= opts.height <= 16384):
-            raise UsageError(f"--size {opts.width}x{opts.height}: each side must be 1..16384")
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                 shot: C.ShotCamera | None = None, warn=None):
+        """
+        Parameters
+        ----------
+        bounds : ((3,), (3,)) float world box to frame, or None
+        shot : the camera of the shot (see :func:`animbake.render.job.shot_camera`);
+            None: fitted to ``bounds``' corners, or else to this evaluation's
+            own frames (which then depends on the frames asked for)
+        warn : ``warn(message, kind=None)`` callable, or None
+        """
         self.model, self.ev, self.opts = model, ev, opts
         self.ctx = ctx = get_context()
+        self.samples = check_limits(ctx, opts, warn)
         self.cache = program_cache()
         self.mats = M.materials(model)
         self._textures: dict[int, moderngl.Texture] = {}
-        self.samples = max(0, min(int(opts.samples), int(ctx.info.get("GL_MAX_SAMPLES", 1))))
-        if bounds is None:
-            bounds = self._clip_bounds()
-        self.bounds = bounds
+        self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
+        if shot is None and self._cam_node is None:
+            acc = fit_accumulator(opts)
+            if bounds is not None:
+                acc.add(C.box_corners(*bounds))
+            else:
+                add_clip_points(acc, ev)
+            t = ev.times
+            period = (t[-1] - t[0]) * t.size / (t.size - 1) if t.size > 1 and t[-1] > t[0] \
+                else 1.0
+            shot = fit_camera(acc, opts, float(t[0]) if t.size else 0.0, period)
+            if bounds is None:
+                bounds = acc.bounds()
+        if bounds is None:  # a glTF camera or a given shot: the grid still needs bounds
+            acc = fit_accumulator(opts)
+            if opts.grid:
+                add_clip_points(acc, ev)
+            bounds = acc.bounds()
+        self.shot, self.bounds = shot, bounds
         self._setup_framebuffers()
         self._setup_draws()
         self._grid = self._make_grid() if opts.grid else None
-        self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
-        self._static_cam = None
 
     # -- set-up -----------------------------------------------------------
-    def _clip_bounds(self):
-        """World bounds over every frame (so the framing holds for the whole clip)."""
-        lo = np.full(3, np.inf)
-        hi = np.full(3, -np.inf)
-        for inst in self.ev.instances:
-            for d in self.ev.deform_cpu(inst, normals=False):
-                if d.positions.shape[1]:
-                    pts = d.positions.reshape(-1, 3)
-                    lo = np.minimum(lo, pts.min(0))
-                    hi = np.maximum(hi, pts.max(0))
-        if not np.isfinite(lo).all():  # nothing drawn: a unit box at the origin
-            lo, hi = -np.ones(3), np.ones(3)
-        return lo, hi
 
     def _setup_framebuffers(self):
         # sRGB colour buffers: shaders write linear light, blending, MSAA
@@ -109,16 +124,23 @@ class Renderer:
         # (moderngl ignores internal_format for renderbuffers: use textures)
         self.resolve_rb = ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
         self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
-        if self.samples > 1:
-            self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
-                                     internal_format=GL_SRGB8_ALPHA8)
-            self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
-            self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
-                                       depth_attachment=self.ms_depth)
-        else:
-            self.ms_depth = ctx.depth_renderbuffer((w, h))
-            self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
-                                       depth_attachment=self.ms_depth)
+        self.ms_rb = None
+        try:
+            if self.samples > 1:
+                self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
+                                         internal_format=GL_SRGB8_ALPHA8)
+                self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
+                self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
+                                           depth_attachment=self.ms_depth)
+            else:
+                self.ms_depth = ctx.depth_renderbuffer((w, h))
+                self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
+                                           depth_attachment=self.ms_depth)
+        except moderngl.Error as e:  # limits were checked: the driver ran out of memory
+            ctx.error  # clear the flag
+            raise AnimbakeError(f"--size {w}x{h} --samples {self.samples}: the OpenGL "
+                                f"driver cannot make this framebuffer ({e}); use a smaller "
+                                "--size or --samples") from None
 
     def _texture(self, image: int, sampler: M.Sampler) -> moderngl.Texture:
         key = (image, sampler.min_filter, sampler.mag_filter, sampler.wrap_s, sampler.wrap_t)
@@ -217,19 +239,14 @@ class Renderer:
 
     # -- per frame --------------------------------------------------------
     def camera(self, k: int) -> C.Camera:
+        """The camera of frame ``k``: a glTF camera's node, or the shot's at its time."""
         o = self.opts
         aspect = o.width / o.height
         if self._cam_node is not None:
             ci = int(self.model.node_camera[self._cam_node])
             return C.gltf_camera(self.model.cameras[ci], self.ev.world[k, self._cam_node],
                                  aspect, f"cameras[{ci}]")
-        if o.turntable:
-            n = self.ev.times.size
-            yaw = o.yaw + 360.0 * (k / n if n > 1 else 0.0)
-            return C.orbit(*self.bounds, aspect, yaw, o.pitch, o.distance, o.zoom)
-        if self._static_cam is None:
-            self._static_cam = C.orbit(*self.bounds, aspect, o.yaw, o.pitch, o.distance, o.zoom)
-        return self._static_cam
+        return self.shot.at(float(self.ev.times[k]), aspect)
 
     def render(self, k: int) -> np.ndarray:
         """Frame ``k`` of the evaluation as (H, W, 4) uint8 RGBA, top row first."""
@@ -354,9 +371,64 @@ class Renderer:
             self._grid[2].release()
         for x in (self.fbo, self.resolve, self.resolve_rb, self.ms_depth):
             x.release()
-        if self.samples > 1:
+        if self.ms_rb is not None:
             self.ms_rb.release()
         self.ctx.extra["fbo"].use()
+
+
+def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
+    """Check ``--size``/``--samples`` against the context's limits; returns the samples used.
+
+    Raises :class:`UsageError` naming the option and its allowed range
+    before any GL object is made (a framebuffer the driver cannot complete
+    is otherwise a GL error).
+    """
+    w, h, s = opts.width, opts.height, int(opts.samples)
+    side = min(int(ctx.info["GL_MAX_TEXTURE_SIZE"]), int(ctx.info["GL_MAX_RENDERBUFFER_SIZE"]),
+               *(int(v) for v in ctx.info["GL_MAX_VIEWPORT_DIMS"]))
+    if not (1 <= w <= side and 1 <= h <= side):
+        raise UsageError(f"--size {w}x{h}: each side must be 1..{side} on this OpenGL")
+    most = min(int(ctx.info.get("GL_MAX_SAMPLES", 1)),
+               int(ctx.info.get("GL_MAX_COLOR_TEXTURE_SAMPLES", 1)),
+               int(ctx.info.get("GL_MAX_DEPTH_TEXTURE_SAMPLES", 1)))
+    allowed = [0] + [2 ** i for i in range(1, 7) if 2 ** i <= max(most, 1)]
+    if s < 0 or (s > 1 and s & (s - 1)):
+        raise UsageError(f"--samples {s}: use 0 (off) or a power of two "
+                         f"({', '.join(map(str, allowed[1:])) or 'none here'})")
+    used = s if s <= 1 else min(s, most)
+    if s > 1 and used < s and warn is not None:
+        warn(f"--samples {s}: this OpenGL supports at most {most}; using {used}",
+             kind="samples-clamped")
+    used = 0 if used <= 1 else used
+    budget = defaults.RENDER_MAX_PIXEL_SAMPLES
+    if w * h * max(used, 1) > budget:
+        raise UsageError(f"--size {w}x{h} with --samples {used}: at most {budget} pixel "
+                         f"samples (width x height x samples) fit; use a smaller --size "
+                         "or --samples")
+    return used
+
+
+def fit_accumulator(opts: RenderOptions) -> C.FitAccumulator:
+    """An empty :class:`camera.FitAccumulator` for the orbit options of ``opts``."""
+    return C.FitAccumulator(opts.width / opts.height,
+                            C.YAW if opts.yaw is None else opts.yaw,
+                            C.PITCH if opts.pitch is None else opts.pitch,
+                            defaults.CAMERA_MARGIN if opts.margin is None else opts.margin,
+                            turntable=opts.turntable)
+
+
+def fit_camera(acc: C.FitAccumulator, opts: RenderOptions, start: float,
+               period: float) -> C.ShotCamera:
+    return acc.camera((opts.width, opts.height), 1.0 if opts.zoom is None else opts.zoom,
+                      opts.distance, start, period)
+
+
+def add_clip_points(acc: C.FitAccumulator, ev: Evaluation) -> None:
+    """Add every drawn vertex of every frame of ``ev`` (CPU deformation) to ``acc``."""
+    for inst in ev.instances:
+        for d in ev.deform_cpu(inst, normals=False):
+            if d.positions.shape[1]:
+                acc.add(d.positions.reshape(-1, 3))
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:

@@ -115,7 +115,6 @@ def test_outputs_are_readable_by_others(run_cli, tmp_path):
     (["--zoom", "-1", "-o", "a.gif"], "--zoom", 2),
     (["--fps", "0", "-o", "a.gif"], "--fps", 2),
     (["--time", "1", "--frames", "1", "-o", "a.png"], "cannot be combined", 2),
-    ([], "nothing to write", 2),
     (["--contact-sheet", "s.jpg"], ".png", 2),
     (["-a", "Dance", "-o", "a.gif"], "no animation", 1),
 ])

@@ -97,9 +97,17 @@ def test_synthetic_rig_renders_like_its_cpu_skinned_twin(joints, influences, tmp
 
 
 def test_turntable_orbits(gl):
-    m = load([p for p in SAMPLE_FILES if p.endswith("SimpleSkin.gltf")][0])
-    imgs = _render_all(m, "0", np.zeros(4), turntable=True)
-    assert np.abs(imgs[1].astype(int) - imgs[0]).mean() > 0.5
+    m = load([p for p in SAMPLE_FILES if p.endswith("Fox.glb")][0])
+    s, e = clip_range(m, "0")
+    imgs = _render_all(m, "0", np.linspace(s, e, 4), turntable=True)
+    still = _render_all(m, "0", np.linspace(s, e, 4))
+    # the orbit turns the view: frame 2 differs from the still camera's frame 2 far more
+    # than the animation alone changes the still camera's frames
+    assert np.abs(imgs[1].astype(int) - still[1]).mean() > 0.5
+    for k, im in enumerate(imgs):
+        a = im[..., 3]
+        border = np.concatenate([a[0], a[-1], a[:, 0], a[:, -1]])
+        assert a.any() and not border.any(), f"turntable frame {k} is cut"
 
 
 def _camera_model(tmp_path, animated):
