@@ -67,13 +67,16 @@ def _margin(spec: str | None) -> float | None:
 @path_option("--load-camera", help="Use a camera written by --save-camera, as is.")
 @click.option("--png-compression", type=int, default=defaults.PNG_COMPRESSION,
               show_default=True, help="PNG zlib level 0-9 (1: faster, larger files).")
+@click.option("--encode-threads", type=click.IntRange(0, 64), default=defaults.ENCODE_THREADS,
+              show_default=True,
+              help="Threads encoding frames while the next render (0: in the render loop).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
 @quiet_opt
 @verbose_opt
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
-           save_camera, load_camera, png_compression, grid, quiet, verbose):
+           save_camera, load_camera, png_compression, encode_threads, grid, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..render.job import (RenderJob, animation_note, default_output, parse_color,
                               plan_times, run)
@@ -87,7 +90,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
                     start=start, end=end, frames=frames, time=time_, options=opts,
                     save_camera=save_camera, load_camera=load_camera,
-                    png_compression=png_compression)
+                    png_compression=png_compression, threads=encode_threads)
     set_quiet(quiet)
     m = load(model)
     diagnostics().extend(m.warnings)
