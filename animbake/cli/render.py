@@ -11,7 +11,7 @@ from .. import defaults
 from ..errors import UsageError
 from ..io import load
 from ..render.renderer import RenderOptions
-from .options import (animation_opt, diagnostics, end_opt, fps_opt, model_arg, note,
+from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
 
 _D = RenderOptions()
@@ -71,12 +71,13 @@ def _margin(spec: str | None) -> float | None:
               show_default=True,
               help="Threads encoding frames while the next render (0: in the render loop).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
+@json_opt
 @quiet_opt
 @verbose_opt
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, quiet, verbose):
+           save_camera, load_camera, png_compression, encode_threads, grid, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..render.job import (RenderJob, animation_note, default_output, parse_color,
                               plan_times, run)
@@ -91,7 +92,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
                     start=start, end=end, frames=frames, time=time_, options=opts,
                     save_camera=save_camera, load_camera=load_camera,
                     png_compression=png_compression, threads=encode_threads)
-    set_quiet(quiet)
+    set_quiet(quiet or as_json)
     m = load(model)
     diagnostics().extend(m.warnings)
     if not m.instances():
@@ -106,13 +107,20 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
     plan = plan_times(m, job)
-    if not quiet and sys.stderr.isatty():
+    if not quiet and not as_json and sys.stderr.isatty():
         with click.progressbar(length=len(plan[1]), label="rendering", file=sys.stderr) as bar:
             res = run(m, job, inputs=(model,), progress=bar.update, plan=plan, warn=warn,
                       note=note)
     else:
         res = run(m, job, inputs=(model,), plan=plan, warn=warn, note=note)
-    if not quiet:
+    if as_json:
+        import json
+        doc = {"files": res.files, "frames": res.frames, "size": [w, h],
+               "samples": res.samples, "fps": fps,
+               "camera": res.camera.to_json() if res.camera is not None else None,
+               "warnings": diagnostics().as_list()}
+        click.echo(json.dumps(doc, indent=2))
+    elif not quiet:
         from ..render.frames import is_pattern
         seq = job.output is not None and is_pattern(job.output)
         parts = [f"{job.output} ({res.frames} PNG files)"] if seq else []

@@ -311,6 +311,7 @@ class AnimatedWriter:
         self._delays = spread_delays(count or 0, fps, unit) if count else None
         self._alpha = False
         self._seq = 0
+        self._ended = False
 
     def _delay(self, i: int) -> int:
         if self._delays is not None and i < len(self._delays):
@@ -421,19 +422,27 @@ class AnimatedWriter:
             os.fsync(f.fileno())
             f.close()
         except OSError as e:
+            e = AnimbakeError(f"{self.path}: cannot write ({e.strerror}); nothing was written")
             self.abort(e)
-            raise AnimbakeError(f"{self.path}: cannot write ({e.strerror}); nothing was "
-                                "written") from None
+            raise e from None
         except BaseException as e:
             self.abort(e)
             raise
+        self._ended = True
         self._ctx.__exit__(None, None, None)
         return [self.path]
 
     def abort(self, exc) -> None:
+        """Drop the partial file (the error being raised says why); idempotent."""
         self.pool.close()
+        if self._ended:
+            return
+        self._ended = True
         if not self._f.closed:
-            self._f.close()
+            try:
+                self._f.close()
+            except OSError:  # flushing onto the full disk: the file is dropped anyway
+                pass
         self._ctx.__exit__(type(exc), exc, None)
 
 
@@ -458,6 +467,7 @@ class VideoWriter:
             raise UsageError(f"--size {w}x{h}: H.264 needs even width and height")
         self.path, self.inputs, self.count, self.size = path, inputs, count, size
         self.added = 0
+        self._ended = False
         self._ctx = atomic_path(path, inputs)
         self._tmp = self._ctx.__enter__()
         import tempfile
@@ -513,14 +523,18 @@ class VideoWriter:
                 raise AnimbakeError(f"{self.path}: the encoded file is incomplete ({problem}); "
                                     "nothing was written")
         except BaseException as e:
-            self._log.close()
-            self._ctx.__exit__(type(e), e, None)
+            self.abort(e)
             raise
+        self._ended = True
         self._log.close()
         self._ctx.__exit__(None, None, None)
         return [self.path]
 
     def abort(self, exc) -> None:
+        """Stop ffmpeg and drop the partial file; idempotent."""
+        if self._ended:
+            return
+        self._ended = True
         try:
             if self._p.poll() is None:
                 self._p.kill()

@@ -265,11 +265,19 @@ def test_samples_above_the_context_limit_warns_with_the_count_used(run_cli, tmp_
     assert f"{most}x MSAA" in err
 
 
-def test_json_free_warnings_are_said_once(run_cli, tmp_path, gl):
-    """A warning repeated per frame is said once with a count (here: none repeat)."""
-    code, _, err = run_cli("render", FOX, "-a", "Walk", "--fps", "4", "--samples", "64",
-                           "-o", tmp_path / "a.gif", *SMALL)
-    assert code == 0 and err.count("warning:") == 1, err
+def test_json_report_carries_the_warnings(run_cli, tmp_path, gl):
+    """A script reading JSON cannot see stderr: warnings and notes are in the JSON, once
+    per kind with a count."""
+    code, out, err = run_cli("render", CESIUM, "--fps", "4", "--samples", "64", "--json",
+                             "-o", tmp_path / "a.gif", *SMALL)
+    assert code == 0 and err == "", err
+    doc = json.loads(out)
+    assert doc["files"] == [str(tmp_path / "a.gif")] and doc["frames"] == 9
+    assert doc["camera"]["version"] == 1 and doc["size"] == [64, 48]
+    levels = [(w["level"], w["kind"], w["count"]) for w in doc["warnings"]]
+    assert ("warning", "samples-clamped", 1) in levels
+    assert ("note", "animation-all", 1) in levels
+    assert ("note", "gif-delays", 1) not in levels  # 4 fps = 250 ms: whole 10 ms units
 
 
 # -- GIF delays ---------------------------------------------------------------------------
@@ -374,9 +382,10 @@ def tiny_disk(tmp_path):
     subprocess.run(["umount", str(d)], check=True)
 
 
-def test_mp4_on_a_full_disk(tiny_disk, gl):
+@pytest.mark.parametrize("out", ["a.mp4", "a.gif", "a.webp", "a.apng"])
+def test_single_file_output_on_a_full_disk(out, tiny_disk, gl):
     r = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-a", "Survey",
-                        "--size", "320x240", "--fps", "30", "-o", str(tiny_disk / "a.mp4")],
+                        "--size", "320x240", "--fps", "30", "-o", str(tiny_disk / out)],
                        capture_output=True, text=True)
     assert r.returncode == 1, r.stderr
     assert r.stderr.count("error:") == 1 and "wrote" not in r.stderr, r.stderr
