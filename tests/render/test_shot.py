@@ -423,3 +423,21 @@ def test_png_sequence_failing_mid_way_names_the_frames_written(run_cli, tmp_path
                            "-o", tmp_path / "f_####.png")
     assert_clean_error(code, o, err, "frames 1-18 (18 of 31) were written", 1)
     assert len(list(tmp_path.iterdir())) == 18
+
+
+@pytest.mark.parametrize("ext", ["gif", "webp", "apng"])
+def test_streamed_animations_keep_transparency_and_read_back(ext, run_cli, tmp_path, gl):
+    out = tmp_path / f"t.{ext}"
+    code, _, err = run_cli("render", FOX, "-a", "Walk", "--fps", "6", *SMALL,
+                           "--background", "transparent", "-o", out)
+    assert code == 0, err
+    im = Image.open(out)
+    assert im.n_frames == 6 and im.size == (64, 48)
+    for k in range(im.n_frames):
+        im.seek(k)
+        a = np.asarray(im.convert("RGBA"))[..., 3]
+        assert a[0, 0] == 0 and 0.05 < (a > 0).mean() < 0.6, f"{ext} frame {k}"
+    if ext != "webp":  # an independent decoder (ffmpeg has no animated-WebP demuxer)
+        import imageio_ffmpeg
+        n, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
+        assert n == 6, f"ffmpeg decodes {n} frames of {out.name}"
