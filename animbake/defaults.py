@@ -57,8 +57,10 @@ CAMERA_MARGIN = 0.05
 #: grid, sampled at most this many times over the clip ...
 CAMERA_MAX_SAMPLES = 600
 
-#: ... and at most this many vertex positions in all (fewer times for big meshes).
+#: ... and at most this many vertex positions in all (fewer times for big
+#: meshes; a turntable, fitted over 36 orbit angles, takes fewer).
 CAMERA_MAX_POINTS = 20_000_000
+CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
 
 #: Largest width x height x MSAA samples a render may ask for (2 GiB of
 #: colour + depth at 8 bytes per sample).

@@ -300,6 +300,11 @@ class FitAccumulator:
         yaws = [yaw + 360.0 * k / TURNTABLE_YAWS for k in range(TURNTABLE_YAWS)] \
             if turntable else [yaw]
         self.bases = np.stack([orbit_basis(a, pitch)[1] for a in yaws])  # (K, 3, 3)
+        # (3, 6K) linear functionals whose maxima limit a turntable's fit
+        sx, uy, dz = self.bases[:, 0], self.bases[:, 1], self.bases[:, 2]
+        self._keys = np.concatenate([sx + self.tx * dz, -sx + self.tx * dz, uy + self.ty * dz,
+                                     -uy + self.ty * dz, dz, -dz]).T
+        self._keys32 = self._keys.astype(np.float32)
         self.lo = np.full(3, np.inf)
         self.hi = np.full(3, -np.inf)
         self._blocks: list[np.ndarray] = []  # turntable: kept per block reductions
@@ -317,15 +322,14 @@ class FitAccumulator:
             # Only the points extreme in x' +- tx z' or y' +- ty z' at some
             # angle can limit the fit (the target only shifts them all): keep
             # those, in sub-blocks, so memory stays bounded.
-            for i in range(0, pts.shape[0], 8192):
-                sub = pts[i:i + 8192]
-                q = np.einsum("kij,nj->kni", self.bases, sub)  # (K, N, 3)
-                keys = np.stack([q[..., 0] + self.tx * q[..., 2], -q[..., 0] + self.tx * q[..., 2],
-                                 q[..., 1] + self.ty * q[..., 2], -q[..., 1] + self.ty * q[..., 2],
-                                 q[..., 2], -q[..., 2]], axis=2)  # (K, N, 6)
-                self._blocks.append(sub[np.unique(keys.argmax(axis=1).ravel())])
-            if sum(b.shape[0] for b in self._blocks) > 4096:
-                self._blocks = [np.unique(np.concatenate(self._blocks), axis=0)]
+            # (float32 only picks the candidates; the fit uses them in float64)
+            p32 = pts.astype(np.float32)
+            for i in range(0, pts.shape[0], 16384):
+                best = (p32[i:i + 16384] @ self._keys32).argmax(axis=0)
+                self._blocks.append(pts[i + np.unique(best)])
+            if len(self._blocks) > 8:  # the extremes of the extremes: at most 6K points
+                kept = np.concatenate(self._blocks)
+                self._blocks = [kept[np.unique((kept @ self._keys).argmax(axis=0))]]
             return
         q = pts @ self.bases[0].T
         x, y, z = q[:, 0], q[:, 1], q[:, 2]
@@ -397,5 +401,6 @@ def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
                      for c in (lo[2], hi[2])], np.float64)
 
 
-#: Orbit angles a turntable's distance is fitted over (every 5 degrees).
-TURNTABLE_YAWS = 72
+#: Orbit angles a turntable's distance is fitted over (every 10 degrees; the
+#: margin absorbs what lies between them).
+TURNTABLE_YAWS = 36

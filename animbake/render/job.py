@@ -255,12 +255,15 @@ def camera_times(model: Model, job: RenderJob) -> np.ndarray:
     """(S,) float64 times the automatic camera is fitted at: the whole clip's frame grid.
 
     Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and ``CAMERA_MAX_POINTS``
-    vertex positions), evenly spread, for long clips or big meshes.
+    vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE`` for a turntable),
+    evenly spread, for long clips or big meshes.
     """
     s, e = shot_range(model, job)
     grid = frame_times(s, e, job.fps)
     nverts = sum(p.vertex_count for i in model.instances() for p in model.meshes[i.mesh].primitives)
-    cap = min(defaults.CAMERA_MAX_SAMPLES, max(2, defaults.CAMERA_MAX_POINTS // max(nverts, 1)))
+    budget = defaults.CAMERA_MAX_POINTS_TURNTABLE if job.options.turntable else \
+        defaults.CAMERA_MAX_POINTS
+    cap = min(defaults.CAMERA_MAX_SAMPLES, max(2, budget // max(nverts, 1)))
     if grid.size > cap:
         grid = np.linspace(s, e, cap)
     return grid

@@ -384,8 +384,10 @@ def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
     is otherwise a GL error).
     """
     w, h, s = opts.width, opts.height, int(opts.samples)
-    side = min(int(ctx.info["GL_MAX_TEXTURE_SIZE"]), int(ctx.info["GL_MAX_RENDERBUFFER_SIZE"]),
-               *(int(v) for v in ctx.info["GL_MAX_VIEWPORT_DIMS"]))
+    info = ctx.info
+    side = min(int(info["GL_MAX_TEXTURE_SIZE"]),
+               int(info.get("GL_MAX_RENDERBUFFER_SIZE", info["GL_MAX_TEXTURE_SIZE"])),
+               *(int(v) for v in info.get("GL_MAX_VIEWPORT_DIMS", (16384, 16384))))
     if not (1 <= w <= side and 1 <= h <= side):
         raise UsageError(f"--size {w}x{h}: each side must be 1..{side} on this OpenGL")
     most = min(int(ctx.info.get("GL_MAX_SAMPLES", 1)),
