@@ -53,8 +53,10 @@ BAKE_EQUAL_EPS = 2e-7
 #: Automatic framing: fraction of the frame left free on each side.
 CAMERA_MARGIN = 0.05
 
-#: The automatic camera is fitted to the whole clip's vertices at the frame
-#: grid, sampled at most this many times over the clip ...
+#: The automatic camera is fitted to the whole clip's vertices sampled at
+#: this rate (whatever --fps says, so a still and a sequence share a camera),
+#: at most this many times over the clip ...
+CAMERA_SAMPLE_FPS = 60.0
 CAMERA_MAX_SAMPLES = 600
 
 #: ... and at most this many vertex positions in all (fewer times for big

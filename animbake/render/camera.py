@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AnimbakeError, UsageError
+from ..errors import AnimbakeError
 
 #: Vertical field of view of the orbit camera (degrees).
 ORBIT_FOV = 35.0

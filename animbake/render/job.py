@@ -252,14 +252,15 @@ def sheet_pick(nums: list[int]) -> list[int]:
 
 
 def camera_times(model: Model, job: RenderJob) -> np.ndarray:
-    """(S,) float64 times the automatic camera is fitted at: the whole clip's frame grid.
+    """(S,) float64 times the automatic camera is fitted at: the whole clip at 60 Hz.
 
+    Never depends on --fps, --frames, --time or --start/--end.
     Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and ``CAMERA_MAX_POINTS``
     vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE`` for a turntable),
     evenly spread, for long clips or big meshes.
     """
     s, e = shot_range(model, job)
-    grid = frame_times(s, e, job.fps)
+    grid = frame_times(s, e, defaults.CAMERA_SAMPLE_FPS)
     nverts = sum(p.vertex_count for i in model.instances() for p in model.meshes[i.mesh].primitives)
     budget = defaults.CAMERA_MAX_POINTS_TURNTABLE if job.options.turntable else \
         defaults.CAMERA_MAX_POINTS

@@ -70,11 +70,6 @@ def write_bytes(path: str, data: bytes, inputs=()) -> None:
             f.write(data)
 
 
-def write_png(path: str, px: np.ndarray, inputs=(), level: int = defaults.PNG_COMPRESSION
-              ) -> None:
-    write_bytes(path, encode_png(px, level), inputs)
-
-
 def frame_ranges(nums) -> str:
     """``[1, 2, 3, 5, 7, 8]`` -> ``"1-3,5,7-8"``."""
     out, nums = [], sorted(nums)

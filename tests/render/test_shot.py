@@ -42,8 +42,9 @@ def test_chunks_give_byte_identical_frames(extra, run_cli, tmp_path, gl):
     code, _, err = run_cli(*args, "--frames", "13", "-o", tmp_path / "alone" / "f_####.png")
     assert code == 0, err
     assert _bytes(tmp_path / "alone") == {"f_0013.png": full["f_0013.png"]}
-    if not extra:  # a --time still at frame 13's time is frame 13
-        code, _, err = run_cli(*args, "--time", repr(12 / 6), "-o", tmp_path / "still.png")
+    if not extra:  # a --time still at frame 13's time is frame 13, whatever its --fps
+        code, _, err = run_cli(*args, "--time", repr(12 / 6), "--fps", "24",
+                               "-o", tmp_path / "still.png")
         assert code == 0, err
         assert (tmp_path / "still.png").read_bytes() == full["f_0013.png"]
     # --start/--end select frames, never the framing: frame at t = 1.0 s is frame 7
