@@ -134,13 +134,18 @@ class SequenceWriter:
         self.total = total
         self.written: list[str] = []
         self.frames: list[int] = []
+        self._write_failed = False
 
     def add(self, n: int, px: np.ndarray) -> None:
         self.pool.submit(encode_png, lambda data, n=n: self._write(n, data), px, self.level)
 
     def _write(self, n: int, data: bytes) -> None:
         p = frame_name(self.pattern, n)
-        write_bytes(p, data, self.inputs)
+        try:
+            write_bytes(p, data, self.inputs)
+        except BaseException:
+            self._write_failed = True  # no more writes: the frames on disk stay a prefix
+            raise
         self.written.append(p)
         self.frames.append(n)
 
@@ -149,6 +154,12 @@ class SequenceWriter:
         return self.written
 
     def abort(self, exc) -> None:
+        """After a failure: write the frames already rendered (a farm resumes after them)."""
+        if isinstance(exc, Exception) and not self._write_failed:
+            try:
+                self.pool.drain()
+            except Exception:  # the disk is full, say: what is on disk is reported
+                pass
         self.pool.close()
 
     def written_note(self) -> str:
@@ -463,12 +474,16 @@ class VideoWriter:
         self.path, self.inputs, self.count, self.size = path, inputs, count, size
         self.added = 0
         self._ended = False
+        try:
+            exe = imageio_ffmpeg.get_ffmpeg_exe()
+        except RuntimeError as e:
+            raise AnimbakeError(f"{path}: no ffmpeg for MP4 output ({e})") from None
         self._ctx = atomic_path(path, inputs)
         self._tmp = self._ctx.__enter__()
         import tempfile
         self._log = tempfile.TemporaryFile()
         rate = Fraction(fps).limit_denominator(1001)
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-nostdin", "-v", "error",
+        cmd = [exe, "-y", "-nostdin", "-v", "error",
                "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}", "-pix_fmt", "rgb24",
                "-r", f"{rate.numerator}/{rate.denominator}", "-i", "-", "-an",
                "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "18",

@@ -204,7 +204,7 @@ def test_progress_bar_on_a_terminal(tmp_path):
     assert code == 0 and err == ""
 
 
-@pytest.mark.parametrize("out", ["a.gif", "a.mp4", "a.webp"])
+@pytest.mark.parametrize("out", ["a.gif", "a.mp4", "a.webp", "a.apng", "f/a_####.png"])
 def test_failure_mid_render_leaves_no_output(out, run_cli, tmp_path, monkeypatch):
     from animbake.errors import AnimbakeError
     from animbake.render.renderer import Renderer
@@ -217,4 +217,9 @@ def test_failure_mid_render_leaves_no_output(out, run_cli, tmp_path, monkeypatch
     monkeypatch.setattr(Renderer, "render", failing)
     code, o, err = run_cli("render", FOX, "-a", "Walk", "-o", tmp_path / out, *SMALL[:2])
     assert code == 1 and "error:" in err
+    if "#" in out:  # a sequence keeps the frames written, and the error line says which
+        assert "frames 1-3 (3 of 23) were written" in err, err
+        assert sorted(p.name for p in (tmp_path / "f").iterdir()) == \
+            ["a_0001.png", "a_0002.png", "a_0003.png"]
+        return
     assert list(tmp_path.iterdir()) == [], "no output and no temporary file left"
