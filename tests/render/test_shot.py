@@ -442,3 +442,44 @@ def test_streamed_animations_keep_transparency_and_read_back(ext, run_cli, tmp_p
         import imageio_ffmpeg
         n, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
         assert n == 6, f"ffmpeg decodes {n} frames of {out.name}"
+
+
+@pytest.mark.parametrize("path", SAMPLE_FILES, ids=lambda p: p.split("samples/")[-1])
+def test_every_sample_renders_each_frame_alone_as_in_the_full_range(path, gl):
+    """Skins, morphs, rigid motion: a frame's pixels never depend on its neighbours."""
+    m = load(path)
+    job = RenderJob(output="x_####.png", animation="all", fps=5,
+                    options=RenderOptions(width=40, height=32))
+    times, _ = plan_times(m, job)
+    cam, bounds = shot_camera(m, job)
+    r = Renderer(m, Evaluation.create(m, "all", times), job.options, bounds=bounds, shot=cam)
+    full = [r.render(k) for k in range(times.size)]
+    r.release()
+    for k in sorted({0, times.size // 2, times.size - 1}):
+        one = Renderer(m, Evaluation.create(m, "all", times[k:k + 1]), job.options,
+                       bounds=bounds, shot=cam)
+        px = one.render(0)
+        one.release()
+        assert np.array_equal(px, full[k]), f"frame {k + 1} alone differs"
+
+
+@pytest.mark.parametrize("turntable", [False, True])
+@pytest.mark.parametrize("aspect", [1.0, 16 / 9, 0.5])
+def test_fit_puts_the_limiting_points_on_the_margin(turntable, aspect):
+    """Analytic check of the fit: every point inside |NDC| <= 1 - 2 * margin, touching it."""
+    from animbake.render.camera import FitAccumulator
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(20000, 3)) * [0.3, 1.7, 0.6] + [5, -2, 1]
+    acc = FitAccumulator(aspect, 30.0, 15.0, 0.05, turntable=turntable)
+    for block in np.array_split(pts, 7):
+        acc.add(block)
+    shot = acc.camera((int(100 * aspect), 100), start=0.0, period=2.0)
+    worst = 0.0
+    for t in np.linspace(0, 2, 37 if turntable else 1):
+        h = np.c_[pts, np.ones(len(pts))] @ shot.at(float(t), aspect).view_proj.T
+        assert (h[:, 3] > 0).all(), "a point behind the eye"
+        ndc = h[:, :3] / h[:, 3:4]
+        assert np.abs(ndc[:, :2]).max() <= 0.9 + 1e-9, f"t={t}: a point outside the margin"
+        assert (np.abs(ndc[:, 2]) < 1).all(), "a point outside near/far"
+        worst = max(worst, float(np.abs(ndc[:, :2]).max()))
+    assert worst == pytest.approx(0.9, abs=1e-9 if not turntable else 0.01)
