@@ -10,38 +10,29 @@ import argparse
 import os
 import sys
 
+#: suite name -> module (benchmarks/<module>.py with a main()), in run order
+SUITES = {
+    "cpu": "bench_cpu",
+    "gpu": "bench_gpu",
+    "bake": "bench_bake",
+    "vertex-cache": "bench_vertex_cache",
+    "render": "bench_render",
+}
+
 ap = argparse.ArgumentParser()
 ap.add_argument("--threads", type=int, default=1)
-ap.add_argument("--only", choices=["cpu", "gpu", "bake", "vertex-cache"], action="append")
+ap.add_argument("--only", choices=list(SUITES), action="append")
 args = ap.parse_args()
 for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = str(args.threads)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import importlib  # noqa: E402
 import platform  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 print(f"animbake benchmarks: python {platform.python_version()}, numpy {np.__version__}, "
       f"{os.cpu_count()} cpus, BLAS threads {args.threads}")
-only = args.only or ["cpu", "gpu", "bake", "vertex-cache"]
-if "cpu" in only:
-    import bench_cpu
-    bench_cpu.main()
-if "gpu" in only:
-    try:
-        import bench_gpu
-    except ImportError:
-        bench_gpu = None
-    if bench_gpu:
-        bench_gpu.main()
-if "bake" in only:
-    try:
-        import bench_bake
-    except ImportError:
-        bench_bake = None
-    if bench_bake:
-        bench_bake.main()
-if "vertex-cache" in only:
-    import bench_vertex_cache
-    bench_vertex_cache.main()
+for name in args.only or list(SUITES):
+    importlib.import_module(SUITES[name]).main()
