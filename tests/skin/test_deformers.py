@@ -111,3 +111,21 @@ def test_deformers_share_the_interface_and_skinning_switch():
     from animbake.errors import UsageError
     with pytest.raises(UsageError, match="--skinning"):
         make_deformer("cpu", m, skinning="nope")
+
+
+def test_render_with_twenty_thousand_joints(tmp_path, gl):
+    """issue 12: `render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
+    skinning now draws the same image as CPU skinning + upload."""
+    from animbake.render.renderer import RenderOptions, Renderer
+    path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
+                         keys=3, duration=1.0, seed=5, branching=50)
+    m = load(path)
+    ev = Evaluation.create(m, "0", frame_times(0.5, 0.5, 1))
+    imgs = []
+    for cpu_skin in (False, True):
+        r = Renderer(m, ev, RenderOptions(width=64, height=64, samples=0, cpu_skinning=cpu_skin))
+        imgs.append(r.render(0).astype(int))
+    assert gl.error == "GL_NO_ERROR"
+    assert (imgs[0][..., 0] > 100).sum() > 200, "the (light grey) mesh is drawn"
+    diff = np.abs(imgs[0] - imgs[1])
+    assert (diff > 8).mean() < 0.01, f"{(diff > 8).mean():.3%} of pixels differ"
