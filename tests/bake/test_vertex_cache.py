@@ -159,3 +159,30 @@ def test_empty_primitive_streams_an_empty_array(tmp_path):
     z = np.load(tmp_path / "e.npz")
     assert z["node0_prim1"].shape == (1, 0, 3) and z["node0_prim0"].shape == (1, 3, 3)
     assert np.load(tmp_path / "ed" / "node0_prim1.npy").shape == (1, 0, 3)
+
+
+def test_bake_larger_than_a_memory_cap_streams_through(tmp_path):
+    """issue 9: under a memory cap a bake bigger than the cap used to fail with
+    `error: out of memory`; streamed, 720 MB of output passes under a 400 MB cap."""
+    import resource
+    rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=20000, joints=40, keys=20,
+                        duration=10.0)
+    cap = 400 << 20
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+    out = tmp_path / "v.npz"
+    r = subprocess.run([sys.executable, "-m", "animbake", "bake", rig, "--vertices", str(out),
+                        "--fps", "300", "--device", "cpu", "-q"], preexec_fn=limit,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    size = os.path.getsize(out)
+    assert size > 3001 * 20000 * 12 > cap, f"{size} bytes written under a {cap}-byte cap"
+    import zipfile
+    with zipfile.ZipFile(out) as z, z.open("node40_prim0.npy") as f:
+        np.lib.format.read_magic(f)
+        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        assert (shape, dtype) == ((3001, 20000, 3), np.float32)
+        f.seek(1234 * 20000 * 12, 1)  # a frame in the middle reads back finite
+        frame = np.frombuffer(f.read(20000 * 12), np.float32)
+        assert np.isfinite(frame).all() and np.abs(frame).max() > 0
