@@ -129,3 +129,19 @@ def test_render_with_twenty_thousand_joints(tmp_path, gl):
     assert (imgs[0][..., 0] > 100).sum() > 200, "the (light grey) mesh is drawn"
     diff = np.abs(imgs[0] - imgs[1])
     assert (diff > 8).mean() < 0.01, f"{(diff > 8).mean():.3%} of pixels differ"
+
+
+def test_nothing_in_skin_imports_render_or_moderngl():
+    import ast
+    from pathlib import Path
+    import animbake.skin
+    for f in Path(animbake.skin.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for n in names:
+                assert "render" not in n.split(".") and n != "moderngl", f"{f.name} imports {n}"
