@@ -8,6 +8,7 @@ sees them. Linear growth means the time per node stays flat.
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -48,32 +49,36 @@ def hierarchy(n: int, shape: str) -> str:
     return str(p)
 
 
-def timed(args) -> float:
+def timed(args) -> tuple[float, float]:
+    """(wall, CPU) seconds of one whole ``animbake`` process. CPU time (user +
+    system of the child) is the figure to compare on a shared machine."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "animbake", *map(str, args)],
                        capture_output=True, text=True)
     dt = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode:
         raise SystemExit(f"{' '.join(map(str, args))}: {r.stderr.strip()}")
-    return dt
+    return dt, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main(max_nodes: int = SIZES[-1]):
-    header("cost per node: whole processes (info, bake --poses at 10 fps)")
-    base = timed(["--version"])
-    print(f"  (python + import: {base:.2f} s, subtracted in the per-node column)")
-    print(f"  {'shape':<6} {'nodes':>8} | {'info':>7} {'µs/node':>8} | "
-          f"{'bake --poses':>12} {'µs/node':>8}")
+    header("cost per node: whole processes (info --json, bake --poses at 10 fps)")
+    _, base = timed(["--version"])
+    print(f"  (python + import: {base:.2f} s CPU, subtracted in the per-node columns)")
+    print(f"  {'shape':<6} {'nodes':>8} | {'info wall':>9} {'CPU':>6} {'µs/node':>8} | "
+          f"{'poses wall':>10} {'CPU':>6} {'µs/node':>8}")
     with tempfile.TemporaryDirectory() as d:
         for shape in ("tree", "chain"):
             for n in SIZES:
                 if n > max_nodes:
                     continue
                 p = hierarchy(n, shape)
-                ti = timed(["info", "--json", p])
-                tp = timed(["bake", p, "--fps", "10", "--poses", os.path.join(d, "p.npz")])
-                print(f"  {shape:<6} {n:>8} | {ti:6.2f}s {(ti - base) / n * 1e6:8.1f} | "
-                      f"{tp:11.2f}s {(tp - base) / n * 1e6:8.1f}")
+                wi, ci = timed(["info", "--json", p])
+                wp, cp = timed(["bake", p, "--fps", "10", "--poses", os.path.join(d, "p.npz")])
+                print(f"  {shape:<6} {n:>8} | {wi:8.2f}s {ci:5.2f}s {(ci - base) / n * 1e6:8.1f} | "
+                      f"{wp:9.2f}s {cp:5.2f}s {(cp - base) / n * 1e6:8.1f}")
 
 
 if __name__ == "__main__":

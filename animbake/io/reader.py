@@ -294,7 +294,7 @@ class _Builder:
                 self._check_ref(v, n_acc, f"{wi}.attributes.{printable(shorten(k, 40))}")
         for i, sc in enumerate(S.objects(doc, "scenes", "gltf")):
             S.string(sc, "name", f"scenes[{i}]")
-        for key in ("meshes", "skins", "animations", "nodes", "materials", "cameras"):
+        for key in ("meshes", "skins", "animations", "materials", "cameras"):  # nodes: _nodes
             for i, item in enumerate(S.objects(doc, key, "gltf")):
                 S.string(item, "name", f"{key}[{i}]")
 
