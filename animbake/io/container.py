@@ -9,8 +9,8 @@ from __future__ import annotations
 import base64
 import binascii
 import json
-import os
 import math
+import os
 import re
 import stat
 import struct
@@ -85,10 +85,9 @@ def _open_regular(path: str, name: str) -> int:
         raise AnimbakeError(f"{name}: cannot read ({e.strerror})") from None
     if not stat.S_ISREG(st.st_mode):
         os.close(fd)
-        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
         if stat.S_ISDIR(st.st_mode):
             raise AnimbakeError(f"{name}: is a directory, not a glTF file")
-        raise AnimbakeError(f"{name}: is {kind} (a FIFO, device or socket); "
+        raise AnimbakeError(f"{name}: is not a regular file (a FIFO, device or socket); "
                             "only regular files are read")
     return fd
 

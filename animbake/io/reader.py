@@ -20,9 +20,9 @@ from ..errors import AnimbakeError
 from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
+from ..text import printable, shorten
 from . import container
 from . import schema as S
-from ..text import printable, shorten
 from .accessors import AccessorReader
 
 #: Extensions animbake implements. A file that *requires* any other fails
