@@ -82,7 +82,7 @@ MAX_MORPH_BYTES = 2 << 30
 MAX_ZERO_FILL_BYTES = 256 << 20
 
 #: Most vertices of a primitive whose POSITION has no bufferView (zeros,
-#: maybe sparse): its vertex count costs nothing in the file, so without
-#: this bound every later step (skinning, caches, rendering) would work on
-#: data the file never held.
+#: maybe sparse), and most indices of one whose indices have none: such a
+#: count costs nothing in the file, so without this bound every later step
+#: (skinning, caches, rendering) would work on data the file never held.
 MAX_ZERO_POSITION_VERTICES = 65_536

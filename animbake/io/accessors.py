@@ -42,6 +42,11 @@ NORMALIZE_DIVISOR = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
 SPARSE_INDEX_TYPES = (5121, 5123, 5125)
 
 
+def _decoded(ctype: int) -> int:
+    """Bytes per component once decoded (float32 or uint32; never less than 4)."""
+    return max(4, COMPONENT_DTYPE[ctype].itemsize)
+
+
 def element_layout(ctype: int, atype: str) -> tuple[int, int, int, int]:
     """Byte layout of one element.
 
@@ -117,8 +122,7 @@ class AccessorReader:
         if view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
-            self._zero_size(count, cols * rows * COMPONENT_DTYPE[h["componentType"]].itemsize,
-                            w, account=False)
+            self._zero_size(count, cols * rows * _decoded(h["componentType"]), w, account=False)
         else:
             data, view_stride = self.view(view_index, f"{w}.bufferView")
             stride = view_stride or size
@@ -152,7 +156,10 @@ class AccessorReader:
                     raise AnimbakeError(f"{wp}: {n} {part} reach past bufferViews[{v}]")
 
     def _zero_size(self, count: int, elem: int, w: str, account: bool = True) -> None:
-        """Refuse an accessor without a bufferView that would decode past the limits."""
+        """Refuse an accessor without a bufferView that would decode past the limits.
+
+        ``elem`` is the decoded size of one element: components of fewer than
+        4 bytes count as 4, since they are used as float32 or uint32."""
         nbytes = count * elem
         if nbytes > defaults.MAX_ZERO_ACCESSOR_BYTES:
             raise AnimbakeError(
@@ -186,7 +193,7 @@ class AccessorReader:
         if view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
-            self._zero_size(count, ncomp * dtype.itemsize, w)
+            self._zero_size(count, ncomp * _decoded(ctype), w)
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
             data, view_stride = self.view(view_index, f"{w}.bufferView")

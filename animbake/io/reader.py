@@ -534,6 +534,12 @@ class _Builder:
             h = self.acc.info(ii, f"{w}.indices")
             if h["type"] != "SCALAR" or h["componentType"] not in (5121, 5123, 5125):
                 raise AnimbakeError(f"{w}.indices: accessor {ii} must be SCALAR unsigned ints")
+            if "bufferView" not in self.acc.accessors[ii] and \
+                    h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
+                raise AnimbakeError(
+                    f"{w}.indices: accessor {ii} declares {h['count']} indices with no "
+                    f"bufferView (zeros); over the limit of "
+                    f"{defaults.MAX_ZERO_POSITION_VERTICES} (MAX_ZERO_POSITION_VERTICES)")
             idx = self.acc.raw(ii, f"{w}.indices").reshape(-1).astype(np.uint32)
             if idx.size and int(idx.max()) >= v:
                 raise AnimbakeError(f"{w}.indices: index {int(idx.max())} is out of range "

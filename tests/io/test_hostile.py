@@ -350,11 +350,16 @@ def test_zero_filled_accessors_stop_at_the_limit(count, tmp_path, run_cli):
     assert_clean_error(code, out, err, "MAX_ZERO")
 
 
+@pytest.mark.parametrize("what", ["POSITION", "indices"])
 @pytest.mark.parametrize("count,ok", [(defaults.MAX_ZERO_POSITION_VERTICES, True),
                                       (defaults.MAX_ZERO_POSITION_VERTICES + 1, False)])
-def test_zero_filled_positions_are_bounded(count, ok, tmp_path, run_cli):
+def test_zero_filled_positions_are_bounded(what, count, ok, tmp_path, run_cli):
     b = base()
-    b.doc["accessors"][0] = {"componentType": 5126, "count": count, "type": "VEC3"}
+    if what == "POSITION":
+        b.doc["accessors"][0] = {"componentType": 5126, "count": count, "type": "VEC3"}
+    else:  # zero-filled u8 indices: 4x their stored size once decoded
+        b.doc["meshes"][0]["primitives"][0]["indices"] = len(b.doc["accessors"])
+        b.doc["accessors"].append({"componentType": 5121, "count": count, "type": "SCALAR"})
     path = b.save(tmp_path / "z.gltf")
     for args in (["info", path], ["bake", path, "--fps", "2", "--vertices", tmp_path / "v.npz"]):
         code, out, err = run_cli(*args)
