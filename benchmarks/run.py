@@ -17,6 +17,7 @@ SUITES = {
     "bake": "bench_bake",
     "vertex-cache": "bench_vertex_cache",
     "render": "bench_render",
+    "nodes": "bench_nodes",
 }
 
 ap = argparse.ArgumentParser()
