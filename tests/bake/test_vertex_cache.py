@@ -67,12 +67,14 @@ def test_peak_memory_is_independent_of_the_frame_count(tmp_path):
     rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=20000, joints=40, keys=20,
                         duration=10.0)
     frame_mb = 20000 * 12 / 2 ** 20
-    short = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "a.npz", "--fps", 20,
-                          "--device", "cpu", "-q"])   # 201 frames = 46 MiB of output
-    long = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "b.npz", "--fps", 200,
-                         "--device", "cpu", "-q"])    # 2001 frames = 458 MiB of output
-    assert os.path.getsize(tmp_path / "b.npz") > 2000 * frame_mb * 2 ** 20
-    print(f"peak RSS: {short} KiB at 201 frames, {long} KiB at 2001 frames")
+    # both runs past two 32 MiB chunks (143 frames each), so both double buffers
+    # are in use: what is left to grow with the frame count is the leak we test for
+    short = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "a.npz", "--fps", 30,
+                          "--device", "cpu", "-q"])   # 301 frames = 69 MiB of output
+    long = _peak_rss_kb(["bake", rig, "--vertices", tmp_path / "b.npz", "--fps", 300,
+                         "--device", "cpu", "-q"])    # 3001 frames = 687 MiB of output
+    assert os.path.getsize(tmp_path / "b.npz") > 3000 * frame_mb * 2 ** 20
+    print(f"peak RSS: {short} KiB at 301 frames, {long} KiB at 3001 frames")
     assert long <= 1.2 * short, f"peak RSS {long} KiB at 10x the frames vs {short} KiB"
 
 
