@@ -240,6 +240,26 @@ def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:
     return merge_clips(clips)
 
 
+def animation_note(model: Model, animation) -> str | None:
+    """A ``note:`` when the selected animation moves few of the nodes the file animates.
+
+    CesiumMan's exporter split one motion into 19 one-node animations:
+    animation 0 alone moves 1 node of 19.
+    """
+    if len(model.clips) < 2:
+        return None
+    clip, _ = active_clip(model, animation)
+    if clip is None:
+        return None
+    moved = {c.node for c in clip.channels}
+    every = {c.node for k in model.clips for c in k.channels}
+    if len(every) < 2 or len(moved) * 2 > len(every):
+        return None
+    name = f"animation {clip.index}" + (f" ({clip.name!r})" if clip.name else "")
+    return (f"{name} moves {len(moved)} of the {len(every)} nodes this file's "
+            f"{len(model.clips)} animations move; --animation all plays them together")
+
+
 def primitive_name(inst: Instance, p: int) -> str:
     """The key of primitive ``p`` of an instance in every per-primitive output."""
     return f"node{inst.node}_prim{p}"

@@ -79,8 +79,8 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
            save_camera, load_camera, png_compression, encode_threads, grid, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
-    from ..render.job import (RenderJob, animation_note, default_output, parse_color,
-                              plan_times, run)
+    from ..evaluate import animation_note
+    from ..render.job import RenderJob, default_output, parse_color, plan_times, run
 
     w, h = _size(size)
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),

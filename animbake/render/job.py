@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, active_clip, clip_range, frame_times
+from ..evaluate import Evaluation, clip_range, frame_times
 from ..model import Model
 from .camera import ShotCamera
 from .frames import is_pattern, parse_frames
@@ -105,26 +105,6 @@ def default_output(model_path: str) -> str:
     """``<stem>_frames/<stem>_####.png`` in the current folder (never beside the input)."""
     stem = os.path.splitext(os.path.basename(model_path))[0] or "render"
     return os.path.join(f"{stem}_frames", f"{stem}_####.png")
-
-
-def animation_note(model: Model, animation) -> str | None:
-    """A ``note:`` when the selected animation moves few of the nodes the file animates.
-
-    CesiumMan's exporter split one motion into 19 one-node animations:
-    animation 0 alone moves 1 node of 19.
-    """
-    if len(model.clips) < 2:
-        return None
-    clip, _ = active_clip(model, animation)
-    if clip is None:
-        return None
-    moved = {c.node for c in clip.channels}
-    every = {c.node for k in model.clips for c in k.channels}
-    if len(every) < 2 or len(moved) * 2 > len(every):
-        return None
-    name = f"animation {clip.index}" + (f" ({clip.name!r})" if clip.name else "")
-    return (f"{name} moves {len(moved)} of the {len(every)} nodes this file's "
-            f"{len(model.clips)} animations move; --animation all plays them together")
 
 
 def _finite(name: str, v, lo=None, hi=None, lo_open=False, what="a number") -> None:
