@@ -47,3 +47,12 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+#: animbake batch: models a worker process keeps loaded across tasks.
+BATCH_MODEL_CACHE = 16
+
+#: animbake batch: a render split by default gets chunks of at least this many frames ...
+BATCH_MIN_CHUNK = 8
+
+#: ... and the batch aims at this many tasks per worker (load balance vs overhead).
+BATCH_TASKS_PER_WORKER = 3

@@ -67,3 +67,32 @@ def atomic_path(path: str, inputs: tuple[str, ...] = ()):
 def _unlink(p: str) -> None:
     with contextlib.suppress(FileNotFoundError):
         os.unlink(p)
+
+
+#: The zip timestamp of every .npz entry (the earliest a zip can store), so the
+#: same arrays give the same bytes whenever and wherever they are written.
+NPZ_DATE_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def save_npz(file, arrays: dict) -> None:
+    """``np.savez`` (uncompressed, readable by ``np.load``) with fixed zip timestamps.
+
+    ``np.savez`` stamps each entry with the current time, so two runs give
+    different bytes; here every entry gets :data:`NPZ_DATE_TIME` and mode 0644.
+
+    Parameters
+    ----------
+    file : a path or a binary file object opened for writing
+    arrays : dict of name -> numpy array (any shape and dtype but object)
+    """
+    import zipfile
+
+    import numpy as np
+
+    with zipfile.ZipFile(file, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
+        for name, a in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=NPZ_DATE_TIME)
+            info.compress_type = zipfile.ZIP_STORED
+            info.external_attr = 0o644 << 16
+            with z.open(info, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)

@@ -25,7 +25,7 @@ import numpy as np
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name, selection_times
-from ..fsutil import atomic_path
+from ..fsutil import atomic_path, save_npz
 from ..model import Model
 
 
@@ -72,5 +72,4 @@ def check_npz_path(option: str, path: str) -> None:
 def write_npz(path: str, arrays: dict[str, np.ndarray], inputs: tuple[str, ...] = ()) -> None:
     """Write arrays to ``path`` (.npz, uncompressed) atomically."""
     with atomic_path(path, inputs) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
+        save_npz(tmp, arrays)  # fixed zip timestamps: the same arrays, the same bytes

@@ -96,6 +96,8 @@ cli.add_command(_info.info)
 cli.add_command(_bake.bake)
 cli.add_command(_render.render)
 cli.add_command(_curves.curves)
+from . import batch as _batch  # noqa: E402
+cli.add_command(_batch.batch)
 
 
 def main(argv=None):

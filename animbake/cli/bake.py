@@ -14,7 +14,7 @@ from ..bake.vertex_cache import (VertexCacheOptions, bake_vertex_cache, check_np
                                  write_npz)
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, selection_times
-from ..io import load
+from ..batch.cache import load  # the batch worker's model cache (off outside batch)
 from ..io.writer import check_model_path
 from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
                       diagnostics, path_option, quiet_opt, set_quiet, start_opt, warn)

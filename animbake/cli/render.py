@@ -8,7 +8,7 @@ import sys
 import click
 
 from ..errors import AnimbakeError, UsageError
-from ..io import load
+from ..batch.cache import load  # the batch worker's model cache (off outside batch)
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, end_opt, fps_opt, model_arg, path_option, quiet_opt,
                       diagnostics, set_quiet, start_opt, verbose_opt, warn)

@@ -1,0 +1,96 @@
+"""Assembly tasks: join the PNG frames of a chunked render into its outputs.
+
+The chunks of an animated (GIF/WebP/APNG) or video (MP4) render write
+lossless PNG frames into a private folder beside the output
+(``.NAME.HASH.frames/``); this task feeds them, in frame order, to the render
+package's own writers, so the file equals the one a whole render writes. The
+output appears atomically (the writers rename a complete temporary file),
+then the folder is removed. A contact sheet is tiled from the same frames.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+
+from ..errors import AnimbakeError
+
+
+def _read(path: str) -> np.ndarray:
+    """A chunk's frame, (H, W, 4) uint8 RGBA."""
+    from PIL import Image
+    try:
+        with Image.open(path) as im:
+            return np.asarray(im.convert("RGBA"))
+    except (OSError, SyntaxError) as e:
+        raise AnimbakeError(f"{path}: cannot read a chunk's frame ({e})") from None
+
+
+def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
+    """Write the outputs ``spec`` names; returns them.
+
+    Parameters
+    ----------
+    spec : dict
+        ``kind`` (``sequence``, ``animated`` or ``video``), ``output`` (the
+        animated/video file, or None), ``sheet`` (contact sheet .png or None),
+        ``fps``, ``size`` (W, H) and ``frames``: [(number, time s, png path)].
+    inputs : the job's input files (never overwritten)
+    scratch : the chunk folder to remove once the outputs are written
+    """
+    from ..render.output import AnimatedWriter, VideoWriter, contact_sheet
+    frames = spec["frames"]
+    files: list[str] = []
+    out, kind = spec.get("output"), spec["kind"]
+    inputs = tuple(inputs)
+    if out:
+        if kind == "animated":
+            w = AnimatedWriter(out, spec["fps"], inputs)
+        elif kind == "video":
+            w = VideoWriter(out, spec["fps"], tuple(spec["size"]), inputs)
+        else:
+            raise AnimbakeError(f"{out}: cannot assemble a '{kind}' output")
+        try:
+            for n, _, p in frames:
+                w.add(n, _read(p))
+            files.extend(w.close())
+        except BaseException as e:
+            if isinstance(w, VideoWriter):
+                w.abort(e)
+            raise
+    if spec.get("sheet"):
+        contact_sheet(spec["sheet"], [(n, t, _read(p)) for n, t, p in frames], inputs)
+        files.append(spec["sheet"])
+    if scratch:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return files
+
+
+def remove_stale_parts(paths) -> int:
+    """Remove temporary files a killed writer left beside any of ``paths``
+    (``.STEM.XXXXXXXX.partEXT``, :func:`animbake.fsutil.atomic_path`'s names);
+    returns how many."""
+    wanted: dict[str, set] = {}
+    for p in paths:
+        d, base = os.path.split(os.path.abspath(p))
+        wanted.setdefault(d, set()).add(base)
+    n = 0
+    for d, bases in wanted.items():
+        try:
+            names = os.listdir(d)
+        except OSError:
+            continue
+        for name in names:
+            if not name.startswith(".") or ".part" not in name:
+                continue
+            head, _, ext = name[1:].rpartition(".part")
+            stem = head.rpartition(".")[0]
+            if stem + ext in bases:
+                try:
+                    os.unlink(os.path.join(d, name))
+                    n += 1
+                except OSError:
+                    pass
+    return n

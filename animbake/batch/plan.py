@@ -1,0 +1,308 @@
+"""Turn batch jobs into tasks: render frame chunks, assembly tasks, resume checks.
+
+Input -> output example (2 workers, default chunking)::
+
+    render fox.glb -o out/fox.gif --fps 24          (49 frames)
+    -> t0000  render fox.glb -o out/.fox.gif.1a2b3c4d.frames/f_########.png --fps 24
+              --frames 1-9                           (chunk 1/6)
+       ...
+       t0005  render ... --frames 46-49             (chunk 6/6)
+       t0006  assemble out/fox.gif from the 49 PNG frames (after t0000..t0005)
+
+A chunk renders the same frames, with the same camera, as the whole render
+(the render camera never depends on the chunk), so the frames of a PNG
+sequence go straight to their final names and animated/video outputs are
+assembled once from lossless PNG frames: the bytes equal those of one
+``animbake render`` of the whole job.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from dataclasses import dataclass, field
+
+from .. import defaults
+from ..errors import AnimbakeError, UsageError
+from .jobs import Job
+
+#: Options of each known command that name files it writes / reads.
+OUTPUTS = {"render": ("output", "contact_sheet"), "bake": ("output", "vertices", "poses", "vat"),
+           "curves": ("output",), "info": ()}
+INPUTS = ("model", "baked", "load_camera", "source", "target")
+
+
+@dataclass
+class Task:
+    """One unit of work for a worker (plain data: it travels to other processes).
+
+    Attributes
+    ----------
+    id : str
+        ``t0000``...; unique in the batch.
+    job : int
+        Index of the job it belongs to.
+    where : str
+        The job's origin (``jobs.txt:3``) and the part (``chunk 2/4``), for messages.
+    kind : str
+        ``command`` (run ``argv`` as ``animbake argv``) or ``assemble``.
+    argv : list[str]
+        The command line, without ``animbake``.
+    inputs, outputs : list[str]
+        Files read / written; a task whose outputs all exist and are newer than
+        every input is skipped (resume).
+    frames : int
+        Frames it renders (1 for tasks that render none), for progress.
+    deps : list[str]
+        Tasks that must finish first.
+    spec : dict
+        What an ``assemble`` task writes (see :mod:`animbake.batch.assemble`).
+    cwd : str
+        The folder relative paths are resolved against (the client's).
+    """
+
+    id: str
+    job: int
+    where: str
+    kind: str
+    argv: list = field(default_factory=list)
+    inputs: list = field(default_factory=list)
+    outputs: list = field(default_factory=list)
+    frames: int = 1
+    deps: list = field(default_factory=list)
+    spec: dict = field(default_factory=dict)
+    cwd: str = ""
+    skipped: bool = False
+    #: outputs that may or may not be written (VAT normals), reported when they exist
+    optional: list = field(default_factory=list)
+    #: a folder of chunk frames the assembly task removes when done
+    scratch: str | None = None
+
+
+def frame_spec(nums: list[int]) -> str:
+    """``[1,2,3,5,7,8]`` -> ``1-3,5,7-8``: an exact ``--frames`` list."""
+    parts, i = [], 0
+    while i < len(nums):
+        j = i
+        while j + 1 < len(nums) and nums[j + 1] == nums[j] + 1:
+            j += 1
+        parts.append(str(nums[i]) if i == j else f"{nums[i]}-{nums[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+def replace_option(argv: list[str], names: tuple[str, ...], value: str | None) -> list[str]:
+    """``argv`` without any occurrence of the options ``names`` (``-o X``, ``-oX``,
+    ``--output X``, ``--output=X``), then ``names[0] value`` appended unless
+    ``value`` is None."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--":
+            out.extend(argv[i:])
+            break
+        if a in names:
+            i += 2
+            continue
+        if any(a.startswith(n + "=") for n in names if n.startswith("--")) or any(
+                a.startswith(n) and len(a) > len(n) for n in names if len(n) == 2):
+            i += 1
+            continue
+        out.append(a)
+        i += 1
+    if value is not None:
+        out += [names[0], value]
+    return out
+
+
+def _files(params: dict, names) -> list[str]:
+    return [params[k] for k in names if isinstance(params.get(k), str) and params[k]]
+
+
+def command_outputs(command: str, params: dict) -> tuple[list[str], list[str]]:
+    """(required, optional) output files of one command from its parsed options."""
+    names = OUTPUTS.get(command, ("output",))
+    req, opt = [], []
+    for k in names:
+        p = params.get(k)
+        if not isinstance(p, str) or not p:
+            continue
+        if command == "bake" and k == "vat":
+            stem = os.path.splitext(p)[0]
+            req += [p, stem + ".json"]
+            opt.append(stem + "_normals.png")
+        elif command == "bake" and k == "output" and p.lower().endswith(".gltf"):
+            req += [p, os.path.splitext(p)[0] + ".bin"]
+        else:
+            req.append(p)
+    return req, opt
+
+
+def default_chunk(total_frames: int, workers: int) -> int:
+    """Frames per chunk: about :data:`defaults.BATCH_TASKS_PER_WORKER` tasks per
+    worker, never under :data:`defaults.BATCH_MIN_CHUNK` frames."""
+    per = math.ceil(total_frames / max(1, workers * defaults.BATCH_TASKS_PER_WORKER))
+    return max(defaults.BATCH_MIN_CHUNK, per)
+
+
+@dataclass
+class _Render:
+    nums: list
+    times: list
+    kind: str
+    size: tuple
+
+
+def _render_plan(params: dict, load_model) -> _Render | None:
+    """Frames of a render job, or None when it runs as one task (a still, no -o,
+    or a job the command itself will reject: its error is then the task's)."""
+    from ..render.job import RenderJob, plan_times
+    from ..render.output import output_kind
+    out = params.get("output")
+    if not out or params.get("time_") is not None:
+        return None
+    try:
+        m = load_model(params["model"])
+        times, nums = plan_times(m, RenderJob(
+            output=out, contact_sheet=params.get("contact_sheet"), fps=params["fps"],
+            animation=params["animation"], start=params.get("start"), end=params.get("end"),
+            frames=params.get("frames")))
+        kind = output_kind(out, len(nums))
+        w, h = (int(x) for x in str(params.get("size", "0x0")).lower().split("x"))
+    except (AnimbakeError, UsageError, ValueError, KeyError):
+        return None
+    if kind == "still":
+        return None
+    return _Render(list(nums), [float(t) for t in times], kind, (w, h))
+
+
+def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
+         cwd: str | None = None) -> list[Task]:
+    """Tasks of the batch, in job order (chunks then their assembly).
+
+    Parameters
+    ----------
+    jobs : list[Job]
+    parse : callable
+        ``parse(job) -> dict``: the job's options as the command parses them
+        (raises :class:`UsageError` naming the job for a bad command line).
+    load_model : callable
+        ``load_model(path) -> Model`` (the render frame count needs the model).
+    workers : int
+        Workers the batch runs on (default chunking aims at all of them busy).
+    chunk : int or None
+        Frames per render chunk; None picks :func:`default_chunk`.
+    """
+    cwd = cwd or os.getcwd()
+    parsed = [(job, parse(job)) for job in jobs]
+    renders = {}
+    for i, (job, params) in enumerate(parsed):
+        if job.command == "render":
+            r = _render_plan(params, load_model)
+            if r is not None:
+                renders[i] = r
+    if chunk is None:
+        chunk = default_chunk(sum(len(r.nums) for r in renders.values()), workers)
+    tasks: list[Task] = []
+
+    def add(**kw) -> Task:
+        t = Task(id=f"t{len(tasks):04d}", cwd=cwd, **kw)
+        tasks.append(t)
+        return t
+
+    for i, (job, params) in enumerate(parsed):
+        inputs = _inputs(params, load_model)
+        r = renders.get(i)
+        if r is None or len(r.nums) <= chunk:
+            req, opt = command_outputs(job.command, params)
+            frames = len(r.nums) if r is not None else 1
+            add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
+                outputs=req, optional=opt, frames=frames)
+            continue
+        chunks = [r.nums[k:k + chunk] for k in range(0, len(r.nums), chunk)]
+        out, sheet = params["output"], params.get("contact_sheet")
+        base = replace_option(list(job.argv()), ("--contact-sheet",), None)
+        base = replace_option(base, ("--frames",), None)
+        if r.kind == "sequence":
+            from ..render.frames import frame_name
+            pattern, scratch = out, None
+        else:
+            digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
+            d, name = os.path.split(out)
+            scratch = os.path.join(d, f".{name}.{digest}.frames")
+            pattern = os.path.join(scratch, "f_########.png")
+            base = replace_option(base, ("-o", "--output"), pattern)
+            from ..render.frames import frame_name
+        ids = []
+        for c, nums in enumerate(chunks, 1):
+            argv = base + ["--frames", frame_spec(nums)]
+            t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
+                    argv=argv, inputs=inputs, outputs=[frame_name(pattern, n) for n in nums],
+                    frames=len(nums))
+            ids.append(t.id)
+        if r.kind == "sequence" and not sheet:
+            continue
+        spec = {"kind": r.kind, "output": out if r.kind != "sequence" else None,
+                "sheet": sheet, "fps": params["fps"], "size": r.size,
+                "frames": [(n, t, frame_name(pattern, n)) for n, t in zip(r.nums, r.times)]}
+        final = [p for p in (spec["output"], sheet) if p]
+        add(job=i, where=f"{job.where} assemble", kind="assemble", inputs=inputs,
+            outputs=final, frames=0, deps=ids, spec=spec, scratch=scratch)
+    _check_collisions(tasks, jobs)
+    return tasks
+
+
+def _inputs(params: dict, load_model) -> list[str]:
+    files = _files(params, INPUTS)
+    if params.get("model"):
+        try:
+            from ..io.writer import source_files
+            files += [f for f in source_files(load_model(params["model"])) if f not in files]
+        except (AnimbakeError, UsageError, OSError):
+            pass  # the command reports the broken model when it runs
+    return files
+
+
+def _check_collisions(tasks: list[Task], jobs: list[Job]) -> None:
+    seen: dict[str, Task] = {}
+    for t in tasks:
+        for p in t.outputs + t.optional:
+            key = os.path.normcase(os.path.abspath(os.path.join(t.cwd, p)))
+            o = seen.get(key)
+            if o is not None and o.job != t.job:
+                raise UsageError(f"{jobs[o.job].where} and {jobs[t.job].where} both write {p}")
+            seen[key] = t
+
+
+def _mtime(p: str) -> int | None:
+    try:
+        return os.stat(p).st_mtime_ns
+    except OSError:
+        return None
+
+
+def up_to_date(task: Task) -> bool:
+    """All outputs exist and each is newer than every input (a task without
+    outputs never is)."""
+    if not task.outputs:
+        return False
+    outs = [_mtime(os.path.join(task.cwd, p)) for p in task.outputs]
+    if any(m is None for m in outs):
+        return False
+    ins = [m for m in (_mtime(os.path.join(task.cwd, p)) for p in task.inputs) if m is not None]
+    return not ins or min(outs) > max(ins)
+
+
+def mark_skipped(tasks: list[Task]) -> None:
+    """Resume: mark finished tasks. An assembled output that is up to date skips
+    its chunks too; otherwise each chunk is judged by its own frames."""
+    by_id = {t.id: t for t in tasks}
+    for t in tasks:
+        if t.kind == "assemble" and up_to_date(t):
+            t.skipped = True
+            for d in t.deps:
+                by_id[d].skipped = True
+    for t in tasks:
+        if not t.skipped and t.kind == "command" and up_to_date(t):
+            t.skipped = True

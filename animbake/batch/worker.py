@@ -1,0 +1,94 @@
+"""Run one task in a worker process (a local worker or a Dask worker).
+
+Every task of a process runs on one thread, the process's GL thread, so the
+headless OpenGL context (made current on the thread that created it) and the
+loaded models (:mod:`animbake.batch.cache`) serve every later task. Tasks of
+one process therefore run one after another, whatever threads the worker has.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+from ..errors import AnimbakeError, UsageError
+from . import cache
+from .plan import Task
+
+_GL_THREAD: ThreadPoolExecutor | None = None
+_LOCK = threading.Lock()
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run(task: Task, invoke) -> dict:
+    """Run ``task`` on this process's GL thread; returns its result (see :func:`execute`)."""
+    global _GL_THREAD
+    with _LOCK:
+        if _GL_THREAD is None:
+            _GL_THREAD = ThreadPoolExecutor(1, thread_name_prefix="animbake-gl")
+    return _GL_THREAD.submit(execute, task, invoke).result()
+
+
+def execute(task: Task, invoke) -> dict:
+    """Run one task here and now.
+
+    Parameters
+    ----------
+    task : Task
+    invoke : callable
+        ``invoke(argv) -> (exit_code, stdout, stderr)``: runs one animbake
+        command line in this process.
+
+    Returns
+    -------
+    dict
+        ``id``, ``status`` (``ok`` or ``failed``), ``exit_code``, ``error``
+        (the ``error:`` line, without the prefix), ``warnings`` (lines),
+        ``stdout``, ``seconds``, ``worker`` (``host:pid``) and ``outputs``
+        (the files that exist afterwards).
+    """
+    cache.enable()
+    t0 = time.perf_counter()
+    old = os.getcwd()
+    code, out, err = 0, "", ""
+    try:
+        os.chdir(task.cwd)
+    except OSError as e:
+        return _result(task, 1, "", f"error: {task.cwd}: cannot enter the batch's folder "
+                       f"({e.strerror}); shared storage must have the same path on every "
+                       "worker", t0)
+    try:
+        if task.kind == "command":
+            code, out, err = invoke(list(task.argv))
+        else:
+            from .assemble import assemble
+            try:
+                assemble(task.spec, task.inputs, task.scratch)
+            except UsageError as e:
+                code, err = 2, f"error: {e}"
+            except AnimbakeError as e:
+                code, err = 1, f"error: {e}"
+            except MemoryError:
+                code, err = 1, "error: out of memory"
+    finally:
+        os.chdir(old)
+    return _result(task, code, out, err, t0)
+
+
+def _result(task: Task, code: int, out: str, err: str, t0: float) -> dict:
+    lines = err.splitlines()
+    errors = [ln[len("error: "):] for ln in lines if ln.startswith("error: ")]
+    warns = [ln for ln in lines if ln.startswith(("warning: ", "note: "))]
+    outputs = [p for p in task.outputs + task.optional
+               if os.path.exists(os.path.join(task.cwd, p))]
+    return {"id": task.id, "status": "ok" if code == 0 else "failed", "exit_code": int(code),
+            "error": errors[-1] if errors else (None if code == 0 else
+                                                f"exit code {code}"),
+            "warnings": warns, "stdout": out, "seconds": time.perf_counter() - t0,
+            "worker": worker_name(), "outputs": outputs}

@@ -1,0 +1,165 @@
+"""``animbake batch JOBS`` / ``animbake batch --each GLOB -- COMMAND ...``."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import sys
+import time
+
+import click
+
+from ..errors import AnimbakeError, UsageError
+from .options import diagnostics, json_opt, quiet_opt, set_quiet, warn
+
+
+def invoke(argv: list[str]) -> tuple[int, str, str]:
+    """Run ``animbake ARGV`` in this process; returns (exit code, stdout, stderr)."""
+    from . import cli
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.main(args=list(argv))
+            code = 0
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    return code, out.getvalue(), err.getvalue()
+
+
+def run_task(task) -> dict:
+    """The function every worker runs (picklable by reference for both executors)."""
+    from ..batch.worker import run
+    return run(task, invoke)
+
+
+def parse_job(job) -> dict:
+    """A job's options as its command parses them; a bad line is a usage error naming it."""
+    from . import cli
+    cmd = cli.commands.get(job.command)
+    if cmd is None:
+        raise UsageError(f"{job.where}: unknown command {job.command!r} "
+                         f"(one of {', '.join(sorted(c for c in cli.commands if c != 'batch'))})")
+    try:
+        ctx = cmd.make_context(job.command, list(job.args))
+    except click.exceptions.Exit:
+        raise UsageError(f"{job.where}: --help/--version are not jobs") from None
+    except click.UsageError as e:
+        raise UsageError(f"{job.where}: {e.format_message()}") from None
+    return dict(ctx.params)
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _animations(path: str) -> list[str]:
+    from ..batch.cache import load
+    return [c.name for c in load(path).clips]
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("args", nargs=-1, type=click.UNPROCESSED, metavar="JOBS | -- COMMAND ARGS...")
+@click.option("--each", "each", metavar="GLOB",
+              help="One job per matching file (** recurses): the command after -- with "
+                   "{model}, {stem}, {dir} (and {anim}, {anim_index}) filled in.")
+@click.option("--each-animation", is_flag=True,
+              help="With --each: one job per animation of each file ({anim} in the names).")
+@click.option("--chunk", type=int, default=None, metavar="N",
+              help="Frames per render chunk [default: enough chunks to keep every worker "
+                   "busy].")
+@click.option("--workers", type=int, default=None, metavar="N",
+              help="Local worker processes [default: the CPU count].")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT|local",
+              help="Run on a Dask distributed cluster (animbake[dask]); 'local' starts a "
+                   "LocalCluster of --workers processes.")
+@click.option("--force", is_flag=True, help="Run tasks whose outputs are already up to date.")
+@json_opt
+@quiet_opt
+def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json, quiet):
+    """Run many animbake commands in parallel: a JOBS file (one command line per
+    line, or a JSON/YAML list of {command, args}), or a template over files."""
+    from ..batch import cache
+    from ..batch.jobs import expand_template, read_jobs
+    from ..batch.plan import mark_skipped, plan
+    from ..batch.run import make_executor, run_tasks
+
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers {workers}: must be >= 1")
+    if chunk is not None and chunk < 1:
+        raise UsageError(f"--chunk {chunk}: must be >= 1")
+    if workers is not None and scheduler not in (None, "local"):
+        raise UsageError("--workers applies to local workers and --scheduler local; a "
+                         "cluster has its own")
+    if each_animation and not each:
+        raise UsageError("--each-animation needs --each")
+    set_quiet(quiet or as_json)
+    t0 = time.perf_counter()
+    cache.enable()
+    if each:
+        jobs = expand_template(each, tuple(args), each_animation, _animations)
+    else:
+        if len(args) != 1:
+            raise UsageError("give one JOBS file, or --each GLOB -- COMMAND ARGS...")
+        jobs = read_jobs(args[0])
+    for job in jobs:  # every line is checked before anything runs
+        parse_job(job)
+    nworkers = workers or _cpus()
+    executor = make_executor(scheduler, nworkers, run_task)
+    try:
+        tasks = plan(jobs, parse_job, cache.load, executor.workers, chunk)
+        if not force:
+            mark_skipped(tasks)
+        talk = not quiet and not as_json
+        total = sum(max(1, t.frames) for t in tasks)
+        count = {"tasks": 0, "frames": 0}
+        frames_all = sum(t.frames for t in tasks)
+
+        def status(_=None):
+            return f"{count['tasks']}/{len(tasks)} tasks, {count['frames']}/{frames_all} frames"
+
+        if talk and sys.stderr.isatty():
+            with click.progressbar(length=total, label="batch", file=sys.stderr,
+                                   item_show_func=status, show_pos=False) as bar:
+                def done(t, r):
+                    count["tasks"] += 1
+                    count["frames"] += t.frames
+                    bar.update(max(1, t.frames), t)
+                results = run_tasks(tasks, executor, done)
+        else:
+            results = run_tasks(tasks, executor)
+        where = getattr(executor, "name", "local")
+        nw = executor.workers
+    finally:
+        executor.close()
+    failed = [t for t in tasks if results[t.id]["status"] == "failed"]
+    skipped = sum(1 for t in tasks if results[t.id]["status"] == "skipped")
+    for t in tasks:
+        for w in results[t.id]["warnings"]:
+            kind, _, msg = w.partition(": ")
+            warn(f"{t.where}: {msg}", kind=f"batch-{kind}-{msg[:40]}")
+    seconds = time.perf_counter() - t0
+    if as_json:
+        rep = {"tasks": [dict(results[t.id], where=t.where, job=t.job, kind=t.kind,
+                              argv=t.argv, frames=t.frames)
+                         for t in tasks],
+               "jobs": len(jobs), "ok": len(tasks) - len(failed) - skipped,
+               "skipped": skipped, "failed": len(failed), "workers": nw, "executor": where,
+               "seconds": seconds, "warnings": diagnostics().as_list()}
+        click.echo(json.dumps(rep, indent=2))
+    elif not quiet:
+        click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): "
+                   f"{len(tasks) - len(failed) - skipped} done, {skipped} skipped, "
+                   f"{len(failed)} failed in {seconds:.1f} s on {nw} {where} worker(s)",
+                   err=True)
+    if failed:
+        if not as_json:
+            from ..text import printable
+            for t in failed:
+                click.echo(f"error: {printable(t.where)}: {printable(results[t.id]['error'])}",
+                           err=True)
+        raise AnimbakeError(f"{len(failed)} of {len(tasks)} task(s) failed")
