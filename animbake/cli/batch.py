@@ -37,10 +37,11 @@ def run_task(task) -> dict:
 def parse_job(job) -> dict:
     """A job's options as its command parses them; a bad line is a usage error naming it."""
     from . import cli
-    cmd = cli.commands.get(job.command)
+    cmd = cli.get_command(None, job.command)
     if cmd is None:
+        names = [c for c in cli.list_commands(None) if c != "batch"]
         raise UsageError(f"{job.where}: unknown command {job.command!r} "
-                         f"(one of {', '.join(sorted(c for c in cli.commands if c != 'batch'))})")
+                         f"(one of {', '.join(names)})")
     try:
         ctx = cmd.make_context(job.command, list(job.args))
     except click.exceptions.Exit:
