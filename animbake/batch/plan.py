@@ -217,6 +217,9 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
         if r is None or len(r.nums) <= chunk:
             req, opt = command_outputs(job.command, params)
             frames = len(r.nums) if r is not None else 1
+            if r is not None and r.kind == "sequence":  # the frames, not the pattern
+                from ..render.frames import frame_name
+                req = [frame_name(params["output"], n) for n in r.nums] + req[1:]
             add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
                 outputs=req, optional=opt, frames=frames)
             continue

@@ -1,0 +1,248 @@
+"""animbake batch on real worker processes: the same bytes alone, on 1 and 2 local
+workers and on a Dask LocalCluster; a killed worker; failures; resume."""
+
+import hashlib
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from helpers import SAMPLES
+
+ANIMBAKE = [sys.executable, "-m", "animbake"]
+R = "--size 64x64 --samples 0"
+
+#: the batch of the hash comparison: renders that are split into chunks (a PNG
+#: sequence, a GIF with a contact sheet), glTF bakes (.glb, .gltf + .bin),
+#: vertex caches and poses (.npz) and a VAT
+JOBS = f"""
+render {SAMPLES}/Fox.glb -a Walk --fps 24 -o out/walk/walk_####.png {R}
+render {SAMPLES}/CesiumMan.glb --fps 12 -o out/man.gif --contact-sheet out/man_sheet.png {R}
+bake {SAMPLES}/CesiumMan.glb --fps 15 --vertices out/man.npz -o out/man.glb
+bake {SAMPLES}/Fox.glb -a Run --vertices out/fox_run.npz --poses out/fox_poses.npz --device cpu
+bake {SAMPLES}/SimpleSkin.gltf -o out/simple/simple.gltf
+bake {SAMPLES}/Fox.glb -a Walk --fps 10 --vat out/fox_vat.png
+"""
+RENDERED = ("walk/", "man.gif", "man_sheet.png")
+
+
+def hashes(root: Path) -> dict:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def batch(cwd, *args, timeout=240):
+    r = subprocess.run(ANIMBAKE + ["batch", *map(str, args)], cwd=cwd, capture_output=True,
+                       text=True, timeout=timeout)
+    return r.returncode, r.stdout, r.stderr
+
+
+@pytest.fixture(scope="module")
+def three_ways(tmp_path_factory):
+    """Outputs of the JOBS batch: each job alone, --workers 1, --workers 2, Dask."""
+    root = tmp_path_factory.mktemp("ways")
+    (root / "jobs.txt").write_text(JOBS)
+    alone = root / "alone"
+    alone.mkdir()
+    for line in JOBS.strip().splitlines():
+        r = subprocess.run(ANIMBAKE + shlex.split(line) + ["-q"], cwd=alone, capture_output=True,
+                           text=True, timeout=240)
+        assert r.returncode == 0, f"{line}: {r.stderr}"
+    runs = {"alone": (hashes(alone / "out"), None)}
+    for name, args in (("workers1", ["--workers", "1", "--chunk", "5"]),
+                       ("workers2", ["--workers", "2"]),
+                       ("dask", ["--scheduler", "local", "--workers", "2", "--chunk", "7"])):
+        d = root / name
+        d.mkdir()
+        code, out, err = batch(d, "../jobs.txt", "--json", *args)
+        assert code == 0, f"{name}: {err}"
+        rep = json.loads(out)
+        runs[name] = (hashes(d / "out"), rep)
+    return runs
+
+
+def test_batch_splits_renders_and_reports(three_ways):
+    for name in ("workers1", "workers2", "dask"):
+        rep = three_ways[name][1]
+        assert rep["failed"] == 0 and rep["skipped"] == 0 and rep["jobs"] == 6, name
+        chunks = [t for t in rep["tasks"] if " chunk " in t["where"]]
+        assemble = [t for t in rep["tasks"] if t["kind"] == "assemble"]
+        # walk: 18 frames at 24 fps; man: 25 frames at 12 fps
+        expect = {"workers1": 4 + 5, "workers2": 3 + 4, "dask": 3 + 4}[name]
+        assert len(chunks) == expect, (name, [t["where"] for t in chunks])
+        assert [t["outputs"] for t in assemble] == [["out/man.gif", "out/man_sheet.png"]], name
+        for t in rep["tasks"]:
+            assert t["status"] == "ok" and t["worker"] and t["seconds"] > 0, t
+            assert t["outputs"], t
+        assert rep["warnings"] == []
+        workers = {t["worker"] for t in rep["tasks"]}
+        assert len(workers) == (1 if name == "workers1" else 2), (name, workers)
+    assert three_ways["dask"][1]["executor"] == "dask"
+
+
+def test_same_bytes_bakes_and_caches(three_ways):
+    ref = {k: v for k, v in three_ways["alone"][0].items() if not k.startswith(RENDERED)}
+    assert set(ref) == {"man.npz", "man.glb", "fox_run.npz", "fox_poses.npz", "simple/simple.gltf",
+                        "simple/simple.bin", "fox_vat.png", "fox_vat.json"}
+    for name in ("workers1", "workers2", "dask"):
+        got = {k: v for k, v in three_ways[name][0].items() if not k.startswith(RENDERED)}
+        assert got == ref, f"{name} differs from each job run alone"
+
+
+@pytest.mark.xfail(strict=True, reason="needs the render engineer's chunk-invariant automatic "
+                   "camera on main (frame N identical in any --frames chunk)")
+def test_same_bytes_chunked_renders(three_ways):
+    ref = {k: v for k, v in three_ways["alone"][0].items() if k.startswith(RENDERED)}
+    assert len(ref) == 18 + 2
+    for name in ("workers1", "workers2", "dask"):
+        got = {k: v for k, v in three_ways[name][0].items() if k.startswith(RENDERED)}
+        assert got == ref, f"{name}: chunked renders differ from whole renders"
+
+
+def test_no_scratch_left(three_ways, tmp_path_factory):
+    for name in ("workers1", "workers2", "dask"):
+        names = three_ways[name][0]
+        assert not [k for k in names if ".frames/" in k or ".part" in k], names
+
+
+def _valid(p: Path) -> None:
+    if p.suffix == ".png":
+        with Image.open(p) as im:
+            im.load()
+            assert im.size == (64, 64), p
+    elif p.suffix == ".npz":
+        with np.load(p) as z:
+            assert z["times"].size > 1
+
+
+def test_worker_killed_mid_batch(tmp_path):
+    from distributed import Client, LocalCluster
+
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text(f"render {SAMPLES}/Fox.glb -a Survey --fps 24 -o out/s/s_####.png {R}\n"
+                    f"bake {SAMPLES}/CesiumMan.glb --vertices out/man.npz\n"
+                    f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r/r_####.png {R}\n")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        proc = subprocess.Popen(ANIMBAKE + ["batch", "jobs.txt", "--scheduler",
+                                            cluster.scheduler_address, "--chunk", "3", "--json"],
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        killed = None
+        deadline = time.time() + 120
+        while killed is None and time.time() < deadline and proc.poll() is None:
+            done = list((tmp_path / "out").rglob("*.png")) if (tmp_path / "out").exists() else []
+            busy = {w: [k for k in keys if str(k).startswith("animbake-")]
+                    for w, keys in client.processing().items()}
+            if len(done) >= 3:
+                for w, keys in busy.items():
+                    if keys:
+                        pid = client.run(os.getpid, workers=[w])[w]
+                        os.kill(pid, signal.SIGKILL)
+                        killed = (pid, str(keys[0]).split("-")[1])
+                        break
+            time.sleep(0.02)
+        assert killed is not None, "the batch ended before a worker could be killed"
+        out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err
+    rep = json.loads(out)
+    assert rep["failed"] == 0 and rep["ok"] == len(rep["tasks"]), err
+    pid, task_id = killed
+    victim = next(t for t in rep["tasks"] if t["id"] == task_id)
+    assert victim["status"] == "ok" and not victim["worker"].endswith(f":{pid}"), \
+        "the task of the killed worker was run again by another worker"
+    files = sorted(p for p in (tmp_path / "out").rglob("*") if p.is_file())
+    assert len(files) == 83 + 29 + 1, [p.name for p in files][:5]
+    for p in files:
+        _valid(p)
+    assert not [p for p in (tmp_path / "out").rglob(".*")], "no temporary file left"
+
+
+def test_failing_task_others_finish(tmp_path):
+    (tmp_path / "bad.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage")
+    (tmp_path / "jobs.txt").write_text(
+        f"bake {SAMPLES}/SimpleSkin.gltf --vertices out/a.npz\n"
+        f"bake bad.glb --vertices out/bad.npz\n"
+        f"render missing.glb -o out/m.png {R}\n"
+        f"render {SAMPLES}/Fox.glb -a Walk --fps 12 -o out/w_####.png {R}\n")
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2")
+    assert code == 1, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("error: ")]
+    assert len(lines) == 3, err
+    assert lines[0].startswith("error: jobs.txt:2: bad.glb"), lines
+    assert lines[1].startswith("error: jobs.txt:3: ") and "missing.glb" in lines[1], lines
+    assert lines[2] == "error: 2 of 5 task(s) failed", lines
+    assert "Traceback" not in err
+    assert (tmp_path / "out" / "a.npz").exists()
+    assert sorted(p.name for p in (tmp_path / "out").glob("w_*.png")) == [
+        f"w_{n:04d}.png" for n in range(1, 11)]
+    assert not (tmp_path / "out" / "bad.npz").exists()
+
+
+def test_resume_skips_finished_tasks(tmp_path):
+    import shutil
+    shutil.copy(SAMPLES / "Fox.glb", tmp_path / "fox.glb")
+    (tmp_path / "jobs.txt").write_text(
+        f"render fox.glb -a Walk --fps 12 -o out/w_####.png {R}\n"
+        f"render fox.glb -a Walk --fps 12 -o out/w.gif {R}\n"
+        f"bake fox.glb -a Walk --fps 12 --vertices out/w.npz\n")
+
+    def run(*extra):
+        code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "4", "--json",
+                               *extra)
+        assert code == 0, err
+        return {t["where"]: t["status"] for t in json.loads(out)["tasks"]}
+
+    first = run()
+    assert set(first.values()) == {"ok"} and len(first) == 3 + 3 + 1 + 1, first
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir()}
+    assert set(run().values()) == {"skipped"}
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir()} == stamps
+    (tmp_path / "out" / "w_0006.png").unlink()
+    again = run()
+    assert [k for k, v in again.items() if v == "ok"] == ["jobs.txt:1 chunk 2/3"], again
+    os.utime(tmp_path / "fox.glb")  # the input changed: everything is stale
+    assert set(run().values()) == {"ok"}
+    assert set(run("--force").values()) == {"ok"}
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--workers", "0", "jobs.txt"], "--workers 0: must be >= 1"),
+    (["--chunk", "0", "jobs.txt"], "--chunk 0: must be >= 1"),
+    (["--scheduler", "tcp://x:1", "--workers", "2", "jobs.txt"], "--workers applies to"),
+    (["--scheduler", "nowhere", "jobs.txt"], "--scheduler nowhere: use tcp://HOST:PORT"),
+    (["--each-animation", "jobs.txt"], "--each-animation needs --each"),
+    (["a.txt", "b.txt"], "give one JOBS file"),
+    (["bad_line.txt"], "bad_line.txt:2: No such option '--nope'"),
+    (["unknown.txt"], "unknown.txt:1: unknown command 'rendr'"),
+])
+def test_usage_errors(run_cli, tmp_path, monkeypatch, args, msg):
+    from helpers import assert_clean_error
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "jobs.txt").write_text("info x.glb\n")
+    (tmp_path / "bad_line.txt").write_text(f"info x.glb\nrender x.glb --nope\n")
+    (tmp_path / "unknown.txt").write_text("rendr x.glb\n")
+    code, out, err = run_cli("batch", *args)
+    assert_clean_error(code, out, err, contains=msg, exit_code=2)
+    assert not (tmp_path / "out").exists()
+
+
+def test_each_template_runs(tmp_path):
+    code, out, err = batch(tmp_path, "--each", f"{SAMPLES}/*.glb", "--each-animation", "--json",
+                           "--workers", "2", "--", "bake", "{model}", "--fps", "5",
+                           "--vertices", "out/{stem}/{anim}.npz")
+    assert code == 0, err
+    rep = json.loads(out)
+    names = sorted(str(p.relative_to(tmp_path / "out")) for p in (tmp_path / "out").rglob("*.npz"))
+    # CesiumMan's 19 unnamed animations are numbered; Fox's are named
+    assert names == sorted([f"CesiumMan/{i}.npz" for i in range(19)]
+                           + ["Fox/Run.npz", "Fox/Survey.npz", "Fox/Walk.npz"]), names
+    assert rep["jobs"] == 22 and rep["ok"] == 22
