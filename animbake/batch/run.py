@@ -30,6 +30,22 @@ class WorkerLost(Exception):
     """The worker running a task died (it may be run again)."""
 
 
+#: Thread-count variables a worker gets: Mesa's llvmpipe (software OpenGL) and
+#: the BLAS libraries otherwise each start one thread per CPU in every worker.
+THREAD_VARS = ("LP_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def worker_env(workers: int) -> dict[str, str]:
+    """Environment for ``workers`` workers sharing this machine's CPUs: each gets
+    its share of threads (variables the user set are left as they are)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cpus = os.cpu_count() or 1
+    n = str(max(1, cpus // max(1, workers)))
+    return {k: n for k in THREAD_VARS if k not in os.environ}
+
+
 def _init_local():
     from . import cache
     cache.enable()
@@ -43,6 +59,9 @@ class LocalExecutor:
 
     def __init__(self, workers: int, fn):
         self.workers, self.fn = workers, fn
+        # spawned workers inherit the environment: set it for the pool's lifetime
+        self._env = worker_env(workers)
+        os.environ.update(self._env)
         self._pool = self._new()
 
     def _new(self):
@@ -67,7 +86,11 @@ class LocalExecutor:
             raise WorkerLost("a worker process died") from None
 
     def close(self):
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        try:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            for k in self._env:
+                os.environ.pop(k, None)
 
 
 class DaskExecutor:
@@ -89,7 +112,8 @@ class DaskExecutor:
             if address == "local":
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                             processes=True, dashboard_address=None,
-                                            silence_logs=logging.ERROR)
+                                            silence_logs=logging.ERROR,
+                                            env=worker_env(workers))
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(address, timeout=30)

@@ -246,3 +246,84 @@ def test_each_template_runs(tmp_path):
     assert names == sorted([f"CesiumMan/{i}.npz" for i in range(19)]
                            + ["Fox/Run.npz", "Fox/Survey.npz", "Fox/Walk.npz"]), names
     assert rep["jobs"] == 22 and rep["ok"] == 22
+
+
+def _children(pid: int) -> list[int]:
+    """Worker processes of a local batch (spawned multiprocessing children)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{d}/stat").read_text()
+            cmd = Path(f"/proc/{d}/cmdline").read_bytes().replace(b"\0", b" ")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == pid and b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+            out.append(int(d))
+    return out
+
+
+def test_local_worker_killed_mid_batch(tmp_path):
+    (tmp_path / "jobs.txt").write_text(
+        f"render {SAMPLES}/Fox.glb -a Survey --fps 24 -o out/s/s_####.png {R}\n"
+        f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.gif {R}\n")
+    proc = subprocess.Popen(ANIMBAKE + ["batch", "jobs.txt", "--workers", "2", "--chunk", "3",
+                                        "--json"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    killed = None
+    deadline = time.time() + 120
+    while killed is None and time.time() < deadline and proc.poll() is None:
+        done = list((tmp_path / "out").rglob("*.png")) if (tmp_path / "out").exists() else []
+        kids = _children(proc.pid)
+        if len(done) >= 6 and len(kids) == 2:
+            os.kill(kids[0], signal.SIGKILL)
+            killed = kids[0]
+        time.sleep(0.02)
+    assert killed is not None, "the batch ended before a worker could be killed"
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err
+    rep = json.loads(out)
+    assert rep["failed"] == 0 and rep["ok"] == len(rep["tasks"]), err
+    workers = {t["worker"] for t in rep["tasks"]}
+    assert len(workers) >= 3, f"a new pool replaced the broken one: {workers}"
+    files = sorted(p for p in (tmp_path / "out").rglob("*") if p.is_file())
+    assert [p.name for p in files if p.suffix == ".gif"] == ["r.gif"]
+    assert len(files) == 83 + 1
+    for p in files:
+        _valid(p)
+    with Image.open(tmp_path / "out" / "r.gif") as im:
+        assert im.n_frames == 29
+    assert not [p for p in (tmp_path / "out").rglob(".*")], "no temporary file or folder left"
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    import pty
+    (tmp_path / "jobs.txt").write_text(
+        f"render {SAMPLES}/Fox.glb -a Walk --fps 12 -o out/w_####.png {R}\n")
+
+    def run(*extra):
+        master, slave = pty.openpty()
+        p = subprocess.run(ANIMBAKE + ["batch", "jobs.txt", "--workers", "1", "--chunk", "4",
+                                       *extra], cwd=tmp_path, stderr=slave,
+                           stdout=subprocess.DEVNULL, timeout=120)
+        os.close(slave)
+        out = b""
+        while True:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:
+                break
+            if not chunk:
+                break
+            out += chunk
+        os.close(master)
+        return p.returncode, out.decode(errors="replace")
+
+    code, err = run()
+    assert code == 0 and "batch" in err and "100%" in err, err
+    assert "3/3 tasks, 10/10 frames" in err, err
+    assert "batch: 1 job(s), 3 task(s): 3 done, 0 skipped, 0 failed" in err, err
+    code, err = run("--quiet", "--force")
+    assert code == 0 and err == "", err
