@@ -12,7 +12,7 @@ import time
 import click
 
 from ..errors import AnimbakeError, UsageError
-from .options import diagnostics, json_opt, quiet_opt, set_quiet, warn
+from .options import diagnostics, json_opt, note, quiet_opt, set_quiet, warn
 
 
 def invoke(argv: list[str]) -> tuple[int, str, str]:
@@ -141,8 +141,8 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
     skipped = sum(1 for t in tasks if results[t.id]["status"] == "skipped")
     for t in tasks:
         for w in results[t.id]["warnings"]:
-            kind, _, msg = w.partition(": ")
-            warn(f"{t.where}: {msg}", kind=f"batch-{kind}-{msg[:40]}")
+            level, _, msg = w.partition(": ")
+            (note if level == "note" else warn)(f"{t.where}: {msg}")
     seconds = time.perf_counter() - t0
     if as_json:
         rep = {"tasks": [dict(results[t.id], where=t.where, job=t.job, kind=t.kind,

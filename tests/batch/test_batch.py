@@ -327,3 +327,20 @@ def test_progress_bar_on_a_terminal(tmp_path):
     assert "batch: 1 job(s), 3 task(s): 3 done, 0 skipped, 0 failed" in err, err
     code, err = run("--quiet", "--force")
     assert code == 0 and err == "", err
+
+
+def test_task_warnings_are_collected(tmp_path):
+    import importlib
+    _many_skipped = importlib.import_module("test_diagnostics")._many_skipped
+    path = _many_skipped(tmp_path)
+    (tmp_path / "jobs.txt").write_text(f"bake {path} --vertices out/a.npz\n"
+                                       f"bake {path} --poses out/b.npz\n")
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "1", "--json")
+    assert code == 0, err
+    w = json.loads(out)["warnings"]
+    assert len(w) == 1 and w[0]["count"] == 2 and w[0]["level"] == "warning", w
+    assert w[0]["message"].startswith("jobs.txt:1: animations[0].channels[0]: "), w
+    assert "(30 times)" in w[0]["message"]
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "1", "--force")
+    lines = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert len(lines) == 1 and "(2 times)" in lines[0], err
