@@ -28,7 +28,7 @@ from ..errors import AnimbakeError, UsageError
 from .jobs import Job
 
 #: Options of each known command that name files it writes / reads.
-OUTPUTS = {"render": ("output", "contact_sheet"), "bake": ("output", "vertices", "poses", "vat"),
+OUTPUTS = {"render": ("output", "contact_sheet", "save_camera"), "bake": ("output", "vertices", "poses", "vat"),
            "curves": ("output",), "info": ()}
 INPUTS = ("model", "baked", "load_camera", "source", "target")
 
@@ -238,11 +238,14 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             base = replace_option(base, ("-o", "--output"), pattern)
             from ..render.frames import frame_name
         ids = []
+        cam = params.get("save_camera")
         for c, nums in enumerate(chunks, 1):
             argv = base + ["--frames", frame_spec(nums)]
+            if c > 1 and cam:  # one chunk writes the (chunk-independent) camera file
+                argv = replace_option(argv, ("--save-camera",), None)
+            outs = [frame_name(pattern, n) for n in nums] + ([cam] if c == 1 and cam else [])
             t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
-                    argv=argv, inputs=inputs, outputs=[frame_name(pattern, n) for n in nums],
-                    frames=len(nums))
+                    argv=argv, inputs=inputs, outputs=outs, frames=len(nums))
             ids.append(t.id)
         if r.kind == "sequence" and not sheet:
             continue

@@ -51,7 +51,8 @@ def execute(task: Task, invoke) -> dict:
         ``id``, ``status`` (``ok`` or ``failed``), ``exit_code``, ``error``
         (the ``error:`` line, without the prefix), ``warnings`` (lines),
         ``stdout``, ``seconds``, ``worker`` (``host:pid``) and ``outputs``
-        (the files that exist afterwards).
+        (the files that exist afterwards), ``models_read`` (model files this
+        worker process has read so far, all tasks together).
     """
     cache.enable()
     t0 = time.perf_counter()
@@ -91,4 +92,6 @@ def _result(task: Task, code: int, out: str, err: str, t0: float) -> dict:
             "error": errors[-1] if errors else (None if code == 0 else
                                                 f"exit code {code}"),
             "warnings": warns, "stdout": out, "seconds": time.perf_counter() - t0,
-            "worker": worker_name(), "outputs": outputs}
+            "worker": worker_name(), "outputs": outputs,
+            # files this worker process has read so far (the rest came from its cache)
+            "models_read": cache.stats["reads"]}

@@ -86,6 +86,8 @@ def test_batch_splits_renders_and_reports(three_ways):
         workers = {t["worker"] for t in rep["tasks"]}
         assert len(workers) == (1 if name == "workers1" else 2), (name, workers)
     assert three_ways["dask"][1]["executor"] == "dask"
+    # one worker, 15 tasks over 3 model files: each file read once, then served from memory
+    assert max(t["models_read"] for t in three_ways["workers1"][1]["tasks"]) == 3
 
 
 def test_same_bytes_bakes_and_caches(three_ways):
