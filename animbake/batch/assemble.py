@@ -5,7 +5,7 @@ lossless PNG frames into a private folder beside the output
 (``.NAME.HASH.frames/``); this task feeds them, in frame order, to the render
 package's own writers, so the file equals the one a whole render writes. The
 output appears atomically (the writers rename a complete temporary file),
-then the folder is removed. A contact sheet is tiled from the same frames.
+then the folder is removed.
 """
 
 from __future__ import annotations
@@ -28,41 +28,55 @@ def _read(path: str) -> np.ndarray:
         raise AnimbakeError(f"{path}: cannot read a chunk's frame ({e})") from None
 
 
+def _writer(cls, *args, count: int, level):
+    """``cls(*args, count=..., level=...)`` with the keywords this render package's
+    writer takes (the frame count and PNG level arrived with streamed writers)."""
+    import inspect
+    params = inspect.signature(cls).parameters
+    kw = {}
+    if "count" in params:
+        kw["count"] = count
+    if "level" in params and level is not None:
+        kw["level"] = level
+    return cls(*args, **kw)
+
+
 def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
-    """Write the outputs ``spec`` names; returns them.
+    """Write the animated or video output ``spec`` names from its chunks' frames.
 
     Parameters
     ----------
     spec : dict
-        ``kind`` (``sequence``, ``animated`` or ``video``), ``output`` (the
-        animated/video file, or None), ``sheet`` (contact sheet .png or None),
-        ``fps``, ``size`` (W, H) and ``frames``: [(number, time s, png path)].
+        ``kind`` (``animated`` or ``video``), ``output`` (the file), ``fps``,
+        ``size`` (W, H), ``level`` (``--png-compression`` or None) and
+        ``frames``: [(number, time s, png path)] in order.
     inputs : the job's input files (never overwritten)
-    scratch : the chunk folder to remove once the outputs are written
+    scratch : the chunk folder to remove once the output is written
+
+    Returns
+    -------
+    list[str] : the files written
     """
-    from ..render.output import AnimatedWriter, VideoWriter, contact_sheet
+    from ..render.output import AnimatedWriter, VideoWriter
     frames = spec["frames"]
-    files: list[str] = []
-    out, kind = spec.get("output"), spec["kind"]
+    out, kind = spec["output"], spec["kind"]
     inputs = tuple(inputs)
-    if out:
-        if kind == "animated":
-            w = AnimatedWriter(out, spec["fps"], inputs)
-        elif kind == "video":
-            w = VideoWriter(out, spec["fps"], tuple(spec["size"]), inputs)
-        else:
-            raise AnimbakeError(f"{out}: cannot assemble a '{kind}' output")
-        try:
-            for n, _, p in frames:
-                w.add(n, _read(p))
-            files.extend(w.close())
-        except BaseException as e:
-            if isinstance(w, VideoWriter):
-                w.abort(e)
-            raise
-    if spec.get("sheet"):
-        contact_sheet(spec["sheet"], [(n, t, _read(p)) for n, t, p in frames], inputs)
-        files.append(spec["sheet"])
+    if kind == "animated":
+        w = _writer(AnimatedWriter, out, spec["fps"], inputs, count=len(frames),
+                    level=spec.get("level"))
+    elif kind == "video":
+        w = _writer(VideoWriter, out, spec["fps"], tuple(spec["size"]), inputs,
+                    count=len(frames), level=None)
+    else:
+        raise AnimbakeError(f"{out}: cannot assemble a '{kind}' output")
+    try:
+        for n, _, p in frames:
+            w.add(n, _read(p))
+        files = list(w.close())
+    except BaseException as e:
+        if hasattr(w, "abort"):
+            w.abort(e)
+        raise
     if scratch:
         shutil.rmtree(scratch, ignore_errors=True)
     return files

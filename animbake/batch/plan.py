@@ -9,6 +9,9 @@ Input -> output example (2 workers, default chunking)::
        t0005  render ... --frames 46-49             (chunk 6/6)
        t0006  assemble out/fox.gif from the 49 PNG frames (after t0000..t0005)
 
+A ``--contact-sheet`` is its own task: the same command line without ``-o``
+(the render command picks and tiles the sheet's frames).
+
 A chunk renders the same frames, with the same camera, as the whole render
 (the render camera never depends on the chunk), so the frames of a PNG
 sequence go straight to their final names and animated/video outputs are
@@ -247,14 +250,22 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
                     argv=argv, inputs=inputs, outputs=outs, frames=len(nums))
             ids.append(t.id)
-        if r.kind == "sequence" and not sheet:
+        if sheet:
+            # the sheet is its own render of the frames it shows (the render command
+            # picks and tiles them; chunks never see --contact-sheet)
+            from ..render.job import SHEET_FRAMES
+            argv = replace_option(list(job.argv()), ("-o", "--output"), None)
+            argv = replace_option(argv, ("--save-camera",), None)
+            n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))
+            add(job=i, where=f"{job.where} contact sheet", kind="command", argv=argv,
+                inputs=inputs, outputs=[sheet], frames=n)
+        if r.kind == "sequence":
             continue
-        spec = {"kind": r.kind, "output": out if r.kind != "sequence" else None,
-                "sheet": sheet, "fps": params["fps"], "size": r.size,
+        spec = {"kind": r.kind, "output": out, "fps": params["fps"], "size": r.size,
+                "level": params.get("png_compression"),
                 "frames": [(n, t, frame_name(pattern, n)) for n, t in zip(r.nums, r.times)]}
-        final = [p for p in (spec["output"], sheet) if p]
         add(job=i, where=f"{job.where} assemble", kind="assemble", inputs=inputs,
-            outputs=final, frames=0, deps=ids, spec=spec, scratch=scratch)
+            outputs=[out], frames=0, deps=ids, spec=spec, scratch=scratch)
     _check_collisions(tasks, jobs)
     return tasks
 

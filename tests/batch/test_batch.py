@@ -78,11 +78,14 @@ def test_batch_splits_renders_and_reports(three_ways):
         # walk: 18 frames at 24 fps; man: 25 frames at 12 fps
         expect = {"workers1": 4 + 5, "workers2": 3 + 4, "dask": 3 + 4}[name]
         assert len(chunks) == expect, (name, [t["where"] for t in chunks])
-        assert [t["outputs"] for t in assemble] == [["out/man.gif", "out/man_sheet.png"]], name
+        assert [t["outputs"] for t in assemble] == [["out/man.gif"]], name
+        sheet = [t for t in rep["tasks"] if t["where"].endswith("contact sheet")]
+        assert [t["outputs"] for t in sheet] == [["out/man_sheet.png"]], name
+        assert "-o" not in sheet[0]["argv"] and "--frames" not in sheet[0]["argv"]
         for t in rep["tasks"]:
             assert t["status"] == "ok" and t["worker"] and t["seconds"] > 0, t
             assert t["outputs"], t
-        assert rep["warnings"] == []
+        assert [w for w in rep["warnings"] if w["level"] == "warning"] == [], rep["warnings"]
         workers = {t["worker"] for t in rep["tasks"]}
         assert len(workers) == (1 if name == "workers1" else 2), (name, workers)
     assert three_ways["dask"][1]["executor"] == "dask"
