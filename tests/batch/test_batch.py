@@ -349,3 +349,22 @@ def test_task_warnings_are_collected(tmp_path):
     code, out, err = batch(tmp_path, "jobs.txt", "--workers", "1", "--force")
     lines = [ln for ln in err.splitlines() if ln.startswith("warning:")]
     assert len(lines) == 1 and "(2 times)" in lines[0], err
+
+
+def test_chunked_video_and_apng_are_assembled(tmp_path):
+    import imageio_ffmpeg
+    (tmp_path / "jobs.txt").write_text(
+        f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.mp4 {R}\n"
+        f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.apng {R}\n")
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "10", "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert [t["where"] for t in rep["tasks"]] == [
+        f"jobs.txt:{j} {p}" for j in (1, 2)
+        for p in ("chunk 1/3", "chunk 2/3", "chunk 3/3", "assemble")]
+    nframes, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "out" / "r.mp4"))
+    assert nframes == 29
+    with Image.open(tmp_path / "out" / "r.apng") as im:
+        assert im.n_frames == 29 and im.size == (64, 64)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.apng", "r.mp4"], \
+        "the chunk folders are gone"
