@@ -152,7 +152,12 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
                "skipped": skipped, "failed": len(failed), "workers": nw, "executor": where,
                "seconds": seconds, "warnings": diagnostics().as_list()}
         click.echo(json.dumps(rep, indent=2))
-    elif not quiet:
+    else:
+        # what the commands print on stdout (info, --json reports), in job order
+        for t in tasks:
+            if results[t.id]["stdout"]:
+                click.echo(results[t.id]["stdout"], nl=False)
+    if not quiet and not as_json:
         click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): "
                    f"{len(tasks) - len(failed) - skipped} done, {skipped} skipped, "
                    f"{len(failed)} failed in {seconds:.1f} s on {nw} {where} worker(s)",

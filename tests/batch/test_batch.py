@@ -368,3 +368,20 @@ def test_chunked_video_and_apng_are_assembled(tmp_path):
         assert im.n_frames == 29 and im.size == (64, 64)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.apng", "r.mp4"], \
         "the chunk folders are gone"
+
+
+def test_stdout_of_tasks_in_job_order(tmp_path):
+    (tmp_path / "jobs.txt").write_text(f"info {SAMPLES}/SimpleSkin.gltf --json\n"
+                                       f"info {SAMPLES}/Fox.glb --json\n")
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2")
+    assert code == 0, err
+    dec, docs, i = json.JSONDecoder(), [], 0
+    while i < len(out):
+        d, i = dec.raw_decode(out, i)
+        docs.append(d)
+        while i < len(out) and out[i].isspace():
+            i += 1
+    alone = [json.loads(subprocess.run(ANIMBAKE + ["info", str(SAMPLES / n), "--json"],
+                                       capture_output=True, text=True, check=True).stdout)
+             for n in ("SimpleSkin.gltf", "Fox.glb")]
+    assert docs == alone
