@@ -211,6 +211,10 @@ def run_tasks(tasks: list[Task], executor, on_done=None) -> dict[str, dict]:
                 except AnimbakeError as e:
                     finish(t, _failed(t, str(e), started[t.id]))
                     continue
+                except Exception as e:  # e.g. a task the cluster could not run or return
+                    finish(t, _failed(t, f"internal error: {type(e).__name__}: {e}",
+                                      started[t.id]))
+                    continue
                 finish(t, r)
     finally:
         # a worker killed mid-write leaves its temporary file: never a finished-looking one

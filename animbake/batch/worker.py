@@ -77,6 +77,9 @@ def execute(task: Task, invoke) -> dict:
                 code, err = 1, f"error: {e}"
             except MemoryError:
                 code, err = 1, "error: out of memory"
+            except Exception as e:  # a bug: this task fails and says so, the batch goes on
+                code, err = 3, (f"error: internal error: {type(e).__name__}: {e} "
+                                "(please report)")
     finally:
         os.chdir(old)
     return _result(task, code, out, err, t0)

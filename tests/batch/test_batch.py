@@ -233,7 +233,7 @@ def test_usage_errors(run_cli, tmp_path, monkeypatch, args, msg):
     from helpers import assert_clean_error
     monkeypatch.chdir(tmp_path)
     (tmp_path / "jobs.txt").write_text("info x.glb\n")
-    (tmp_path / "bad_line.txt").write_text(f"info x.glb\nrender x.glb --nope\n")
+    (tmp_path / "bad_line.txt").write_text("info x.glb\nrender x.glb --nope\n")
     (tmp_path / "unknown.txt").write_text("rendr x.glb\n")
     code, out, err = run_cli("batch", *args)
     assert_clean_error(code, out, err, contains=msg, exit_code=2)

@@ -184,3 +184,57 @@ def test_model_cache(tmp_path):
     finally:
         cache.enable(0)
         cache.clear()
+
+
+def test_assembly_of_missing_frames_fails_cleanly(tmp_path):
+    from animbake.batch.plan import Task
+    from animbake.batch.worker import execute
+    scratch = tmp_path / ".a.gif.x.frames"
+    scratch.mkdir()
+    t = Task(id="t0001", job=0, where="j:1 assemble", kind="assemble", cwd=str(tmp_path),
+             outputs=["a.gif"], scratch=str(scratch),
+             spec={"kind": "animated", "output": "a.gif", "fps": 10, "size": (8, 8),
+                   "level": None, "frames": [(1, 0.0, str(scratch / "f_1.png"))]})
+    r = execute(t, invoke=None)
+    assert r["status"] == "failed" and r["exit_code"] == 1, r
+    assert r["error"].startswith(f"{scratch / 'f_1.png'}: cannot read a chunk's frame"), r
+    assert not (tmp_path / "a.gif").exists() and scratch.is_dir(), "kept for a resume"
+    assert [p.name for p in tmp_path.iterdir()] == [scratch.name], "no temporary file left"
+
+
+class _SyncExecutor:
+    """Runs each task at submit time with a given outcome (for the driver's logic)."""
+
+    workers = 1
+
+    def __init__(self, outcome):
+        self.outcome, self.ran = outcome, []
+
+    def submit(self, task):
+        from concurrent.futures import Future
+        f = Future()
+        self.ran.append(task.id)
+        f.set_result({"id": task.id, "status": self.outcome(task), "exit_code": 0,
+                      "error": "boom", "warnings": [], "stdout": "", "seconds": 0.1,
+                      "worker": "w", "outputs": []})
+        return f
+
+    def wait(self, futures):
+        return set(futures)
+
+    def result(self, f):
+        return f.result()
+
+
+def test_driver_runs_dependents_after_their_chunks_and_not_after_a_failure():
+    from animbake.batch.plan import Task
+    from animbake.batch.run import run_tasks
+    mk = lambda i, **kw: Task(id=i, job=0, where=f"j:1 {i}", kind="command", **kw)  # noqa: E731
+    tasks = [mk("c1"), mk("c2"), mk("a", deps=["c1", "c2"]), mk("d1"), mk("b", deps=["d1"]),
+             mk("s", skipped=True), mk("e", deps=["s"])]
+    ex = _SyncExecutor(lambda t: "failed" if t.id == "d1" else "ok")
+    res = run_tasks(tasks, ex)
+    assert ex.ran.index("a") > max(ex.ran.index("c1"), ex.ran.index("c2"))
+    assert "b" not in ex.ran and res["b"]["status"] == "failed"
+    assert res["b"]["error"] == "not assembled: j:1 d1 failed"
+    assert res["s"]["status"] == "skipped" and res["e"]["status"] == "ok"
