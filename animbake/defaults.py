@@ -66,3 +66,6 @@ BATCH_MIN_CHUNK = 8
 
 #: ... and the batch aims at this many tasks per worker (load balance vs overhead).
 BATCH_TASKS_PER_WORKER = 3
+
+#: animbake batch --scheduler tcp://...: seconds to keep trying to reach the scheduler.
+BATCH_CONNECT_TIMEOUT = 30

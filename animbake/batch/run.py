@@ -17,6 +17,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
 from concurrent.futures import wait as _wait
 from concurrent.futures.process import BrokenProcessPool
 
+from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from .assemble import remove_stale_parts
 from .plan import Task
@@ -116,7 +117,7 @@ class DaskExecutor:
                                             env=worker_env(workers))
                 self.client = Client(self.cluster)
             else:
-                self.client = Client(address, timeout=30)
+                self.client = Client(address, timeout=defaults.BATCH_CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as e:
             self.close()
             raise AnimbakeError(f"--scheduler {address}: cannot connect ({e})") from None

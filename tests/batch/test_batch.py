@@ -385,3 +385,13 @@ def test_stdout_of_tasks_in_job_order(tmp_path):
                                        capture_output=True, text=True, check=True).stdout)
              for n in ("SimpleSkin.gltf", "Fox.glb")]
     assert docs == alone
+
+
+def test_unreachable_scheduler(run_cli, tmp_path, monkeypatch):
+    from animbake import defaults
+    from helpers import assert_clean_error
+    monkeypatch.setattr(defaults, "BATCH_CONNECT_TIMEOUT", 1)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "jobs.txt").write_text(f"info {SAMPLES}/Fox.glb\n")
+    code, out, err = run_cli("batch", "jobs.txt", "--scheduler", "tcp://127.0.0.1:1")
+    assert_clean_error(code, out, err, contains="--scheduler tcp://127.0.0.1:1: cannot connect")
