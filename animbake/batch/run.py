@@ -230,3 +230,14 @@ def make_executor(scheduler: str | None, workers: int, fn):
     if scheduler != "local" and "://" not in scheduler:
         raise UsageError(f"--scheduler {scheduler}: use tcp://HOST:PORT or local")
     return DaskExecutor(scheduler, workers, fn)
+
+
+def report(tasks: list[Task], results: dict[str, dict], jobs: int, workers: int,
+           executor: str, seconds: float) -> dict:
+    """The batch's ``--json`` report (without ``warnings``): one entry per task in
+    plan order, then the counts."""
+    rows = [dict(results[t.id], where=t.where, job=t.job, kind=t.kind, argv=t.argv,
+                 frames=t.frames) for t in tasks]
+    n = {s: sum(1 for r in rows if r["status"] == s) for s in ("ok", "skipped", "failed")}
+    return {"tasks": rows, "jobs": jobs, **n, "workers": workers, "executor": executor,
+            "seconds": seconds}

@@ -87,7 +87,7 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
     from ..batch import cache
     from ..batch.jobs import expand_template, read_jobs
     from ..batch.plan import mark_skipped, plan
-    from ..batch.run import make_executor, run_tasks
+    from ..batch.run import make_executor, report, run_tasks
 
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: must be >= 1")
@@ -137,31 +137,23 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         nw = executor.workers
     finally:
         executor.close()
-    failed = [t for t in tasks if results[t.id]["status"] == "failed"]
-    skipped = sum(1 for t in tasks if results[t.id]["status"] == "skipped")
     for t in tasks:
         for w in results[t.id]["warnings"]:
             level, _, msg = w.partition(": ")
             (note if level == "note" else warn)(f"{t.where}: {msg}")
-    seconds = time.perf_counter() - t0
+    rep = report(tasks, results, len(jobs), nw, where, time.perf_counter() - t0)
     if as_json:
-        rep = {"tasks": [dict(results[t.id], where=t.where, job=t.job, kind=t.kind,
-                              argv=t.argv, frames=t.frames)
-                         for t in tasks],
-               "jobs": len(jobs), "ok": len(tasks) - len(failed) - skipped,
-               "skipped": skipped, "failed": len(failed), "workers": nw, "executor": where,
-               "seconds": seconds, "warnings": diagnostics().as_list()}
-        click.echo(json.dumps(rep, indent=2))
+        click.echo(json.dumps(dict(rep, warnings=diagnostics().as_list()), indent=2))
     else:
         # what the commands print on stdout (info, --json reports), in job order
         for t in tasks:
             if results[t.id]["stdout"]:
                 click.echo(results[t.id]["stdout"], nl=False)
     if not quiet and not as_json:
-        click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): "
-                   f"{len(tasks) - len(failed) - skipped} done, {skipped} skipped, "
-                   f"{len(failed)} failed in {seconds:.1f} s on {nw} {where} worker(s)",
-                   err=True)
+        click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): {rep['ok']} done, "
+                   f"{rep['skipped']} skipped, {rep['failed']} failed in {rep['seconds']:.1f} s "
+                   f"on {nw} {where} worker(s)", err=True)
+    failed = [t for t in tasks if results[t.id]["status"] == "failed"]
     if failed:
         if not as_json:
             from ..text import printable
