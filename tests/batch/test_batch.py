@@ -58,8 +58,9 @@ def three_ways(tmp_path_factory):
         assert r.returncode == 0, f"{line}: {r.stderr}"
     runs = {"alone": (hashes(alone / "out"), None)}
     for name, args in (("workers1", ["--workers", "1", "--chunk", "5"]),
-                       ("workers2", ["--workers", "2"]),
-                       ("dask", ["--scheduler", "local", "--workers", "2", "--chunk", "7"])):
+                       ("workers2", ["--workers", "2", "--chunk", "5"]),
+                       ("dask", ["--scheduler", "local", "--workers", "2", "--chunk", "5"]),
+                       ("default", ["--workers", "2"])):
         d = root / name
         d.mkdir()
         code, out, err = batch(d, "../jobs.txt", "--json", *args)
@@ -70,13 +71,13 @@ def three_ways(tmp_path_factory):
 
 
 def test_batch_splits_renders_and_reports(three_ways):
-    for name in ("workers1", "workers2", "dask"):
+    for name in ("workers1", "workers2", "dask", "default"):
         rep = three_ways[name][1]
         assert rep["failed"] == 0 and rep["skipped"] == 0 and rep["jobs"] == 6, name
         chunks = [t for t in rep["tasks"] if " chunk " in t["where"]]
         assemble = [t for t in rep["tasks"] if t["kind"] == "assemble"]
         # walk: 18 frames at 24 fps; man: 25 frames at 12 fps
-        expect = {"workers1": 4 + 5, "workers2": 3 + 4, "dask": 3 + 4}[name]
+        expect = 4 + 5 if name != "default" else 3 + 4  # --chunk 5; default 8 frames
         assert len(chunks) == expect, (name, [t["where"] for t in chunks])
         assert [t["outputs"] for t in assemble] == [["out/man.gif"]], name
         sheet = [t for t in rep["tasks"] if t["where"].endswith("contact sheet")]
@@ -97,9 +98,18 @@ def test_same_bytes_bakes_and_caches(three_ways):
     ref = {k: v for k, v in three_ways["alone"][0].items() if not k.startswith(RENDERED)}
     assert set(ref) == {"man.npz", "man.glb", "fox_run.npz", "fox_poses.npz", "simple/simple.gltf",
                         "simple/simple.bin", "fox_vat.png", "fox_vat.json"}
-    for name in ("workers1", "workers2", "dask"):
+    for name in ("workers1", "workers2", "dask", "default"):
         got = {k: v for k, v in three_ways[name][0].items() if not k.startswith(RENDERED)}
         assert got == ref, f"{name} differs from each job run alone"
+
+
+def test_same_bytes_same_chunks_everywhere(three_ways):
+    """The same chunks give the same bytes on 1 and 2 local workers and on Dask."""
+    ref = {k: v for k, v in three_ways["workers1"][0].items() if k.startswith(RENDERED)}
+    assert len(ref) == 18 + 2
+    for name in ("workers2", "dask"):
+        got = {k: v for k, v in three_ways[name][0].items() if k.startswith(RENDERED)}
+        assert got == ref, f"{name}: renders differ from --workers 1"
 
 
 @pytest.mark.xfail(strict=True, reason="needs the render engineer's chunk-invariant automatic "
@@ -107,13 +117,13 @@ def test_same_bytes_bakes_and_caches(three_ways):
 def test_same_bytes_chunked_renders(three_ways):
     ref = {k: v for k, v in three_ways["alone"][0].items() if k.startswith(RENDERED)}
     assert len(ref) == 18 + 2
-    for name in ("workers1", "workers2", "dask"):
+    for name in ("workers1", "default"):  # chunks of 5 and of 8 frames
         got = {k: v for k, v in three_ways[name][0].items() if k.startswith(RENDERED)}
         assert got == ref, f"{name}: chunked renders differ from whole renders"
 
 
-def test_no_scratch_left(three_ways, tmp_path_factory):
-    for name in ("workers1", "workers2", "dask"):
+def test_no_scratch_left(three_ways):
+    for name in ("workers1", "workers2", "dask", "default"):
         names = three_ways[name][0]
         assert not [k for k in names if ".frames/" in k or ".part" in k], names
 
