@@ -12,9 +12,9 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from PIL import Image
 
 from ..errors import AnimbakeError
+from ..text import shorten
 from ..model import Model
 from . import container
 from . import schema as S
@@ -149,17 +149,16 @@ def decode_image(model: Model, index: int) -> np.ndarray:
             data = container.decode_data_uri(uri, w)
         else:
             path = container.resolve_uri(uri, model.base_dir, w)
-            try:
-                with open(path, "rb") as f:
-                    data = f.read()
-            except OSError as e:
-                raise AnimbakeError(f"{w}: cannot read '{uri}' ({e.strerror})") from None
+            # a regular file only (never blocks on a FIFO), its size checked first
+            data = container.read_file(path, what=f"{w}: '{shorten(uri)}'")
     else:
         from .accessors import AccessorReader
         v = S.index(img, "bufferView", len(S.array(doc, "bufferViews", "gltf")), w,
                     "bufferViews", required=True)
         data, _ = AccessorReader(doc, model.buffers).view(v, f"{w}.bufferView")
         data = bytes(data)
+    from PIL import Image  # only when an image is decoded: `info` never needs Pillow
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)

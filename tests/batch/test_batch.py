@@ -112,9 +112,9 @@ def test_same_bytes_same_chunks_everywhere(three_ways):
         assert got == ref, f"{name}: renders differ from --workers 1"
 
 
-@pytest.mark.xfail(strict=True, reason="needs the render engineer's chunk-invariant automatic "
-                   "camera on main (frame N identical in any --frames chunk)")
 def test_same_bytes_chunked_renders(three_ways):
+    """Chunks join seamlessly: chunked renders equal whole renders (the automatic
+    camera never depends on the chunk)."""
     ref = {k: v for k, v in three_ways["alone"][0].items() if k.startswith(RENDERED)}
     assert len(ref) == 18 + 2
     for name in ("workers1", "default"):  # chunks of 5 and of 8 frames

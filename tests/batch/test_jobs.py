@@ -238,3 +238,17 @@ def test_driver_runs_dependents_after_their_chunks_and_not_after_a_failure():
     assert "b" not in ex.ran and res["b"]["status"] == "failed"
     assert res["b"]["error"] == "not assembled: j:1 d1 failed"
     assert res["s"]["status"] == "skipped" and res["e"]["status"] == "ok"
+
+
+def test_npz_outputs_carry_a_fixed_zip_timestamp(run_cli, tmp_path):
+    """The same arrays give the same bytes whenever they are written (vertex cache, poses)."""
+    import zipfile
+
+    from animbake.fsutil import NPZ_DATE_TIME
+    code, _, err = run_cli("bake", str(SAMPLES / "SimpleSkin.gltf"), "--fps", "5",
+                           "--vertices", tmp_path / "v.npz", "--poses", tmp_path / "p.npz")
+    assert code == 0, err
+    for name in ("v.npz", "p.npz"):
+        with zipfile.ZipFile(tmp_path / name) as z:
+            stamps = {i.filename: i.date_time for i in z.infolist()}
+        assert stamps and set(stamps.values()) == {NPZ_DATE_TIME}, (name, stamps)
