@@ -160,10 +160,15 @@ class _Render:
 def _render_plan(params: dict, load_model) -> _Render | None:
     """Frames of a render job, or None when it runs as one task (a still, no -o,
     or a job the command itself will reject: its error is then the task's)."""
-    from ..render.job import RenderJob, plan_times
+    from ..render.job import RenderJob, default_output, plan_times
     from ..render.output import output_kind
+    if params.get("time_") is not None:
+        return None
+    if not params.get("output") and not params.get("contact_sheet"):
+        # the command's own default, named explicitly so chunks and resume know it
+        params["output"] = default_output(params["model"])
     out = params.get("output")
-    if not out or params.get("time_") is not None:
+    if not out:
         return None
     try:
         m = load_model(params["model"])
@@ -228,7 +233,8 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             continue
         chunks = [r.nums[k:k + chunk] for k in range(0, len(r.nums), chunk)]
         out, sheet = params["output"], params.get("contact_sheet")
-        base = replace_option(list(job.argv()), ("--contact-sheet",), None)
+        base = replace_option(list(job.argv()), ("-o", "--output"), out)
+        base = replace_option(base, ("--contact-sheet",), None)
         base = replace_option(base, ("--frames",), None)
         if r.kind == "sequence":
             from ..render.frames import frame_name

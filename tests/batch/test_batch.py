@@ -419,3 +419,16 @@ def test_unreachable_scheduler(run_cli, tmp_path, monkeypatch):
     (tmp_path / "jobs.txt").write_text(f"info {SAMPLES}/Fox.glb\n")
     code, out, err = run_cli("batch", "jobs.txt", "--scheduler", "tcp://127.0.0.1:1")
     assert_clean_error(code, out, err, contains="--scheduler tcp://127.0.0.1:1: cannot connect")
+
+
+def test_render_default_output_is_chunked_and_resumed(tmp_path):
+    (tmp_path / "jobs.txt").write_text(f"render {SAMPLES}/Fox.glb -a Walk --fps 24 {R}\n")
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "6", "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert [t["where"] for t in rep["tasks"]] == [f"jobs.txt:1 chunk {c}/3" for c in (1, 2, 3)]
+    # the command's default: <stem>_frames/<stem>_####.png in the current folder
+    assert sorted(p.name for p in (tmp_path / "Fox_frames").iterdir()) == [
+        f"Fox_{n:04d}.png" for n in range(1, 19)]
+    code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "6", "--json")
+    assert code == 0 and {t["status"] for t in json.loads(out)["tasks"]} == {"skipped"}, err
