@@ -15,6 +15,7 @@ import shutil
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError
 
 
@@ -26,19 +27,6 @@ def _read(path: str) -> np.ndarray:
             return np.asarray(im.convert("RGBA"))
     except (OSError, SyntaxError) as e:
         raise AnimbakeError(f"{path}: cannot read a chunk's frame ({e})") from None
-
-
-def _writer(cls, *args, count: int, level):
-    """``cls(*args, count=..., level=...)`` with the keywords this render package's
-    writer takes (the frame count and PNG level arrived with streamed writers)."""
-    import inspect
-    params = inspect.signature(cls).parameters
-    kw = {}
-    if "count" in params:
-        kw["count"] = count
-    if "level" in params and level is not None:
-        kw["level"] = level
-    return cls(*args, **kw)
 
 
 def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
@@ -62,11 +50,11 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
     out, kind = spec["output"], spec["kind"]
     inputs = tuple(inputs)
     if kind == "animated":
-        w = _writer(AnimatedWriter, out, spec["fps"], inputs, count=len(frames),
-                    level=spec.get("level"))
+        level = spec.get("level")
+        w = AnimatedWriter(out, spec["fps"], inputs, count=len(frames),
+                           level=defaults.PNG_COMPRESSION if level is None else level)
     elif kind == "video":
-        w = _writer(VideoWriter, out, spec["fps"], tuple(spec["size"]), inputs,
-                    count=len(frames), level=None)
+        w = VideoWriter(out, spec["fps"], tuple(spec["size"]), inputs, count=len(frames))
     else:
         raise AnimbakeError(f"{out}: cannot assemble a '{kind}' output")
     try:
@@ -74,8 +62,7 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
             w.add(n, _read(p))
         files = list(w.close())
     except BaseException as e:
-        if hasattr(w, "abort"):
-            w.abort(e)
+        w.abort(e)
         raise
     if scratch:
         shutil.rmtree(scratch, ignore_errors=True)

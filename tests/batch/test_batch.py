@@ -379,7 +379,7 @@ def test_chunked_video_and_apng_are_assembled(tmp_path):
     import imageio_ffmpeg
     (tmp_path / "jobs.txt").write_text(
         f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.mp4 {R}\n"
-        f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.apng {R}\n")
+        f"render {SAMPLES}/Fox.glb -a Run --fps 24 -o out/r.apng {R} --png-compression 1\n")
     code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "10", "--json")
     assert code == 0, err
     rep = json.loads(out)
@@ -392,6 +392,13 @@ def test_chunked_video_and_apng_are_assembled(tmp_path):
         assert im.n_frames == 29 and im.size == (64, 64)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.apng", "r.mp4"], \
         "the chunk folders are gone"
+    # the same bytes as one whole render of each line (this machine's x264 for the MP4)
+    for line in (tmp_path / "jobs.txt").read_text().splitlines():
+        argv = shlex.split(line.replace("out/", "whole/"))
+        subprocess.run(ANIMBAKE + argv + ["-q"], cwd=tmp_path, check=True, timeout=120)
+    for name in ("r.mp4", "r.apng"):
+        assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), \
+            name
 
 
 def test_stdout_of_tasks_in_job_order(tmp_path):
