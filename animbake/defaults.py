@@ -127,3 +127,15 @@ ENCODE_QUEUE = 4
 
 #: --time/--end may pass the clip's end by this much (float32 key times).
 CLIP_END_SLACK = 1e-6
+
+#: animbake batch: models a worker process keeps loaded across tasks.
+BATCH_MODEL_CACHE = 16
+
+#: animbake batch: a render split by default gets chunks of at least this many frames ...
+BATCH_MIN_CHUNK = 8
+
+#: ... and the batch aims at this many tasks per worker (load balance vs overhead).
+BATCH_TASKS_PER_WORKER = 3
+
+#: animbake batch --scheduler tcp://...: seconds to keep trying to reach the scheduler.
+BATCH_CONNECT_TIMEOUT = 30

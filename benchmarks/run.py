@@ -18,6 +18,7 @@ SUITES = {
     "vertex-cache": "bench_vertex_cache",
     "render": "bench_render",
     "nodes": "bench_nodes",
+    "batch": "bench_batch",
 }
 
 ap = argparse.ArgumentParser()

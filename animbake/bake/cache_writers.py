@@ -17,13 +17,12 @@ from __future__ import annotations
 import os
 import struct
 import tempfile
-import time
 import zlib
 
 import numpy as np
 
 from ..errors import AnimbakeError
-from ..fsutil import check_output_path
+from ..fsutil import NPZ_DATE_TIME, check_output_path
 
 
 def npy_header(shape: tuple, dtype: str) -> bytes:
@@ -38,9 +37,9 @@ def npy_header(shape: tuple, dtype: str) -> bytes:
 
 
 def _dos_time() -> tuple[int, int]:
-    t = time.localtime()
-    return ((t.tm_hour << 11) | (t.tm_min << 5) | (t.tm_sec // 2),
-            ((max(t.tm_year, 1980) - 1980) << 9) | (t.tm_mon << 5) | t.tm_mday)
+    # a fixed stamp (fsutil.NPZ_DATE_TIME), never the clock: the same arrays, the same bytes
+    y, mo, d, h, mi, sec = NPZ_DATE_TIME
+    return ((h << 11) | (mi << 5) | (sec // 2), ((y - 1980) << 9) | (mo << 5) | d)
 
 
 class _Entry:

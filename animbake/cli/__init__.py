@@ -133,6 +133,7 @@ COMMANDS = {
     "bake": "bake",
     "render": "render",
     "curves": "curves",
+    "batch": "batch",
 }
 
 

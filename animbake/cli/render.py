@@ -9,7 +9,7 @@ import click
 
 from .. import defaults
 from ..errors import UsageError
-from ..io import load
+from ..batch.cache import load  # the batch worker's model cache (off outside batch)
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
