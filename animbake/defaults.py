@@ -47,3 +47,28 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+# -- retarget, attach, IK, DQS (issue 10) -------------------------------------
+
+#: FABRIK chain IK: most forward-backward passes, and the end-effector
+#: distance (model units) at which a frame counts as solved.
+IK_ITERATIONS = 32
+IK_TOLERANCE = 1e-6
+
+#: Foot contact (retarget --foot-lock): a source foot is planted while its
+#: world speed is below this many hip heights per second ...
+FOOT_SPEED = 0.5
+#: ... and its height is within this fraction of the hip height of its lowest.
+FOOT_HEIGHT = 0.1
+#: Frames over which the foot-lock correction fades in before and out after
+#: a contact.
+FOOT_BLEND_FRAMES = 4
+#: Contacts shorter than this many frames are ignored.
+FOOT_MIN_FRAMES = 2
+
+#: attach: a part's inverse bind matrix is kept when the bind pose it gives
+#: its joint matches the body's within this fraction of the body's size.
+BIND_MATCH_REL_TOL = 1e-4
+
+#: Output frame rate of retarget when the source's key rate cannot be told.
+RETARGET_FPS = 30.0

@@ -96,6 +96,8 @@ cli.add_command(_info.info)
 cli.add_command(_bake.bake)
 cli.add_command(_render.render)
 cli.add_command(_curves.curves)
+from . import retarget as _retarget  # noqa: E402
+cli.add_command(_retarget.retarget_cmd, "retarget")
 
 
 def main(argv=None):

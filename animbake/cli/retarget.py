@@ -1,0 +1,111 @@
+"""``animbake retarget SOURCE TARGET -o OUT``: play SOURCE's animations on TARGET."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import click
+
+from ..errors import UsageError
+from ..io import load
+from ..io.writer import check_model_path, write_model
+from ..retarget.match import load_map
+from ..retarget.retarget import RetargetOptions, retarget
+from ..text import printable
+from .options import diagnostics, json_opt, path_option, quiet_opt, set_quiet, warn
+
+_R = RetargetOptions()
+
+
+@click.command()
+@click.argument("source")
+@click.argument("target")
+@path_option("-o", "--output", required=True, help="The target with the new animations "
+             "(.glb, or .gltf + .bin).")
+@click.option("--animation", "-a", default="all", show_default=True, metavar="INDEX|NAME|all",
+              help="Source animations to retarget.")
+@path_option("--map", "map_path", help="JSON object: source joint name -> target joint name "
+             "(overrides the name match).")
+@click.option("--replace", is_flag=True, help="Drop the target's own animations.")
+@click.option("--scale-root", default=_R.scale_root, show_default=True, metavar="auto|none|F",
+              help="Root translation scale: the hip-height ratio, 1, or F.")
+@click.option("--foot-lock", is_flag=True, help="Keep feet planted through the source's "
+              "contacts (two-bone IK on the legs).")
+@click.option("--feet", default=None, metavar="L,R", help="Left and right foot joints "
+              "[default: found by name].")
+@click.option("--contact-speed", type=float, default=_R.contact_speed, show_default=True,
+              help="Contact: foot speed below this many hip heights per second ...")
+@click.option("--contact-height", type=float, default=_R.contact_height, show_default=True,
+              help="... and height within this fraction of the hip height of its lowest.")
+@click.option("--blend-frames", type=int, default=_R.blend_frames, show_default=True,
+              help="Frames the foot-lock fades in and out over.")
+@click.option("--fps", type=float, default=None,
+              help="Key rate of the new tracks [default: the source's key rate, else 30].")
+@click.option("--tolerance", default=_R.tolerance, show_default=True, metavar="T|T%",
+              help="Reduce keys while the measured error stays <= T (as bake -o).")
+@json_opt
+@quiet_opt
+def retarget_cmd(source, target, output, animation, map_path, replace, scale_root, foot_lock,
+                 feet, contact_speed, contact_height, blend_frames, fps, tolerance, as_json,
+                 quiet):
+    """Retarget SOURCE's animations onto TARGET (joints matched by name)."""
+    t0 = time.perf_counter()
+    check_model_path(output)
+    set_quiet(quiet or as_json)
+    feet_t = None
+    if feet is not None:
+        parts = [p.strip() for p in feet.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise UsageError(f"--feet {feet!r}: give two joint names, LEFT,RIGHT")
+        feet_t = tuple(parts)
+        foot_lock = True
+    if not (contact_speed > 0):
+        raise UsageError(f"--contact-speed {contact_speed:g}: must be positive")
+    if not (contact_height >= 0):
+        raise UsageError(f"--contact-height {contact_height:g}: must be zero or positive")
+    if not 0 <= blend_frames <= 1000:
+        raise UsageError(f"--blend-frames {blend_frames}: must be in [0, 1000]")
+    jm = load_map(map_path)
+    src = load(source)
+    dst = load(target)
+    diagnostics().extend(src.warnings)
+    diagnostics().extend(dst.warnings)
+    res = retarget(src, dst, RetargetOptions(
+        animation=animation, joint_map=jm, replace=replace, scale_root=scale_root,
+        foot_lock=foot_lock, feet=feet_t, contact_speed=contact_speed,
+        contact_height=contact_height, blend_frames=blend_frames, fps=fps,
+        tolerance=tolerance, warn=warn))
+    wr = write_model(res.model, output, res.clips, inputs=(source, target))
+    rep = res.report
+    rep["output"] = output
+    rep["bytes_after"] = wr.bytes_after
+    rep["seconds"] = time.perf_counter() - t0
+    rep["warnings"] = diagnostics().as_list()
+    if as_json:
+        click.echo(json.dumps(rep, indent=2))
+    elif not quiet:
+        click.echo(format_report(rep), err=True)
+
+
+def format_report(r: dict) -> str:
+    p = printable
+    lines = [f"{p(r['output'])}: {len(r['animations'])} animation(s) retargeted in "
+             f"{r['seconds']:.2f}s, root scale {r['root_scale']:.4g}",
+             f"  mapping ({len(r['mapping'])} joints):"]
+    for m in r["mapping"]:
+        how = " (--map)" if m["how"] == "map" else ""
+        lines.append(f"    {p(m['source'])} -> {p(m['target'])}{how}")
+    if r["unmatched_source"]:
+        lines.append("  unmatched source joints: " + ", ".join(map(p, r["unmatched_source"])))
+    if r["unmatched_target"]:
+        lines.append("  unmatched target joints (rest pose): "
+                     + ", ".join(map(p, r["unmatched_target"])))
+    for a in r["animations"]:
+        lines.append(f"  {p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
+                     f"{a['tracks']} tracks, {a['keys']} keys")
+        for fl in a.get("foot_lock", []):
+            lines.append(f"    {p(fl['foot'])}: {fl['contacts']} contact(s), "
+                         f"{fl['contact_frames']} frames, slide {fl['slide_before']:.4g} -> "
+                         f"{fl['slide_after']:.4g}")
+    return "\n".join(lines)

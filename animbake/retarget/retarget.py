@@ -1,0 +1,354 @@
+"""``animbake retarget``: one rig's animations on another rig of the same structure.
+
+Input -> output example::
+
+    Fox.glb (Walk) -> FoxLongLegs.glb (joints renamed "rig:b_Hip_01", ...,
+    front legs rotated 40 deg at bind, legs 1.3x longer)
+    -> a clip "Walk" on the target: one LINEAR rotation track per mapped
+       joint, one translation track on the hips scaled by the hip-height
+       ratio; every mapped bone points where the source bone points
+
+Method (the README's "Retarget, attach, IK, DQS" section):
+
+1. Rest poses are the bind poses (inverse of the inverse bind matrices),
+   else the nodes' TRS (:func:`.rest.bind_world`).
+2. For each mapped pair (s, t) a constant correction ``C`` takes the target
+   bone's rest direction onto the source bone's (the smallest rotation for
+   one child; the best-fitting rotation, Kabsch, for several children).
+3. On every frame the target joint's world rotation is
+   ``Rs(f) * Rs0^T * C * Rt0``: the source's rotation away from its rest,
+   applied to the corrected target rest. So the bone points where the source
+   bone points and twists as the source twists from its rest.
+4. Local rotations follow from the parents' world rotations, top down;
+   translations stay the target's own (bone lengths never change), except
+   the root-motion joints (the topmost mapped joints with a translation
+   track), whose world position is ``pt0 + k * (ps(f) - ps0)``, k the ratio
+   of the rigs' hip heights (``--scale-root auto``), 1 (``none``) or F.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import defaults
+from ..anim.sample import Pose
+from ..anim.select import select_clips
+from ..bake.resample import clip_grid, hemisphere_continuous
+from ..errors import AnimbakeError, UsageError
+from ..evaluate import Evaluation, check_finite
+from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
+from ..model import Channel, Clip, Model
+from ..skeleton.transforms import compose_trs, decompose, matrix_to_quat
+from ..skeleton.world import local_matrices, world_matrices
+from .match import JointMap, match_joints
+from .rest import ancestors, bind_world, descendants, offset_to, rest_world
+
+
+@dataclass
+class RetargetOptions:
+    """Options of :func:`retarget` (the CLI reuses these defaults)."""
+
+    #: Source animations: INDEX, NAME or all.
+    animation: str = "all"
+    #: source joint name -> target joint name, overriding the name match.
+    joint_map: dict = field(default_factory=dict)
+    #: Drop the target's own animations.
+    replace: bool = False
+    #: "auto" (hip-height ratio), "none" (1) or a factor.
+    scale_root: str = "auto"
+    #: Plant the feet through the source's contacts (two-bone IK).
+    foot_lock: bool = False
+    #: (left, right) foot joint names, or None to find them by name.
+    feet: tuple | None = None
+    #: Contact thresholds: hip heights per second, and fraction of the hip height.
+    contact_speed: float = defaults.FOOT_SPEED
+    contact_height: float = defaults.FOOT_HEIGHT
+    blend_frames: int = defaults.FOOT_BLEND_FRAMES
+    #: Output key rate; None: the source clip's own key rate (else 30).
+    fps: float | None = None
+    #: Key reduction bound ("0" keeps every frame), as ``bake -o --tolerance``.
+    tolerance: str = "0"
+    warn: object = None
+
+
+@dataclass
+class RetargetResult:
+    #: animation index in the output -> Clip (target node indices)
+    clips: dict
+    #: the target model whose document holds the output's animation list
+    model: Model
+    report: dict
+
+
+def key_rate(clip: Clip) -> float:
+    """The clip's own key rate (frames per second), or ``defaults.RETARGET_FPS``."""
+    best = max(clip.channels, key=lambda c: c.times.size, default=None)
+    if best is None or best.times.size < 2:
+        return defaults.RETARGET_FPS
+    dt = float(np.median(np.diff(best.times)))
+    if not (dt > 0 and math.isfinite(dt)):
+        return defaults.RETARGET_FPS
+    return round(1.0 / dt, 3)
+
+
+def parse_scale_root(spec) -> float | None:
+    """None for auto, else the factor."""
+    s = str(spec).strip().lower()
+    if s == "auto":
+        return None
+    if s == "none":
+        return 1.0
+    try:
+        v = float(s)
+    except ValueError:
+        raise UsageError(f"--scale-root {spec!r}: use auto, none or a positive number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise UsageError(f"--scale-root {spec!r}: must be auto, none or a positive number")
+    return v
+
+
+class Rigs:
+    """Everything constant about a source -> target pair (computed once)."""
+
+    def __init__(self, src: Model, dst: Model, jmap: JointMap):
+        self.src, self.dst, self.jmap = src, dst, jmap
+        self.bs, self.bt = bind_world(src), bind_world(dst)
+        self.rs_rest, self.rt_rest = rest_world(src), rest_world(dst)
+        self.rs0 = orthonormalize(self.bs[:, :3, :3])
+        self.rt0 = orthonormalize(self.bt[:, :3, :3])
+        pairs = jmap.pairs
+        inv = {t: s for s, t in pairs.items()}
+        # nearest mapped ancestor in each rig
+        def mapped_parent(parents, node, mapped):
+            for a in ancestors(parents, node):
+                if a in mapped:
+                    return a
+            return None
+        s_par = {s: mapped_parent(src.rig.parents, s, pairs) for s in pairs}
+        t_par = {t: mapped_parent(dst.rig.parents, t, inv) for t in inv}
+        self.s_parent = s_par
+        self.correction = {}
+        self.bones = []  # (source joint, source child, target joint, target child)
+        for s, t in pairs.items():
+            kids = [c for c, p in s_par.items() if p == s and t_par.get(pairs[c]) == t]
+            ds, dt = [], []
+            for c in kids:
+                a = self.bs[s, :3, :3] @ offset_to(self.rs_rest, s, c)
+                b = self.bt[t, :3, :3] @ offset_to(self.rt_rest, t, pairs[c])
+                if np.linalg.norm(a) > 0 and np.linalg.norm(b) > 0:
+                    ds.append(unit(a))
+                    dt.append(unit(b))
+                    self.bones.append((s, c, t, pairs[c]))
+            c_rot = np.eye(3)
+            if len(ds) == 1:
+                c_rot = rotation_between(dt[0], ds[0])
+            elif len(ds) > 1:
+                k = kabsch(np.array(dt), np.array(ds))
+                c_rot = k if k is not None else rotation_between(
+                    np.mean(dt, 0), np.mean(ds, 0))
+            # constant part of Rt(f) = Rs(f) Rs0^T C Rt0
+            self.correction[s] = self.rs0[s].T @ c_rot @ self.rt0[t]
+        self.depth = {s: len(ancestors(src.rig.parents, s)) for s in pairs}
+        self.hips = None
+
+    def find_hips(self, clips) -> int:
+        """The source hips: the topmost root-motion joint of the clips, else the
+        topmost mapped joint with two or more mapped children (the pelvis)."""
+        pairs = self.jmap.pairs
+        roots = {s for c in clips for s in _root_motion_joints(self, c)}
+        if not roots:
+            kids: dict = {}
+            for c, p in self.s_parent.items():
+                if p is not None:
+                    kids[p] = kids.get(p, 0) + 1
+            roots = {s for s in pairs if kids.get(s, 0) >= 2} or set(pairs)
+        self.hips = min(roots, key=lambda s: (self.depth[s], s))
+        return self.hips
+
+    def hip_height(self, model: Model, bind: np.ndarray, node: int) -> float:
+        below = [d for d in descendants(model.rig.parents, node)]
+        ys = bind[below, 1, 3] if below else bind[:, 1, 3]
+        return float(bind[node, 1, 3] - ys.min())
+
+
+def _root_motion_joints(rigs: Rigs, clip: Clip) -> list[int]:
+    """Topmost mapped source joints with a translation track."""
+    tr = {ch.node for ch in clip.channels if ch.path == "translation"}
+    out = []
+    for s in rigs.jmap.pairs:
+        if s in tr and not any(a in tr and a in rigs.jmap.pairs
+                               for a in ancestors(rigs.src.rig.parents, s)):
+            out.append(s)
+    return out
+
+
+def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
+                  ) -> tuple[Pose, np.ndarray, list[int]]:
+    """Retarget one source clip onto the target rig at ``grid`` times.
+
+    Returns
+    -------
+    pose : Pose of the target (F frames; ``animated`` marks the driven nodes)
+    world : (F, N, 4, 4) float64 target world matrices
+    roots : target nodes that carry root motion
+    """
+    src, dst = rigs.src, rigs.dst
+    ws = Evaluation.from_clip(src, clip, grid).world
+    f = grid.size
+    pairs = rigs.jmap.pairs
+    inv = {t: s for s, t in pairs.items()}
+    roots_s = _root_motion_joints(rigs, clip)
+    roots_t = {pairs[s]: s for s in roots_s}
+    rig = dst.rig
+    n = rig.count
+    tr = np.broadcast_to(rig.translation, (f, n, 3)).copy()
+    rot = np.broadcast_to(rig.rotation, (f, n, 4)).copy()
+    sc = np.broadcast_to(rig.scale, (f, n, 3)).copy()
+    animated = np.zeros(n, bool)
+    world = np.empty((f, n, 4, 4))
+    wrot = np.empty((f, n, 3, 3))  # world rotations (scale removed)
+    rest_rot = orthonormalize(rig.matrix[:, :3, :3])
+    for node in rig.order:
+        p = int(rig.parents[node])
+        pw = world[:, p] if p >= 0 else np.broadcast_to(np.eye(4), (f, 4, 4))
+        pr = wrot[:, p] if p >= 0 else np.broadcast_to(np.eye(3), (f, 3, 3))
+        s = inv.get(node)
+        if s is None:
+            world[:, node] = pw @ rig.matrix[node]
+            wrot[:, node] = pr @ rest_rot[node]
+            continue
+        animated[node] = True
+        rs = orthonormalize(ws[:, s, :3, :3])
+        want = rs @ rigs.correction[s]                       # (F, 3, 3) world rotation
+        local_r = np.swapaxes(pr, 1, 2) @ want
+        rot[:, node] = matrix_to_quat(local_r)
+        if node in roots_t:
+            ps0 = rigs.bs[s, :3, 3]
+            pt0 = rigs.bt[node, :3, 3]
+            pos = pt0 + scale * (ws[:, s, :3, 3] - ps0)       # (F, 3) world position
+            ip = np.linalg.inv(pw)
+            tr[:, node] = np.einsum("fij,fj->fi", ip[:, :3, :3], pos) + ip[:, :3, 3]
+        world[:, node] = pw @ compose_trs(tr[:, node], rot[:, node], sc[:, node])
+        wrot[:, node] = want
+    pose = Pose(grid, tr, rot, sc, animated, {})
+    return pose, world, sorted(roots_t)
+
+
+def pose_world(model: Model, pose: Pose) -> np.ndarray:
+    """(F, N, 4, 4) world matrices of a pose."""
+    with np.errstate(all="ignore"):
+        w = world_matrices(model.rig, local_matrices(model.rig, pose))
+    check_finite(w, pose.times, "world matrix of node")
+    return w
+
+
+def pose_to_clip(pose: Pose, name: str, index: int, roots: list[int],
+                 extra_nodes=()) -> Clip:
+    """LINEAR channels: rotation of every driven node, translation of the roots."""
+    chans = []
+    t = pose.times
+    for node in np.flatnonzero(pose.animated):
+        node = int(node)
+        q = hemisphere_continuous(pose.rotation[:, node])
+        chans.append(Channel(node, "rotation", "LINEAR", t.copy(), q))
+    for node in roots:
+        chans.append(Channel(int(node), "translation", "LINEAR", t.copy(),
+                             pose.translation[:, node].copy()))
+    return Clip(name, index, chans)
+
+
+def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
+    """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
+    from ..bake.gltf_bake import parse_tolerance
+    from ..bake.reduce import ReduceOptions, reduce_clip
+    from .footlock import FootLock, find_feet
+
+    t0 = time.perf_counter()
+    warn = opts.warn or (lambda m, k=None: None)
+    if opts.fps is not None and not (math.isfinite(opts.fps) and opts.fps > 0):
+        raise UsageError(f"--fps {opts.fps:g}: must be a positive number")
+    fixed_scale = parse_scale_root(opts.scale_root)
+    clips = select_clips(src, opts.animation)
+    if not clips:
+        raise AnimbakeError(f"{src.path}: has no animation to retarget")
+    jmap = match_joints(src, dst, opts.joint_map)
+    if not jmap.pairs:
+        raise AnimbakeError(
+            f"{src.path} and {dst.path} have no joint in common (names compared without "
+            "prefixes, separators and case; give --map SOURCE_TO_TARGET.json)")
+    rigs = Rigs(src, dst, jmap)
+    rigs.find_hips(clips)
+    hs = rigs.hip_height(src, rigs.bs, rigs.hips)
+    ht = rigs.hip_height(dst, rigs.bt, jmap.pairs[rigs.hips])
+    if fixed_scale is None:
+        if hs > 0 and ht > 0 and math.isfinite(ht / hs):
+            scale = ht / hs
+        else:
+            warn(f"--scale-root auto: a hip height is zero (source {hs:g}, target {ht:g}); "
+                 "root motion is not scaled")
+            scale = 1.0
+    else:
+        scale = fixed_scale
+    feet = find_feet(rigs, opts.feet) if opts.foot_lock else None
+    # the output document: the target's, with the new animations appended
+    doc = copy.deepcopy(dst.gltf)
+    kept = [] if opts.replace else list(doc.get("animations", []))
+    doc["animations"] = kept
+    for node in jmap.pairs.values():
+        nd = doc["nodes"][node]
+        if "matrix" in nd:
+            # animated nodes may not have a matrix (glTF 3.5.2): store it as TRS
+            t_, r_, s_ = decompose(dst.rig.matrix[node])
+            nd.pop("matrix")
+            nd["translation"], nd["rotation"], nd["scale"] = \
+                [float(x) for x in t_], [float(x) for x in r_], [float(x) for x in s_]
+    out_model = dataclasses.replace(dst, gltf=doc)
+    names = {a.get("name") for a in kept}
+    report = {"source": src.path, "target": dst.path, **jmap.report(src, dst),
+              "root_scale": scale, "hip_height": {"source": hs, "target": ht},
+              "animations": [], "replaced": bool(opts.replace)}
+    tol_spec = str(opts.tolerance)
+    tol = None
+    out_clips = {}
+    for clip in clips:
+        fps = opts.fps or key_rate(clip)
+        span = Clip(clip.name, clip.index, list(clip.channels), span=(clip.start, clip.end))
+        grid = clip_grid(span, fps)
+        pose, world, roots = retarget_clip(rigs, clip, grid, scale)
+        entry = {"name": clip.name, "source_index": clip.index, "fps": fps,
+                 "frames": int(grid.size), "root_joints": [dst.rig.names[r] for r in roots]}
+        if feet is not None:
+            fl = FootLock(rigs, feet, opts.contact_speed, opts.contact_height,
+                          opts.blend_frames, hs)
+            pose, world, info = fl.apply(clip, grid, pose, world)
+            entry["foot_lock"] = info
+        idx = len(doc["animations"])
+        if clip.name in names:
+            warn(f"animation {clip.name!r}: the target already has an animation of that name; "
+                 "both are kept (use --replace to drop the target's own)")
+        names.add(clip.name)
+        doc["animations"].append({"name": clip.name, "channels": [], "samplers": []}
+                                 if clip.name else {"channels": [], "samplers": []})
+        new = pose_to_clip(pose, clip.name, idx, roots)
+        keys_before = int(sum(c.times.size for c in new.channels))
+        if tol_spec.strip() not in ("0", "0%", "0.0"):
+            if tol is None:
+                tol, _ = parse_tolerance(tol_spec, dst)
+            red = reduce_clip(out_model, new, new, grid, ReduceOptions(tol, "joints"))
+            new = red.clip
+            e = red.errors.reshape(-1)
+            entry["max_error"] = float(e.max()) if e.size else 0.0
+        entry["keys_before_reduction"] = keys_before
+        entry["keys"] = int(sum(c.times.size for c in new.channels))
+        entry["tracks"] = len(new.channels)
+        out_clips[idx] = new
+        report["animations"].append(entry)
+    report["tolerance"] = tol or 0.0
+    report["seconds_compute"] = time.perf_counter() - t0
+    return RetargetResult(out_clips, out_model, report)
