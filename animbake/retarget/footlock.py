@@ -11,8 +11,11 @@ Rule (the README documents it):
   analytic two-bone IK on the leg (foot's parent = knee, its parent = hip);
   the knee's pole is the pre-IK knee pushed away from the hip-ankle line,
   so the knee never flips; the foot keeps its pre-IK world orientation;
-* the IK target fades from the unlocked foot to the locked position over
-  ``blend_frames`` frames before and after each contact (smoothstep).
+* around each contact the correction (the lock position minus the unlocked
+  foot at the contact's first or last frame) fades in and out over
+  ``blend_frames`` frames (smoothstep), added to the unlocked foot, so the
+  foot keeps its own speed while the correction fades; overlapping fades
+  share the pull.
 """
 
 from __future__ import annotations
@@ -128,20 +131,26 @@ class FootLock:
             hipj = int(dst.rig.parents[knee])
             pfoot = world[:, t, :3, 3].copy()
             slide_before = horizontal_slide(pfoot, mask)
-            target = pfoot.copy()
-            weight = np.zeros(f)
             rr = runs(mask)
-            # fade: per frame, the nearest contact wins
-            best = np.full(f, np.inf)
+            # each contact pulls the foot toward its lock position with a weight
+            # that is 1 through the contact and fades over blend_frames around
+            # it; overlapping fades share the pull (continuous, nothing pops)
+            idx = np.arange(f)
+            pull = np.zeros((f, 3))
+            weight = np.zeros(f)
             for a, b in rr:
                 lock = pfoot[a:b].mean(0)
-                idx = np.arange(f)
                 dist = np.where(idx < a, a - idx, np.where(idx >= b, idx - (b - 1), 0))
                 w = np.where(dist == 0, 1.0, _smooth(1.0 - dist / (self.blend + 1)))
-                take = (dist < best) & (w > 0)
-                best = np.where(take, dist, best)
-                weight = np.where(take, w, weight)
-                target = np.where(take[:, None], pfoot + w[:, None] * (lock - pfoot), target)
+                # before and after a contact the offset is the one at its edge, so
+                # the foot keeps its own speed while the correction fades
+                off = np.where((idx < a)[:, None], lock - pfoot[a],
+                               np.where((idx >= b)[:, None], lock - pfoot[b - 1], lock - pfoot))
+                pull += w[:, None] * off
+                weight += w
+            norm = np.maximum(weight, 1.0)
+            target = pfoot + pull / norm[:, None]
+            weight = np.minimum(weight, 1.0)
             act = weight > 0
             if act.any():
                 root, mid, end = (world[act, j, :3, 3] for j in (hipj, knee, t))
