@@ -85,6 +85,8 @@ class Evaluation:
     pose: Pose
     world: np.ndarray
     overrides: list = field(default_factory=list)
+    #: "lbs" (linear blend, the glTF rule) or "dqs" (dual quaternions, skin/dqs.py)
+    skinning: str = "lbs"
 
     @classmethod
     def create(cls, model: Model, animation: str | int | None, times: np.ndarray
@@ -110,7 +112,7 @@ class Evaluation:
         pose = Pose(p.times[sl], p.translation[sl], p.rotation[sl], p.scale[sl], p.animated,
                     {n: w[sl] for n, w in p.weights.items()})
         return Evaluation(self.model, self.clip, self.times[sl], pose, self.world[sl],
-                          self.overrides)
+                          self.overrides, self.skinning)
 
     @property
     def instances(self) -> list[Instance]:
@@ -143,7 +145,11 @@ class Evaluation:
                     nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
                 if smats is not None and prim.joints is not None:
                     w, _ = cpu.normalize_weights(prim.joints, prim.weights)
-                    p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
+                    if self.skinning == "dqs":  # --skinning dqs (issue 10)
+                        from .skin import dqs
+                        p, n = dqs.skin(pos, nrm, prim.joints, w, smats)
+                    else:
+                        p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
                 else:
                     p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
             check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")

@@ -1,6 +1,7 @@
 #version 330 core
 // Transform feedback: the deformed vertex, captured in the original vertex order.
 #include "skinning.glsl"
+#include "dqs.glsl"
 
 out vec3 v_position;
 out vec3 v_normal;

@@ -1,6 +1,7 @@
 #version 330 core
 // Draw a deformed mesh: skinning in the vertex shader, then view-projection.
 #include "skinning.glsl"
+#include "dqs.glsl"
 
 uniform mat4 u_view_proj;
 

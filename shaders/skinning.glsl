@@ -6,6 +6,7 @@
 //   MORPH_TARGETS   number of morph targets (0 = none)
 //   MORPH_NORMALS   1 when the morph texture holds normal deltas too
 //   HAS_NORMALS     1 when the primitive has NORMAL
+//   SKINNING_DQS    defined: dual-quaternion skinning (shaders/dqs.glsl)
 //
 // Joint texture (RGBA32F, 6 x J): texels 0-2 of row j hold rows 0-2 of the
 // 3x4 matrix jointWorld_j * inverseBind_j; texels 3-5 hold the rows of its
@@ -79,6 +80,11 @@ void add_set(uvec4 j, vec4 w, inout vec4 r0, inout vec4 r1, inout vec4 r2,
 }
 #endif
 
+#if defined(SKINNING_DQS) && INFLUENCE_SETS > 0
+// --skinning dqs: defined in shaders/dqs.glsl, included after this file
+void dqs_skin(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal);
+#endif
+
 // World-space position and (unnormalised) normal of this vertex.
 void deform(out vec3 world_pos, out vec3 world_normal) {
     vec3 p = in_position;
@@ -98,7 +104,9 @@ void deform(out vec3 world_pos, out vec3 world_normal) {
         }
     }
 #endif
-#if INFLUENCE_SETS > 0
+#if defined(SKINNING_DQS) && INFLUENCE_SETS > 0
+    dqs_skin(p, n, world_pos, world_normal);  // shaders/dqs.glsl (--skinning dqs)
+#elif INFLUENCE_SETS > 0
     vec4 r0 = vec4(0.0), r1 = vec4(0.0), r2 = vec4(0.0);
     vec3 n0 = vec3(0.0), n1 = vec3(0.0), n2 = vec3(0.0);
     add_set(in_joints0, in_weights0, r0, r1, r2, n0, n1, n2);

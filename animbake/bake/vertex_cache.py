@@ -45,12 +45,15 @@ class VertexCacheOptions:
     device: str = "cpu"
     #: Callback for warnings (e.g. influences the GPU path had to drop).
     warn: object = None
+    #: "lbs" or "dqs" (dual-quaternion skinning, issue 10).
+    skinning: str = "lbs"
 
 
 def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
     """Evaluate the vertex cache; returns the arrays to store (see module doc)."""
     times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
     ev = Evaluation.create(model, opts.animation, times)
+    ev.skinning = opts.skinning
     out: dict[str, np.ndarray] = {"times": times}
     if opts.device == "gpu":
         from ..skin.gpu import deform_gpu_all

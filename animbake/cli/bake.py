@@ -18,6 +18,7 @@ from ..io import load
 from ..io.writer import check_model_path
 from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
                       diagnostics, path_option, quiet_opt, set_quiet, start_opt, warn)
+from .options import skinning_opt
 
 _B = BakeOptions()
 
@@ -45,10 +46,11 @@ _B = BakeOptions()
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
 @path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
 @device_opt
+@skinning_opt
 @json_opt
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, step_as_linear,
-         keep_weights, vertices, poses, vat, device, as_json, quiet):
+         keep_weights, vertices, poses, vat, device, skinning, as_json, quiet):
     """Bake MODEL's animation onto a fixed frame grid."""
     if not any((output, vertices, poses, vat)):
         raise UsageError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
@@ -85,18 +87,19 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
         dev = resolve_device(device)
         arrays = bake_vertex_cache(m, VertexCacheOptions(
             fps=fps, animation=anim, start=start, end=end, device=dev,
-            warn=warn))
+            warn=warn, skinning=skinning))
         write_npz(vertices, arrays, inputs=(model,))
         n = arrays["times"].size
         verts = sum(a.shape[1] for k, a in arrays.items() if k != "times")
         report["vertices"] = {"file": vertices, "frames": int(n), "vertices": int(verts),
-                              "device": dev}
+                              "device": dev, "skinning": skinning}
         if talk:
             click.echo(f"wrote {vertices}: {n} frames x {verts} vertices in "
                        f"{len(arrays) - 1} primitive(s) ({dev})", err=True)
     if poses or vat:
         times = selection_times(m, anim, fps, start, end)
         ev = Evaluation.create(m, anim, times)
+        ev.skinning = skinning  # --skinning (issue 10): the VAT's vertices
         if poses:
             arr = pose_arrays(ev)
             write_npz(poses, arr, inputs=(model,))

@@ -75,3 +75,10 @@ def note(msg: str, kind: str | None = None) -> None:
 def set_quiet(quiet: bool) -> None:
     """``--quiet``/``--json``: collect warnings (for JSON) but print none."""
     diagnostics().quiet = bool(quiet)
+
+
+# --skinning (issue 10): bake --vertices/--vat and render
+skinning_opt = click.option(
+    "--skinning", type=click.Choice(["lbs", "dqs"]), default="lbs", show_default=True,
+    help="Linear blend skinning (the glTF rule) or dual quaternions (no candy-wrapper "
+         "collapse; scale and shear applied before the rigid part).")

@@ -11,6 +11,7 @@ import numpy as np
 import moderngl
 
 from .context import check_error, get_context
+from ..skin.dqs import texture_data as dqs_texture_data
 from .gpu_mesh import GpuPrimitive, JointTexture, ProgramCache
 
 #: Bytes of transform feedback output gathered before one read-back.
@@ -27,8 +28,8 @@ def program_cache() -> ProgramCache:
 
 
 def transform_feedback(prim, skin_mats: np.ndarray | None, node_world: np.ndarray | None,
-                       morph_weights: np.ndarray | None, normals: bool = True
-                       ) -> tuple[np.ndarray, np.ndarray | None, bool]:
+                       morph_weights: np.ndarray | None, normals: bool = True,
+                       skinning: str = "lbs") -> tuple[np.ndarray, np.ndarray | None, bool]:
     """Deform one primitive at F frames on the GPU.
 
     Parameters
@@ -37,6 +38,7 @@ def transform_feedback(prim, skin_mats: np.ndarray | None, node_world: np.ndarra
     skin_mats : (F, J, 4, 4) float64 or None (rigid)
     node_world : (F, 4, 4) float64, used when ``skin_mats`` is None
     morph_weights : (F, T) float64 or None
+    skinning : "lbs" or "dqs" (shaders/dqs.glsl, joint texture from animbake.skin.dqs)
 
     Returns
     -------
@@ -49,7 +51,9 @@ def transform_feedback(prim, skin_mats: np.ndarray | None, node_world: np.ndarra
     gp = GpuPrimitive(ctx, prim, skinned=skinned)
     f = (skin_mats if skinned else node_world).shape[0]
     v = prim.vertex_count
-    prog = program_cache().get("deform.vert", None, gp.defines, ("v_position", "v_normal"))
+    dqs = skinning == "dqs" and skinned  # --skinning dqs (issue 10)
+    defines = dict(gp.defines, SKINNING_DQS=1) if dqs else gp.defines
+    prog = program_cache().get("deform.vert", None, defines, ("v_position", "v_normal"))
     vao = gp.vertex_array(prog, indexed=False)
     jt = JointTexture(ctx, skin_mats.shape[1]) if skinned else None
     stride = 24  # vec3 position + vec3 normal, interleaved
@@ -61,7 +65,9 @@ def transform_feedback(prim, skin_mats: np.ndarray | None, node_world: np.ndarra
         for a in range(0, f, frames_per_read):
             b = min(f, a + frames_per_read)
             for k in range(a, b):
-                if jt is not None:
+                if jt is not None and dqs:
+                    jt.tex.write(dqs_texture_data(skin_mats[k]).tobytes())
+                elif jt is not None:
                     jt.update(skin_mats[k])
                 gp.bind_frame(prog, jt, None if morph_weights is None else morph_weights[k],
                               None if skinned else node_world[k])

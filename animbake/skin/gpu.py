@@ -30,7 +30,7 @@ def deform_gpu(ev: Evaluation, inst: Instance, normals: bool = True,
             continue
         pos, nrm, limited = transform_feedback(
             prim, smats if prim.joints is not None else None, ev.world[:, inst.node], wts,
-            normals)
+            normals, skinning=getattr(ev, "skinning", "lbs"))
         check_finite(pos, ev.times, f"positions of node {inst.node} primitive {p}, vertex")
         if limited and warn:
             warn(f"node {inst.node} primitive {p}: more than 16 influences per vertex; "
