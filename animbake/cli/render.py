@@ -12,6 +12,7 @@ from ..io import load
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, end_opt, fps_opt, model_arg, path_option, quiet_opt,
                       diagnostics, set_quiet, start_opt, verbose_opt, warn)
+from .options import skinning_opt
 
 _D = RenderOptions()
 
@@ -49,11 +50,12 @@ def _size(spec: str) -> tuple[int, int]:
 @click.option("--turntable", is_flag=True, help="One full orbit over the frames.")
 @click.option("--camera", default=None, metavar="NAME|INDEX", help="Use a glTF camera.")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
+@skinning_opt
 @quiet_opt
 @verbose_opt
 def render(model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
-           samples, background, yaw, pitch, distance, zoom, turntable, camera, grid, quiet,
-           verbose):
+           samples, background, yaw, pitch, distance, zoom, turntable, camera, grid, skinning,
+           quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..render.job import RenderJob, parse_color, plan_times, run
 
@@ -62,7 +64,7 @@ def render(model, output, contact_sheet, fps, animation, start, end, frames, tim
         raise UsageError("--samples must be >= 0")
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
-                         turntable=turntable, camera=camera, grid=grid)
+                         turntable=turntable, camera=camera, grid=grid, skinning=skinning)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
                     start=start, end=end, frames=frames, time=time_, options=opts)
     set_quiet(quiet)

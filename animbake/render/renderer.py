@@ -63,6 +63,8 @@ class RenderOptions:
     #: Deform on the CPU and upload vertices every frame instead of skinning
     #: in the vertex shader (for comparison; slower).
     cpu_skinning: bool = False
+    #: "lbs" or "dqs": dual-quaternion skinning (shaders/dqs.glsl; issue 10).
+    skinning: str = "lbs"
 
 
 class Renderer:
@@ -73,6 +75,7 @@ class Renderer:
         if not (1 <= opts.width <= 16384 and 1 <= opts.height <= 16384):
             raise UsageError(f"--size {opts.width}x{opts.height}: each side must be 1..16384")
         self.model, self.ev, self.opts = model, ev, opts
+        ev.skinning = opts.skinning  # --skinning (issue 10): CPU paths follow too
         self.ctx = ctx = get_context()
         self.cache = program_cache()
         self.mats = M.materials(model)
@@ -165,7 +168,9 @@ class Renderer:
                                                targets=MorphTargets(0))
                     skinned = False
                 gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
-                prog = self.cache.get("mesh.vert", "mesh.frag", gp.defines)
+                defs = dict(gp.defines, SKINNING_DQS=1) if (
+                    skinned and self.opts.skinning == "dqs") else gp.defines  # issue 10
+                prog = self.cache.get("mesh.vert", "mesh.frag", defs)
                 vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
                 mat = self.mats[prim.material] if prim.material is not None else \
                     M.DEFAULT_MATERIAL
@@ -248,7 +253,11 @@ class Renderer:
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         for skin, jt in self.joint_tex.items():
-            jt.update(self.skin_mats[skin][k])
+            if o.skinning == "dqs":  # issue 10: dual-quaternion joint texture
+                from ..skin.dqs import texture_data
+                jt.tex.write(texture_data(self.skin_mats[skin][k]).tobytes())
+            else:
+                jt.update(self.skin_mats[skin][k])
         if o.cpu_skinning:
             self._upload_cpu_frame(k)
         inv_view = np.linalg.inv(cam.view)

@@ -200,3 +200,31 @@ def test_skinning_option_on_vertices_and_vat(run_cli, tmp_path):
     assert code == 0, err
     code, o, err = run_cli("bake", src, "--vertices", tmp_path / "x.npz", "--skinning", "nope")
     assert code == 2
+
+
+def test_render_skinning_dqs_gpu_matches_cpu_and_differs_from_lbs(gl, tmp_path):
+    from animbake.evaluate import Evaluation
+    from animbake.io import load
+    from animbake.render.renderer import Renderer, RenderOptions
+    m = load(_cylinder_gltf(tmp_path / "c.glb"))
+    ev = Evaluation.create(m, "0", np.array([0.5, 0.9]))
+    imgs = {}
+    for mode in ("lbs", "dqs"):
+        for cpu_mode in (False, True):
+            r = Renderer(m, ev, RenderOptions(width=96, height=96, samples=0, yaw=30,
+                                              cpu_skinning=cpu_mode, skinning=mode))
+            imgs[mode, cpu_mode] = [r.render(k).astype(int) for k in range(2)]
+            r.release()
+    for k in range(2):
+        same = (np.abs(imgs["dqs", False][k] - imgs["dqs", True][k]) > 8).any(axis=2).mean()
+        diff = (np.abs(imgs["dqs", False][k] - imgs["lbs", False][k]) > 8).any(axis=2).mean()
+        assert same < 0.005, f"frame {k}: GPU DQS render differs from CPU DQS ({same:.3%})"
+        assert diff > 0.01, f"frame {k}: DQS render looks like LBS ({diff:.3%})"
+
+
+def test_render_cli_accepts_skinning(run_cli, tmp_path):
+    src = _cylinder_gltf(tmp_path / "c.glb")
+    code, o, err = run_cli("render", src, "-o", tmp_path / "f.png", "--time", "0.9",
+                           "--size", "64x64", "--skinning", "dqs", "-q")
+    assert code == 0, err
+    assert (tmp_path / "f.png").exists()
