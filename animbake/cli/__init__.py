@@ -98,6 +98,8 @@ cli.add_command(_render.render)
 cli.add_command(_curves.curves)
 from . import retarget as _retarget  # noqa: E402
 cli.add_command(_retarget.retarget_cmd, "retarget")
+from . import attach as _attach  # noqa: E402
+cli.add_command(_attach.attach_cmd, "attach")
 
 
 def main(argv=None):

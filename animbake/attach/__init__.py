@@ -1,0 +1,1 @@
+"""``animbake attach``: outfits, helmets and lower-detail bodies on one skeleton."""

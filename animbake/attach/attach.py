@@ -1,0 +1,164 @@
+"""Attach parts (skinned meshes made for a skeleton) to a body.
+
+Input -> output example::
+
+    Fox.glb + Helmet.glb (a box skinned to its own copy of "b_Head_05")
+    -> Fox.glb plus the helmet mesh, its material and textures, and a skin on
+       Fox's own b_Head_05 node: it plays every Fox animation
+
+* joints are matched by name as ``retarget`` matches them (prefixes,
+  separators and case ignored; ``--map`` overrides);
+* each joint's inverse bind matrix is kept when the part's bind pose of that
+  joint equals the body's within ``defaults.BIND_MATCH_REL_TOL`` of the body's
+  size, and recomputed from the body's bind pose (``inverse(bodyBind)``)
+  otherwise, so the part sits at the body's bind pose as it was modelled;
+* a weighted part joint the body lacks is an error, unless ``drop_unmapped``
+  moves its weights to the nearest mapped ancestor;
+* ``to=JOINT``: the part's unskinned meshes become children of that body
+  joint, placed where they were modelled relative to its bind pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import defaults
+from ..errors import AnimbakeError
+from ..io.merge import PartMesh, merge_parts
+from ..model import Model
+from ..retarget.match import joint_nodes, match_joints, normalize_name
+from ..retarget.rest import ancestors, bind_world, rest_world
+
+
+@dataclass
+class AttachOptions:
+    #: part joint name -> body joint name, overriding the name match.
+    joint_map: dict = field(default_factory=dict)
+    #: Move weights of joints the body lacks to the nearest mapped ancestor.
+    drop_unmapped: bool = False
+    #: Body joint that unskinned parts are parented to.
+    to: str | None = None
+    #: Bind poses equal within this fraction of the body's size keep their matrices.
+    bind_tolerance: float = defaults.BIND_MATCH_REL_TOL
+    warn: object = None
+
+
+def _body_size(body: Model, bind: np.ndarray) -> float:
+    pts = bind[joint_nodes(body), :3, 3]
+    d = float(np.linalg.norm(pts.max(0) - pts.min(0))) if len(pts) else 0.0
+    return d if d > 0 else 1.0
+
+
+def _find_joint(body: Model, name: str) -> int:
+    names = body.rig.names
+    if name in names:
+        return names.index(name)
+    key = normalize_name(name)
+    for i, n in enumerate(names):
+        if key and normalize_name(n) == key:
+            return i
+    raise AnimbakeError(f"--to {name!r}: the body has no node of that name")
+
+
+def _weighted_joints(part: Model, mesh: int) -> set:
+    used = set()
+    for p in part.meshes[mesh].primitives:
+        if p.joints is not None and p.weights is not None:
+            used |= set(np.unique(p.joints[p.weights > 0]).tolist())
+    return used
+
+
+def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model, dict]:
+    """The body with the parts' meshes added, and a report of what was done."""
+    warn = opts.warn or (lambda m, k=None: None)
+    bind_b = bind_world(body)
+    size = _body_size(body, bind_b)
+    tol = opts.bind_tolerance * size
+    body_joints = joint_nodes(body)
+    to_node = _find_joint(body, opts.to) if opts.to is not None else None
+    merged = []
+    report = {"body": body.path, "parts": []}
+    for part in parts:
+        prep = {"file": part.path, "meshes": [], "joints": [], "dropped": []}
+        pms = []
+        skinned = [i for i in part.instances() if i.skin is not None]
+        rigid = [i for i in part.instances() if i.skin is None]
+        if not skinned and not rigid:
+            raise AnimbakeError(f"{part.path}: the default scene draws no mesh")
+        if rigid and to_node is None:
+            if not skinned:
+                raise AnimbakeError(f"{part.path}: has no skinned mesh; give --to JOINT to "
+                                    "parent it to a joint")
+            warn(f"{part.path}: {len(rigid)} unskinned mesh(es) left out (give --to JOINT "
+                 "to attach them)")
+            rigid = []
+        jmap = match_joints(part, body, opts.joint_map, dst_nodes=body_joints,
+                            where=f"--map ({part.path})") if skinned else None
+        bind_p = bind_world(part)
+        for inst in skinned:
+            skin = part.skins[inst.skin]
+            pj = [int(j) for j in skin.joints]
+            used = _weighted_joints(part, inst.mesh)
+            target = []
+            for i, j in enumerate(pj):
+                b = jmap.pairs.get(j)
+                if b is None:
+                    anc = next((a for a in ancestors(part.rig.parents, j) if a in jmap.pairs),
+                               None)
+                    if i not in used:
+                        # no vertex follows it: bind it where its ancestor is
+                        b = jmap.pairs.get(anc, body_joints[0]) if anc is not None \
+                            else body_joints[0]
+                    elif not opts.drop_unmapped:
+                        raise AnimbakeError(
+                            f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
+                            f"body (give --map, or --drop-unmapped to move its weights to "
+                            "the nearest mapped ancestor)")
+                    elif anc is None:
+                        raise AnimbakeError(
+                            f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
+                            "body and no mapped ancestor to take its weights")
+                    else:
+                        b = jmap.pairs[anc]
+                        prep["dropped"].append({"joint": part.rig.names[j],
+                                                "moved_to": body.rig.names[b]})
+                target.append((i, j, b))
+            slots: list[int] = []
+            for _, _, b in target:
+                if b not in slots:
+                    slots.append(b)
+            remap = np.array([slots.index(b) for _, _, b in target], np.int64)
+            ibm = np.empty((len(slots), 4, 4))
+            for si, b in enumerate(slots):
+                direct = [(i, j) for i, j, bb in target if bb == b and jmap.pairs.get(j) == b]
+                how, diff = "recomputed", None
+                ibm[si] = np.linalg.inv(bind_b[b])
+                if direct:
+                    i, j = direct[0]
+                    bp = np.linalg.inv(skin.inverse_bind[i]) if abs(
+                        np.linalg.det(skin.inverse_bind[i][:3, :3])) > 1e-300 else bind_p[j]
+                    d = bp - bind_b[b]
+                    diff = float(max(np.abs(d[:3, 3]).max(), np.abs(d[:3, :3]).max() * size))
+                    if diff <= tol:
+                        how = "kept"
+                        ibm[si] = skin.inverse_bind[i]
+                prep["joints"].append({"part_joint": part.rig.names[direct[0][1]] if direct
+                                       else None, "body_joint": body.rig.names[b],
+                                       "inverse_bind": how, "bind_difference": diff})
+            name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
+            pms.append(PartMesh(inst.mesh, name, skin_joints=slots, inverse_bind=ibm,
+                                joint_remap=remap))
+            prep["meshes"].append({"mesh": name, "skinned": True, "joints": len(slots)})
+        if rigid:
+            rw = rest_world(part)
+            for inst in rigid:
+                local = np.linalg.inv(bind_b[to_node]) @ rw[inst.node]
+                name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
+                pms.append(PartMesh(inst.mesh, name, parent=to_node, matrix=local))
+                prep["meshes"].append({"mesh": name, "skinned": False,
+                                       "parent": body.rig.names[to_node]})
+        merged.append((part, pms))
+        report["parts"].append(prep)
+    return merge_parts(body, merged), report
