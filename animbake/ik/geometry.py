@@ -63,17 +63,26 @@ def skew(k: np.ndarray) -> np.ndarray:
 
 
 def orthonormalize(m: np.ndarray) -> np.ndarray:
-    """Nearest rotation of (..., 3, 3) matrices (polar decomposition by SVD).
+    """Nearest rotation of (..., 3, 3) matrices (polar decomposition).
 
     Scale and shear are removed; a mirroring matrix gives the rotation of its
-    mirrored form (det +1 always).
+    mirrored form (det +1 always). Rotation times a per-axis scale (the usual
+    case) is handled by normalising the columns; only the rest (shear,
+    mirroring) goes through an SVD.
     """
-    u, _, vt = np.linalg.svd(np.asarray(m, np.float64))
-    d = np.sign(np.linalg.det(u @ vt))
-    d = np.where(d == 0, 1.0, d)
-    u = u.copy()
-    u[..., :, 2] *= d[..., None]
-    return u @ vt
+    m = np.asarray(m, np.float64)
+    n = np.sqrt(np.einsum("...ij,...ij->...j", m, m))
+    r = m / np.where(n > 1e-300, n, 1.0)[..., None, :]
+    rtr = np.swapaxes(r, -1, -2) @ r
+    bad = (np.abs(rtr - np.eye(3)).max(axis=(-1, -2)) > 1e-10) | (np.linalg.det(r) <= 0)
+    if bad.any():
+        u, _, vt = np.linalg.svd(m[bad])
+        d = np.where(np.linalg.det(u @ vt) < 0, -1.0, 1.0)
+        u = u.copy()
+        u[..., :, 2] *= d[..., None]
+        r = r.copy()
+        r[bad] = u @ vt
+    return r
 
 
 def kabsch(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:

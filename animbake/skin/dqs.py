@@ -98,15 +98,28 @@ def texture_data(skin_mats: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate (..., 3) by unit (..., 4) quaternions."""
-    qv, qw = q[..., :3], q[..., 3:]
-    return v + 2.0 * np.cross(qv, np.cross(qv, v) + qw * v)
+def _cross(a, b):
+    """Cross product of (F, 3, V) arrays (components along axis 1)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], 1)
+
+
+def _rotate(qv: np.ndarray, qw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors by unit quaternions, components along axis 1:
+    qv (F, 3, V), qw (F, 1, V), v (F, 3, V)."""
+    return v + 2.0 * _cross(qv, _cross(qv, v) + qw * v)
 
 
 def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
          weights: np.ndarray, skin_mats: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """Dual-quaternion skinning of every vertex at every frame.
+
+    Vertices are grouped by their most-weighted joint (the pivot): within a
+    group every joint's hemisphere flip is the same, so the blend of the
+    sign-aligned dual quaternions (and of S, S^-T) is one matrix product
+    per batch of frames, dense weights (J, Vg) times the joints' rows, as
+    for LBS.
 
     Parameters
     ----------
@@ -122,51 +135,68 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     """
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape
-    real, dual, s, n = joint_parts(skin_mats)                 # (F, J, ...)
-    eye = np.eye(3)
-    # pure rotations and translations (the common case) skip the S blend
-    has_scale = bool(np.abs(s - eye).max() > 1e-9) if s.size else False
-    w = np.asarray(weights, np.float64)
-    jj = np.asarray(joints, np.int64)
-    pivot = jj[np.arange(v), np.argmax(w, axis=1)] if k else np.zeros(v, np.int64)
     pos_out = np.empty((f, v, 3), np.float32)
     nrm_out = np.empty((f, v, 3), np.float32) if normals is not None else None
-    if v == 0:
+    if v == 0 or f == 0:
         return pos_out, nrm_out
-    # frames per block: about 16 float64 per (frame, vertex, influence)
-    fc = max(1, min(f, defaults.SKIN_BLOCK_BYTES // (8 * 16 * v * max(k, 1))))
-    wt = dense_weights(joints, weights, nj).astype(np.float64) if has_scale else None
-    for a in range(0, f, fc):
-        b = min(f, a + fc)
-        qr, qd = real[a:b], dual[a:b]                         # (fc, J, 4)
-        qp = qr[:, pivot]                                     # (fc, V, 4)
-        br = np.zeros((b - a, v, 4))
-        bd = np.zeros((b - a, v, 4))
-        for i in range(k):
-            q = qr[:, jj[:, i]]
-            sgn = np.where(np.einsum("fvi,fvi->fv", q, qp) < 0, -1.0, 1.0) * w[None, :, i]
-            br += sgn[..., None] * q
-            bd += sgn[..., None] * qd[:, jj[:, i]]
-        ln = np.sqrt(np.einsum("fvi,fvi->fv", br, br))[..., None]
-        ln = np.where(ln > 0, ln, 1.0)
-        br /= ln
-        bd /= ln
-        p = np.asarray(positions[a:b] if positions.ndim == 3 else positions[None], np.float64)
-        if has_scale:
-            sb = (s[a:b].reshape(b - a, nj, 9).transpose(0, 2, 1) @ wt)   # (fc, 9, V)
-            sb = sb.transpose(0, 2, 1).reshape(b - a, v, 3, 3)
-            p = np.einsum("fvij,fvj->fvi", sb, np.broadcast_to(p, (b - a, v, 3)))
-        rv, rw, dv, dw = br[..., :3], br[..., 3:], bd[..., :3], bd[..., 3:]
-        trans = 2.0 * (rw * dv - dw * rv + np.cross(rv, dv))
-        pos_out[a:b] = _rotate(br, np.broadcast_to(p, (b - a, v, 3))) + trans
-        if normals is not None:
-            nn = np.asarray(normals[a:b] if normals.ndim == 3 else normals[None], np.float64)
-            nn = np.broadcast_to(nn, (b - a, v, 3))
+    real, dual, s, n = joint_parts(skin_mats)                 # (F, J, ...)
+    # pure rotations and translations (the common case) skip the S blend
+    has_scale = bool(np.abs(s - np.eye(3)).max() > 1e-9)
+    # rows blended per joint: real (4), dual (4), then S (9) and S^-T (9)
+    rows = np.concatenate([real, dual] + ([s.reshape(f, nj, 9), n.reshape(f, nj, 9)]
+                                          if has_scale else []), -1)   # (F, J, R)
+    nr = rows.shape[-1]
+    w = np.asarray(weights, np.float32)
+    jj = np.asarray(joints, np.int64)
+    pivot = jj[np.arange(v), np.argmax(w, axis=1)] if k else np.zeros(v, np.int64)
+    # vertices sorted by pivot: each group is a contiguous slice of the output
+    perm = np.argsort(pivot, kind="stable")
+    bounds = np.flatnonzero(np.diff(np.concatenate([[-1], pivot[perm], [nj + 1]])))
+    pos_s = np.empty((f, v, 3), np.float32)
+    nrm_s = np.empty((f, v, 3), np.float32) if normals is not None else None
+    rows32 = rows.astype(np.float32)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        idx = perm[lo:hi]
+        p = int(pivot[idx[0]])
+        vg = hi - lo
+        wg = dense_weights(joints[idx], w[idx], nj)                      # (J, Vg) float32
+        fc = max(1, min(f, defaults.SKIN_BLOCK_BYTES // (4 * (nr + 16) * vg)))
+        pstat = None if positions.ndim == 3 else \
+            np.ascontiguousarray(positions[idx].T, np.float32)[None]
+        nstat = None if normals is None or normals.ndim == 3 else \
+            np.ascontiguousarray(normals[idx].T, np.float32)[None]
+        for a in range(0, f, fc):
+            b = min(f, a + fc)
+            # each joint's quaternion into the hemisphere of the pivot's (Kavan 2007)
+            sgn = np.where(np.einsum("fji,fi->fj", real[a:b], real[a:b, p]) < 0, -1.0, 1.0)
+            r = rows32[a:b].copy()
+            r[..., :8] *= sgn[..., None].astype(np.float32)
+            y = (r.transpose(0, 2, 1).reshape(-1, nj) @ wg).reshape(b - a, nr, vg)
+            br, bd = y[:, 0:4], y[:, 4:8]                     # (fc, 4, Vg)
+            ln = np.sqrt(br[:, 0] ** 2 + br[:, 1] ** 2 + br[:, 2] ** 2 + br[:, 3] ** 2)[:, None]
+            ln = np.where(ln > 0, ln, 1.0).astype(np.float32)
+            br = br / ln
+            bd = bd / ln
+            pt = pstat if pstat is not None else positions[a:b, idx].transpose(0, 2, 1)
             if has_scale:
-                nb = (n[a:b].reshape(b - a, nj, 9).transpose(0, 2, 1) @ wt)
-                nb = nb.transpose(0, 2, 1).reshape(b - a, v, 3, 3)
-                nn = np.einsum("fvij,fvj->fvi", nb, nn)
-            o = _rotate(br, nn)
-            l2 = np.sqrt(np.einsum("fvi,fvi->fv", o, o))[..., None]
-            nrm_out[a:b] = np.where(l2 > 0, o / np.where(l2 > 0, l2, 1.0), o)
+                sb = y[:, 8:17].reshape(b - a, 3, 3, vg)
+                pt = np.einsum("fijv,fjv->fiv", sb, np.broadcast_to(pt, (b - a, 3, vg)))
+            rv, rw, dv, dw = br[:, :3], br[:, 3:4], bd[:, :3], bd[:, 3:4]
+            trans = 2.0 * (rw * dv - dw * rv + _cross(rv, dv))
+            pos_s[a:b, lo:hi] = (_rotate(rv, rw, np.broadcast_to(pt, (b - a, 3, vg)))
+                                 + trans).transpose(0, 2, 1)
+            if normals is not None:
+                nt = nstat if nstat is not None else normals[a:b, idx].transpose(0, 2, 1)
+                if has_scale:
+                    nb = y[:, 17:26].reshape(b - a, 3, 3, vg)
+                    nt = np.einsum("fijv,fjv->fiv", nb, np.broadcast_to(nt, (b - a, 3, vg)))
+                o = _rotate(rv, rw, np.broadcast_to(nt, (b - a, 3, vg)))
+                l2 = np.sqrt(o[:, 0] ** 2 + o[:, 1] ** 2 + o[:, 2] ** 2)[:, None]
+                o = np.divide(o, l2, out=o.copy(), where=l2 > 0)
+                nrm_s[a:b, lo:hi] = o.transpose(0, 2, 1)
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(v)
+    np.take(pos_s, inv, axis=1, out=pos_out)
+    if normals is not None:
+        np.take(nrm_s, inv, axis=1, out=nrm_out)
     return pos_out, nrm_out
