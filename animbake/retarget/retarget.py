@@ -263,6 +263,13 @@ def pose_to_clip(pose: Pose, name: str, index: int, roots: list[int],
     return Clip(name, index, chans)
 
 
+def _size(mats: np.ndarray) -> float:
+    """Diagonal of the bounding box of (M, 4, 4) matrices' positions (1 if zero)."""
+    p = mats[:, :3, 3]
+    d = float(np.linalg.norm(p.max(0) - p.min(0))) if len(p) else 0.0
+    return d if d > 0 else 1.0
+
+
 def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
     from ..bake.gltf_bake import parse_tolerance
@@ -290,7 +297,7 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         if hs > 0 and ht > 0 and math.isfinite(ht / hs):
             scale = ht / hs
         else:
-            warn(f"--scale-root auto: a hip height is zero (source {hs:g}, target {ht:g}); "
+            warn(f"--scale-root auto: a hip height is not positive (source {hs:g}, target {ht:g}); "
                  "root motion is not scaled")
             scale = 1.0
     else:
@@ -324,8 +331,10 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         entry = {"name": clip.name, "source_index": clip.index, "fps": fps,
                  "frames": int(grid.size), "root_joints": [dst.rig.names[r] for r in roots]}
         if feet is not None:
+            # thresholds are in hip heights; a rig without one uses its size
+            unit_len = hs if hs > 0 else _size(rigs.bs[list(jmap.pairs)])
             fl = FootLock(rigs, feet, opts.contact_speed, opts.contact_height,
-                          opts.blend_frames, hs)
+                          opts.blend_frames, unit_len)
             pose, world, info = fl.apply(clip, grid, pose, world)
             entry["foot_lock"] = info
         idx = len(doc["animations"])
