@@ -328,6 +328,10 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         span = Clip(clip.name, clip.index, list(clip.channels), span=(clip.start, clip.end))
         grid = clip_grid(span, fps)
         pose, world, roots = retarget_clip(rigs, clip, grid, scale)
+        left = [ch for ch in clip.channels if ch.node not in jmap.pairs]
+        if left:
+            warn(f"animation {clip.name!r}: {len(left)} channel(s) on nodes that are no mapped "
+                 "joint (morph weights, unmatched joints) are not retargeted")
         entry = {"name": clip.name, "source_index": clip.index, "fps": fps,
                  "frames": int(grid.size), "root_joints": [dst.rig.names[r] for r in roots]}
         if feet is not None:
