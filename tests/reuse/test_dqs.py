@@ -196,8 +196,17 @@ def test_skinning_option_on_vertices_and_vat(run_cli, tmp_path):
     assert np.abs(out["dqs", "cpu"] - out["dqs", "gpu"]).max() / diag <= 1e-5
     assert np.abs(out["lbs", "cpu"] - out["dqs", "cpu"]).max() / diag > 1e-2
     # the middle ring keeps its radius under DQS at the 200 deg twist's last frame
-    code, o, err = run_cli("bake", src, "--vat", tmp_path / "v.png", "--skinning", "dqs")
-    assert code == 0, err
+    bounds = {}
+    for mode in ("lbs", "dqs"):
+        code, o, err = run_cli("bake", src, "--vat", tmp_path / f"v_{mode}.png", "--skinning",
+                               mode)
+        assert code == 0, err
+        meta = json.loads((tmp_path / f"v_{mode}.json").read_text())
+        bounds[mode] = np.array(meta["bounds_max"]) - np.array(meta["bounds_min"])
+    # the VAT holds the DQS vertices: its extent is the DQS vertex cache's
+    d = out["dqs", "cpu"].reshape(-1, 3)
+    assert np.allclose(bounds["dqs"], np.ptp(d, 0), atol=1e-5)
+    assert not np.allclose(bounds["lbs"], bounds["dqs"], atol=1e-3)
     code, o, err = run_cli("bake", src, "--vertices", tmp_path / "x.npz", "--skinning", "nope")
     assert code == 2
 
