@@ -212,3 +212,50 @@ def merge_parts(body: Model, parts: list[tuple[Model, list[PartMesh]]]) -> Model
             if extra:
                 doc.setdefault(key, []).extend(extra)
     return dataclasses.replace(body, gltf=doc, buffers=d.buffers)
+
+
+def with_new_animations(model: Model, names: list[str], replace: bool,
+                        animated_nodes) -> tuple[Model, list[int]]:
+    """A copy of ``model`` whose document has room for new animations.
+
+    Parameters
+    ----------
+    names : the new animations' names (``""``: unnamed)
+    replace : drop the model's own animations
+    animated_nodes : nodes the new animations drive; a node given by a
+        ``matrix`` is rewritten as its TRS (glTF 3.5.2: animated nodes must
+        not have a matrix)
+
+    Returns
+    -------
+    (model, indices): the animation index of each new name, to pass with
+    its Clip to :func:`animbake.io.writer.write_model`.
+    """
+    from ..skeleton.transforms import decompose
+
+    doc = copy.deepcopy(model.gltf)
+    doc["animations"] = [] if replace else list(doc.get("animations", []))
+    for node in animated_nodes:
+        nd = doc["nodes"][int(node)]
+        if "matrix" in nd:
+            t, r, s = decompose(model.rig.matrix[int(node)])
+            nd.pop("matrix")
+            nd["translation"] = [float(x) for x in t]
+            nd["rotation"] = [float(x) for x in r]
+            nd["scale"] = [float(x) for x in s]
+    idx = []
+    for name in names:
+        an = {"channels": [], "samplers": []}
+        if name:
+            an["name"] = name
+        doc["animations"].append(an)
+        idx.append(len(doc["animations"]) - 1)
+    if not doc["animations"]:
+        doc.pop("animations")
+    return dataclasses.replace(model, gltf=doc), idx
+
+
+def animation_names(model: Model) -> list[str]:
+    """Names of the document's animations, in file order (``""`` when unnamed)."""
+    return [a.get("name", "") if isinstance(a, dict) else ""
+            for a in model.gltf.get("animations", [])]

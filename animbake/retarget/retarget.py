@@ -28,8 +28,6 @@ Method (the README's "Retarget, attach, IK, DQS" section):
 
 from __future__ import annotations
 
-import copy
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -44,8 +42,9 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, check_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
-from ..skeleton.transforms import compose_trs, decompose, matrix_to_quat
+from ..skeleton.transforms import compose_trs, matrix_to_quat
 from ..skeleton.world import local_matrices, world_matrices
+from ..io.merge import animation_names, with_new_animations
 from .match import JointMap, match_joints
 from .rest import ancestors, bind_world, descendants, offset_to, rest_world
 
@@ -304,26 +303,16 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         scale = fixed_scale
     feet = find_feet(rigs, opts.feet) if opts.foot_lock else None
     # the output document: the target's, with the new animations appended
-    doc = copy.deepcopy(dst.gltf)
-    kept = [] if opts.replace else list(doc.get("animations", []))
-    doc["animations"] = kept
-    for node in jmap.pairs.values():
-        nd = doc["nodes"][node]
-        if "matrix" in nd:
-            # animated nodes may not have a matrix (glTF 3.5.2): store it as TRS
-            t_, r_, s_ = decompose(dst.rig.matrix[node])
-            nd.pop("matrix")
-            nd["translation"], nd["rotation"], nd["scale"] = \
-                [float(x) for x in t_], [float(x) for x in r_], [float(x) for x in s_]
-    out_model = dataclasses.replace(dst, gltf=doc)
-    names = {a.get("name") for a in kept}
+    # (io/ writes them; animated matrix nodes become TRS there)
+    out_model, slots = with_new_animations(dst, [c.name for c in clips], opts.replace,
+                                           sorted(jmap.pairs.values()))
+    names = set() if opts.replace else set(animation_names(dst))
+    tol, _ = parse_tolerance(str(opts.tolerance), dst)
     report = {"source": src.path, "target": dst.path, **jmap.report(src, dst),
               "root_scale": scale, "hip_height": {"source": hs, "target": ht},
               "animations": [], "replaced": bool(opts.replace)}
-    tol_spec = str(opts.tolerance)
-    tol = None
     out_clips = {}
-    for clip in clips:
+    for clip, idx in zip(clips, slots):
         fps = opts.fps or key_rate(clip)
         span = Clip(clip.name, clip.index, list(clip.channels), span=(clip.start, clip.end))
         grid = clip_grid(span, fps)
@@ -341,18 +330,13 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
                           opts.blend_frames, unit_len)
             pose, world, info = fl.apply(clip, grid, pose, world)
             entry["foot_lock"] = info
-        idx = len(doc["animations"])
         if clip.name in names:
             warn(f"animation {clip.name!r}: the target already has an animation of that name; "
                  "both are kept (use --replace to drop the target's own)")
         names.add(clip.name)
-        doc["animations"].append({"name": clip.name, "channels": [], "samplers": []}
-                                 if clip.name else {"channels": [], "samplers": []})
         new = pose_to_clip(pose, clip.name, idx, roots)
         keys_before = int(sum(c.times.size for c in new.channels))
-        if tol_spec.strip() not in ("0", "0%", "0.0"):
-            if tol is None:
-                tol, _ = parse_tolerance(tol_spec, dst)
+        if tol > 0:
             red = reduce_clip(out_model, new, new, grid, ReduceOptions(tol, "joints"))
             new = red.clip
             e = red.errors.reshape(-1)
@@ -362,6 +346,6 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         entry["tracks"] = len(new.channels)
         out_clips[idx] = new
         report["animations"].append(entry)
-    report["tolerance"] = tol or 0.0
+    report["tolerance"] = tol
     report["seconds_compute"] = time.perf_counter() - t0
     return RetargetResult(out_clips, out_model, report)

@@ -54,7 +54,8 @@ def _world(doc):
     return np.array([w(i) for i in range(len(nodes))])
 
 
-def fox_copy(out, prefix="rig:", rotate=None, scale=1.0, scale_if=None, keep_animations=False):
+def fox_copy(out, prefix="rig:", rotate=None, scale=1.0, scale_if=None, keep_animations=False,
+             as_matrix=False):
     """Write a copy of Fox: joints renamed ``prefix + name``, local rotations
     pre-multiplied by ``rotate[name] = (axis, degrees)``, joint translations
     times ``scale`` (for joints whose name passes ``scale_if``), inverse bind
@@ -73,6 +74,13 @@ def fox_copy(out, prefix="rig:", rotate=None, scale=1.0, scale_if=None, keep_ani
             nd["translation"] = [float(x) * scale for x in nd["translation"]]
         nd["name"] = prefix + name
     world = _world(doc)
+    if as_matrix:  # joints given by a matrix instead of TRS
+        for j in joints:
+            nd = doc["nodes"][j]
+            local = compose_trs(np.array(nd.pop("translation", [0, 0, 0]), float),
+                                np.array(nd.pop("rotation", [0, 0, 0, 1]), float),
+                                np.array(nd.pop("scale", [1, 1, 1]), float))
+            nd["matrix"] = [float(x) for x in local.T.reshape(-1)]
     buf = bytearray(m.buffers[0])
     reader = AccessorReader(m.gltf, m.buffers)
     for si, s in enumerate(doc["skins"]):

@@ -193,14 +193,32 @@ def _errors(script, path):
     return [m for m in rep["issues"]["messages"] if m["severity"] == 0]
 
 
-@pytest.mark.parametrize("ext", [".glb", ".gltf"])
-def test_output_passes_the_khronos_validator(ext, run_cli, tmp_path):
+@pytest.mark.parametrize("ext,as_matrix", [(".glb", False), (".gltf", False), (".glb", True)])
+def test_output_passes_the_khronos_validator(ext, as_matrix, run_cli, tmp_path):
     script = _validator()
-    dst = fox_copy(tmp_path / "copy.glb", prefix="rig:", rotate=ARMS, scale=1.3)
+    dst = fox_copy(tmp_path / "copy.glb", prefix="rig:", rotate=ARMS, scale=1.3,
+                   as_matrix=as_matrix)
     out = tmp_path / f"o{ext}"
     _retarget(run_cli, FOX, dst, out, "--tolerance", "0.1%", "--foot-lock")
     errs = _errors(script, out)
     assert not errs, f"validator errors: {errs[:5]}"
+
+
+def test_matrix_nodes_are_animated_as_trs(run_cli, tmp_path):
+    """Target joints given by a matrix: the output stores them as TRS (glTF 3.5.2),
+    and the result is the same as for the TRS copy."""
+    a = fox_copy(tmp_path / "trs.glb", prefix="", rotate=ARMS, scale=1.3)
+    b = fox_copy(tmp_path / "mat.glb", prefix="", rotate=ARMS, scale=1.3, as_matrix=True)
+    assert any("matrix" in n for n in load(b).gltf["nodes"])
+    _retarget(run_cli, FOX, a, tmp_path / "oa.glb", "-a", "Walk")
+    _retarget(run_cli, FOX, b, tmp_path / "ob.glb", "-a", "Walk")
+    ma, mb = load(str(tmp_path / "oa.glb")), load(str(tmp_path / "ob.glb"))
+    animated = {ch.node for ch in mb.clips[-1].channels}
+    assert not any("matrix" in mb.gltf["nodes"][n] for n in animated)
+    t = ma.clips[-1].channels[0].times
+    wa = Evaluation.from_clip(ma, ma.clips[-1], t).world
+    wb = Evaluation.from_clip(mb, mb.clips[-1], t).world
+    assert np.abs(wa - wb).max() < 1e-3
 
 
 def test_tolerance_reduces_keys_within_the_bound(run_cli, tmp_path):
