@@ -95,6 +95,13 @@ def test_rest_pose_correction_bone_directions(run_cli, tmp_path):
             worst = max(worst, ang)
             assert ang < 0.5, f"{clip.name}: bone {src.rig.names[j]}->{src.rig.names[c]} off " \
                               f"by {ang:.3f} deg"
+            # twist: the target turns from frame to frame exactly as the source does
+            rs = ws[:, j, :3, :3] / np.linalg.norm(ws[:, j, :3, :3], axis=1)[:, None]
+            rt = wt[:, tj, :3, :3] / np.linalg.norm(wt[:, tj, :3, :3], axis=1)[:, None]
+            ds = rs @ np.swapaxes(rs[:1], 1, 2)
+            dt = rt @ np.swapaxes(rt[:1], 1, 2)
+            assert np.abs(ds - dt).max() < 1e-5, f"{src.rig.names[j]}: rotation (twist) " \
+                                                 "from frame 0 differs from the source's"
             if src.rig.names[c] in roots:
                 continue  # root motion moves the hips: not a bone of fixed length
             # bone lengths are the target's own
