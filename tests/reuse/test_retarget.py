@@ -268,6 +268,11 @@ def test_bad_input(run_cli, tmp_path):
     assert_clean_error(code, o, err, "--feet", 2)
     code, o, err = run_cli("retarget", FOX, FOX, "-o", out, "--feet", "x,y")
     assert_clean_error(code, o, err, "'x'")
+    # a rig without feet: --foot-lock says so and how to name them
+    from test_dqs import _cylinder_gltf
+    cyl = _cylinder_gltf(tmp_path / "cyl.glb")
+    code, o, err = run_cli("retarget", cyl, cyl, "-o", out, "--foot-lock")
+    assert_clean_error(code, o, err, "--feet")
     code, o, err = run_cli("retarget", FOX, FOX, "-o", tmp_path / "o.txt")
     assert_clean_error(code, o, err, "-o", 2)
     assert not out.exists(), "nothing written on error"
