@@ -10,15 +10,10 @@ FPS = 30.0
 #: as that integer, so 1 s at 30 fps is 31 frames, not 32.
 FRAME_COUNT_EPS = 1e-6
 
-#: Skin weights whose sum differs from 1 by more than this are renormalised
-#: (and counted by ``info``). glTF 2.0 3.7.3.3 asks for sums within
-#: 2e-7 * (number of non-zero weights) of 1 for float weights; normalised
-#: integer weights are exact. We allow a little slack for unsigned-byte
-#: weights that were rounded by exporters.
-WEIGHT_SUM_TOL = 2e-3
-
 #: glTF 2.0 3.7.3.3's own bound for float weights: the sum may differ from 1
-#: by this much per non-zero weight. The writer keeps weights within it as is.
+#: by this much per non-zero weight. The one weight rule (skin/weights.py):
+#: rows within it are kept as they are, every other row is renormalised (and
+#: counted by ``info``) by the evaluator (CPU and GPU) and the writer alike.
 SPEC_WEIGHT_EPS = 2e-7
 
 #: Quaternion dot product above which slerp falls back to normalised lerp.
@@ -31,6 +26,16 @@ MAX_ZERO_ACCESSOR_BYTES = 1 << 30
 
 #: Largest number of key frames a bake or render may ask for (frames).
 MAX_FRAMES = 1_000_000
+
+#: Highest ``--fps`` accepted (frames per second).
+MAX_FPS = 10_000.0
+
+#: Largest ``|--start|``, ``|--end|`` and ``|--time|`` accepted (seconds, about 115 days).
+MAX_SECONDS = 1e7
+
+#: An evaluation (pose and world matrices of every node at every frame) may
+#: take at most this fraction of the memory the system reports available.
+MEMORY_FRACTION = 0.8
 
 #: CPU skinning works on blocks of vertices whose dense (joints x vertices)
 #: weight matrix has at most this many elements (64 Mi = 256 MiB float32) ...
@@ -47,6 +52,81 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+# --- Limits on hostile input (issues 12, 13; README "Limits") --------------
+#: Largest .gltf JSON text (or GLB JSON chunk), in bytes. The parsed document
+#: costs about ten times this in memory.
+MAX_JSON_BYTES = 256 << 20
+
+#: Deepest nesting of JSON arrays and objects anywhere in the document
+#: (``extras`` included). glTF itself needs about 8; deeper files are
+#: refused at read, so nothing later (copying, writing) can recurse too deep.
+MAX_JSON_DEPTH = 64
+
+#: Largest model file and largest external buffer or image file, in bytes
+#: (a GLB cannot be larger: its length field is 32 bits).
+MAX_FILE_BYTES = 1 << 32
+
+#: Longest relative URI of a buffer or image (data: URIs are bounded by
+#: MAX_JSON_BYTES instead); PATH_MAX on Linux.
+MAX_URI_CHARS = 4096
+
+#: Most nodes in one file.
+MAX_NODES = 1_000_000
+
+#: Most morph targets of one mesh.
+MAX_MORPH_TARGETS = 4096
+
+#: Largest decoded morph target stack of one primitive and attribute
+#: (targets x vertices x 3 float32), in bytes; it is decoded only by the
+#: commands that deform (``info`` never decodes morph targets).
+MAX_MORPH_BYTES = 2 << 30
+
+#: Most bytes all accessors without a bufferView of one file may decode to
+#: together (MAX_ZERO_ACCESSOR_BYTES bounds each one).
+MAX_ZERO_FILL_BYTES = 256 << 20
+
+#: Most vertices of a primitive whose POSITION has no bufferView (zeros,
+#: maybe sparse): its vertex count costs nothing in the file, so without
+#: this bound every later step (skinning, caches, rendering) would work on
+#: data the file never held.
+MAX_ZERO_POSITION_VERTICES = 65_536
+
+#: The vertex cache streams frames in chunks of at most this many bytes of
+#: positions (all primitives together): the memory bound of a bake, whatever
+#: its length.
+VERTEX_CHUNK_BYTES = 32 << 20
+# -- render (issue 7, 9, 13) ---------------------------------------------------
+
+#: Automatic framing: fraction of the frame left free on each side.
+CAMERA_MARGIN = 0.05
+
+#: The automatic camera is fitted to the whole clip's vertices sampled at
+#: this rate (whatever --fps says, so a still and a sequence share a camera),
+#: at most this many times over the clip ...
+CAMERA_SAMPLE_FPS = 60.0
+CAMERA_MAX_SAMPLES = 600
+
+#: ... and at most this many vertex positions in all (fewer times for big
+#: meshes; a turntable, fitted over 36 orbit angles, takes fewer).
+CAMERA_MAX_POINTS = 20_000_000
+CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
+
+#: Largest width x height x MSAA samples a render may ask for (2 GiB of
+#: colour + depth at 8 bytes per sample).
+RENDER_MAX_PIXEL_SAMPLES = 1 << 28
+
+#: PNG zlib level (0-9) of rendered frames; Pillow's default. Level 1
+#: encodes 1.5-2x faster for files ~23% larger (issue 9).
+PNG_COMPRESSION = 6
+
+#: Threads encoding frames while the next ones render, and frames waiting
+#: for them at most (memory stays flat: a few frames).
+ENCODE_THREADS = 2
+ENCODE_QUEUE = 4
+
+#: --time/--end may pass the clip's end by this much (float32 key times).
+CLIP_END_SLACK = 1e-6
 
 # -- retarget, attach, IK, DQS (issue 10) -------------------------------------
 

@@ -59,20 +59,18 @@ def skinning():
     f = times.size
     rows = []
     for mode in ("lbs", "dqs"):
-        ev.skinning = mode
-        t = best_of(lambda: ev.deform_cpu(inst, normals=False))
-        tn = best_of(lambda: ev.deform_cpu(inst, normals=True))
+        t = best_of(lambda: ev.deform_cpu(inst, normals=False, skinning=mode))
+        tn = best_of(lambda: ev.deform_cpu(inst, normals=True, skinning=mode))
         rows.append((f"CPU {mode}", v * f / t / 1e6, v * f / tn / 1e6))
     try:
         from animbake.skin.gpu import deform_gpu
-        from animbake.render.context import get_context
+        from animbake.gl.context import get_context
         ctx = get_context()
         gpu = f"{ctx.info.get('GL_RENDERER', '?')}"
         for mode in ("lbs", "dqs"):
-            ev.skinning = mode
-            deform_gpu(ev, inst)  # compile once
-            t = best_of(lambda: deform_gpu(ev, inst, normals=False))
-            tn = best_of(lambda: deform_gpu(ev, inst, normals=True))
+            deform_gpu(ev, inst, skinning=mode)  # compile once
+            t = best_of(lambda: deform_gpu(ev, inst, normals=False, skinning=mode))
+            tn = best_of(lambda: deform_gpu(ev, inst, normals=True, skinning=mode))
             rows.append((f"GPU {mode} ({gpu[:28]})", v * f / t / 1e6, v * f / tn / 1e6))
     except Exception as e:  # no GL: say so, never fail the benchmark run
         print(f"GPU: not measured ({type(e).__name__}: {e})")

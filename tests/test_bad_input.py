@@ -45,8 +45,8 @@ CASES = {
     "directory": (lambda tp: str(tp), "directory"),
     "truncated glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:50]), "GLB"),
     "truncated glb header": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:7]), "header"),
-    "mis-sized glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp) + b"\0\0\0\0"),
-                      "header says"),
+    "mis-sized glb": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:8] + struct.pack(
+        "<I", len(_glb_bytes(tp)) + 4) + _glb_bytes(tp)[12:]), "header says"),
     "glb version 1": (lambda tp: _write(tp, "t.glb", _glb_bytes(tp)[:4] + struct.pack("<I", 1)
                                         + _glb_bytes(tp)[8:]), "version"),
     "glb chunk too long": (lambda tp: _write(
@@ -149,6 +149,12 @@ def _special(name, tmp_path):
     return b.save(tmp_path / "bad.gltf"), None
 
 
+#: Cases that break only the animation: ``info`` lists it as broken with the
+#: reason (issue 7), a command that selects it fails.
+ANIMATION_CASES = {"sampler count mismatch", "non-increasing times", "NaN keyframe",
+                   "Inf keyframe", "unknown interpolation", "wrong accessor type for rotation"}
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 @pytest.mark.parametrize("command", ["info", "bake"])
 def test_bad_input_is_one_clean_error(name, command, tmp_path, run_cli):
@@ -163,6 +169,11 @@ def test_bad_input_is_one_clean_error(name, command, tmp_path, run_cli):
     args = ["info", path] if command == "info" else ["bake", path, "--vertices", out_path]
     before = set(os.listdir(tmp_path))
     code, out, err = run_cli(*args)
+    if command == "info" and name in ANIMATION_CASES:
+        assert code == 0, err
+        line = [ln for ln in out.splitlines() if "BROKEN" in ln]
+        assert len(line) == 1 and contains in line[0], out
+        return
     assert_clean_error(code, out, err, contains)
     assert not out_path.exists(), "no output on failure"
     assert set(os.listdir(tmp_path)) - before <= {"out"}, "nothing else written"
@@ -187,7 +198,7 @@ def test_billion_vertex_accessor_fails_fast_without_allocating(tmp_path, run_cli
     (["--animation", "nope"], "no animation", 1),
     (["--animation", "40"], "animation", 1),
     (["--start", "2", "--end", "1"], "before", 2),
-    (["--fps", "1e9", "--end", "100"], "limit", 2),
+    (["--fps", "1e9", "--end", "100"], "--fps", 2),
     ([], "nothing to write", 2),
     (["--vertices", "x.txt"], ".npz", 2),
     (["--bogus"], "bogus", 2),
@@ -216,3 +227,34 @@ def test_console_script_no_traceback(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 1 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
     assert r.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["--fps", "1e308"], "--fps 1e+308: must be a number in (0, 10000]"),
+    (["--start", "-1e308", "--end", "1e308"], "--start -1e+308: must be a number of seconds"),
+    (["--end", "inf"], "--end inf"),
+    (["--fps", "1000", "--end", "2000"], "limit is 1000000"),
+])
+def test_option_ranges_are_usage_errors(args, contains, tmp_path, run_cli):
+    """issue 13: options that got past validation are refused, naming the range (exit 2)."""
+    code, out, err = run_cli("bake", SAMPLES / "Fox.glb", "--vertices", tmp_path / "v.npz", *args)
+    assert_clean_error(code, out, err, contains, exit_code=2)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, run_cli,
+                                                                       monkeypatch):
+    """issue 13: a small file asking for a huge evaluation fails at once with the size needed."""
+    import time
+
+    import animbake.evaluate as E
+    b = base()
+    path = b.save(tmp_path / "m.glb")
+    monkeypatch.setattr(E, "available_memory", lambda: 64 << 20)  # a 64 MiB machine
+    t0 = time.perf_counter()
+    code, out, err = run_cli("bake", path, "--fps", "10000", "--end", "99",
+                             "--vertices", tmp_path / "v.npz")
+    assert time.perf_counter() - t0 < 5
+    assert_clean_error(code, out, err, "needs")
+    assert "GiB" in err or "MiB" in err, err
+    assert not (tmp_path / "v.npz").exists()

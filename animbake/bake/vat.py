@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name
-from ..fsutil import atomic_path
+from ..fsutil import atomic_paths
 
 #: Widest texture the common engines accept.
 MAX_WIDTH = 16384
@@ -54,16 +54,25 @@ def check_vat_path(path: str) -> None:
         raise UsageError(f"--vat {path}: write a 16-bit .png (EXR is not supported)")
 
 
-def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> list[str]:
-    """Write the VAT files of every primitive the evaluation draws; returns their paths."""
+def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
+              device: str = "cpu", skinning: str = "lbs") -> list[str]:
+    """Write the VAT files of every primitive the evaluation draws; returns their paths.
+
+    The frames come from the deformer interface (``device`` ``cpu`` or ``gpu``;
+    ``skinning`` ``lbs`` or ``dqs``).
+    The texture is encoded whole, so the evaluation should fit in memory (a
+    VAT is at most 16384 texels wide and a few thousand frames high anyway).
+    """
+    from ..skin.deformer import make_deformer
     check_vat_path(path)
     positions, normals, names = [], [], []
-    for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst)):
-            if d.positions.shape[1]:
-                positions.append(d.positions)
-                normals.append(d.normals)
-                names.append(primitive_name(inst, p))
+    with make_deformer(device, ev.model, skinning, warn=warn) as dfm:
+        for inst, prims in dfm.deform(ev, normals=True):
+            for p, d in enumerate(prims):
+                if d.positions.shape[1]:
+                    positions.append(d.positions)
+                    normals.append(d.normals)
+                    names.append(primitive_name(inst, p))
     if not positions:
         raise AnimbakeError(f"--vat {path}: the default scene draws no mesh")
     p = np.concatenate(positions, 1).astype(np.float64)
@@ -91,15 +100,15 @@ def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None) -> li
     for name, arr in zip(names, positions):
         meta["primitives"].append({"name": name, "first": first, "count": int(arr.shape[1])})
         first += int(arr.shape[1])
-    with atomic_path(path, inputs) as tp:
-        png16(tp, q)
+    if have_normals:
+        files.append(stem + "_normals.png")
+    # the texture(s) and the JSON layout are one output: all appear, or none
+    with atomic_paths(files, inputs) as tmps:
+        png16(tmps[0], q)
+        with open(tmps[1], "w") as fh:
+            json.dump(meta, fh, indent=1)
         if have_normals:
             n = np.concatenate(normals, 1).astype(np.float64)
             nq = np.round((n * 0.5 + 0.5) * 65535).clip(0, 65535).astype(np.uint16)
-            with atomic_path(stem + "_normals.png", inputs) as tn:
-                png16(tn, nq)
-            files.append(stem + "_normals.png")
-        with atomic_path(stem + ".json", inputs) as tj:
-            with open(tj, "w") as fh:
-                json.dump(meta, fh, indent=1)
+            png16(tmps[2], nq)
     return files

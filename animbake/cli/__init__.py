@@ -19,6 +19,7 @@ when it fails).
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import traceback
@@ -40,6 +41,7 @@ class AnimbakeGroup(click.Group):
         try:
             rv = super().main(args=args, prog_name=prog_name or "animbake",
                               complete_var=complete_var, standalone_mode=False, **extra)
+            _flush_stdout()
             diag.flush()
             return rv
         except click.exceptions.Exit as e:
@@ -61,13 +63,55 @@ class AnimbakeGroup(click.Group):
             sys.exit(130)
         except BrokenPipeError:
             sys.exit(1)
+        except OSError as e:
+            if _from_echo(e) and _stdout_failed():  # info > /dev/full: say the output is lost
+                _fail(diag, f"cannot write to standard output ({e.strerror or e})")
+            _internal(diag, e)
         except Exception as e:  # a bug: say so, never a bare traceback
-            if os.environ.get("ANIMBAKE_DEBUG"):
-                traceback.print_exc()
-            _fail(diag, f"internal error: {type(e).__name__}: {e} "
-                  "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
+            _internal(diag, e)
         finally:
             options._CURRENT.reset(token)
+
+
+def _flush_stdout() -> None:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as e:
+        _stdout_failed()
+        raise AnimbakeError(f"cannot write to standard output ({e.strerror or e})") from None
+
+
+def _from_echo(e: BaseException) -> bool:
+    """Whether ``e`` was raised while ``click.echo`` wrote the command's output."""
+    tb = e.__traceback__
+    while tb is not None:
+        f = tb.tb_frame
+        if f.f_code.co_name == "echo" and f.f_globals.get("__name__") == "click.utils":
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _stdout_failed() -> bool:
+    """Point a failed stdout at /dev/null, so that the interpreter's own
+    flush at exit does not fail again; True (the failure is reported)."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+        sys.stdout.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+    return True
+
+
+def _internal(diag: Diagnostics, e: BaseException):
+    if os.environ.get("ANIMBAKE_DEBUG"):
+        traceback.print_exc()
+    _fail(diag, f"internal error: {type(e).__name__}: {e} "
+          "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
 
 
 def _say(line: str) -> None:
@@ -81,25 +125,45 @@ def _fail(diag: Diagnostics, msg: str, code: int = 1):
     sys.exit(code)
 
 
-@click.group(cls=AnimbakeGroup, context_settings={"help_option_names": ["-h", "--help"]})
+#: command name -> module of this package defining it (a function of the same name,
+#: or NAME_cmd when NAME is taken by the library function it calls).
+#: Modules are imported only when their command runs, so a call pays only for
+#: what it uses (batch scripts call animbake thousands of times).
+COMMANDS = {
+    "info": "info",
+    "bake": "bake",
+    "render": "render",
+    "curves": "curves",
+    "retarget": "retarget",
+    "attach": "attach",
+}
+
+
+class LazyGroup(AnimbakeGroup):
+    def list_commands(self, ctx):
+        return sorted(set(COMMANDS) | set(self.commands))
+
+    def get_command(self, ctx, name):
+        if name in self.commands:
+            return self.commands[name]
+        mod = COMMANDS.get(name)
+        if mod is None:
+            return None
+        module = importlib.import_module(f"{__name__}.{mod}")
+        attr = name.replace("-", "_")
+        cmd = getattr(module, attr, None)
+        if not isinstance(cmd, click.Command):
+            # NAME_cmd where NAME is the library function the command calls
+            # (retarget_cmd, attach_cmd)
+            cmd = getattr(module, attr + "_cmd")
+        self.commands[name] = cmd
+        return cmd
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="animbake")
 def cli():
     """Bake and render glTF 2.0 animation, headless."""
-
-
-from . import bake as _bake  # noqa: E402
-from . import curves as _curves  # noqa: E402
-from . import info as _info  # noqa: E402
-from . import render as _render  # noqa: E402
-
-cli.add_command(_info.info)
-cli.add_command(_bake.bake)
-cli.add_command(_render.render)
-cli.add_command(_curves.curves)
-from . import retarget as _retarget  # noqa: E402
-cli.add_command(_retarget.retarget_cmd, "retarget")
-from . import attach as _attach  # noqa: E402
-cli.add_command(_attach.attach_cmd, "attach")
 
 
 def main(argv=None):

@@ -15,7 +15,7 @@ from ..text import printable
 from .options import diagnostics, json_opt, path_option, quiet_opt, set_quiet, warn
 
 
-@click.command()
+@click.command("attach")
 @click.argument("body")
 @click.argument("parts", nargs=-1, required=True)
 @path_option("-o", "--output", required=True, help="BODY with the parts (.glb or .gltf).")

@@ -18,7 +18,7 @@ from .options import diagnostics, json_opt, path_option, quiet_opt, set_quiet, w
 _R = RetargetOptions()
 
 
-@click.command()
+@click.command("retarget")
 @click.argument("source")
 @click.argument("target")
 @path_option("-o", "--output", required=True, help="The target with the new animations "

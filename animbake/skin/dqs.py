@@ -1,6 +1,9 @@
 """Dual-quaternion skinning (Kavan, Collins, Zara, O'Sullivan 2007), numpy.
 
-Same inputs and outputs as the linear-blend oracle :func:`animbake.skin.cpu.skin`.
+Same inputs and outputs as the compiled linear-blend kernel
+:func:`animbake.skin.compiled.skin`, so it plugs into the deformer interface
+(:mod:`animbake.skin.deformer`, ``skinning="dqs"``); the GPU path is
+shaders/dqs.glsl, fed by :func:`animbake.gl.gpu_mesh.dqs_joint_texture_data`.
 Each skinning matrix ``M = jointWorld * inverseBind`` (glTF 2.0 3.7.3) is
 split into a rigid part and a scale/shear part that is applied first:
 
@@ -80,24 +83,6 @@ def joint_parts(skin_mats: np.ndarray):
     return real, dual, s, normal_matrices(s)
 
 
-def texture_data(skin_mats: np.ndarray) -> np.ndarray:
-    """Joint-texture texels for shaders/dqs.glsl, one frame.
-
-    skin_mats : (J, 4, 4) float64 -> (J, 6, 4) float32: texel 0 the real
-    quaternion, 1 the dual, 2-4 the six entries of S then of S^-T (both
-    symmetric): (S00 S01 S02 S11) (S12 S22 N00 N01) (N02 N11 N12 N22); 5 unused.
-    """
-    real, dual, s, n = joint_parts(skin_mats)
-    j = real.shape[0]
-    out = np.zeros((j, 6, 4), np.float32)
-    out[:, 0] = real
-    out[:, 1] = dual
-    out[:, 2] = np.stack([s[:, 0, 0], s[:, 0, 1], s[:, 0, 2], s[:, 1, 1]], -1)
-    out[:, 3] = np.stack([s[:, 1, 2], s[:, 2, 2], n[:, 0, 0], n[:, 0, 1]], -1)
-    out[:, 4] = np.stack([n[:, 0, 2], n[:, 1, 1], n[:, 1, 2], n[:, 2, 2]], -1)
-    return out
-
-
 def _cross(a, b):
     """Cross product of (F, 3, V) arrays (components along axis 1)."""
     a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
@@ -112,7 +97,9 @@ def _rotate(qv: np.ndarray, qw: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
-         weights: np.ndarray, skin_mats: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+         weights: np.ndarray, skin_mats: np.ndarray, out_positions: np.ndarray | None = None,
+         out_normals: np.ndarray | None = None
+         ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | None]:
     """Dual-quaternion skinning of every vertex at every frame.
 
     Vertices are grouped by their most-weighted joint (the pivot): within a
@@ -128,17 +115,24 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     joints : (V, K) uint32, indices into the skin's joints
     weights : (V, K) float32, already normalised
     skin_mats : (F, J, 4, 4) float64
+    out_positions, out_normals : (F, V, 3) float32, optional
+        Caller-owned buffers to write into (every element is written).
 
     Returns
     -------
-    positions : (F, V, 3) float32; normals : (F, V, 3) float32 unit vectors or None
+    positions : (F, V, 3) float32
+    normals : (F, V, 3) float32 unit vectors, or None
+    bad : (frame, vertex) of the first position that is not a finite float32
+        (lowest frame first), or None
     """
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape
-    pos_out = np.empty((f, v, 3), np.float32)
-    nrm_out = np.empty((f, v, 3), np.float32) if normals is not None else None
+    pos_out = np.empty((f, v, 3), np.float32) if out_positions is None else out_positions
+    nrm_out = None
+    if normals is not None:
+        nrm_out = np.empty((f, v, 3), np.float32) if out_normals is None else out_normals
     if v == 0 or f == 0:
-        return pos_out, nrm_out
+        return pos_out, nrm_out, None
     real, dual, s, n = joint_parts(skin_mats)                 # (F, J, ...)
     # pure rotations and translations (the common case) skip the S blend
     has_scale = bool(np.abs(s - np.eye(3)).max() > 1e-9)
@@ -199,4 +193,14 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     np.take(pos_s, inv, axis=1, out=pos_out)
     if normals is not None:
         np.take(nrm_s, inv, axis=1, out=nrm_out)
-    return pos_out, nrm_out
+    return pos_out, nrm_out, first_not_finite(pos_out)
+
+
+def first_not_finite(positions: np.ndarray) -> tuple[int, int] | None:
+    """(frame, vertex) of the first non-finite position of (F, V, 3), lowest frame
+    first, or None (as the compiled kernel reports overflow)."""
+    ok = np.isfinite(positions).all(axis=2)
+    if ok.all():
+        return None
+    f, v = np.unravel_index(int(np.argmin(ok.reshape(-1))), ok.shape)
+    return int(f), int(v)

@@ -65,7 +65,7 @@ def mats(m1):
 def test_twist_180_keeps_the_radius_under_dqs_and_collapses_under_lbs():
     pos, nrm, tris, j, w = cylinder()
     sm = mats(about([0, 1, 0], quat([0, 1, 0], 180)))
-    pd, _ = dqs.skin(pos, nrm, j, w, sm)
+    pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
     pl, _ = cpu.skin(pos, nrm, j, w, sm)
     mid = np.abs(pos[:, 1] - 1.0) < 1e-6
     assert mid.sum() == SEG
@@ -81,7 +81,7 @@ def test_bend_90_keeps_the_volume_within_5_percent():
     pos, nrm, tris, j, w = cylinder()
     v0 = volume(pos.astype(np.float64), tris)
     sm = mats(about([0, 1, 0], quat([0, 0, 1], 90)))
-    pd, _ = dqs.skin(pos, nrm, j, w, sm)
+    pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
     pl, _ = cpu.skin(pos, nrm, j, w, sm)
     vd, vl = volume(pd[0].astype(np.float64), tris), volume(pl[0].astype(np.float64), tris)
     print(f"volume after a 90 deg bend: DQS {vd / v0:.4f}, LBS {vl / v0:.4f} of rest")
@@ -112,7 +112,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     j = rng.integers(0, nj, size=(v, 4)).astype(np.uint32)
     w = np.zeros((v, 4), np.float32)
     w[:, 0] = 1.0                                  # single influence
-    pd, nd = dqs.skin(pos, nrm, j, w, sm)
+    pd, nd, _ = dqs.skin(pos, nrm, j, w, sm)
     pl, nl = cpu.skin(pos, nrm, j, w, sm)
     ext = np.abs(pl).max()
     assert np.abs(pd - pl).max() <= 1e-6 * max(ext, 1), "single influence differs from LBS"
@@ -121,7 +121,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     same = np.broadcast_to(sm[:, :1], sm.shape).copy()
     w2 = rng.random((v, 4)).astype(np.float32)
     w2 /= w2.sum(1, keepdims=True)
-    pd, _ = dqs.skin(pos, None, j, w2, same)
+    pd, _, _ = dqs.skin(pos, None, j, w2, same)
     pl, _ = cpu.skin(pos, None, j, w2, same)
     assert np.abs(pd - pl).max() <= 1e-6 * max(np.abs(pl).max(), 1), "rigid differs from LBS"
 
@@ -131,7 +131,7 @@ def test_scale_is_applied_before_the_rigid_part():
     (1, 0, 0) goes to (0, 2, 0) (scale first), not (0, 1, 0) * 2 along another axis."""
     m = compose_trs(np.zeros(3), quat([0, 0, 1], 90), np.array([2.0, 1, 1]))
     sm = np.stack([m, m])[None]
-    p, _ = dqs.skin(np.array([[1, 0, 0], [0, 1, 0]], np.float32), None,
+    p, _, _ = dqs.skin(np.array([[1, 0, 0], [0, 1, 0]], np.float32), None,
                     np.array([[0, 1, 0, 0]] * 2, np.uint32),
                     np.array([[0.5, 0.5, 0, 0]] * 2, np.float32), sm)
     assert np.allclose(p[0], [[0, 2, 0], [-1, 0, 0]], atol=1e-6)
@@ -166,17 +166,15 @@ def test_gpu_equals_cpu(gl, tmp_path, scale):
     from animbake.skin.gpu import deform_gpu
     m = load(_cylinder_gltf(tmp_path / "c.glb", joint1_scale=scale))
     ev = Evaluation.create(m, "0", frame_times(0, 1, 24))
-    ev.skinning = "dqs"
     inst = m.instances()[0]
-    c = ev.deform_cpu(inst)[0]
-    g = deform_gpu(ev, inst)[0]
+    c = ev.deform_cpu(inst, skinning="dqs")[0]
+    g = deform_gpu(ev, inst, skinning="dqs")[0]
     p = c.positions.reshape(-1, 3)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     err = np.abs(c.positions - g.positions).max() / diag
     assert err <= 1e-5, f"GPU DQS differs from CPU by {err:.3g} of the diagonal"
     assert np.abs(c.normals - g.normals).max() <= 1e-4, "normals differ"
     # and it really is DQS, not LBS
-    ev.skinning = "lbs"
     lb = ev.deform_cpu(inst)[0].positions
     assert np.abs(lb - c.positions).max() / diag > 1e-2
 
@@ -237,3 +235,49 @@ def test_render_cli_accepts_skinning(run_cli, tmp_path):
                            "--size", "64x64", "--skinning", "dqs", "-q")
     assert code == 0, err
     assert (tmp_path / "f.png").exists()
+
+
+@pytest.mark.parametrize("joints,influences", [(65, 4), (300, 12)])
+def test_deformer_interface_dqs_gpu_equals_cpu_on_a_2d_joint_texture(tmp_path, gl, joints,
+                                                                     influences):
+    """``make_deformer(..., skinning="dqs")`` on both devices: a skin of more than
+    JOINTS_PER_ROW joints spans several rows of the 2-D joint texture, and
+    several influence sets are blended."""
+    from animbake import defaults
+    from animbake.evaluate import Evaluation, frame_times
+    from animbake.gl.gpu_mesh import JOINTS_PER_ROW
+    from animbake.io import load
+    from animbake.skin.deformer import make_deformer
+    from gltfbuild import synthetic_rig
+    assert joints > JOINTS_PER_ROW
+    m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=joints,
+                           influences=influences, keys=8, duration=2.0, seed=joints))
+    ev = Evaluation.create(m, "0", frame_times(0, 2.0, 12))
+    got = {}
+    for dev in ("cpu", "gpu"):
+        with make_deformer(dev, m, skinning="dqs") as d:
+            got[dev] = [p for _, prims in d.deform(ev, normals=True) for p in prims]
+    lbs = [p for inst in ev.instances for p in ev.deform_cpu(inst)]
+    c, g = got["cpu"][0], got["gpu"][0]
+    diag = float(np.linalg.norm(np.ptp(c.positions.reshape(-1, 3), 0)))
+    err = float(np.abs(c.positions - g.positions).max()) / diag
+    assert err <= defaults.GPU_CPU_REL_TOL, f"GPU DQS off CPU DQS by {err:.2e} of the diagonal"
+    assert float(np.abs(c.normals - g.normals).max()) <= 2e-3, "normals differ"
+    assert float(np.abs(c.positions - lbs[0].positions).max()) / diag > 1e-4, \
+        "the dqs deformers gave the LBS result"
+
+
+def test_dqs_reports_the_first_non_finite_vertex_like_the_kernel():
+    pos = np.ones((4, 3), np.float32)
+    j = np.zeros((4, 4), np.uint32)
+    w = np.zeros((4, 4), np.float32)
+    w[:, 0] = 1
+    m = np.tile(np.eye(4), (3, 1, 1, 1))
+    m[2, 0, 0, 3] = 1e39     # frame 2: a translation beyond float32
+    with np.errstate(all="ignore"):
+        _, _, bad = dqs.skin(pos, None, j, w, m)
+    assert bad == (2, 0), f"first non-finite position at frame 2, vertex 0; got {bad}"
+    m[2, 0, 0, 3] = 0
+    out = np.empty((3, 4, 3), np.float32)
+    p, _, bad = dqs.skin(pos, None, j, w, m, out_positions=out)
+    assert bad is None and p is out and np.allclose(out, 1)
