@@ -20,9 +20,9 @@ from ..errors import AnimbakeError
 from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
+from ..text import printable, shorten
 from . import container
 from . import schema as S
-from ..text import printable, shorten
 from .accessors import AccessorReader
 
 #: Extensions animbake implements. A file that *requires* any other fails
@@ -294,7 +294,7 @@ class _Builder:
                 self._check_ref(v, n_acc, f"{wi}.attributes.{printable(shorten(k, 40))}")
         for i, sc in enumerate(S.objects(doc, "scenes", "gltf")):
             S.string(sc, "name", f"scenes[{i}]")
-        for key in ("meshes", "skins", "animations", "nodes", "materials", "cameras"):
+        for key in ("meshes", "skins", "animations", "materials", "cameras"):  # nodes: _nodes
             for i, item in enumerate(S.objects(doc, key, "gltf")):
                 S.string(item, "name", f"{key}[{i}]")
 
@@ -534,6 +534,12 @@ class _Builder:
             h = self.acc.info(ii, f"{w}.indices")
             if h["type"] != "SCALAR" or h["componentType"] not in (5121, 5123, 5125):
                 raise AnimbakeError(f"{w}.indices: accessor {ii} must be SCALAR unsigned ints")
+            if "bufferView" not in self.acc.accessors[ii] and \
+                    h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
+                raise AnimbakeError(
+                    f"{w}.indices: accessor {ii} declares {h['count']} indices with no "
+                    f"bufferView (zeros); over the limit of "
+                    f"{defaults.MAX_ZERO_POSITION_VERTICES} (MAX_ZERO_POSITION_VERTICES)")
             idx = self.acc.raw(ii, f"{w}.indices").reshape(-1).astype(np.uint32)
             if idx.size and int(idx.max()) >= v:
                 raise AnimbakeError(f"{w}.indices: index {int(idx.max())} is out of range "
