@@ -133,12 +133,13 @@ class Evaluation:
         """(F, T) float64 morph weights of an instance, or None."""
         return self.pose.weights.get(inst.node)
 
-    def deform_cpu(self, inst: Instance, normals: bool = True) -> list[Deformed]:
+    def deform_cpu(self, inst: Instance, normals: bool = True, skinning: str = "lbs"
+                   ) -> list[Deformed]:
         """Deformation of every primitive of an instance by the compiled CPU
-        deformer (:mod:`animbake.skin.compiled`, all cores)."""
-        from .skin.compiled import skin
-        from .skin.deformer import deform_instance
-        return deform_instance(self, inst, normals, skin,
+        deformer (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``:
+        dual quaternions (:mod:`animbake.skin.dqs`, issue 10)."""
+        from .skin.deformer import deform_instance, skin_function
+        return deform_instance(self, inst, normals, skin_function(skinning),
                                lambda p: cpu.normalize_weights(p.joints, p.weights)[0])
 
     def deform_reference(self, inst: Instance, normals: bool = True) -> list[Deformed]:

@@ -1,6 +1,7 @@
 #version 330 core
 // Transform feedback: the deformed vertex, captured in the original vertex order.
 #include "skinning.glsl"
+#include "dqs.glsl"
 
 // CAPTURE_NORMALS 0: capture positions only (half the read-back)
 out vec3 v_position;

@@ -7,8 +7,11 @@
 //   MORPH_NORMALS   1 when the morph texture holds normal deltas too
 //   HAS_NORMALS     1 when the primitive has NORMAL
 //   SKINNING_DQS    0 = linear blend skinning (skin_lbs); 1 = a dual-quaternion
-//                   blend (skin_dqs, to be provided with skin/dqs.py) -- the
-//                   one switch between skinning methods, same inputs/outputs
+//                   blend (skin_dqs in shaders/dqs.glsl, the maths of
+//                   animbake/skin/dqs.py) -- the one switch between skinning
+//                   methods, same inputs/outputs. Under 1 the joint texture
+//                   holds dual quaternions and scale parts instead (same 2-D
+//                   layout, 6 texels per joint; see dqs.glsl).
 //
 // Joint texture (RGBA32F, 2-D so 20,000+ joints fit the GL's size limit):
 // joint j owns texels x = 6 * (j % JOINTS_PER_ROW) + 0..5 of row
@@ -107,6 +110,12 @@ void skin_lbs(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal) {
     world_pos = vec3(dot(r0, ph), dot(r1, ph), dot(r2, ph));
     world_normal = vec3(dot(n0, n), dot(n1, n), dot(n2, n));
 }
+#endif
+
+#if SKINNING_DQS && INFLUENCE_SETS > 0
+// Dual-quaternion skinning: defined in shaders/dqs.glsl, which every shader
+// including this file includes right after it.
+void skin_dqs(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal);
 #endif
 
 // World-space position and (unnormalised) normal of this vertex.

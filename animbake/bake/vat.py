@@ -55,17 +55,18 @@ def check_vat_path(path: str) -> None:
 
 
 def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
-              device: str = "cpu") -> list[str]:
+              device: str = "cpu", skinning: str = "lbs") -> list[str]:
     """Write the VAT files of every primitive the evaluation draws; returns their paths.
 
-    The frames come from the deformer interface (``device`` ``cpu`` or ``gpu``).
+    The frames come from the deformer interface (``device`` ``cpu`` or ``gpu``;
+    ``skinning`` ``lbs`` or ``dqs``).
     The texture is encoded whole, so the evaluation should fit in memory (a
     VAT is at most 16384 texels wide and a few thousand frames high anyway).
     """
     from ..skin.deformer import make_deformer
     check_vat_path(path)
     positions, normals, names = [], [], []
-    with make_deformer(device, ev.model, warn=warn) as dfm:
+    with make_deformer(device, ev.model, skinning, warn=warn) as dfm:
         for inst, prims in dfm.deform(ev, normals=True):
             for p, d in enumerate(prims):
                 if d.positions.shape[1]:

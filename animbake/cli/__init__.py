@@ -125,7 +125,8 @@ def _fail(diag: Diagnostics, msg: str, code: int = 1):
     sys.exit(code)
 
 
-#: command name -> module of this package defining it (a function of the same name).
+#: command name -> module of this package defining it (a function of the same name,
+#: or NAME_cmd when NAME is taken by the library function it calls).
 #: Modules are imported only when their command runs, so a call pays only for
 #: what it uses (batch scripts call animbake thousands of times).
 COMMANDS = {
@@ -134,6 +135,8 @@ COMMANDS = {
     "render": "render",
     "curves": "curves",
     "batch": "batch",
+    "retarget": "retarget",
+    "attach": "attach",
 }
 
 
@@ -147,7 +150,13 @@ class LazyGroup(AnimbakeGroup):
         mod = COMMANDS.get(name)
         if mod is None:
             return None
-        cmd = getattr(importlib.import_module(f"{__name__}.{mod}"), name.replace("-", "_"))
+        module = importlib.import_module(f"{__name__}.{mod}")
+        attr = name.replace("-", "_")
+        cmd = getattr(module, attr, None)
+        if not isinstance(cmd, click.Command):
+            # NAME_cmd where NAME is the library function the command calls
+            # (retarget_cmd, attach_cmd)
+            cmd = getattr(module, attr + "_cmd")
         self.commands[name] = cmd
         return cmd
 

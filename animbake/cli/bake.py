@@ -18,6 +18,7 @@ from ..batch.cache import load  # the batch worker's model cache (off outside ba
 from ..io.writer import check_model_path
 from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
                       diagnostics, path_option, quiet_opt, set_quiet, start_opt, warn)
+from .options import skinning_opt
 
 _B = BakeOptions()
 
@@ -47,10 +48,11 @@ _B = BakeOptions()
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
 @path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
 @device_opt
+@skinning_opt
 @json_opt
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, step_as_linear,
-         keep_weights, vertices, poses, vat, device, as_json, quiet):
+         keep_weights, vertices, poses, vat, device, skinning, as_json, quiet):
     """Bake MODEL's animation onto a fixed frame grid."""
     if not any((output, vertices, poses, vat)):
         raise UsageError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
@@ -87,9 +89,9 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
         from ..gl.context import choose_device
         dev, why = choose_device(device)
         r = write_vertex_cache(m, VertexCacheOptions(
-            fps=fps, animation=anim, start=start, end=end, device=dev, warn=warn),
-            vertices, inputs=(model,))
-        report["vertices"] = dict(r.as_dict(), device_reason=why)
+            fps=fps, animation=anim, start=start, end=end, device=dev, warn=warn,
+            skinning=skinning), vertices, inputs=(model,))
+        report["vertices"] = dict(r.as_dict(), device_reason=why, skinning=skinning)
         if talk:
             click.echo(f"wrote {vertices}: {r.frames} frames x {r.vertices} vertices in "
                        f"{r.primitives} primitive(s) ({dev}: {why})", err=True)
@@ -105,7 +107,8 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
                 click.echo(f"wrote {poses}: {times.size} frames, {arr['nodes'].size} "
                            f"animated nodes, {len(m.skins)} skin(s)", err=True)
         if vat:
-            files = write_vat(vat, ev, fps, inputs=(model,), warn=warn)
+            files = write_vat(vat, ev, fps, inputs=(model,), warn=warn,
+                              skinning=skinning)  # --skinning (issue 10)
             report["vat"] = {"files": files, "frames": int(times.size)}
             if talk:
                 click.echo(f"wrote {', '.join(files)}", err=True)

@@ -13,6 +13,7 @@ from ..batch.cache import load  # the batch worker's model cache (off outside ba
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
+from .options import skinning_opt
 
 _D = RenderOptions()
 
@@ -71,13 +72,15 @@ def _margin(spec: str | None) -> float | None:
               show_default=True,
               help="Threads encoding frames while the next render (0: in the render loop).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
+@skinning_opt
 @json_opt
 @quiet_opt
 @verbose_opt
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, as_json, quiet, verbose):
+           save_camera, load_camera, png_compression, encode_threads, grid, skinning,
+           as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..evaluate import animation_note
     from ..render.job import RenderJob, default_output, parse_color, plan_times, run
@@ -85,7 +88,8 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     w, h = _size(size)
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
-                         margin=_margin(margin), turntable=turntable, camera=camera, grid=grid)
+                         margin=_margin(margin), turntable=turntable, camera=camera, grid=grid,
+                         skinning=skinning)
     if output is None and contact_sheet is None:
         output = default_output(model)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
@@ -116,7 +120,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     if as_json:
         import json
         doc = {"files": res.files, "frames": res.frames, "size": [w, h],
-               "samples": res.samples, "fps": fps,
+               "samples": res.samples, "fps": fps, "skinning": skinning,
                "camera": res.camera.to_json() if res.camera is not None else None,
                "warnings": diagnostics().as_list()}
         click.echo(json.dumps(doc, indent=2))

@@ -15,7 +15,7 @@ import moderngl
 
 from ..evaluate import Deformed, Evaluation, check_finite
 from .context import check_error, get_context
-from .gpu_mesh import GpuPrimitive, JointTexture, ProgramCache, joint_texture_data, \
+from .gpu_mesh import GpuPrimitive, JointTexture, ProgramCache, joint_texels, \
     pack_joint_texels
 
 #: Bytes of transform feedback output gathered before one read-back (the
@@ -38,7 +38,9 @@ class TransformFeedback:
     Parameters
     ----------
     model : animbake.model.Model
-    skinning : ``lbs`` (``dqs`` sets the shader's SKINNING_DQS switch)
+    skinning : ``lbs``, or ``dqs``: the shader's SKINNING_DQS switch
+        (shaders/dqs.glsl) and the dual-quaternion joint texels
+        (:func:`~animbake.gl.gpu_mesh.dqs_joint_texture_data`)
     """
 
     def __init__(self, model, skinning: str = "lbs"):
@@ -101,7 +103,7 @@ class TransformFeedback:
                     self.limited.add((inst.node, p))
                 if skinned and inst.skin not in skins:
                     skins[inst.skin] = pack_joint_texels(
-                        joint_texture_data(ev.skin_matrices(inst.skin)))
+                        joint_texels(ev.skin_matrices(inst.skin), self.skinning))
                 stride = 24 if cap else 12
                 items.append((inst, p, gp, prog, vao, skinned, v, stride, offset))
                 offset += f * v * stride

@@ -14,6 +14,7 @@ import moderngl
 
 from ..model import Primitive
 from ..skeleton.transforms import normal_matrices
+from ..skin.dqs import joint_parts
 from ..skin.weights import normalize_weights
 from . import shaders
 
@@ -59,6 +60,40 @@ def joint_texture_data(skin_mats: np.ndarray) -> np.ndarray:
     out[..., :3, :] = skin_mats[..., :3, :]
     out[..., 3:, :3] = normal_matrices(skin_mats[..., :3, :3])
     return out
+
+
+def dqs_joint_texture_data(skin_mats: np.ndarray) -> np.ndarray:
+    """Texels of the joint texture under ``--skinning dqs`` (shaders/dqs.glsl).
+
+    Same 6 texels per joint, packed in 2-D by :func:`pack_joint_texels` like
+    the LBS texture, but holding the parts :func:`animbake.skin.dqs.joint_parts`
+    splits each matrix into: texel 0 the real quaternion (x, y, z, w), 1 the
+    dual quaternion, 2-4 the six entries of the symmetric scale/shear S then
+    of its symmetric S^-T (N): (S00 S01 S02 S11) (S12 S22 N00 N01)
+    (N02 N11 N12 N22); texel 5 is unused (zero).
+
+    Parameters
+    ----------
+    skin_mats : (..., J, 4, 4) float64, jointWorld * inverseBind
+
+    Returns
+    -------
+    (..., J, 6, 4) float32
+    """
+    real, dual, s, n = joint_parts(skin_mats)
+    out = np.zeros(real.shape[:-1] + (6, 4), np.float32)
+    out[..., 0, :] = real
+    out[..., 1, :] = dual
+    out[..., 2, :] = np.stack([s[..., 0, 0], s[..., 0, 1], s[..., 0, 2], s[..., 1, 1]], -1)
+    out[..., 3, :] = np.stack([s[..., 1, 2], s[..., 2, 2], n[..., 0, 0], n[..., 0, 1]], -1)
+    out[..., 4, :] = np.stack([n[..., 0, 2], n[..., 1, 1], n[..., 1, 2], n[..., 2, 2]], -1)
+    return out
+
+
+def joint_texels(skin_mats: np.ndarray, skinning: str = "lbs") -> np.ndarray:
+    """(..., J, 6, 4) float32 joint texels of a skinning method (``lbs`` or ``dqs``)."""
+    return dqs_joint_texture_data(skin_mats) if skinning == "dqs" else \
+        joint_texture_data(skin_mats)
 
 
 def morph_texture_data(prim: Primitive, with_normals: bool) -> tuple[np.ndarray, int]:
@@ -237,9 +272,10 @@ class JointTexture:
         self.tex = ctx.texture((w, h), 4, dtype="f4")
         self.tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
 
-    def update(self, skin_mats: np.ndarray) -> None:
-        """skin_mats : (J, 4, 4) float64 for one frame."""
-        self.tex.write(pack_joint_texels(joint_texture_data(skin_mats)).tobytes())
+    def update(self, skin_mats: np.ndarray, skinning: str = "lbs") -> None:
+        """skin_mats : (J, 4, 4) float64 for one frame; ``skinning`` ``lbs`` or
+        ``dqs`` (:func:`joint_texels`)."""
+        self.tex.write(pack_joint_texels(joint_texels(skin_mats, skinning)).tobytes())
 
     def write_packed(self, packed: np.ndarray) -> None:
         """packed : (H, W, 4) float32, one frame of :func:`pack_joint_texels`."""

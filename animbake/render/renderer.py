@@ -69,6 +69,8 @@ class RenderOptions:
     #: Deform on the CPU and upload vertices every frame instead of skinning
     #: in the vertex shader (for comparison; slower).
     cpu_skinning: bool = False
+    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
+    skinning: str = "lbs"
 
 
 class Renderer:
@@ -86,6 +88,8 @@ class Renderer:
             own frames (which then depends on the frames asked for)
         warn : ``warn(message, kind=None)`` callable, or None
         """
+        if opts.skinning not in ("lbs", "dqs"):  # issue 10
+            raise UsageError(f"--skinning {opts.skinning}: choose lbs or dqs")
         self.model, self.ev, self.opts = model, ev, opts
         self.ctx = ctx = get_context()
         self.samples = check_limits(ctx, opts, warn)
@@ -187,7 +191,10 @@ class Renderer:
                                                targets=MorphTargets(0))
                     skinned = False
                 gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
-                prog = self.cache.get("mesh.vert", "mesh.frag", gp.defines)
+                # --skinning dqs (issue 10): the SKINNING_DQS switch of skinning.glsl
+                defs = dict(gp.defines, SKINNING_DQS=1) if (
+                    skinned and self.opts.skinning == "dqs") else gp.defines
+                prog = self.cache.get("mesh.vert", "mesh.frag", defs)
                 vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
                 mat = self.mats[prim.material] if prim.material is not None else \
                     M.DEFAULT_MATERIAL
@@ -265,7 +272,7 @@ class Renderer:
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         for skin, jt in self.joint_tex.items():
-            jt.update(self.skin_mats[skin][k])
+            jt.update(self.skin_mats[skin][k], o.skinning)  # dqs: its own texels (issue 10)
         if o.cpu_skinning:
             self._upload_cpu_frame(k)
         inv_view = np.linalg.inv(cam.view)
@@ -318,7 +325,8 @@ class Renderer:
         for inst, prim, gp, *_ in self.draws:
             key = id(inst)
             if key not in done:
-                done[key] = [d for d in ev.deform_cpu(inst) if d.positions.shape[1]]
+                done[key] = [d for d in ev.deform_cpu(inst, skinning=self.opts.skinning)
+                             if d.positions.shape[1]]
             d = done[key].pop(0)
             gp.buffers[0][0].write(np.ascontiguousarray(d.positions[0], np.float32).tobytes())
             if gp.has_normals and d.normals is not None:

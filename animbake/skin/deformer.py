@@ -13,9 +13,9 @@ chunk::
 Skinning methods plug in by name: ``skinning="lbs"`` is linear blend
 skinning (glTF 2.0 3.7.3); ``"dqs"`` uses ``animbake.skin.dqs.skin`` (same
 signature as :func:`animbake.skin.compiled.skin`) on the CPU and the
-``SKINNING_DQS`` switch of shaders/skinning.glsl on the GPU, when those are
-installed. Nothing in ``skin/`` imports ``render/``; the GPU deformer's
-OpenGL code lives in :mod:`animbake.gl`.
+``SKINNING_DQS`` switch of shaders/skinning.glsl (``skin_dqs`` in
+shaders/dqs.glsl) on the GPU. Nothing in ``skin/`` imports ``render/``;
+the GPU deformer's OpenGL code lives in :mod:`animbake.gl`.
 """
 
 from __future__ import annotations
@@ -37,11 +37,7 @@ def skin_function(skinning: str):
     if skinning == "lbs":
         from .compiled import skin
         return skin
-    try:
-        from .dqs import skin  # provided by the dual-quaternion work (issue 10)
-    except ImportError:
-        raise UsageError("--skinning dqs: dual-quaternion skinning is not available in this "
-                         "build") from None
+    from .dqs import skin  # dual quaternions (issue 10)
     return skin
 
 
@@ -175,9 +171,6 @@ class GpuDeformer(Deformer):
         super().__init__(model, skinning, warn)
         if skinning not in SKINNING:
             raise UsageError(f"--skinning {skinning}: choose one of {', '.join(SKINNING)}")
-        if skinning == "dqs":
-            raise UsageError("--skinning dqs: the GPU dual-quaternion path is not available "
-                             "in this build; use --device cpu")
         from ..gl.deformer import TransformFeedback
         self._tf = TransformFeedback(model, skinning)
         self._warned: set = set()

@@ -17,18 +17,20 @@ from .deformer import GpuDeformer
 
 
 def deform_gpu(ev: Evaluation, inst: Instance, normals: bool = True,
-               warn=None) -> list[Deformed]:
-    """GPU deformation of every primitive of one instance at every frame."""
-    d = GpuDeformer(ev.model, warn=warn)
+               warn=None, skinning: str = "lbs") -> list[Deformed]:
+    """GPU deformation of every primitive of one instance at every frame
+    (``skinning``: ``lbs`` or ``dqs``, see :mod:`animbake.skin.deformer`)."""
+    d = GpuDeformer(ev.model, skinning, warn=warn)
     try:
         return d.deform(ev, normals, instances=[inst])[0][1]
     finally:
         d.close()
 
 
-def deform_gpu_all(ev: Evaluation, warn=None) -> Iterator[tuple[Instance, int, np.ndarray]]:
+def deform_gpu_all(ev: Evaluation, warn=None, skinning: str = "lbs"
+                   ) -> Iterator[tuple[Instance, int, np.ndarray]]:
     """(instance, primitive index, positions (F, V, 3) float32) for every drawn primitive."""
-    d = GpuDeformer(ev.model, warn=warn)
+    d = GpuDeformer(ev.model, skinning, warn=warn)
     try:
         for inst, prims in d.deform(ev, normals=False):
             for p, x in enumerate(prims):
