@@ -69,7 +69,8 @@ MAX_URI_CHARS = 4096
 #: Most nodes in one file.
 MAX_NODES = 1_000_000
 
-#: Most morph targets of one mesh.
+#: Most morph targets of one primitive a command may decode (``info``, which
+#: decodes none, shows any number).
 MAX_MORPH_TARGETS = 4096
 
 #: Largest decoded morph target stack of one primitive and attribute

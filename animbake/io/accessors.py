@@ -85,11 +85,15 @@ class AccessorReader:
         self._cache: dict[int, tuple[np.ndarray, dict]] = {}
         #: bytes decoded so far from accessors without a bufferView
         self.zero_fill_bytes = 0
+        self._headers: dict[int, dict] = {}
 
     # -- public -----------------------------------------------------------
     def info(self, i: int, where: str) -> dict:
         """Validated header of accessor ``i``: componentType, type, count, normalized."""
-        if not (isinstance(i, int) and 0 <= i < len(self.accessors)):
+        h = self._headers.get(i) if type(i) is int else None
+        if h is not None:
+            return h
+        if not (isinstance(i, int) and not isinstance(i, bool) and 0 <= i < len(self.accessors)):
             raise AnimbakeError(f"{where}: accessor {i} is out of range "
                                 f"({len(self.accessors)} accessors)")
         a = self.accessors[i]
@@ -106,8 +110,9 @@ class AccessorReader:
             raise AnimbakeError(f"{w}.normalized must be true or false")
         if normalized and ctype not in NORMALIZE_DIVISOR:
             raise AnimbakeError(f"{w}: normalized is only allowed for 8- and 16-bit integers")
-        return {"componentType": ctype, "type": atype, "count": count,
-                "normalized": normalized}
+        h = {"componentType": ctype, "type": atype, "count": count, "normalized": normalized}
+        self._headers[i] = h
+        return h
 
     def check(self, i: int, where: str) -> None:
         """Validate accessor ``i`` (header, bufferView range, byte bounds,

@@ -279,13 +279,15 @@ class _Builder:
                             raise AnimbakeError(f"{wd}.attributes.{printable(shorten(k, 40))}"
                                                 " must be an integer")
                 for k, v in S.obj(p, "attributes", w, required=True).items():
-                    self._check_ref(v, n_acc, f"{w}.attributes.{printable(shorten(k, 40))}")
+                    if not (type(v) is int and 0 <= v < n_acc):
+                        self._check_ref(v, n_acc, f"{w}.attributes.{printable(shorten(k, 40))}")
                 for ti, tgt in enumerate(S.array(p, "targets", w)):
                     if not isinstance(tgt, dict):
                         raise AnimbakeError(f"{w}.targets[{ti}] must be an object")
                     for k, v in tgt.items():
-                        self._check_ref(v, n_acc,
-                                        f"{w}.targets[{ti}].{printable(shorten(k, 40))}")
+                        if not (type(v) is int and 0 <= v < n_acc):
+                            self._check_ref(v, n_acc,
+                                            f"{w}.targets[{ti}].{printable(shorten(k, 40))}")
         for ni, nd in enumerate(S.objects(doc, "nodes", "gltf")):
             inst = S.obj(S.obj(nd, "extensions", f"nodes[{ni}]"), "EXT_mesh_gpu_instancing",
                          f"nodes[{ni}].extensions")
@@ -553,9 +555,6 @@ class _Builder:
     def _targets(self, targets: list, v: int, w: str) -> MorphTargets:
         """Morph targets checked now, decoded on first use (3.7.2.2)."""
         t = len(targets)
-        if t > defaults.MAX_MORPH_TARGETS:
-            raise AnimbakeError(f"{w}.targets: {t} morph targets, over the limit of "
-                                f"{defaults.MAX_MORPH_TARGETS} (MAX_MORPH_TARGETS)")
         fields = {"POSITION": "positions", "NORMAL": "normals", "TANGENT": "tangents"}
         present = []
         for name, field in fields.items():
@@ -571,6 +570,10 @@ class _Builder:
 
         def load(field: str) -> np.ndarray:
             name = {f: n for n, f in fields.items()}[field]
+            # limits apply to decoding: info shows any number of targets
+            if t > defaults.MAX_MORPH_TARGETS:
+                raise AnimbakeError(f"{where}: {w}.targets: {t} morph targets, over the "
+                                    f"limit of {defaults.MAX_MORPH_TARGETS} (MAX_MORPH_TARGETS)")
             need = t * v * 3 * 4
             if need > defaults.MAX_MORPH_BYTES:
                 raise AnimbakeError(

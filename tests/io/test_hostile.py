@@ -369,15 +369,22 @@ def test_zero_filled_positions_are_bounded(what, count, ok, tmp_path, run_cli):
             assert_clean_error(code, out, err, "MAX_ZERO_POSITION_VERTICES")
 
 
-def test_many_morph_targets_stop_at_the_documented_limit(tmp_path, run_cli):
+@pytest.mark.parametrize("n", [defaults.MAX_MORPH_TARGETS + 1, 200_000])
+def test_many_morph_targets_stop_at_the_documented_limit(n, tmp_path, run_cli):
+    # info shows them (nothing decoded); a command that deforms stops at the limit
     b = base()
     d = b.accessor(np.zeros((3, 3), np.float32))
-    n = defaults.MAX_MORPH_TARGETS + 1
     b.doc["meshes"][0]["primitives"][0]["targets"] = [{"POSITION": d}] * n
     b.doc["meshes"][0]["weights"] = [0.0] * n
-    path = b.save(tmp_path / "t.gltf")
-    code, out, err = run_cli("info", path)
-    assert_clean_error(code, out, err, "MAX_MORPH_TARGETS")
+    path = b.save(tmp_path / "t.glb")
+    code, out, err = run_cli("info", "--json", path)
+    assert code == 0, err
+    assert json.loads(out)["meshes"][0]["morph_targets"] == n
+    for args in (["bake", path, "--vertices", tmp_path / "v.npz", "--device", "cpu"],
+                 ["render", path, "--time", "0", "--size", "16x16", "-o", tmp_path / "r.png"],
+                 ["bake", path, "-o", tmp_path / "o.glb"]):
+        code, out, err = run_cli(*args)
+        assert_clean_error(code, out, err, "MAX_MORPH_TARGETS")
 
 
 def test_info_does_not_decode_morph_targets(tmp_path, run_cli):
