@@ -37,6 +37,12 @@ MAX_SECONDS = 1e7
 #: take at most this fraction of the memory the system reports available.
 MEMORY_FRACTION = 0.8
 
+#: Requests smaller than this are never refused by the memory check: it is
+#: there to stop impossible requests at once, and the estimate of what is
+#: available (RLIMIT_AS in particular counts reserved address space) is too
+#: coarse to judge a few MiB.
+MEMORY_CHECK_MIN_BYTES = 64 << 20
+
 #: CPU skinning works on blocks of vertices whose dense (joints x vertices)
 #: weight matrix has at most this many elements (64 Mi = 256 MiB float32) ...
 SKIN_DENSE_ELEMENTS = 1 << 26

@@ -19,6 +19,7 @@ from . import defaults
 from .anim.sample import Pose, pose_clip
 from .anim.select import merge_clips, select_clips
 from .errors import AnimbakeError, UsageError
+from .resources import check_memory
 from .model import Clip, Instance, Model
 from .skeleton.world import local_matrices, world_matrices
 from .skin import cpu
@@ -173,49 +174,6 @@ def evaluation_bytes(model: Model, frames: int) -> int:
     """Bytes an evaluation of ``frames`` frames allocates (pose + local + world matrices)."""
     weights = sum(len(m.weights) for m in model.meshes) if model.meshes else 0
     return int(frames) * (model.rig.count * _VALUES_PER_NODE_FRAME + weights) * 8
-
-
-def available_memory() -> int | None:
-    """Bytes the system says can be allocated now (MemAvailable, or the cgroup limit)."""
-    best = None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    best = int(line.split()[1]) * 1024
-                    break
-    except (OSError, ValueError):
-        pass
-    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
-        try:
-            with open(path) as f:
-                raw = f.read().strip()
-            if raw.isdigit():
-                lim = int(raw)
-                with open(path.replace("max", "current").replace("limit_in_bytes",
-                                                                 "usage_in_bytes")) as g:
-                    lim -= int(g.read().strip())
-                best = lim if best is None else min(best, lim)
-        except (OSError, ValueError):
-            continue
-    return best
-
-
-def check_memory(need: int, what: str, advice: str) -> None:
-    """Refuse at once, before allocating, a request that cannot fit in memory."""
-    avail = available_memory()
-    if avail is not None and need > avail * defaults.MEMORY_FRACTION:
-        raise AnimbakeError(f"{what} needs {format_bytes(need)}, but {format_bytes(avail)} "
-                            f"of memory is available; {advice}")
-
-
-def format_bytes(n: float) -> str:
-    """``1536`` -> ``'1.5 KiB'``."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(n) < 1024 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n:.1f} TiB"
 
 
 def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:

@@ -41,27 +41,8 @@ def atomic_path(path: str, inputs: tuple[str, ...] = ()):
 
     The temporary name keeps the extension, for writers that look at it.
     """
-    ap = check_output_path(path, inputs)
-    d, base = os.path.split(ap)
-    stem, ext = os.path.splitext(base)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
-    except OSError as e:
-        raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
-    os.close(fd)
-    try:
+    with atomic_paths([path], inputs) as (tmp,):
         yield tmp
-        # mkstemp makes 0600 files; outputs get the usual umask-based mode
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, ap)
-    except OSError as e:
-        _unlink(tmp)
-        raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
-    except BaseException:
-        _unlink(tmp)
-        raise
 
 
 @contextlib.contextmanager
@@ -70,39 +51,45 @@ def atomic_paths(paths: list[str], inputs: tuple[str, ...] = ()):
 
     Every path is checked before anything is written (a folder in the way of
     the third file fails before the first is made). Yields the temporary
-    paths, in order; on success all are renamed into place; on any failure
-    none is left, and those already renamed are removed again.
+    paths beside them, in order, keeping each extension; on success all are
+    renamed into place; on any failure none is left, and those already
+    renamed are removed again. An OSError while writing is an
+    :class:`AnimbakeError` naming the file.
     """
     if len(set(map(os.path.abspath, paths))) != len(paths):
         raise AnimbakeError("two files of one output have the same name")
-    for p in paths:
-        check_output_path(p, inputs)
-    with contextlib.ExitStack() as stack:
-        tmps = []
-        for p in paths:
-            ap = os.path.abspath(p)
+    finals = [check_output_path(p, inputs) for p in paths]
+    tmps: list[str] = []
+    current = paths[0]
+    try:
+        for p, ap in zip(paths, finals):
+            current = p
             d, base = os.path.split(ap)
             stem, ext = os.path.splitext(base)
-            try:
-                fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
-            except OSError as e:
-                raise AnimbakeError(f"{p}: cannot write ({e.strerror})") from None
+            fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
             os.close(fd)
-            stack.callback(_unlink, tmp)  # a no-op for the renamed ones
             tmps.append(tmp)
-        yield tmps
+        current = paths[0] if len(paths) == 1 else ", ".join(paths)
+        yield list(tmps)
+        # mkstemp makes 0600 files; outputs get the usual umask-based mode
         mask = os.umask(0)
         os.umask(mask)
         done = []
         try:
-            for p, tmp in zip(paths, tmps):
+            for p, ap, tmp in zip(paths, finals, tmps):
+                current = p
                 os.chmod(tmp, 0o666 & ~mask)
-                os.replace(tmp, os.path.abspath(p))
-                done.append(p)
-        except OSError as e:
-            for q in done:
-                _unlink(os.path.abspath(q))
-            raise AnimbakeError(f"{p}: cannot write ({e.strerror})") from None
+                os.replace(tmp, ap)
+                done.append(ap)
+        except OSError:
+            for ap in done:
+                _unlink(ap)
+            raise
+    except OSError as e:
+        raise AnimbakeError(f"{current}: cannot write ({e.strerror})") from None
+    finally:
+        for tmp in tmps:
+            _unlink(tmp)  # a no-op for the renamed ones
 
 
 def _unlink(p: str) -> None:

@@ -247,10 +247,10 @@ def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, 
     """issue 13: a small file asking for a huge evaluation fails at once with the size needed."""
     import time
 
-    import animbake.evaluate as E
+    import animbake.resources as R
     b = base()
     path = b.save(tmp_path / "m.glb")
-    monkeypatch.setattr(E, "available_memory", lambda: 64 << 20)  # a 64 MiB machine
+    monkeypatch.setattr(R, "available_memory", lambda: 64 << 20)  # a 64 MiB machine
     t0 = time.perf_counter()
     code, out, err = run_cli("bake", path, "--fps", "10000", "--end", "99",
                              "--vertices", tmp_path / "v.npz")

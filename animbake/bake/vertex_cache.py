@@ -28,7 +28,6 @@ any work the disk's free space and the memory one frame needs are checked.
 from __future__ import annotations
 
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 
@@ -39,6 +38,7 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, active_clip, primitive_name, selection_times
 from ..fsutil import atomic_path, save_npz
 from ..model import Model
+from ..resources import available_memory, disk_free, human
 
 
 @dataclass
@@ -134,55 +134,6 @@ def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.nd
     return out
 
 
-def human(n: float) -> str:
-    """Bytes as a short human string (1.5 GiB)."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(n) < 1024 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n:.1f} TiB"
-
-
-def available_memory() -> int | None:
-    """Bytes this process may still allocate: the least of the system's
-    available memory, the cgroup's limit and RLIMIT_AS (None if unknown)."""
-    cands = []
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    cands.append(int(line.split()[1]) * 1024)
-    except OSError:
-        pass
-    try:
-        with open("/sys/fs/cgroup/memory.max") as f:
-            lim = f.read().strip()
-        if lim != "max":
-            with open("/sys/fs/cgroup/memory.current") as f:
-                cands.append(int(lim) - int(f.read().strip()))
-    except (OSError, ValueError):
-        pass
-    try:
-        import resource
-        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
-        if soft != resource.RLIM_INFINITY:
-            with open("/proc/self/status") as f:
-                vm = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
-            cands.append(soft - vm)
-    except (OSError, ValueError, StopIteration, ImportError):
-        pass
-    return max(0, min(cands)) if cands else None
-
-
-def _disk_free(path: str) -> tuple[int, str]:
-    d = os.path.dirname(os.path.abspath(path.rstrip("/" + os.sep) or "."))
-    if path.endswith(("/", os.sep)):
-        d = os.path.abspath(path)
-    while d and not os.path.exists(d):
-        d = os.path.dirname(d)
-    return shutil.disk_usage(d).free, d
-
-
 def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
                        inputs: tuple[str, ...] = ()) -> VertexCacheReport:
     """Evaluate, deform and write the vertex cache to ``path``, chunk by chunk.
@@ -209,7 +160,7 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
     if fmt == "usd":
         from .usd_cache import estimate_bytes
         need = estimate_bytes(model, prims, f)
-    free, where = _disk_free(path)
+    free, where = disk_free(path)
     if need > free:
         raise AnimbakeError(
             f"--vertices {path}: the cache needs {human(need)} ({f} frames x "

@@ -1,0 +1,82 @@
+"""What this machine can hold: memory available to the process, free disk.
+
+Every command checks a request against these before allocating or writing,
+so one that cannot fit is refused at once, with the size it needs.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+from . import defaults
+from .errors import AnimbakeError
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the least of the system's
+    available memory, the cgroup's limit and RLIMIT_AS (None if unknown)."""
+    cands = []
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    cands.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            lim = f.read().strip()
+        if lim != "max":
+            with open("/sys/fs/cgroup/memory.current") as f:
+                cands.append(int(lim) - int(f.read().strip()))
+    except (OSError, ValueError):
+        pass
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/status") as f:
+                vm = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+            cands.append(soft - vm)
+    except (OSError, ValueError, StopIteration, ImportError):
+        pass
+    return max(0, min(cands)) if cands else None
+
+
+def check_memory(need: int, what: str, advice: str) -> None:
+    """Refuse at once, before allocating, a request that cannot fit in memory.
+
+    ``need`` bytes may take at most ``defaults.MEMORY_FRACTION`` of
+    :func:`available_memory`; the error names both sizes and ``advice``.
+    Requests under ``defaults.MEMORY_CHECK_MIN_BYTES`` always pass.
+    """
+    if need < defaults.MEMORY_CHECK_MIN_BYTES:
+        return
+    avail = available_memory()
+    if avail is not None and need > avail * defaults.MEMORY_FRACTION:
+        raise AnimbakeError(f"{what} needs {human(need)}, but {human(avail)} of memory is "
+                            f"available; {advice}")
+
+
+def disk_free(path: str) -> tuple[int, str]:
+    """(free bytes, folder) of the file system an output path will be written on.
+
+    A path ending with a separator is a folder output; missing folders are
+    walked up to the first one that exists.
+    """
+    d = os.path.dirname(os.path.abspath(path.rstrip("/" + os.sep) or "."))
+    if path.endswith(("/", os.sep)):
+        d = os.path.abspath(path)
+    while d and not os.path.exists(d):
+        d = os.path.dirname(d)
+    return shutil.disk_usage(d).free, d
+
+
+def human(n: float) -> str:
+    """Bytes as a short human string: ``1536`` -> ``'1.5 KiB'``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB"
