@@ -47,3 +47,26 @@ GPU_CPU_REL_TOL = 1e-5
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
+
+#: bake -o: where the reduction error is measured by default ("vertices":
+#: the skinned and morphed vertices; "joints": joints and offset points).
+REDUCE_METRIC = "vertices"
+
+#: bake -o: evenly spread vertices per primitive added to the measuring
+#: subset (besides per-joint and per-target extremes) while keys are chosen.
+REDUCE_SPREAD_VERTICES = 64
+
+#: bake -o: points (times x measured points) evaluated per chunk, bounding memory.
+REDUCE_CHUNK_POINTS = 1 << 21
+
+#: bake -o with the source's key times: a CUBICSPLINE source is sampled at
+#: its keys and at this rate for LINEAR candidates (frames per second).
+REDUCE_SAMPLE_FPS = 60.0
+
+#: bake -o: the final error check (and the report) also samples this grid,
+#: besides every source key, output key and output-key midpoint (fps).
+REDUCE_CHECK_FPS = 60.0
+
+#: bake -o: frames used to derive per-track tolerances (a heuristic; the
+#: error itself is always measured on every frame of the check).
+REDUCE_HEURISTIC_FRAMES = 2000

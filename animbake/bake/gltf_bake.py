@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -23,46 +24,75 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, frame_times
 from ..io.writer import write_model
 from ..model import Model
-from .reduce import ReduceOptions, reduce_clip
-from .resample import ResampleOptions, resample_clip
+from ..text import printable
+from .measure import vertex_subset
+from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
+from .resample import clip_grid
 
-METRICS = ("joints", "vertices")
+METRICS = ("vertices", "joints")
 
 
 @dataclass
 class BakeOptions:
     """Options of :func:`bake_gltf` (the CLI reuses these defaults)."""
 
-    #: Frames per second of the grid.
-    fps: float = defaults.FPS
+    #: Candidate keys: None ("source") keeps the source's key times; a number
+    #: resamples every channel onto that frame grid first.
+    fps: float | None = None
     #: Animations to bake, each kept as its own animation: INDEX, NAME or all.
     animation: str = "all"
     #: Error bound: model units ("0.5") or percent of the bbox diagonal ("1%").
     tolerance: str = "0"
-    #: Where the error is measured: "joints" (and points offset from them) or "vertices".
-    error_metric: str = "joints"
+    #: Where the error is measured: "vertices" (skinned, morphed) or "joints"
+    #: (and points offset from them).
+    error_metric: str = defaults.REDUCE_METRIC
+    #: "auto", "linear" or "cubic" (see :class:`~animbake.bake.reduce.ReduceOptions`).
+    interpolation: str = "auto"
+    #: Normalised int16 rotations / uint16 weights where the error budget allows.
+    quantize: bool = False
+    #: Drop non-root translation tracks within the tolerance of the rest offset.
+    rotation_only: bool = False
     #: Resample STEP channels onto the grid instead of keeping their keys.
     step_as_linear: bool = False
     #: Keep skin weights as they are instead of renormalising them on write.
     keep_weights: bool = False
+    #: warn(message, kind) for warnings.
+    warn: Callable | None = None
 
 
 def model_diagonal(model: Model) -> float:
-    """Bounding-box diagonal of the drawn vertices over all clips (or of the nodes)."""
-    pts = []
-    clip_times = [frame_times(c.start, c.end, 10) for c in model.clips] or [np.zeros(1)]
-    for i, t in enumerate(clip_times):
-        ev = Evaluation.create(model, str(i) if model.clips else None, t)
-        for inst in ev.instances:
-            for d in ev.deform_cpu(inst, normals=False):
-                if d.positions.size:
-                    pts.append(d.positions.reshape(-1, 3))
-        pts.append(ev.world[:, :, :3, 3].reshape(-1, 3))
-    p = np.concatenate(pts, 0)
-    return float(np.linalg.norm(p.max(0) - p.min(0)))
+    """Bounding-box diagonal of the drawn vertices and the nodes over all clips.
+
+    Measured at 10 fps on the measuring subset of vertices (per joint its
+    heaviest and farthest vertex, the bind-pose extremes, per morph target its
+    largest delta, a spread), not on every vertex of every frame. 0 when there
+    is nothing to measure (no node).
+    """
+    if model.rig.count == 0:
+        return 0.0
+    sub = vertex_subset(model)
+    clips = model.clips or [None]
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for clip in clips:
+        t = frame_times(clip.start, clip.end, 10) if clip is not None else np.zeros(1)
+        for s in range(0, t.size, 256):
+            ev = Evaluation.from_clip(sub, clip, t[s:s + 256])
+            parts = [ev.world[:, :, :3, 3].reshape(-1, 3)]
+            for inst in ev.instances:
+                for d in ev.deform_cpu(inst, normals=False):
+                    if d.positions.size:
+                        parts.append(d.positions.reshape(-1, 3))
+            p = np.concatenate(parts, 0)
+            if p.size:
+                lo = np.minimum(lo, p.min(0))
+                hi = np.maximum(hi, p.max(0))
+    if not np.isfinite(lo).all():
+        return 0.0
+    return float(np.linalg.norm(hi - lo))
 
 
-def parse_tolerance(spec: str, model: Model) -> tuple[float, str]:
+def parse_tolerance(spec: str, model: Model, warn=None) -> tuple[float, str]:
     """(tolerance in model units, how it was given)."""
     s = str(spec).strip()
     pct = s.endswith("%")
@@ -75,10 +105,16 @@ def parse_tolerance(spec: str, model: Model) -> tuple[float, str]:
         raise UsageError(f"--tolerance {spec!r}: must be zero or positive")
     if pct:
         with np.errstate(all="ignore"):
-            t = v / 100.0 * model_diagonal(model)
+            d = model_diagonal(model)
+            t = v / 100.0 * d
         if not math.isfinite(t):
             raise AnimbakeError(f"--tolerance {spec}: the model's extent overflows; give "
                                 "the tolerance in model units")
+        if d == 0.0 and v > 0:
+            if warn:
+                warn(f"--tolerance {s}: the model has no extent to take a percentage of "
+                     "(no vertices and no nodes apart); the tolerance acts as 0",
+                     kind="tolerance-zero")
         return t, s
     return v, s
 
@@ -89,11 +125,23 @@ class BakeReport:
     animations: list = field(default_factory=list)
     keys_before: dict = field(default_factory=dict)
     keys_after: dict = field(default_factory=dict)
+    #: measured against the source on every vertex (or joint probe), at every
+    #: source key, output key, output-key midpoint and a 60 fps grid.
     max_error: float = 0.0
     p99_error: float = 0.0
     tolerance: float = 0.0
+    error_metric: str = defaults.REDUCE_METRIC
+    fps: str = "source"
+    #: whole files
     bytes_before: int = 0
     bytes_after: int = 0
+    #: animation data only (key times and values of the evaluated channels)
+    animation_bytes_before: int = 0
+    animation_bytes_after: int = 0
+    #: output channels per interpolation, e.g. {"LINEAR": 120, "CUBICSPLINE": 30}
+    interpolation: dict = field(default_factory=dict)
+    quantized_channels: int = 0
+    rotation_only_bytes_saved: int = 0
     weights_renormalized: int = 0
     seconds: float = 0.0
 
@@ -102,43 +150,64 @@ class BakeReport:
 
 
 def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeReport:
-    """Resample, reduce and write; returns what was done (measured)."""
+    """Reduce every selected animation and write the model; returns what was done (measured)."""
     t0 = time.perf_counter()
     if opts.error_metric not in METRICS:
-        raise UsageError(f"--error-metric {opts.error_metric!r}: use joints or vertices")
-    if not (math.isfinite(opts.fps) and opts.fps > 0):
-        raise UsageError(f"--fps {opts.fps:g}: must be a positive number")
+        raise UsageError(f"--error-metric {opts.error_metric!r}: use vertices or joints")
+    if opts.interpolation not in INTERPOLATIONS:
+        raise UsageError(f"--interpolation {opts.interpolation!r}: use auto, linear or cubic")
+    if opts.fps is not None and not (math.isfinite(opts.fps) and opts.fps > 0):
+        raise UsageError(f"--fps {opts.fps:g}: must be a positive number or 'source'")
     clips = select_clips(model, opts.animation)
-    tol, _ = parse_tolerance(opts.tolerance, model)
-    rep = BakeReport(output=output, tolerance=tol)
-    before = {"translation": 0, "rotation": 0, "scale": 0, "weights": 0}
+    tol, _ = parse_tolerance(opts.tolerance, model, opts.warn)
+    rep = BakeReport(output=output, tolerance=tol, error_metric=opts.error_metric,
+                     fps="source" if opts.fps is None else f"{opts.fps:g}")
+    before = dict.fromkeys(("translation", "rotation", "scale", "weights"), 0)
     after = dict(before)
-    replaced = {}
-    errs = []
+    replaced, quant = {}, {}
+    mx, p99 = 0.0, 0.0
     for clip in clips:
-        res, grid = resample_clip(clip, ResampleOptions(opts.fps, opts.step_as_linear))
-        Evaluation.create(model, str(clip.index), grid)  # a clean error if values overflow
-        red = reduce_clip(model, clip, res, grid, ReduceOptions(tol, opts.error_metric))
+        if opts.fps is not None:
+            grid = clip_grid(clip, opts.fps)
+            Evaluation.from_clip(model, clip, grid)  # a clean error if values overflow
+        red = reduce_clip(model, clip, ReduceOptions(
+            tolerance=tol, metric=opts.error_metric, fps=opts.fps,
+            interpolation=opts.interpolation, quantize=opts.quantize,
+            rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
+            warn=opts.warn))
         replaced[clip.index] = red.clip
-        src_keys = {p: int(sum(c.times.size for c in clip.channels if c.path == p))
-                    for p in before}
+        quant[clip.index] = red.quantized
         for p in before:
-            before[p] += src_keys[p]
+            before[p] += red.keys_before[p]
             after[p] += red.keys_after[p]
-        e = red.errors.reshape(-1)
-        errs.append(e)
+        kinds = {}
+        for k in red.interpolation.values():
+            kinds[k] = kinds.get(k, 0) + 1
+            rep.interpolation[k] = rep.interpolation.get(k, 0) + 1
+        rep.animation_bytes_before += red.bytes_before
+        rep.animation_bytes_after += red.bytes_after
+        rep.rotation_only_bytes_saved += red.rotation_only_bytes_saved
+        rep.quantized_channels += sum(q is not None for q in red.quantized)
+        mx = max(mx, red.max_error)
+        p99 = max(p99, red.p99_error)
         rep.animations.append({
             "index": clip.index, "name": clip.name, "start": clip.start, "end": clip.end,
-            "frames": int(grid.size), "keys_before": src_keys, "keys_resampled": red.keys_before,
-            "keys_after": red.keys_after,
-            "max_error": float(e.max()) if e.size else 0.0,
-            "p99_error": float(np.percentile(e, 99)) if e.size else 0.0,
+            "keys_before": red.keys_before, "keys_candidate": red.keys_candidate,
+            "keys_after": red.keys_after, "max_error": red.max_error,
+            "p99_error": red.p99_error, "floor": red.floor, "check_times": red.check_times,
+            "animation_bytes_before": red.bytes_before,
+            "animation_bytes_after": red.bytes_after,
+            "interpolation": kinds, "channels": red.interpolation,
+            "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
+            "rotation_only_tracks": red.rotation_only_tracks,
+            "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
             "rounds": red.rounds})
-    wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights)
-    allerr = np.concatenate(errs) if errs else np.zeros(0)
+    wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
+                     quantized=quant)
     rep.keys_before, rep.keys_after = before, after
-    rep.max_error = float(allerr.max()) if allerr.size else 0.0
-    rep.p99_error = float(np.percentile(allerr, 99)) if allerr.size else 0.0
+    rep.max_error = mx
+    # the largest per-animation 99th percentile (an upper bound of the pooled one)
+    rep.p99_error = p99
     rep.bytes_before, rep.bytes_after = wr.bytes_before, wr.bytes_after
     rep.weights_renormalized = wr.weights_renormalized
     rep.seconds = time.perf_counter() - t0
@@ -146,18 +215,25 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
 
 
 def format_report(r: BakeReport) -> str:
-    lines = [f"{r.output}: {len(r.animations)} animation(s) baked in {r.seconds:.2f}s",
+    lines = [f"wrote {r.output}: {len(r.animations)} animation(s) baked in {r.seconds:.2f}s "
+             f"(keys: {r.fps}, error metric: {r.error_metric})",
              f"  {'path':<12} {'keys before':>12} {'after':>10}"]
     for p in ("translation", "rotation", "scale", "weights"):
         if r.keys_before.get(p) or r.keys_after.get(p):
             lines.append(f"  {p:<12} {r.keys_before[p]:>12} {r.keys_after[p]:>10}")
-    lines.append(f"  error (measured): max {r.max_error:.6g}, 99th percentile {r.p99_error:.6g}"
-                 f" (tolerance {r.tolerance:.6g})")
-    lines.append(f"  bytes: {r.bytes_before} -> {r.bytes_after}")
+    lines.append(f"  error against the source (measured): max {r.max_error:.6g}, "
+                 f"99th percentile {r.p99_error:.6g} (tolerance {r.tolerance:.6g})")
+    interp = ", ".join(f"{k} {v}" for k, v in sorted(r.interpolation.items())) or "-"
+    lines.append(f"  channels: {interp}" + (f"; {r.quantized_channels} quantised"
+                                             if r.quantized_channels else ""))
+    lines.append(f"  animation bytes: {r.animation_bytes_before} -> {r.animation_bytes_after}"
+                 + (f" (--rotation-only saved {r.rotation_only_bytes_saved})"
+                    if r.rotation_only_bytes_saved else ""))
+    lines.append(f"  file bytes: {r.bytes_before} -> {r.bytes_after}")
     if r.weights_renormalized:
         lines.append(f"  skin weights renormalised: {r.weights_renormalized} vertices")
     for a in r.animations:
-        lines.append(f"  [{a['index']}] {a['name'] or '-'}: {a['frames']} frames, "
+        lines.append(f"  [{a['index']}] {printable(a['name'] or '-')}: "
                      f"{sum(a['keys_before'].values())} -> {sum(a['keys_after'].values())} keys, "
                      f"max error {a['max_error']:.3g}")
     return "\n".join(lines)

@@ -1,347 +1,391 @@
-"""Keyframe reduction under an error bound measured where a viewer sees it.
+"""Key reduction under an error bound measured against the source.
 
 Input -> output example::
 
-    61 LINEAR rotation keys of a slowly turning hip, --tolerance 0.5 (cm)
-    -> 7 keys; max world-space error of every joint and of points offset
-       from the joints 0.41, measured after the reduction
+    Fox "Walk", 378 LINEAR source keys, --tolerance 0.1% (of the diagonal)
+    -> 122 keys (LINEAR); max vertex error against the source 0.0998 % of
+       the diagonal, measured at every source key time, every output key
+       time, the midpoints between output keys and a 60 fps grid, on every
+       vertex
 
-The error of a pose is the world-space distance, per frame, between the
-source and the reduced animation at
+Method:
 
-* every node's origin, and three points offset from it along its local
-  axes by its bone length (a small rotation error at the hips moves the
-  hand far; offset points catch twist that joint origins alone miss), in the
-  spirit of ozz-animation's and ACL's hierarchical error metrics; plus the
-  morph-target displacement of morphed meshes; or
-* with ``metric="vertices"``, the skinned vertices themselves.
+1. Candidates. ``fps=None`` ("source", the default): each channel keeps the
+   source's own key times (a CUBICSPLINE source is sampled at its keys and
+   at ``defaults.REDUCE_SAMPLE_FPS``); ``fps=N``: the clip's N fps grid. The
+   error of the candidates alone (the grid's floor) is measured; when it
+   exceeds T a warning gives it.
+2. Per-track tolerances. A track's tolerance is T divided by how far its
+   error travels: a translation by the parent's world scale, a rotation or
+   scale by the *reach* of the node (its farthest descendant point), morph
+   weights by the largest displacement a unit of weight makes. The tracks
+   are refined all at once (:mod:`animbake.bake.fit`), LINEAR and, with
+   ``interpolation="cubic"``, CUBICSPLINE; each channel keeps the smaller in
+   bytes (a CUBICSPLINE source also competes as it is).
+3. Measurement. The whole clip is evaluated against the source on a
+   measuring subset of vertices (:mod:`animbake.bake.measure`) at the
+   candidates' times, the source keys, and the midpoints; the per-track
+   tolerances are scaled (halved while over T, doubled while within,
+   then bisected) to the loosest that holds.
+4. Final check on every vertex at every source key time, every output key
+   time, the midpoints between consecutive output keys and a
+   ``defaults.REDUCE_CHECK_FPS`` grid; its max and 99th percentile are what
+   the report says. If it is over T, the tolerances shrink and 3-4 rerun.
 
-Each track is simplified (Ramer-Douglas-Peucker on the grid samples) with a
-local tolerance derived from ``T`` and how far the track's effect reaches
-down the hierarchy. The whole clip is then evaluated and the error measured;
-if it exceeds ``T`` the local tolerances are halved and the reduction rerun,
-so the reported error is always measured, never estimated.
+Values are rounded to what the file will hold (float32, or the int16/uint16
+of ``quantize``) before they are measured.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from .. import defaults
-from ..anim.interp import evaluate, slerp_pairs
+from ..anim.interp import evaluate
 from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..model import Channel, Clip, Model
+from .fit import Tracks, refine, rotation_angle
+from .measure import Measure
+from .resample import clip_grid, hemisphere_continuous
 
-#: Halvings of the local tolerances tried before keeping every key.
+#: Halvings of the track tolerances tried before keeping every candidate key.
 MAX_ROUNDS = 12
 #: Doublings tried after a first round that is already within the bound.
-MAX_LOOSEN = 2
+MAX_LOOSEN = 4
+#: Bisection steps between the loosest passing and tightest failing scale.
+BISECT = 2
+#: Reruns after a final check (every vertex) over the bound.
+FINAL_RETRIES = 4
+
+PATHS = ("translation", "rotation", "scale", "weights")
+INTERPOLATIONS = ("auto", "linear", "cubic")
 
 
 @dataclass
 class ReduceOptions:
     """Options of :func:`reduce_clip`."""
 
-    #: World-space error bound in model units (0 = keep every frame).
+    #: World-space error bound in model units (0 = keep every candidate key).
     tolerance: float = 0.0
-    #: "joints" (joints and points offset from them) or "vertices" (skinned vertices).
-    metric: str = "joints"
+    #: "vertices" (skinned and morphed vertices) or "joints" (joints and points offset from them).
+    metric: str = defaults.REDUCE_METRIC
+    #: Candidate keys: None keeps the source's key times, a number resamples at that rate.
+    fps: float | None = None
+    #: "auto" (LINEAR, a CUBICSPLINE source kept as is when smaller), "linear"
+    #: (LINEAR only) or "cubic" (also fit CUBICSPLINE; each channel keeps the smaller).
+    interpolation: str = "auto"
+    #: Store rotations as normalised int16 and weights as normalised uint16/int16
+    #: where the error budget allows (glTF 2.0 3.11, animation sampler outputs).
+    quantize: bool = False
+    #: Drop non-root translation tracks that stay within the tolerance of the rest offset.
+    rotation_only: bool = False
+    #: Resample STEP channels as LINEAR (grid mode) instead of keeping their keys.
+    step_as_linear: bool = False
+    #: warn(message, kind) for warnings (the grid's floor).
+    warn: Callable | None = None
 
 
 @dataclass
 class ReduceResult:
     clip: Clip
-    #: (F, P) float64 errors measured at the grid after the reduction.
-    errors: np.ndarray
+    #: max and 99th percentile of the final check's errors (model units).
+    max_error: float = 0.0
+    p99_error: float = 0.0
+    #: error of the candidate keys before any removal (the grid's floor), on the subset.
+    floor: float = 0.0
     keys_before: dict = field(default_factory=dict)
+    keys_candidate: dict = field(default_factory=dict)
     keys_after: dict = field(default_factory=dict)
+    #: interpolation of each output channel: {"node N path": "LINEAR" ...}
+    interpolation: dict = field(default_factory=dict)
+    #: animation data bytes (key times + values), source and output.
+    bytes_before: int = 0
+    bytes_after: int = 0
+    #: bytes of the translation tracks --rotation-only dropped (at their reduced size).
+    rotation_only_bytes_saved: int = 0
+    rotation_only_tracks: int = 0
+    #: per output channel: None (float32) or the numpy dtype name of its normalised outputs.
+    quantized: list = field(default_factory=list)
     rounds: int = 0
+    check_times: int = 0
 
 
-# -- per-track simplification ---------------------------------------------
+# -- byte sizes --------------------------------------------------------------
 
-def _interp_errors(times, values, a, b, path):
-    """Errors at keys a+1..b-1 of interpolating keys a and b."""
-    t = times[a + 1:b]
-    u = (t - times[a]) / (times[b] - times[a])
+def _out_bytes(path: str, interpolation: str, k: int, c: int, dtype: str | None) -> int:
+    comp = 4 if dtype is None else 2
+    per = c * comp * (3 if interpolation == "CUBICSPLINE" else 1)
+    pad = (-per * k) % 4  # bufferViews start on 4-byte boundaries
+    return per * k + pad
+
+
+def clip_bytes(clip: Clip, quantized: list | None = None) -> int:
+    """Animation data bytes of ``clip`` as the writer stores it (times shared when equal)."""
+    seen = set()
+    total = 0
+    for i, ch in enumerate(clip.channels):
+        key = np.asarray(ch.times, np.float32).tobytes()
+        if key not in seen:
+            seen.add(key)
+            total += len(key)
+        c = ch.values.shape[-1]
+        total += _out_bytes(ch.path, ch.interpolation, ch.times.size, c,
+                            quantized[i] if quantized else None)
+    return total
+
+
+_CSIZE = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def source_bytes(model: Model, clip: Clip) -> int:
+    """Animation data bytes of the source's evaluable channels (shared accessors once)."""
+    doc = model.gltf
+    try:
+        samplers = doc["animations"][clip.index].get("samplers", [])
+        accs = doc.get("accessors", [])
+        used = set()
+        for ch in clip.channels:
+            s = samplers[ch.sampler]
+            used.update((s["input"], s["output"]))
+        return int(sum(accs[a]["count"] * _CSIZE.get(accs[a]["componentType"], 4)
+                       * _NCOMP.get(accs[a]["type"], 1) for a in used))
+    except (KeyError, IndexError, TypeError):
+        return clip_bytes(clip)
+
+
+# -- candidates ----------------------------------------------------------------
+
+@dataclass
+class _Cand:
+    src: Channel
+    interpolation: str  # LINEAR or STEP
+    times: np.ndarray
+    values: np.ndarray  # (K, C) float64
+
+
+def _f32(a):
+    return np.asarray(a, np.float64).astype(np.float32).astype(np.float64)
+
+
+def _candidates(clip: Clip, opts: ReduceOptions) -> tuple[list, np.ndarray]:
+    """Candidate keys of every channel and the union of their times."""
+    grid = clip_grid(clip, opts.fps) if opts.fps else None
+    out = []
+    for ch in clip.channels:
+        if ch.interpolation == "STEP" and not (opts.step_as_linear and grid is not None):
+            out.append(_Cand(ch, "STEP", ch.times.copy(), np.array(ch.values, np.float64)))
+            continue
+        if grid is not None:
+            t = grid
+        elif ch.interpolation == "CUBICSPLINE":
+            dense = np.arange(ch.times[0], ch.times[-1], 1.0 / defaults.REDUCE_SAMPLE_FPS)
+            t = np.unique(_f32(np.concatenate([ch.times, dense])))
+        else:
+            t = ch.times
+        v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, t) \
+            if (grid is not None or ch.interpolation != "LINEAR") else np.array(ch.values, float)
+        if ch.path == "rotation":
+            v = v / np.linalg.norm(v, axis=1, keepdims=True)
+            v = hemisphere_continuous(v)
+        out.append(_Cand(ch, "LINEAR", np.asarray(t, np.float64).copy(), v))
+    times = np.unique(np.concatenate([c.times for c in out])) if out else np.zeros(1)
+    return out, times
+
+
+# -- per-track tolerances ------------------------------------------------------
+
+def _units(model: Model, clip: Clip, times: np.ndarray, meas: Measure) -> dict:
+    """Per node: the tolerance of each path per unit of T (linear in the node count)."""
+    rig = model.rig
+    n = rig.count
+    if times.size > defaults.REDUCE_HEURISTIC_FRAMES:
+        times = times[np.linspace(0, times.size - 1, defaults.REDUCE_HEURISTIC_FRAMES)
+                      .astype(np.int64)]
+    ev = Evaluation.from_clip(model, clip, times)
+    world = ev.world
+    origin = world[:, :, :3, 3]
+    scale = np.linalg.norm(world[:, :, :3, :3], axis=2).max(axis=(0, 2)) if n else np.zeros(0)
+    par = np.asarray(rig.parents)
+    parent_scale = np.ones(n)
+    has_p = par >= 0
+    parent_scale[has_p] = scale[par[has_p]]
+    # reach: farthest descendant probe from the node's origin, bounded through
+    # the children by the triangle inequality: r_p >= max_f |o_c - o_p| + r_c
+    reach = meas.extent * np.maximum(scale, 1e-12)
+    dist = np.zeros(n)
+    if n:
+        dist[has_p] = np.linalg.norm(origin[:, has_p] - origin[:, par[has_p]], axis=2).max(0)
+    reach = reach.tolist()
+    for i in reversed(rig.order.tolist()):
+        p = par[i]
+        if p >= 0:
+            r = dist[i] + reach[i]
+            if r > reach[p]:
+                reach[p] = r
+    reach = np.maximum(np.asarray(reach), 1e-9)
+    gain = {}
+    for inst in model.instances():
+        g = 0.0
+        for prim in model.meshes[inst.mesh].primitives:
+            if prim.targets.positions is not None and prim.targets.positions.size:
+                g = max(g, float(np.sqrt((np.linalg.norm(prim.targets.positions, axis=2)
+                                          .max(1) ** 2).sum())))
+        gain[inst.node] = max(gain.get(inst.node, 0.0), g * float(scale[inst.node]))
+    return {"translation": 1.0 / np.maximum(parent_scale, 1e-12), "rotation": 1.0 / reach,
+            "scale": 1.0 / reach,
+            "weights": {k: 1.0 / max(v, 1e-9) for k, v in gain.items()}}
+
+
+def _unit(units, ch: Channel) -> float:
+    if ch.path == "weights":
+        return units["weights"].get(ch.node, 1.0)
+    return float(units[ch.path][ch.node])
+
+
+# -- quantisation (glTF 2.0 3.11: normalised integer sampler outputs) ---------
+
+def _quant_dtype(path: str, values: np.ndarray) -> str | None:
     if path == "rotation":
-        q = slerp_pairs(np.repeat(values[a:a + 1], len(u), 0),
-                        np.repeat(values[b:b + 1], len(u), 0), u)
-        d = np.abs(np.einsum("ij,ij->i", q, values[a + 1:b]))
-        return 2 * np.arccos(np.clip(d, -1.0, 1.0))
-    v = values[a] * (1 - u)[:, None] + values[b] * u[:, None]
-    return np.linalg.norm(v - values[a + 1:b], axis=1)
+        return "int16" if np.abs(values).max() <= 1.0 else None
+    if path == "weights":
+        lo, hi = float(values.min()), float(values.max())
+        if lo >= 0 and hi <= 1:
+            return "uint16"
+        if lo >= -1 and hi <= 1:
+            return "int16"
+    return None
+
+
+def quantize_values(values: np.ndarray, dtype: str) -> np.ndarray:
+    """Values rounded to normalised ``dtype`` and decoded back (what a reader sees)."""
+    d = 32767.0 if dtype == "int16" else 65535.0
+    return np.maximum(np.round(values * d), -d) / d
+
+
+# -- one reduction at a given tolerance scale ----------------------------------
+
+@dataclass
+class _Attempt:
+    clip: Clip
+    quantized: list
+    interp: dict
+    ro_bytes: int
+    ro_tracks: int
+    bytes: int
 
 
 def _distance(path, x, y):
     if path == "rotation":
-        d = np.abs(np.einsum("ij,j->i", x, y))
-        return 2 * np.arccos(np.clip(d, -1.0, 1.0))
+        return rotation_angle(x, np.broadcast_to(y, x.shape))
     return np.linalg.norm(x - y, axis=1)
 
 
-def simplify(times: np.ndarray, values: np.ndarray, path: str, tol: float) -> np.ndarray:
-    """Indices of the keys to keep so that interpolation stays within ``tol``.
-
-    Parameters
-    ----------
-    times : (K,) float64; values : (K, C) float64
-    tol : distance (rotation: angle in radians) allowed at every key
-
-    Returns
-    -------
-    (M,) int64 sorted, always including the first and last key.
-    """
-    k = len(times)
-    if k <= 2:
-        return np.arange(k)
-    keep = np.zeros(k, bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, k - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        e = _interp_errors(times, values, a, b, path)
-        i = int(np.argmax(e))
-        if e[i] > tol:
-            m = a + 1 + i
-            keep[m] = True
-            stack.append((a, m))
-            stack.append((m, b))
-    return np.flatnonzero(keep)
-
-
-def _simplify_step(values: np.ndarray, path: str, tol: float) -> np.ndarray:
-    """STEP keys: drop keys that repeat the previous kept value."""
-    keep = [0]
-    for i in range(1, len(values)):
-        if _distance(path, values[i:i + 1], values[keep[-1]])[0] > tol:
-            keep.append(i)
-    return np.asarray(keep)
-
-
-# -- reach of each node: how far an error travels ---------------------------
-
-def _bone_lengths(model: Model) -> np.ndarray:
-    """(N,) local length per node: farthest child offset or mesh half-extent."""
+def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: ReduceOptions,
+                   quantize: bool) -> _Attempt:
     rig = model.rig
-    n = rig.count
-    length = np.zeros(n)
-    for c in range(n):
-        p = rig.parents[c]
-        if p >= 0:
-            length[p] = max(length[p], float(np.linalg.norm(rig.matrix[c, :3, 3])))
-    for i in range(n):
-        mi = model.node_mesh[i]
-        if mi >= 0 and model.node_skin[i] < 0:
-            for prim in model.meshes[mi].primitives:
-                if prim.vertex_count:
-                    ext = prim.positions.max(0) - prim.positions.min(0)
-                    length[i] = max(length[i], float(np.linalg.norm(ext)) / 2)
-    for i in rig.order:  # leaves inherit their parent's length
-        if length[i] == 0 and rig.parents[i] >= 0:
-            length[i] = length[rig.parents[i]]
-    length[length == 0] = 1.0
-    return length
-
-
-def probe_points(model: Model, world: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """World positions of every node's origin and its three offset points.
-
-    Returns (F, N * 4, 3) float64.
-    """
-    f, n = world.shape[:2]
-    local = np.zeros((n, 4, 4))
-    local[:, :, 3] = 1.0
-    for a in range(3):
-        local[:, a + 1, a] = lengths
-    pts = np.einsum("fnij,nkj->fnki", world[..., :3, :], local)
-    return pts.reshape(f, n * 4, 3)
-
-
-def _morph_points(model: Model, ev: Evaluation) -> np.ndarray:
-    """(F, X, 3) morph displacement of morphed vertices, world-scaled (metric 'joints')."""
-    out = []
-    for inst in model.instances():
-        w = ev.pose.weights.get(inst.node)
-        if w is None:
-            continue
-        scale = np.linalg.norm(ev.world[:, inst.node, :3, :3], axis=1).max(1)  # (F,)
-        for prim in model.meshes[inst.mesh].primitives:
-            d = prim.targets.positions
-            if d is None:
-                continue
-            disp = np.einsum("ft,tvc->fvc", w, d.astype(np.float64))
-            out.append(disp * scale[:, None, None])
-    if not out:
-        return np.zeros((ev.times.size, 0, 3))
-    return np.concatenate(out, 1)
-
-
-def measure_points(ev: Evaluation, metric: str, lengths: np.ndarray) -> np.ndarray:
-    """Points whose distance between two evaluations is the error. (F, P, 3) float64."""
-    model = ev.model
-    world = ev.world
-    if metric == "vertices":
-        parts = [d.positions.astype(np.float64) for inst in ev.instances
-                 for d in ev.deform_cpu(inst, normals=False)]
-        if not parts:
-            return np.zeros((ev.times.size, 0, 3))
-        return np.concatenate(parts, 1)
-    return np.concatenate([probe_points(model, world, lengths), _morph_points(model, ev)], 1)
-
-
-def _reach(model: Model, ref_world: np.ndarray, ref_pts: np.ndarray, lengths) -> np.ndarray:
-    """(N,) world distance from each node's origin to its farthest descendant probe."""
-    rig = model.rig
-    n = rig.count
-    f = ref_world.shape[0]
-    pts = ref_pts[:, :n * 4].reshape(f, n, 4, 3)
-    reach = np.zeros(n)
-    desc = {i: [i] for i in range(n)}
-    for i in reversed(rig.order):
-        p = rig.parents[i]
-        if p >= 0:
-            desc[p] = desc[p] + desc[i]
-    for i in range(n):
-        o = ref_world[:, i, :3, 3][:, None, None, :]
-        d = np.linalg.norm(pts[:, desc[i]] - o, axis=-1)
-        reach[i] = float(d.max()) if d.size else lengths[i]
-    return np.maximum(reach, 1e-9)
-
-
-def reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
-                opts: ReduceOptions) -> ReduceResult:
-    """Reduce ``resampled`` (a clip of :func:`resample_clip`) under ``opts.tolerance``.
-
-    The error is measured against ``source`` at the grid times.
-
-    Raises
-    ------
-    AnimbakeError
-        When the model's values are so large that the error cannot be
-        measured in floating point.
-    """
-    with np.errstate(all="ignore"):  # extreme values are caught by the check below
-        res = _reduce_clip(model, source, resampled, grid, opts)
-    if not np.isfinite(res.errors).all():
-        raise AnimbakeError(f"animation {source.index}: values too large to measure the "
-                            "reduction error in floating point")
-    return res
-
-
-def _reduce_clip(model: Model, source: Clip, resampled: Clip, grid: np.ndarray,
-                 opts: ReduceOptions) -> ReduceResult:
-    lengths = _bone_lengths(model)
-    ref_ev = Evaluation.from_clip(model, source, grid)
-    ref_world = ref_ev.world
-    ref = measure_points(ref_ev, opts.metric, lengths)
-    before = _count(resampled)
-    jpts = ref if opts.metric == "joints" else probe_points(model, ref_world, lengths)
-    reach = _reach(model, ref_world, jpts, lengths)
-    parent_scale = np.ones(model.rig.count)
-    for i, p in enumerate(model.rig.parents):
-        if p >= 0:
-            parent_scale[i] = float(np.linalg.norm(ref_world[:, p, :3, :3], axis=1).max())
-    morph_gain = _morph_gain(model, ref_world)
-    tol = float(opts.tolerance)
-    rounds = 0
-
-    def attempt(scale):
-        nonlocal rounds
-        rounds += 1
-        local = scale * tol
-        clip = _keep_span(_reduce_tracks(model, resampled, local, reach, parent_scale,
-                                         morph_gain), resampled)
-        errors = np.linalg.norm(
-            measure_points(Evaluation.from_clip(model, clip, grid), opts.metric, lengths) - ref,
-            axis=-1)
-        ok = errors.size == 0 or errors.max() <= tol
-        return clip, errors, ok
-
-    # the local tolerances are bounds, usually loose: halve them until the
-    # measured error is within T, then try looser ones while it stays within T
-    scale = 1.0
-    clip, errors, ok = attempt(scale)
-    while not ok and rounds < MAX_ROUNDS:
-        scale *= 0.5
-        clip, errors, ok = attempt(scale)
-    if not ok:
-        clip, errors, ok = attempt(0.0)
-    elif tol > 0 and rounds == 1:
-        for _ in range(MAX_LOOSEN):
-            scale *= 2.0
-            c2, e2, ok2 = attempt(scale)
-            if not ok2 or _total(c2) >= _total(clip):
-                break
-            clip, errors = c2, e2
-    return ReduceResult(clip, errors, before, _count(clip), rounds)
-
-
-def _morph_gain(model: Model, world: np.ndarray) -> dict:
-    """node -> world displacement per unit of weight error.
-
-    |sum_t dw_t d_t| <= |dw|_2 * sqrt(sum_t max|d_t|^2) (Cauchy-Schwarz), and the
-    simplifier bounds |dw|_2.
-    """
-    gain = {}
-    for inst in model.instances():
-        s = float(np.linalg.norm(world[:, inst.node, :3, :3], axis=1).max())
-        g = 0.0
-        for prim in model.meshes[inst.mesh].primitives:
-            if prim.targets.positions is not None:
-                g = max(g, float(np.sqrt((np.linalg.norm(prim.targets.positions, axis=2)
-                                          .max(1) ** 2).sum())))
-        gain[inst.node] = max(g * s, 1e-9)
-    return gain
-
-
-def _reduce_tracks(model, clip: Clip, tol: float, reach, parent_scale, morph_gain) -> Clip:
-    rig = model.rig
-    out = []
-    for ch in clip.channels:
-        n = ch.node
-        if ch.path == "translation":
-            t = tol / parent_scale[n]
-            rest = rig.translation[n]
-        elif ch.path == "rotation":
-            t = tol / reach[n]
-            rest = rig.rotation[n]
-        elif ch.path == "scale":
-            t = tol / reach[n]
-            rest = rig.scale[n]
-        else:
-            t = tol / morph_gain.get(n, 1.0)
-            rest = None
-        v = ch.values
-        if ch.interpolation == "CUBICSPLINE":  # not produced by resampling; keep as is
-            out.append(ch)
-            continue
+    cubic = opts.interpolation == "cubic"
+    results: list = [None] * len(cands)
+    groups = {True: [], False: []}  # rotation? -> [(cand index, local tol)]
+    ro_bytes = ro_tracks = 0
+    for i, c in enumerate(cands):
+        ch = c.src
+        v = c.values
+        t = tol * _unit(units, ch)
         # float32 round-off is no change: it does not survive writing
         t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, float(np.abs(v).max())))
-        # constant track: one key; equal to the rest pose: dropped
-        dev = _distance(ch.path, v, v[0])
-        if dev.max() <= t:
-            if rest is not None and _distance(ch.path, v[:1], rest)[0] <= t and \
-                    not rig.has_matrix[n]:
-                continue
-            out.append(Channel(n, ch.path, ch.interpolation, ch.times[:1], v[:1], ch.sampler))
+        rest = None
+        if ch.path != "weights":
+            rest = getattr(rig, ch.path)[ch.node]
+        if c.interpolation == "STEP":
+            keep = [0]
+            for k in range(1, len(v)):
+                if _distance(ch.path, v[k:k + 1], v[keep[-1]])[0] > t:
+                    keep.append(k)
+            results[i] = ("STEP", c.times[keep], v[keep])
             continue
-        if tol == 0.0:  # tolerance 0 keeps every frame (only constant tracks shrink)
-            idx = np.arange(ch.times.size)
-        elif ch.interpolation == "STEP":
-            idx = _simplify_step(v, ch.path, t)
-        else:
-            idx = simplify(ch.times, v, ch.path, t)
-        out.append(Channel(n, ch.path, ch.interpolation, ch.times[idx], v[idx], ch.sampler))
-    return Clip(clip.name, clip.index, out, list(clip.skipped))
+        dev = _distance(ch.path, v, v[0])
+        at_rest = rest is not None and not rig.has_matrix[ch.node]
+        if opts.rotation_only and ch.path == "translation" and rig.parents[ch.node] >= 0 \
+                and at_rest and _distance(ch.path, v, rest).max() <= t:
+            # a revolute joint: its translation stays at the rest offset
+            kk, _, _ = refine(Tracks.build([c.times], [v], [t], False))
+            ro_bytes += int(kk.sum()) * 16
+            ro_tracks += 1
+            results[i] = "drop"
+            continue
+        if dev.max() <= t:  # constant: one key; equal to the rest pose: dropped
+            if at_rest and _distance(ch.path, v[:1], rest)[0] <= t:
+                results[i] = "drop"
+            else:
+                results[i] = ("LINEAR", c.times[:1], v[:1])
+            continue
+        if tol == 0.0:
+            results[i] = ("LINEAR", c.times, v)
+            continue
+        groups[ch.path == "rotation"].append((i, t))
+    for rot, members in groups.items():
+        if not members:
+            continue
+        tr = Tracks.build([cands[i].times for i, _ in members],
+                          [cands[i].values for i, _ in members], [t for _, t in members], rot)
+        lk, _, _ = refine(tr)
+        if cubic:
+            ck, out_t, in_t = refine(tr, cubic=True)
+        for m, (i, t) in enumerate(members):
+            a, b = tr.starts[m], tr.ends[m] + 1
+            c = cands[i]
+            cdim = c.values.shape[1]
+            lin = ("LINEAR", c.times[lk[a:b]], c.values[lk[a:b]])
+            results[i] = lin
+            if cubic:
+                idx = np.flatnonzero(ck[a:b]) + a
+                nk = idx.size
+                nl = lin[1].size
+                if _out_bytes(c.src.path, "CUBICSPLINE", nk, cdim, None) + 4 * nk < \
+                        _out_bytes(c.src.path, "LINEAR", nl, cdim, None) + 4 * nl:
+                    vals = np.zeros((nk, 3, cdim))
+                    vals[:, 1] = tr.values[idx, :cdim]
+                    vals[:-1, 2] = out_t[idx[:-1], :cdim]
+                    vals[1:, 0] = in_t[idx[:-1], :cdim]
+                    results[i] = ("CUBICSPLINE", tr.times[idx], vals)
+    chans, quant, interp = [], [], {}
+    for c, r in zip(cands, results):
+        ch = c.src
+        if r == "drop":
+            continue
+        kind, t, v = r
+        src_k = ch.times.size
+        keep_src = False
+        # a LINEAR source never gains keys; a CUBICSPLINE source stays as it is when smaller
+        if ch.interpolation == "LINEAR" and t.size > src_k:
+            keep_src = True
+        if ch.interpolation == "CUBICSPLINE" and opts.fps is None and \
+                opts.interpolation != "linear":
+            cd = ch.values.shape[-1]
+            if _out_bytes(ch.path, "CUBICSPLINE", src_k, cd, None) + 4 * src_k <= \
+                    _out_bytes(ch.path, kind, t.size, cd, None) + 4 * t.size:
+                keep_src = True
+        if keep_src:
+            kind, t, v = ch.interpolation, ch.times, np.array(ch.values, np.float64)
+        v = _f32(v)
+        q = None
+        if quantize:
+            q = _quant_dtype(ch.path, v)
+            if q is not None:
+                v = quantize_values(v, q)
+        chans.append(Channel(ch.node, ch.path, kind, _f32(t), v, ch.sampler))
+        quant.append(q)
+        interp[f"node {ch.node} {ch.path}"] = kind
+    out = _keep_span(Clip(clip.name, clip.index, chans, list(clip.skipped)), clip, quant)
+    return _Attempt(out, quant, interp, ro_bytes, ro_tracks, clip_bytes(out, quant))
 
 
-def _keep_span(clip: Clip, full: Clip) -> Clip:
+def _keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
     """Keep the clip's start and end times: a reduced clip must not get shorter."""
     if not full.channels:
         return clip
@@ -352,7 +396,9 @@ def _keep_span(clip: Clip, full: Clip) -> Clip:
         # every track was the rest pose: keep the first one as a constant with
         # keys at start and end, so the animation and its duration survive
         ch = full.channels[0]
-        v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, np.array([start, end]))
+        v = _f32(evaluate(ch.interpolation, ch.path, ch.times, ch.values,
+                          np.array([start, end])))
+        quant.append(None)
         return Clip(clip.name, clip.index,
                     [Channel(ch.node, ch.path, "LINEAR" if ch.interpolation != "STEP" else "STEP",
                              np.array([start, end]), v, ch.sampler)], list(clip.skipped))
@@ -361,20 +407,197 @@ def _keep_span(clip: Clip, full: Clip) -> Clip:
     i = max(range(len(chans)), key=lambda k: chans[k].times[-1] - chans[k].times[0])
     ch = chans[i]
     t, v = ch.times, ch.values
+    if ch.interpolation == "CUBICSPLINE":
+        lo, hi = v[:1].copy(), v[-1:].copy()
+        lo[:, 0] = lo[:, 2] = 0
+        hi[:, 0] = hi[:, 2] = 0
+    else:
+        lo, hi = v[:1], v[-1:]
     if t[0] > start:
-        t, v = np.concatenate([[start], t]), np.concatenate([v[:1], v])
+        t, v = np.concatenate([[start], t]), np.concatenate([lo, v])
+        if ch.interpolation == "CUBICSPLINE":
+            v[1, 0] = 0  # the old first key's in-tangent now shapes a flat segment
     if t[-1] < end:
-        t, v = np.concatenate([t, [end]]), np.concatenate([v, v[-1:]])
+        t, v = np.concatenate([t, [end]]), np.concatenate([v, hi])
+        if ch.interpolation == "CUBICSPLINE":
+            v[-2, 2] = 0
     chans[i] = Channel(ch.node, ch.path, ch.interpolation, t, v, ch.sampler)
     return Clip(clip.name, clip.index, chans, list(clip.skipped))
 
 
-def _total(clip: Clip) -> int:
-    return int(sum(ch.times.size for ch in clip.channels))
+# -- measurement ---------------------------------------------------------------
+
+def _errors(meas: Measure, source: Clip, clip: Clip, times: np.ndarray, ref=None,
+            collect: bool = False):
+    """Per-time max error (F,) float64 (and every error, float32, with ``collect``)."""
+    step = meas.chunk_size
+    out = np.zeros(times.size)
+    every = []
+    for s in range(0, times.size, step):
+        t = times[s:s + step]
+        a = ref[s:s + step] if ref is not None else meas.points(source, t)
+        b = meas.points(clip, t)
+        if a.shape[1] == 0:
+            continue
+        e = np.linalg.norm(a - b, axis=-1)
+        out[s:s + step] = e.max(1)
+        if collect:
+            every.append(e.reshape(-1))
+    if collect:
+        return out, (np.concatenate(every) if every else np.zeros(0, np.float32))
+    return out
+
+
+def _midpoints(clip: Clip) -> np.ndarray:
+    mids = [0.5 * (c.times[1:] + c.times[:-1]) for c in clip.channels if c.times.size > 1]
+    return np.unique(np.concatenate(mids)) if mids else np.zeros(0)
+
+
+def check_times(source: Clip, clip: Clip) -> np.ndarray:
+    """Times of the final check: every source key, every output key, the midpoints
+    between consecutive output keys and a ``defaults.REDUCE_CHECK_FPS`` grid."""
+    parts = [c.times for c in source.channels] + [c.times for c in clip.channels]
+    parts.append(_midpoints(clip))
+    start, end = source.start, source.end
+    parts.append(np.arange(start, end, 1.0 / defaults.REDUCE_CHECK_FPS))
+    parts.append(np.array([start, end]))
+    t = np.unique(np.concatenate(parts))
+    return t[(t >= start) & (t <= end)]
+
+
+# -- the reduction -------------------------------------------------------------
+
+def reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResult:
+    """Reduce the keys of ``source`` under ``opts.tolerance`` (model units).
+
+    Raises
+    ------
+    AnimbakeError
+        When the model's values are so large that the error cannot be
+        measured in floating point.
+    """
+    with np.errstate(all="ignore"):  # extreme values are caught by the check below
+        res = _reduce_clip(model, source, opts)
+    if not (np.isfinite(res.max_error) and np.isfinite(res.p99_error)):
+        raise AnimbakeError(f"animation {source.index}: values too large to measure the "
+                            "reduction error in floating point")
+    return res
 
 
 def _count(clip: Clip) -> dict:
-    out = {"translation": 0, "rotation": 0, "scale": 0, "weights": 0}
+    out = dict.fromkeys(PATHS, 0)
     for ch in clip.channels:
         out[ch.path] += int(ch.times.size)
     return out
+
+
+def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResult:
+    tol = float(opts.tolerance)
+    cands, ctimes = _candidates(source, opts)
+    meas = Measure(model, opts.metric, subset=True)
+    src_t = [c.times for c in source.channels]
+    base = np.unique(np.concatenate(src_t + [ctimes])) if src_t else ctimes
+    if opts.fps or any(c.src.interpolation == "CUBICSPLINE" for c in cands):
+        base = np.unique(np.concatenate([base, 0.5 * (base[1:] + base[:-1])]))
+    ref = np.concatenate([meas.points(source, base[s:s + meas.chunk_size])
+                          for s in range(0, base.size, meas.chunk_size)], 0)
+    units = _units(model, source, ctimes, meas)
+    quantize = opts.quantize
+    rounds = 0
+
+    def attempt(scale, quant):
+        nonlocal rounds
+        rounds += 1
+        a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant)
+        e = _errors(meas, source, a.clip, base, ref)
+        mids = np.setdiff1d(_midpoints(a.clip), base)
+        m = _errors(meas, source, a.clip, mids) if mids.size else np.zeros(0)
+        err = max(float(e.max()) if e.size else 0.0, float(m.max()) if m.size else 0.0)
+        return a, err
+
+    # the grid's floor: the candidates before any key is removed
+    cand0, floor = attempt(0.0, False)
+    scale_ref = float(np.abs(ref).max()) if ref.size else 1.0
+    target = tol
+    if floor > max(tol, 1e-6 * max(scale_ref, 1.0)):
+        where = f"the {opts.fps:g} fps grid" if opts.fps else "sampling the CUBICSPLINE source"
+        if opts.warn:
+            opts.warn(f"animation {source.index} ({source.name or '-'}): {where} alone misses "
+                      f"the source by {floor:.4g} (> tolerance {tol:.4g}); the result is held "
+                      "to that floor instead. Use --fps source or a higher --fps",
+                      kind="grid-floor")
+        target = floor
+
+    def search(quant):
+        """Loosest scale whose measured (subset) error holds the target."""
+        if target == 0.0:
+            return None
+        best = None  # (attempt, scale)
+        a, e = attempt(1.0, quant)
+        lo, hi = (1.0, None) if e <= target else (None, 1.0)
+        if lo is not None:
+            best = (a, 1.0)
+            s = 1.0
+            for _ in range(MAX_LOOSEN):
+                s *= 2.0
+                a2, e2 = attempt(s, quant)
+                if e2 > target:
+                    hi = s
+                    break
+                lo = s
+                if a2.bytes <= best[0].bytes:
+                    best = (a2, s)
+        else:
+            s = 1.0
+            for _ in range(MAX_ROUNDS):
+                s *= 0.5
+                a2, e2 = attempt(s, quant)
+                if e2 <= target:
+                    lo, best = s, (a2, s)
+                    break
+                hi = s
+        if best is None:
+            return None
+        for _ in range(BISECT if hi is not None else 0):
+            mid = (lo * hi) ** 0.5
+            a2, e2 = attempt(mid, quant)
+            if e2 <= target:
+                lo = mid
+                if a2.bytes <= best[0].bytes:
+                    best = (a2, mid)
+            else:
+                hi = mid
+        return best
+
+    best = search(quantize)
+    if best is None and quantize:  # the int16/uint16 steps alone exceed the budget
+        quantize = False
+        best = search(False)
+    full = Measure(model, opts.metric, subset=False)
+    chosen, scale = (best if best is not None else (None, 0.0))
+    for _ in range(FINAL_RETRIES + 1):
+        if chosen is None:
+            chosen, scale = (attempt(0.0, quantize)[0] if quantize else cand0), 0.0
+        times = check_times(source, chosen.clip)
+        per_t, every = _errors(full, source, chosen.clip, times, collect=True)
+        mx = float(per_t.max()) if per_t.size else 0.0
+        if mx <= target or scale == 0.0:
+            break
+        # the subset missed a vertex: shrink to where the full error would fit
+        scale *= 0.5 * min(1.0, target / mx)
+        chosen, _ = attempt(scale, quantize)
+    else:
+        chosen = cand0
+        times = check_times(source, chosen.clip)
+        per_t, every = _errors(full, source, chosen.clip, times, collect=True)
+        mx = float(per_t.max()) if per_t.size else 0.0
+    p99 = float(np.percentile(every, 99)) if every.size else 0.0
+    return ReduceResult(
+        clip=chosen.clip, max_error=mx, p99_error=min(p99, mx), floor=floor,
+        keys_before=_count(source), keys_candidate=_count(Clip(
+            source.name, source.index, [Channel(c.src.node, c.src.path, c.interpolation,
+                                                c.times, c.values) for c in cands])),
+        keys_after=_count(chosen.clip), interpolation=chosen.interp,
+        bytes_before=source_bytes(model, source), bytes_after=chosen.bytes,
+        rotation_only_bytes_saved=chosen.ro_bytes, rotation_only_tracks=chosen.ro_tracks,
+        quantized=chosen.quantized, rounds=rounds, check_times=int(times.size))

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import math
+import os
 import time
 
 import click
 
+from .. import defaults
 from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
 from ..bake.poses import pose_arrays
 from ..bake.vat import check_vat_path, write_vat
@@ -16,30 +19,60 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, selection_times
 from ..io import load
 from ..io.writer import check_model_path
-from .options import (animation_option, device_opt, end_opt, fps_opt, json_opt, model_arg,
+from .options import (animation_option, device_opt, end_opt, json_opt, model_arg,
                       diagnostics, path_option, quiet_opt, set_quiet, start_opt, warn)
 
 _B = BakeOptions()
 
 
+def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
+    """(fps of -o: None = the source's keys, fps of the other outputs)."""
+    if fps is None:
+        return None, defaults.FPS
+    if str(fps).strip().lower() == "source":
+        if gltf:
+            return None, defaults.FPS
+        raise UsageError("--fps source applies to -o only; --vertices, --poses and --vat "
+                         "need a number of frames per second")
+    try:
+        v = float(fps)
+    except ValueError:
+        raise UsageError(f"--fps {fps!r}: give a positive number or 'source'") from None
+    if not (math.isfinite(v) and v > 0):
+        raise UsageError(f"--fps {fps}: must be a positive number (or 'source' for -o)")
+    return v, v
+
+
 @click.command()
 @model_arg
 @path_option("-o", "--output", help="Write the baked model (.glb, or .gltf + .bin).")
-@fps_opt
+@click.option("--fps", default=None, metavar="FPS|source",
+              help="Frames per second of the frame grid [default: source for -o (the "
+                   f"source's own key times), {defaults.FPS:g} for the others].")
 @animation_option(default=None,
                   help="Animations to bake [default: all for -o, each kept as its own; 0 for "
                        "the vertex cache, poses and VAT].")
 @start_opt
 @end_opt
-@click.option("--tolerance", default=_B.tolerance, show_default=True, metavar="T|T%",
-              help="Remove keys while the error stays <= T model units (or T% of the "
-                   "bounding-box diagonal); 0 keeps every frame.")
-@click.option("--error-metric", type=click.Choice(["joints", "vertices"]),
-              default=_B.error_metric, show_default=True,
-              help="Measure the error on joints (and points offset from them) or on vertices.")
-@click.option("--step-as-linear", is_flag=True, help="Resample STEP channels onto the grid.")
+@click.option("--tolerance", default=None, metavar="T|T%",
+              help="-o: remove keys while the error against the source stays <= T model "
+                   "units (or T% of the bounding-box diagonal) [default: 0, keeps every key].")
+@click.option("--error-metric", type=click.Choice(["vertices", "joints"]), default=None,
+              help="-o: measure the error on the skinned and morphed vertices, or on joints "
+                   "and points offset from them [default: vertices].")
+@click.option("--interpolation", type=click.Choice(["auto", "linear", "cubic"]), default=None,
+              help="-o: LINEAR keys (auto also keeps a CUBICSPLINE source as it is when "
+                   "smaller), or also fit CUBICSPLINE keys (cubic) [default: auto].")
+@click.option("--quantize", is_flag=True,
+              help="-o: store rotations as normalised int16 and weights as normalised "
+                   "uint16 where the tolerance allows.")
+@click.option("--rotation-only", is_flag=True,
+              help="-o: drop non-root translation tracks that stay within the tolerance of "
+                   "the rest offset.")
+@click.option("--step-as-linear", is_flag=True,
+              help="-o with --fps N: resample STEP channels onto the grid.")
 @click.option("--keep-weights", is_flag=True,
-              help="Keep skin weights as they are (default: renormalise them to sum to 1).")
+              help="-o: keep skin weights as they are (default: renormalise them to sum to 1).")
 @path_option("--vertices", help="Write a vertex cache (.npz): world-space positions per frame.")
 @path_option("--poses",
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
@@ -47,11 +80,29 @@ _B = BakeOptions()
 @device_opt
 @json_opt
 @quiet_opt
-def bake(model, output, fps, animation, start, end, tolerance, error_metric, step_as_linear,
-         keep_weights, vertices, poses, vat, device, as_json, quiet):
-    """Bake MODEL's animation onto a fixed frame grid."""
+def bake(model, output, fps, animation, start, end, tolerance, error_metric, interpolation,
+         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, device,
+         as_json, quiet):
+    """Bake MODEL's animation: a reduced glTF (-o), a vertex cache, poses or a VAT.
+
+    With no output option, writes ./<stem>_baked.glb (as -o).
+    """
     if not any((output, vertices, poses, vat)):
-        raise UsageError("nothing to write: give -o OUT.glb, --vertices, --poses or --vat")
+        output = os.path.basename(os.path.splitext(model)[0]) + "_baked.glb"
+    fps_value = _parse_fps(fps, output is not None)
+    if output is None:
+        # options only -o uses: meaningless otherwise, so never silently ignored
+        for name, given in (("--tolerance", tolerance is not None),
+                            ("--error-metric", error_metric is not None),
+                            ("--interpolation", interpolation is not None),
+                            ("--quantize", quantize), ("--rotation-only", rotation_only),
+                            ("--step-as-linear", step_as_linear),
+                            ("--keep-weights", keep_weights)):
+            if given:
+                raise UsageError(f"{name} applies to -o (the baked glTF) only")
+    elif step_as_linear and fps_value[0] is None:
+        raise UsageError("--step-as-linear needs --fps N (a grid to resample STEP channels "
+                         "onto); with the source's key times STEP keys stay as they are")
     # every output name is checked before any work, so a bad one never follows a good write
     for opt, path in (("--vertices", vertices), ("--poses", poses)):
         if path is not None:
@@ -73,13 +124,18 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, ste
         if start is not None or end is not None:
             raise UsageError("--start/--end apply to --vertices/--poses/--vat; -o bakes "
                                 "whole clips")
-        r = bake_gltf(m, BakeOptions(fps=fps, animation=animation or "all", tolerance=tolerance,
-                                     error_metric=error_metric, step_as_linear=step_as_linear,
-                                     keep_weights=keep_weights), output, inputs=(model,))
+        r = bake_gltf(m, BakeOptions(
+            fps=fps_value[0], animation=animation or "all",
+            tolerance=_B.tolerance if tolerance is None else tolerance,
+            error_metric=error_metric or _B.error_metric,
+            interpolation=interpolation or _B.interpolation, quantize=quantize,
+            rotation_only=rotation_only, step_as_linear=step_as_linear,
+            keep_weights=keep_weights, warn=warn), output, inputs=(model,))
         report["gltf"] = r.as_dict()
         if talk:
             click.echo(format_report(r), err=True)
     anim = animation or "0"
+    fps = fps_value[1]
     if vertices:
         from ..render.context import resolve_device
         dev = resolve_device(device)

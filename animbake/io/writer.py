@@ -119,7 +119,7 @@ def check_model_path(path: str) -> None:
 
 
 def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
-                renormalize_weights: bool = True) -> WriteReport:
+                renormalize_weights: bool = True, quantized: dict | None = None) -> WriteReport:
     """Write ``model`` to ``path`` (.glb or .gltf) with animations replaced.
 
     Parameters
@@ -130,6 +130,10 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         KHR_animation_pointer) are carried over untouched.
     renormalize_weights : bool
         Rewrite WEIGHTS_n so every vertex's weights sum to 1 (glTF 3.7.3.3).
+    quantized : dict animation index -> list (one per channel of ``clips``) of
+        None or "int16"/"uint16": store that channel's outputs as normalised
+        integers (3.11 allows them for rotation and weights outputs). Values
+        are rounded to the nearest step.
     """
     check_model_path(path)
     ext = os.path.splitext(path)[1].lower()
@@ -182,12 +186,23 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         an = doc["animations"][ai]
         old_samplers = an.get("samplers", [])
         samplers, channels = [], []
-        for ch in clip.channels:
+        qs = (quantized or {}).get(ai) or [None] * len(clip.channels)
+        inputs_seen: dict[bytes, int] = {}  # channels with equal key times share an input
+        for ch, q in zip(clip.channels, qs):
             t = ch.times.astype(np.float32)
-            inp = add_accessor(t, "SCALAR", minmax=True)
-            v = ch.values.astype(np.float32)
-            out = add_accessor(v.reshape(-1) if ch.path == "weights" else v,
-                               "SCALAR" if ch.path == "weights" else None)
+            if t.tobytes() not in inputs_seen:
+                inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
+            inp = inputs_seen[t.tobytes()]
+            if q is None:
+                v = ch.values.astype(np.float32)
+            else:
+                d = 32767.0 if q == "int16" else 65535.0
+                v = np.clip(np.round(ch.values * d), -d if q == "int16" else 0, d).astype(q)
+            # CUBICSPLINE (K, 3, C): in-tangent, value, out-tangent per key (Appendix C)
+            out = add_accessor(v.reshape(-1) if ch.path == "weights" else
+                               v.reshape(-1, v.shape[-1]),
+                               "SCALAR" if ch.path == "weights" else None,
+                               normalized=q is not None)
             samplers.append({"input": inp, "output": out, "interpolation": ch.interpolation})
             channels.append({"sampler": len(samplers) - 1,
                              "target": {"node": int(ch.node), "path": ch.path}})

@@ -48,7 +48,13 @@ def test_round_trip_reproduces_source_at_grid(path, run_cli, tmp_path):
         ps, pd = pose_clip(src, cs, grid), pose_clip(dst, cd, grid)
         for n, w in ps.weights.items():
             np.testing.assert_allclose(pd.weights[n], w, atol=1e-6)
-    assert rep["max_error"] <= 1e-5 * max(1.0, rep["tolerance"] + 100)
+    # the report measures the source between grid points too (the grid's floor)
+    assert rep["max_error"] >= 0 and rep["fps"] == "30"
+    # the source's own keys at tolerance 0 reproduce it: error is float32 round-off
+    rep = _bake(run_cli, path, tmp_path / "src.glb")
+    assert rep["fps"] == "source"
+    assert rep["max_error"] <= 1e-5 * max(1.0, float(np.abs(ws[..., :3, 3]).max())), \
+        f"tolerance 0 at the source's keys: error {rep['max_error']}"
 
 
 def test_cubic_spline_error_between_grid_points_is_bounded(run_cli, tmp_path):
@@ -90,7 +96,8 @@ def test_tolerance_drops_keys_with_error_under_bound(sample, tol, run_cli, tmp_p
     rep = _bake(run_cli, SAMPLES / sample, out, "--tolerance", tol)
     T = rep["tolerance"]
     assert T > 0
-    assert sum(rep["keys_after"].values()) < sum(full["keys_after"].values()), "keys dropped"
+    # fewer bytes (a CUBICSPLINE source may trade its 3 keys for more, smaller LINEAR ones)
+    assert rep["animation_bytes_after"] < full["animation_bytes_after"], "bytes dropped"
     assert rep["max_error"] <= T + 1e-9 and rep["p99_error"] <= rep["max_error"]
     # check independently: joint origins and skinned vertices of both files at the grid
     src, dst = load(str(SAMPLES / sample)), load(str(out))
@@ -408,4 +415,4 @@ def test_report_gives_keys_error_bytes_and_time(run_cli, tmp_path):
     assert rep["seconds"] > 0 and 0 <= rep["p99_error"] <= rep["max_error"] <= rep["tolerance"]
     assert [a["name"] for a in rep["animations"]] == ["Survey", "Walk", "Run"]
     code, o, err = run_cli("bake", SAMPLES / "Fox.glb", "-o", tmp_path / "t.glb")
-    assert code == 0 and "keys before" in err and "bytes:" in err and "error (measured)" in err
+    assert code == 0 and "keys before" in err and "bytes:" in err and "error against the source (measured)" in err
