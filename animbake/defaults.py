@@ -63,9 +63,10 @@ REDUCE_CHUNK_POINTS = 1 << 21
 #: its keys and at this rate for LINEAR candidates (frames per second).
 REDUCE_SAMPLE_FPS = 60.0
 
-#: bake -o: the final error check (and the report) also samples this grid,
-#: besides every source key, output key and output-key midpoint (fps).
-REDUCE_CHECK_FPS = 60.0
+#: bake -o: with CUBICSPLINE outputs the final error check (and the report)
+#: also samples this grid, besides every source key, output key and
+#: output-key midpoint: a cubic segment can bulge anywhere (fps).
+REDUCE_CUBIC_CHECK_FPS = 60.0
 
 #: bake -o: frames used to derive per-track tolerances (a heuristic; the
 #: error itself is always measured on every frame of the check).

@@ -126,7 +126,7 @@ class BakeReport:
     keys_before: dict = field(default_factory=dict)
     keys_after: dict = field(default_factory=dict)
     #: measured against the source on every vertex (or joint probe), at every
-    #: source key, output key, output-key midpoint and a 60 fps grid.
+    #: source key, candidate (grid) time, output key and output-key midpoint.
     max_error: float = 0.0
     p99_error: float = 0.0
     tolerance: float = 0.0

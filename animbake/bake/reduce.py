@@ -5,8 +5,7 @@ Input -> output example::
     Fox "Walk", 378 LINEAR source keys, --tolerance 0.1% (of the diagonal)
     -> 122 keys (LINEAR); max vertex error against the source 0.0998 % of
        the diagonal, measured at every source key time, every output key
-       time, the midpoints between output keys and a 60 fps grid, on every
-       vertex
+       time, the midpoints between output keys, on every vertex
 
 Method:
 
@@ -27,10 +26,10 @@ Method:
    candidates' times, the source keys, and the midpoints; the per-track
    tolerances are scaled (halved while over T, doubled while within,
    then bisected) to the loosest that holds.
-4. Final check on every vertex at every source key time, every output key
-   time, the midpoints between consecutive output keys and a
-   ``defaults.REDUCE_CHECK_FPS`` grid; its max and 99th percentile are what
-   the report says. If it is over T, the tolerances shrink and 3-4 rerun.
+4. Final check on every vertex at every source key time, every candidate
+   time, every output key time and the midpoints between consecutive output
+   keys (and, with CUBICSPLINE outputs, a 60 fps grid); its max and 99th
+   percentile are what the report says. If it is over T, the tolerances shrink and 3-4 rerun.
 
 Values are rounded to what the file will hold (float32, or the int16/uint16
 of ``quantize``) before they are measured.
@@ -453,16 +452,34 @@ def _midpoints(clip: Clip) -> np.ndarray:
     return np.unique(np.concatenate(mids)) if mids else np.zeros(0)
 
 
-def check_times(source: Clip, clip: Clip) -> np.ndarray:
-    """Times of the final check: every source key, every output key, the midpoints
-    between consecutive output keys and a ``defaults.REDUCE_CHECK_FPS`` grid."""
+def check_times(source: Clip, clip: Clip, candidates: np.ndarray | None = None) -> np.ndarray:
+    """Times of the final check: every source key, every candidate time (the
+    grid, or a CUBICSPLINE source's samples), every output key and the
+    midpoints between consecutive output keys; with a CUBICSPLINE output
+    also a ``defaults.REDUCE_CUBIC_CHECK_FPS`` grid."""
     parts = [c.times for c in source.channels] + [c.times for c in clip.channels]
     parts.append(_midpoints(clip))
+    if candidates is not None:
+        parts.append(candidates)
     start, end = source.start, source.end
-    parts.append(np.arange(start, end, 1.0 / defaults.REDUCE_CHECK_FPS))
+    if any(c.interpolation == "CUBICSPLINE" for c in clip.channels):
+        # a cubic segment can bulge anywhere between its keys, not only mid-way
+        parts.append(np.arange(start, end, 1.0 / defaults.REDUCE_CUBIC_CHECK_FPS))
     parts.append(np.array([start, end]))
     t = np.unique(np.concatenate(parts))
     return t[(t >= start) & (t <= end)]
+
+
+def _same(source: Clip, clip: Clip) -> bool:
+    """The output holds exactly the source's channels (so its error is 0 everywhere)."""
+    if len(source.channels) != len(clip.channels):
+        return False
+    for a, b in zip(source.channels, clip.channels):
+        if (a.node, a.path, a.interpolation) != (b.node, b.path, b.interpolation) or \
+                a.times.shape != b.times.shape or a.values.shape != b.values.shape or \
+                not (np.array_equal(a.times, b.times) and np.array_equal(a.values, b.values)):
+            return False
+    return True
 
 
 # -- the reduction -------------------------------------------------------------
@@ -578,8 +595,11 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     for _ in range(FINAL_RETRIES + 1):
         if chosen is None:
             chosen, scale = (attempt(0.0, quantize)[0] if quantize else cand0), 0.0
-        times = check_times(source, chosen.clip)
-        per_t, every = _errors(full, source, chosen.clip, times, collect=True)
+        times = check_times(source, chosen.clip, ctimes)
+        if _same(source, chosen.clip):
+            per_t, every = np.zeros(times.size), np.zeros(0, np.float32)
+        else:
+            per_t, every = _errors(full, source, chosen.clip, times, collect=True)
         mx = float(per_t.max()) if per_t.size else 0.0
         if mx <= target or scale == 0.0:
             break
@@ -588,10 +608,13 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         chosen, _ = attempt(scale, quantize)
     else:
         chosen = cand0
-        times = check_times(source, chosen.clip)
+        times = check_times(source, chosen.clip, ctimes)
         per_t, every = _errors(full, source, chosen.clip, times, collect=True)
         mx = float(per_t.max()) if per_t.size else 0.0
-    p99 = float(np.percentile(every, 99)) if every.size else 0.0
+    p99 = 0.0
+    if every.size:
+        k = min(every.size - 1, int(np.ceil(0.99 * (every.size - 1))))
+        p99 = float(np.partition(every, k)[k])  # the 99th percentile (nearest rank above)
     return ReduceResult(
         clip=chosen.clip, max_error=mx, p99_error=min(p99, mx), floor=floor,
         keys_before=_count(source), keys_candidate=_count(Clip(
