@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps validator demo test bench clean
+.PHONY: setup system-deps validator demo test bench clean reduce-peers
 
 setup: $(STAMP) validator
 
@@ -37,8 +37,17 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
-bench: setup
+bench: setup reduce-peers
 	$(PY) benchmarks/run.py
+
+# Peer key reducers for the reduction benchmark (gltf-transform, gltfpack), pinned
+# in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.
+reduce-peers:
+	@if command -v npm >/dev/null 2>&1; then \
+	  [ -d tools/reduce-peers/node_modules/gltfpack ] || \
+	  npm ci --prefix tools/reduce-peers --no-audit --no-fund --silent || \
+	  echo "warning: could not install the reduction peers; the benchmark runs animbake only"; \
+	else echo "note: Node.js not found; the reduction benchmark runs animbake only"; fi
 
 clean:
 	rm -rf $(VENV) $(OUTDIR) build *.egg-info .pytest_cache

@@ -13,7 +13,7 @@ from animbake.bake.gltf_bake import BakeOptions, bake_gltf
 from animbake.io import load
 
 
-def run(label, path, fps, tolerance, metric="joints"):
+def run(label, path, fps, tolerance, metric="vertices"):
     m = load(path)
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()

@@ -12,7 +12,7 @@ import sys
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--threads", type=int, default=1)
-ap.add_argument("--only", choices=["cpu", "gpu", "bake"], action="append")
+ap.add_argument("--only", choices=["cpu", "gpu", "bake", "reduce"], action="append")
 args = ap.parse_args()
 for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = str(args.threads)
@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 
 print(f"animbake benchmarks: python {platform.python_version()}, numpy {np.__version__}, "
       f"{os.cpu_count()} cpus, BLAS threads {args.threads}")
-only = args.only or ["cpu", "gpu", "bake"]
+only = args.only or ["cpu", "gpu", "bake", "reduce"]
 if "cpu" in only:
     import bench_cpu
     bench_cpu.main()
@@ -42,3 +42,6 @@ if "bake" in only:
         bench_bake = None
     if bench_bake:
         bench_bake.main()
+if "reduce" in only:
+    import bench_reduce
+    bench_reduce.main()

@@ -195,6 +195,7 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             "keys_before": red.keys_before, "keys_candidate": red.keys_candidate,
             "keys_after": red.keys_after, "max_error": red.max_error,
             "p99_error": red.p99_error, "floor": red.floor, "check_times": red.check_times,
+            "check_seconds": red.check_seconds,
             "animation_bytes_before": red.bytes_before,
             "animation_bytes_after": red.bytes_after,
             "interpolation": kinds, "channels": red.interpolation,

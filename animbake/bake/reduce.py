@@ -37,6 +37,7 @@ of ``quantize``) before they are measured.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -111,6 +112,8 @@ class ReduceResult:
     quantized: list = field(default_factory=list)
     rounds: int = 0
     check_times: int = 0
+    #: seconds spent on the final all-vertex check (the rest is the key search)
+    check_seconds: float = 0.0
 
 
 # -- byte sizes --------------------------------------------------------------
@@ -592,6 +595,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         best = search(False)
     full = Measure(model, opts.metric, subset=False)
     chosen, scale = (best if best is not None else (None, 0.0))
+    t_check = time.perf_counter()
     for _ in range(FINAL_RETRIES + 1):
         if chosen is None:
             chosen, scale = (attempt(0.0, quantize)[0] if quantize else cand0), 0.0
@@ -611,6 +615,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         times = check_times(source, chosen.clip, ctimes)
         per_t, every = _errors(full, source, chosen.clip, times, collect=True)
         mx = float(per_t.max()) if per_t.size else 0.0
+    t_check = time.perf_counter() - t_check
     p99 = 0.0
     if every.size:
         k = min(every.size - 1, int(np.ceil(0.99 * (every.size - 1))))
@@ -623,4 +628,5 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         keys_after=_count(chosen.clip), interpolation=chosen.interp,
         bytes_before=source_bytes(model, source), bytes_after=chosen.bytes,
         rotation_only_bytes_saved=chosen.ro_bytes, rotation_only_tracks=chosen.ro_tracks,
-        quantized=chosen.quantized, rounds=rounds, check_times=int(times.size))
+        quantized=chosen.quantized, rounds=rounds, check_times=int(times.size),
+        check_seconds=t_check)
