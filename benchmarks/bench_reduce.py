@@ -187,14 +187,14 @@ def compare(name: str, d: str) -> None:
                   + (f"   [{r['note']}]" if r["note"] else ""))
 
 
-def speed(label, path, tol):
+def speed(label, path, tol, fps=None):
     m = load(path)
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
-        r = bake_gltf(m, BakeOptions(tolerance=tol), os.path.join(d, "o.glb"))
+        r = bake_gltf(m, BakeOptions(tolerance=tol, fps=fps), os.path.join(d, "o.glb"))
         dt = time.perf_counter() - t
     kb, ka = sum(r.keys_before.values()), sum(r.keys_after.values())
-    print(f"  {label:<34} tol {tol:>5} | {kb:>8} -> {ka:>7} keys | max err "
+    print(f"  {label:<34} fps {fps or 'source'} tol {tol:>5} | {kb:>8} -> {ka:>7} keys | max err "
           f"{r.max_error:9.3g} (T {r.tolerance:8.3g}) | {dt:7.2f} s in-process, of which "
           f"final all-vertex check {sum(a.get('check_seconds', 0) for a in r.animations):.2f} s")
 
@@ -212,10 +212,11 @@ def main():
     header("bake -o reduction speed (synthetic stand-ins, see README)")
     dance = rig("dance_35k_65j_18s", vertices=35000, joints=65, keys=433, duration=18.0)
     speed("35k verts, 65 joints, 18 s @ 24 fps", dance, "0.1%")
-    big = rig("synthetic_200j_10k", vertices=2000, joints=200, keys=10000,
+    # the same rig as bench_bake: 400 keys per track over 333 s, baked at 30 fps
+    big = rig("synthetic_200j_10k", vertices=2000, joints=200, keys=400,
               duration=10000 / 30)
-    speed("200 joints, 10 000 frames", big, "0")
-    speed("200 joints, 10 000 frames", big, "0.5%")
+    speed("200 joints, 10 000 frames", big, "0", fps=30)
+    speed("200 joints, 10 000 frames", big, "0.5%", fps=30)
     if shutil.which("node") is None:
         print("note: Node.js not found; peers skipped")
 

@@ -26,6 +26,7 @@ Everything here walks the hierarchy once (linear in the node count).
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import numpy as np
 
@@ -118,8 +119,23 @@ def _subset_indices(model: Model, inst, prim) -> np.ndarray:
     return np.unique(np.concatenate([np.asarray(i, np.int64).reshape(-1) for i in idx]))
 
 
+_SUBSETS: dict = {}  # id(model) -> subset model, dropped when the model is collected
+
+
 def vertex_subset(model: Model) -> Model:
-    """``model`` with every drawn primitive cut to its measuring subset of vertices."""
+    """``model`` with every drawn primitive cut to its measuring subset of vertices
+    (computed once per model)."""
+    key = id(model)
+    hit = _SUBSETS.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    sub = _vertex_subset(model)
+    _SUBSETS[key] = (weakref.ref(model), sub)
+    weakref.finalize(model, _SUBSETS.pop, key, None)
+    return sub
+
+
+def _vertex_subset(model: Model) -> Model:
     meshes = list(model.meshes)
     done = set()
     for inst in model.instances():

@@ -355,6 +355,7 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
                     vals[:-1, 2] = out_t[idx[:-1], :cdim]
                     vals[1:, 0] = in_t[idx[:-1], :cdim]
                     results[i] = ("CUBICSPLINE", tr.times[idx], vals)
+    _share_source_times(cands, results, quantize)
     chans, quant, interp = [], [], {}
     for c, r in zip(cands, results):
         ch = c.src
@@ -385,6 +386,32 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         interp[f"node {ch.node} {ch.path}"] = kind
     out = _keep_span(Clip(clip.name, clip.index, chans, list(clip.skipped)), clip, quant)
     return _Attempt(out, quant, interp, ro_bytes, ro_tracks, clip_bytes(out, quant))
+
+
+def _share_source_times(cands: list, results: list, quantize: bool) -> None:
+    """Keep a LINEAR channel's every source key where that is smaller in bytes.
+
+    Channels that keep all their keys share one key-time accessor (the writer
+    stores equal time arrays once), so a channel that drops only a few keys
+    can cost more than one that keeps them all: its times are its own.
+    Such channels get their source keys back (exact, so no error is added).
+    """
+    groups: dict = {}
+    for i, (c, r) in enumerate(zip(cands, results)):
+        if not isinstance(r, tuple) or r[0] != "LINEAR" or c.src.interpolation != "LINEAR" \
+                or c.times.shape != c.src.times.shape or r[1].size == c.times.size:
+            continue
+        comp = 2 if quantize and c.src.path in ("rotation", "weights") else 4
+        cdim = c.values.shape[1]
+        k_s, k_r = c.times.size, r[1].size
+        groups.setdefault(np.asarray(c.times, np.float32).tobytes(), []).append(
+            (i, k_s * cdim * comp, k_r * (4 + cdim * comp), 4 * k_s))
+    for members in groups.values():
+        # the channels that gain by sharing, if together they gain more than the times cost
+        gain = [(i, reduced - full) for i, full, reduced, _ in members if full < reduced]
+        if gain and sum(g for _, g in gain) > members[0][3]:
+            for i, _ in gain:
+                results[i] = ("LINEAR", cands[i].times, cands[i].values)
 
 
 def _keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
