@@ -217,9 +217,44 @@ def main():
               duration=10000 / 30)
     speed("200 joints, 10 000 frames", big, "0", fps=30)
     speed("200 joints, 10 000 frames", big, "0.5%", fps=30)
+    hierarchy_scaling()
     if shutil.which("node") is None:
         print("note: Node.js not found; peers skipped")
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and "--chains" not in sys.argv:
     main()
+
+
+def chain(n: int, path: str) -> str:
+    """A chain of n nodes (each 0.01 along +y), every 10th with a rotation track of 24 keys."""
+    from gltfbuild import Builder
+    b = Builder()
+    b.doc["nodes"] = [{"translation": [0, 0.01, 0], **({"children": [i + 1]} if i + 1 < n else {})}
+                      for i in range(n)]
+    b.doc["scenes"] = [{"nodes": [0]}]
+    t = np.linspace(0, 1, 24)
+    chans = []
+    for i in range(0, n, 10):
+        a = 0.01 * np.sin(2 * np.pi * t + i)
+        q = np.stack([0 * t, 0 * t, np.sin(a / 2), np.cos(a / 2)], 1)
+        chans.append((i, "rotation", t, q, "LINEAR"))
+    b.animation(chans)
+    return b.save(path)
+
+
+def hierarchy_scaling(sizes=(1000, 2000, 4000, 8000, 16000)) -> None:
+    header("bake -o --tolerance 0.1% over hierarchy depth (chains; in-process reduce + write)")
+    with tempfile.TemporaryDirectory() as d:
+        for n in sizes:
+            p = chain(n, os.path.join(d, f"chain{n}.glb"))
+            m = load(p)
+            t = time.perf_counter()
+            r = bake_gltf(m, BakeOptions(tolerance="0.1%"), os.path.join(d, "o.glb"))
+            dt = time.perf_counter() - t
+            print(f"  chain of {n:>6} nodes: {sum(r.keys_before.values()):>7} -> "
+                  f"{sum(r.keys_after.values()):>7} keys, {dt:6.2f} s ({1e6 * dt / n:6.1f} us/node)")
+
+
+if __name__ == "__main__" and "--chains" in sys.argv:
+    hierarchy_scaling()

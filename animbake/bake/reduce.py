@@ -205,9 +205,11 @@ def _units(model: Model, clip: Clip, times: np.ndarray, meas: Measure) -> dict:
     """Per node: the tolerance of each path per unit of T (linear in the node count)."""
     rig = model.rig
     n = rig.count
-    if times.size > defaults.REDUCE_HEURISTIC_FRAMES:
-        times = times[np.linspace(0, times.size - 1, defaults.REDUCE_HEURISTIC_FRAMES)
-                      .astype(np.int64)]
+    # a bounded number of frames: (F, N, 4, 4) world matrices must fit in memory
+    cap = max(8, min(defaults.REDUCE_HEURISTIC_FRAMES,
+                     defaults.REDUCE_CHUNK_POINTS // max(1, n)))
+    if times.size > cap:
+        times = times[np.linspace(0, times.size - 1, cap).astype(np.int64)]
     ev = Evaluation.from_clip(model, clip, times)
     world = ev.world
     origin = world[:, :, :3, 3]
