@@ -37,7 +37,7 @@ from animbake.io import load
 
 PEERS = ROOT / "tools" / "reduce-peers" / "node_modules" / ".bin"
 ANIMBAKE = [sys.executable, "-m", "animbake"]
-GT_SWEEP = ["0.0001", "0.001", "0.003", "0.01", "0.03"]
+GT_SWEEP = ["0.0001", "0.0003", "0.001", "0.003", "0.01", "0.03"]
 GP_SWEEP = ["0", "30", "15", "10", "5"]
 SAMPLE_SET = ["Fox.glb", "CesiumMan.glb", "MorphStressTest.gltf",
               "blender-io/01_cs_morph/01_cs_morph.gltf",
@@ -89,10 +89,13 @@ def dense_errors(src_path, out_path) -> tuple[list, str]:
         note = f"vertices {a.shape[0]}->{b.shape[0]}"
     if src.rig.count != dst.rig.count:
         note += f" nodes {src.rig.count}->{dst.rig.count}"
+    names = [c.name for c in src.clips]
+    unique = all(names) and len(set(names)) == len(names)
     by_name = {c.name: c for c in dst.clips}
     errs = []
-    for cs in src.clips:
-        cd = by_name.get(cs.name) or (dst.clips[cs.index] if cs.index < len(dst.clips) else None)
+    for k, cs in enumerate(src.clips):
+        # by name where the names identify the clips, else by position
+        cd = by_name.get(cs.name) if unique else (dst.clips[k] if k < len(dst.clips) else None)
         if cd is None or (idx < 0).any():
             errs.append(float("nan"))
             continue

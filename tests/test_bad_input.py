@@ -188,7 +188,7 @@ def test_billion_vertex_accessor_fails_fast_without_allocating(tmp_path, run_cli
     (["--animation", "40"], "animation", 1),
     (["--start", "2", "--end", "1"], "before", 2),
     (["--fps", "1e9", "--end", "100"], "limit", 2),
-    ([], "nothing to write", 2),
+    # no output option: writes ./<stem>_baked.glb (issue 7; tests/bake/test_reduce.py)
     (["--vertices", "x.txt"], ".npz", 2),
     (["--bogus"], "bogus", 2),
 ])

@@ -168,8 +168,8 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     mx, p99 = 0.0, 0.0
     for clip in clips:
         if opts.fps is not None:
-            grid = clip_grid(clip, opts.fps)
-            Evaluation.from_clip(model, clip, grid)  # a clean error if values overflow
+            clip_grid(clip, opts.fps)  # a usage error for too many frames, before any work
+        # values that overflow raise a clean error from the reduction's own evaluations
         red = reduce_clip(model, clip, ReduceOptions(
             tolerance=tol, metric=opts.error_metric, fps=opts.fps,
             interpolation=opts.interpolation, quantize=opts.quantize,

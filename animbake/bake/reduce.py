@@ -546,10 +546,16 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     meas = Measure(model, opts.metric, subset=True)
     src_t = [c.times for c in source.channels]
     base = np.unique(np.concatenate(src_t + [ctimes])) if src_t else ctimes
-    if opts.fps or any(c.src.interpolation == "CUBICSPLINE" for c in cands):
+    if any(c.src.interpolation == "CUBICSPLINE" for c in cands):
+        # a cubic source bulges between the samples; a LINEAR one is seen at its keys
         base = np.unique(np.concatenate([base, 0.5 * (base[1:] + base[:-1])]))
-    ref = np.concatenate([meas.points(source, base[s:s + meas.chunk_size])
-                          for s in range(0, base.size, meas.chunk_size)], 0)
+    cache = {}
+
+    def ref():  # the source at the base times, on the subset (only once it is needed)
+        if "ref" not in cache:
+            cache["ref"] = np.concatenate([meas.points(source, base[s:s + meas.chunk_size])
+                                           for s in range(0, base.size, meas.chunk_size)], 0)
+        return cache["ref"]
     units = _units(model, source, ctimes, meas)
     quantize = opts.quantize
     rounds = 0
@@ -558,7 +564,9 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         nonlocal rounds
         rounds += 1
         a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant)
-        e = _errors(meas, source, a.clip, base, ref)
+        if _same(source, a.clip):  # every channel is the source's own: no error anywhere
+            return a, 0.0
+        e = _errors(meas, source, a.clip, base, ref())
         mids = np.setdiff1d(_midpoints(a.clip), base)
         m = _errors(meas, source, a.clip, mids) if mids.size else np.zeros(0)
         err = max(float(e.max()) if e.size else 0.0, float(m.max()) if m.size else 0.0)
@@ -566,9 +574,9 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
 
     # the grid's floor: the candidates before any key is removed
     cand0, floor = attempt(0.0, False)
-    scale_ref = float(np.abs(ref).max()) if ref.size else 1.0
     target = tol
-    if floor > max(tol, 1e-6 * max(scale_ref, 1.0)):
+    if floor > tol and floor > 1e-6 * max(float(np.abs(ref()).max()) if ref().size else 1.0,
+                                          1.0):
         where = f"the {opts.fps:g} fps grid" if opts.fps else "sampling the CUBICSPLINE source"
         if opts.warn:
             opts.warn(f"animation {source.index} ({source.name or '-'}): {where} alone misses "
