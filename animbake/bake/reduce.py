@@ -119,7 +119,7 @@ class ReduceResult:
 # -- byte sizes --------------------------------------------------------------
 
 def _out_bytes(path: str, interpolation: str, k: int, c: int, dtype: str | None) -> int:
-    comp = 4 if dtype is None else 2
+    comp = 4 if dtype is None else QUANT_BYTES[dtype]
     per = c * comp * (3 if interpolation == "CUBICSPLINE" else 1)
     pad = (-per * k) % 4  # bufferViews start on 4-byte boundaries
     return per * k + pad
@@ -265,9 +265,14 @@ def _quant_dtype(path: str, values: np.ndarray) -> str | None:
     return None
 
 
+#: normalised integer types: their largest value (glTF 3.11 decoding divisor) and size
+QUANT_MAX = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0}
+QUANT_BYTES = {"int16": 2, "uint16": 2, "uint8": 1}
+
+
 def quantize_values(values: np.ndarray, dtype: str) -> np.ndarray:
     """Values rounded to normalised ``dtype`` and decoded back (what a reader sees)."""
-    d = 32767.0 if dtype == "int16" else 65535.0
+    d = QUANT_MAX[dtype]
     return np.maximum(np.round(values * d), -d) / d
 
 
@@ -381,6 +386,9 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         q = None
         if quantize:
             q = _quant_dtype(ch.path, v)
+            # 8-bit weights where their half step is well inside the track's budget
+            if q == "uint16" and 0.5 / 255.0 <= 0.25 * tol * _unit(units, ch):
+                q = "uint8"
             if q is not None:
                 v = quantize_values(v, q)
         chans.append(Channel(ch.node, ch.path, kind, _f32(t), v, ch.sampler))

@@ -165,7 +165,7 @@ def test_quantized_output_is_valid_and_smaller(path, run_cli, tmp_path):
     doc = load(str(out)).gltf
     ctypes = {doc["accessors"][s["output"]]["componentType"]
               for a in doc["animations"] for s in a["samplers"]}
-    assert ctypes & {5122, 5123}, "int16/uint16 outputs written"
+    assert ctypes & {5121, 5122, 5123}, "normalised integer outputs written"
 
 
 def _revolute(tmp_path):
