@@ -19,6 +19,7 @@ SUITES = {
     "render": "bench_render",
     "nodes": "bench_nodes",
     "batch": "bench_batch",
+    "reduce": "bench_reduce",
     "reuse": "bench_reuse",
 }
 
