@@ -193,3 +193,8 @@ REDUCE_CUBIC_CHECK_FPS = 60.0
 #: bake -o: frames used to derive per-track tolerances (a heuristic; the
 #: error itself is always measured on every frame of the check).
 REDUCE_HEURISTIC_FRAMES = 2000
+
+#: While ``bake -o --fps N`` refines a clip, its resampled tracks (float64,
+#: every grid frame) are held about this many times over (measured 2.2x on a
+#: 400-channel, 900k-frame clip); the memory check before resampling uses it.
+REDUCE_TRACK_COPIES = 3

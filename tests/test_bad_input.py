@@ -258,3 +258,23 @@ def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, 
     assert_clean_error(code, out, err, "needs")
     assert "GiB" in err or "MiB" in err, err
     assert not (tmp_path / "v.npz").exists()
+
+
+def test_bake_o_grid_too_large_for_memory_is_refused_at_once(tmp_path, run_cli, monkeypatch):
+    """issue 13: a tiny 40-node clip at --fps 1000 is refused before resampling, with the size."""
+    import time
+
+    import animbake.resources as R
+    b = Builder()
+    mesh = triangle_mesh(b, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    b.doc["nodes"] = [{"mesh": mesh, "children": list(range(1, 40))}] + [{}] * 39
+    b.doc["scenes"] = [{"nodes": [0]}]
+    b.animation([(i, "translation", [0, 999], [[0, 0, 0], [1, 0, 0]], "LINEAR")
+                 for i in range(40)])
+    path = b.save(tmp_path / "m.gltf")
+    monkeypatch.setattr(R, "available_memory", lambda: 2 << 30)  # a 2 GiB machine
+    t0 = time.perf_counter()
+    code, out, err = run_cli("bake", path, "--fps", "1000", "-o", tmp_path / "o.glb")
+    assert time.perf_counter() - t0 < 5, "refused before any resampling"
+    assert_clean_error(code, out, err, "onto 999001 frames (120 values per frame) needs")
+    assert not (tmp_path / "o.glb").exists()

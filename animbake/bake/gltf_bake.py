@@ -24,6 +24,7 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, frame_times
 from ..io.writer import write_model
 from ..model import Model
+from ..resources import check_memory
 from ..text import printable
 from .measure import vertex_subset
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
@@ -150,6 +151,18 @@ class BakeReport:
         return dict(self.__dict__)
 
 
+def check_grid_memory(clip, frames: int) -> None:
+    """Refuse resampling ``clip`` onto ``frames`` grid frames when its tracks cannot fit."""
+    values = 0
+    for c in clip.channels:
+        per_key = c.values.size // max(1, c.times.size)
+        values += per_key // 3 if c.interpolation == "CUBICSPLINE" else per_key
+    need = int(frames) * values * 8 * defaults.REDUCE_TRACK_COPIES
+    name = f"animation {clip.index}" + (f" ({printable(clip.name)!r})" if clip.name else "")
+    check_memory(need, f"resampling {name} onto {frames} frames ({values} values per frame)",
+                 "lower --fps, or use --fps source (the source's own key times)")
+
+
 def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeReport:
     """Reduce every selected animation and write the model; returns what was done (measured)."""
     t0 = time.perf_counter()
@@ -169,7 +182,9 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     mx, p99 = 0.0, 0.0
     for clip in clips:
         if opts.fps is not None:
-            clip_grid(clip, opts.fps)  # a usage error for too many frames, before any work
+            # a usage error for too many frames, and a clean refusal of what cannot fit,
+            # before any work (issue 13: allocation before validation)
+            check_grid_memory(clip, clip_grid(clip, opts.fps).size)
         # values that overflow raise a clean error from the reduction's own evaluations
         red = reduce_clip(model, clip, ReduceOptions(
             tolerance=tol, metric=opts.error_metric, fps=opts.fps,

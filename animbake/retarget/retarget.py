@@ -337,10 +337,12 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         new = pose_to_clip(pose, clip.name, idx, roots)
         keys_before = int(sum(c.times.size for c in new.channels))
         if tol > 0:
-            red = reduce_clip(out_model, new, new, grid, ReduceOptions(tol, "joints"))
+            # the retargeted keys are the source of this reduction: its own key times,
+            # error measured on the skinned vertices like every bake -o reduction
+            red = reduce_clip(out_model, new, ReduceOptions(tolerance=tol, warn=warn))
             new = red.clip
-            e = red.errors.reshape(-1)
-            entry["max_error"] = float(e.max()) if e.size else 0.0
+            entry["max_error"] = red.max_error
+            entry["p99_error"] = red.p99_error
         entry["keys_before_reduction"] = keys_before
         entry["keys"] = int(sum(c.times.size for c in new.channels))
         entry["tracks"] = len(new.channels)

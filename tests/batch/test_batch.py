@@ -86,7 +86,10 @@ def test_batch_splits_renders_and_reports(three_ways):
         for t in rep["tasks"]:
             assert t["status"] == "ok" and t["worker"] and t["seconds"] > 0, t
             assert t["outputs"], t
-        assert [w for w in rep["warnings"] if w["level"] == "warning"] == [], rep["warnings"]
+        # the one warning a clean batch has: bake -o --fps 15 at tolerance 0 says what
+        # the 15 fps grid itself loses against CesiumMan's keys (issue 8, grid loss)
+        warned = [w for w in rep["warnings"] if w["level"] == "warning"]
+        assert all("grid alone misses the source" in w["message"] for w in warned), warned
         workers = {t["worker"] for t in rep["tasks"]}
         assert len(workers) == (1 if name == "workers1" else 2), (name, workers)
     assert three_ways["dask"][1]["executor"] == "dask"
