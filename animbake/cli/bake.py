@@ -10,21 +10,12 @@ import time
 import click
 
 from .. import defaults
-from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
-from ..bake.poses import pose_arrays
-from ..bake.vat import check_vat_path, write_vat
-from ..bake.vertex_cache import (VertexCacheOptions, cache_format, check_npz_path,
-                                 write_vertex_cache, write_npz)
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
 from ..batch.cache import load  # the batch worker's model cache (off outside batch)
-from ..io.writer import check_model_path
 from .options import (animation_option, device_opt, end_opt, json_opt, model_arg,
                       diagnostics, note, path_option, quiet_opt, set_quiet, start_opt, warn)
 from .options import skinning_opt
-
-_B = BakeOptions()
-
 
 def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
     """(fps of -o: None = the source's keys, fps of the other outputs)."""
@@ -91,6 +82,14 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
 
     With no output option, writes ./<stem>_baked.glb (as -o).
     """
+    # imported here, not at module level: `animbake info` and `--help` stay light
+    from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
+    from ..bake.poses import pose_arrays
+    from ..bake.vat import check_vat_path, write_vat
+    from ..bake.vertex_cache import (VertexCacheOptions, cache_format, check_npz_path,
+                                     write_npz, write_vertex_cache)
+    from ..io.writer import check_model_path
+    _B = BakeOptions()
     if not any((output, vertices, poses, vat)):
         output = os.path.basename(os.path.splitext(model)[0]) + "_baked.glb"
     fps_value = _parse_fps(fps, output is not None)
