@@ -56,7 +56,21 @@ class _Entry:
         self.data = 0         # of the .npy header
 
 
-class _Stream:
+class CommitOnExit:
+    """A streamed output as a context manager: ``commit()`` when the block
+    ends normally (the file appears), ``abort()`` on any error (nothing is left)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, et, ev, tb):
+        if et is None:
+            self.commit()
+        else:
+            self.abort()
+
+
+class _Stream(CommitOnExit):
     """Common part: entries, ordered frame writes, temporary files."""
 
     def __init__(self, path: str, arrays: list[tuple[str, tuple, str]], inputs=()):
@@ -76,15 +90,6 @@ class _Stream:
 
     def total_bytes(self) -> int:
         raise NotImplementedError
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, et, ev, tb):
-        if et is None:
-            self.commit()
-        else:
-            self.abort()
 
 
 class NpzStream(_Stream):

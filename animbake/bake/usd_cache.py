@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import AnimbakeError
 from ..fsutil import check_output_path
+from .cache_writers import CommitOnExit
 
 #: Bytes of samples set between two saves of a crate layer.
 SAVE_BYTES = 64 << 20
@@ -85,7 +86,7 @@ def estimate_bytes(model, prims, frames: int) -> int:
     return n + 65536
 
 
-class UsdStream:
+class UsdStream(CommitOnExit):
     """Writer of the USD point cache (same calls as the npz/npy streams, plus
     :meth:`setup` and :meth:`write_normals`)."""
 
@@ -211,12 +212,3 @@ class UsdStream:
             os.unlink(self.tmp)
         except FileNotFoundError:
             pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, et, ev, tb):
-        if et is None:
-            self.commit()
-        else:
-            self.abort()
