@@ -198,7 +198,11 @@ class Measure:
                 parts.extend(_morph_points(ev, inst))
         if not parts:
             return np.zeros((times.size, 0, 3), np.float32)
-        return np.concatenate([p.astype(np.float32) for p in parts], 1)
+        if len(parts) == 1:
+            return parts[0].astype(np.float32, copy=False)
+        # astype copies by default: the float32 vertex arrays need no copy before the
+        # one that concatenate makes
+        return np.concatenate([p.astype(np.float32, copy=False) for p in parts], 1)
 
     def chunk(self) -> int:
         """Times per evaluation so one chunk stays within defaults.REDUCE_CHUNK_POINTS."""
