@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
+from ..render.frames import frame_ranges  # frame lists only; no GL
 from .jobs import Job
 
 #: Options of each known command that name files it writes / reads.
@@ -81,18 +82,6 @@ class Task:
     optional: list = field(default_factory=list)
     #: a folder of chunk frames the assembly task removes when done
     scratch: str | None = None
-
-
-def frame_spec(nums: list[int]) -> str:
-    """``[1,2,3,5,7,8]`` -> ``1-3,5,7-8``: an exact ``--frames`` list."""
-    parts, i = [], 0
-    while i < len(nums):
-        j = i
-        while j + 1 < len(nums) and nums[j + 1] == nums[j] + 1:
-            j += 1
-        parts.append(str(nums[i]) if i == j else f"{nums[i]}-{nums[j]}")
-        i = j + 1
-    return ",".join(parts)
 
 
 def replace_option(argv: list[str], names: tuple[str, ...], value: str | None) -> list[str]:
@@ -249,7 +238,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
         ids = []
         cam = params.get("save_camera")
         for c, nums in enumerate(chunks, 1):
-            argv = base + ["--frames", frame_spec(nums)]
+            argv = base + ["--frames", frame_ranges(nums)]
             if c > 1 and cam:  # one chunk writes the (chunk-independent) camera file
                 argv = replace_option(argv, ("--save-camera",), None)
             outs = [frame_name(pattern, n) for n in nums] + ([cam] if c == 1 and cam else [])

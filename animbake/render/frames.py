@@ -59,3 +59,17 @@ def frame_name(pattern: str, n: int) -> str:
         s, e = m.span()
         return pattern[:s] + str(n).zfill(width) + pattern[e:]
     return pattern
+
+
+def frame_ranges(nums) -> str:
+    """``[1, 2, 3, 5, 7, 8]`` -> ``"1-3,5,7-8"``: the inverse of :func:`parse_frames`
+    (an exact ``--frames`` list)."""
+    out, nums = [], sorted(nums)
+    i = 0
+    while i < len(nums):
+        j = i
+        while j + 1 < len(nums) and nums[j + 1] == nums[j] + 1:
+            j += 1
+        out.append(str(nums[i]) if i == j else f"{nums[i]}-{nums[j]}")
+        i = j + 1
+    return ",".join(out)

@@ -27,7 +27,7 @@ from PIL import Image, ImageDraw, ImageFont
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
-from .frames import frame_name, is_pattern
+from .frames import frame_name, frame_ranges, is_pattern
 
 ANIMATED = (".gif", ".webp", ".apng")
 VIDEO = (".mp4",)
@@ -68,19 +68,6 @@ def write_bytes(path: str, data: bytes, inputs=()) -> None:
     with atomic_path(path, inputs) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
-
-
-def frame_ranges(nums) -> str:
-    """``[1, 2, 3, 5, 7, 8]`` -> ``"1-3,5,7-8"``."""
-    out, nums = [], sorted(nums)
-    i = 0
-    while i < len(nums):
-        j = i
-        while j + 1 < len(nums) and nums[j + 1] == nums[j] + 1:
-            j += 1
-        out.append(str(nums[i]) if i == j else f"{nums[i]}-{nums[j]}")
-        i = j + 1
-    return ",".join(out)
 
 
 class EncodePool:
