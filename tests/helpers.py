@@ -22,3 +22,27 @@ def assert_clean_error(code, out, err, contains=None, exit_code=1):
     assert "internal error" not in err, err
     if contains:
         assert contains in lines[-1], f"{contains!r} not in {lines[-1]!r}"
+
+
+def run_with_tty_stderr(argv, **kw):
+    """Run ``argv`` with stderr on a pseudo-terminal (as a user's shell would);
+    returns (exit code, everything written to stderr as text). Extra keyword
+    arguments go to :func:`subprocess.run` (cwd, timeout)."""
+    import os
+    import pty
+    import subprocess
+
+    master, slave = pty.openpty()
+    p = subprocess.run([str(a) for a in argv], stderr=slave, stdout=subprocess.DEVNULL, **kw)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # EIO: the terminal's other side is closed
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(master)
+    return p.returncode, out.decode(errors="replace")

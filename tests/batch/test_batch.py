@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from helpers import SAMPLES
+from helpers import SAMPLES, run_with_tty_stderr
 
 ANIMBAKE = [sys.executable, "-m", "animbake"]
 R = "--size 64x64 --samples 0"
@@ -331,27 +331,12 @@ def test_local_worker_killed_mid_batch(tmp_path):
 
 
 def test_progress_bar_on_a_terminal(tmp_path):
-    import pty
     (tmp_path / "jobs.txt").write_text(
         f"render {SAMPLES}/Fox.glb -a Walk --fps 12 -o out/w_####.png {R}\n")
 
     def run(*extra):
-        master, slave = pty.openpty()
-        p = subprocess.run(ANIMBAKE + ["batch", "jobs.txt", "--workers", "1", "--chunk", "4",
-                                       *extra], cwd=tmp_path, stderr=slave,
-                           stdout=subprocess.DEVNULL, timeout=120)
-        os.close(slave)
-        out = b""
-        while True:
-            try:
-                chunk = os.read(master, 65536)
-            except OSError:
-                break
-            if not chunk:
-                break
-            out += chunk
-        os.close(master)
-        return p.returncode, out.decode(errors="replace")
+        return run_with_tty_stderr(ANIMBAKE + ["batch", "jobs.txt", "--workers", "1", "--chunk",
+                                               "4", *extra], cwd=tmp_path, timeout=120)
 
     code, err = run()
     assert code == 0 and "batch" in err and "100%" in err, err

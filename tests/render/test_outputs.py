@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from animbake.render.frames import frame_name, parse_frames
-from helpers import SAMPLES, assert_clean_error
+from helpers import SAMPLES, assert_clean_error, run_with_tty_stderr
 
 FOX = SAMPLES / "Fox.glb"
 SMALL = ["--size", "64x48", "--samples", "0"]
@@ -175,28 +175,11 @@ def test_render_verbose_reports_gl(run_cli, tmp_path, gl):
 
 def test_progress_bar_on_a_terminal(tmp_path):
     """stderr a terminal: a progress bar; --quiet: none."""
-    import os
-    import pty
-    import subprocess
     import sys
 
     def run(*extra):
-        master, slave = pty.openpty()
-        p = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-a", "Walk",
-                            "-o", str(tmp_path / "a.gif"), "--size", "32x32", *extra],
-                           stderr=slave, stdout=subprocess.DEVNULL)
-        os.close(slave)
-        out = b""
-        while True:
-            try:
-                chunk = os.read(master, 65536)
-            except OSError:
-                break
-            if not chunk:
-                break
-            out += chunk
-        os.close(master)
-        return p.returncode, out.decode(errors="replace")
+        return run_with_tty_stderr([sys.executable, "-m", "animbake", "render", FOX, "-a", "Walk",
+                                    "-o", tmp_path / "a.gif", "--size", "32x32", *extra])
 
     code, err = run()
     assert code == 0 and "rendering" in err and "100%" in err
