@@ -129,17 +129,7 @@ class AccessorReader:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, cols * rows * _decoded(h["componentType"]), w, account=False)
         else:
-            data, view_stride = self.view(view_index, f"{w}.bufferView")
-            stride = view_stride or size
-            if stride < size:
-                raise AnimbakeError(
-                    f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
-                    f"the element size {size}")
-            need = offset + stride * (count - 1) + size
-            if need > len(data):
-                raise AnimbakeError(
-                    f"{w}: {count} elements at offset {offset} with stride {stride} need "
-                    f"{need} bytes; bufferViews[{view_index}] has {len(data)}")
+            self._elements(view_index, offset, count, size, w)
         sparse = a.get("sparse")
         if sparse is not None:
             ws = f"{w}.sparse"
@@ -179,6 +169,22 @@ class AccessorReader:
         if account:
             self.zero_fill_bytes = total
 
+    def _elements(self, view_index: int, offset: int, count: int, size: int, w: str):
+        """(bufferView bytes, stride) once ``count`` elements of ``size`` bytes at
+        ``offset`` are known to fit in the view (3.6.2.4 byteStride, 3.6.2.5 bounds)."""
+        data, view_stride = self.view(view_index, f"{w}.bufferView")
+        stride = view_stride or size
+        if stride < size:
+            raise AnimbakeError(
+                f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
+                f"the element size {size}")
+        need = offset + stride * (count - 1) + size
+        if need > len(data):
+            raise AnimbakeError(
+                f"{w}: {count} elements at offset {offset} with stride {stride} need "
+                f"{need} bytes; bufferViews[{view_index}] has {len(data)}")
+        return data, stride
+
     def raw(self, i: int, where: str) -> np.ndarray:
         """Accessor ``i`` as stored: shape (count, components), component dtype.
 
@@ -201,17 +207,7 @@ class AccessorReader:
             self._zero_size(count, ncomp * _decoded(ctype), w)
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
-            data, view_stride = self.view(view_index, f"{w}.bufferView")
-            stride = view_stride or size
-            if stride < size:
-                raise AnimbakeError(
-                    f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
-                    f"the element size {size}")
-            need = offset + stride * (count - 1) + size
-            if need > len(data):
-                raise AnimbakeError(
-                    f"{w}: {count} elements at offset {offset} with stride {stride} need "
-                    f"{need} bytes; bufferViews[{view_index}] has {len(data)}")
+            data, stride = self._elements(view_index, offset, count, size, w)
             if cols == 1:
                 arr = np.ndarray((count, rows), dtype, buffer=data, offset=offset,
                                  strides=(stride, dtype.itemsize))
