@@ -9,23 +9,26 @@ OUTDIR ?= out
 
 setup: $(STAMP) validator
 
+# npm_ci(FOLDER, PACKAGE, WHAT IS SKIPPED): install tools/FOLDER from its pinned
+# package-lock.json with `npm ci` unless node_modules/PACKAGE is there already;
+# without Node.js (or when the install fails) say what is skipped instead.
+define npm_ci
+	@if command -v npm >/dev/null 2>&1; then \
+	  [ -d tools/$(1)/node_modules/$(2) ] || \
+	  npm ci --prefix tools/$(1) --no-audit --no-fund --silent || \
+	  echo "warning: could not install $(2); $(3)"; \
+	else echo "note: Node.js not found; $(3)"; fi
+endef
+
 # The Khronos glTF-Validator (npm, pinned in tools/validator/package-lock.json),
 # installed when Node.js is present; the test that uses it says so when it is not.
 validator:
-	@if command -v npm >/dev/null 2>&1; then \
-	  [ -d tools/validator/node_modules/gltf-validator ] || \
-	  npm ci --prefix tools/validator --no-audit --no-fund --silent || \
-	  echo "warning: could not install gltf-validator; its test will be skipped"; \
-	else echo "note: Node.js not found; the glTF-Validator test will be skipped"; fi
+	$(call npm_ci,validator,gltf-validator,the glTF-Validator test will be skipped)
 
 # three.js (npm, pinned in tools/three-peer/package-lock.json): the vertex-cache
 # benchmark's peer; skipped with a note when Node.js is absent.
 three-peer:
-	@if command -v npm >/dev/null 2>&1; then \
-	  [ -d tools/three-peer/node_modules/three ] || \
-	  npm ci --prefix tools/three-peer --no-audit --no-fund --silent || \
-	  echo "warning: could not install three; the benchmark skips its peer"; \
-	else echo "note: Node.js not found; the benchmark skips the three.js peer"; fi
+	$(call npm_ci,three-peer,three,the benchmark skips the three.js peer)
 
 # Mesa's EGL + llvmpipe give headless OpenGL on machines without a GPU.
 system-deps:
@@ -52,11 +55,7 @@ bench: setup three-peer reduce-peers
 # Peer key reducers for the reduction benchmark (gltf-transform, gltfpack), pinned
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.
 reduce-peers:
-	@if command -v npm >/dev/null 2>&1; then \
-	  [ -d tools/reduce-peers/node_modules/gltfpack ] || \
-	  npm ci --prefix tools/reduce-peers --no-audit --no-fund --silent || \
-	  echo "warning: could not install the reduction peers; the benchmark runs animbake only"; \
-	else echo "note: Node.js not found; the reduction benchmark runs animbake only"; fi
+	$(call npm_ci,reduce-peers,gltfpack,the reduction benchmark runs animbake only)
 
 clean:
 	rm -rf $(VENV) $(OUTDIR) build *.egg-info .pytest_cache
