@@ -140,8 +140,7 @@ class Evaluation:
         deformer (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``:
         dual quaternions (:mod:`animbake.skin.dqs`, issue 10)."""
         from .skin.deformer import deform_instance, skin_function
-        return deform_instance(self, inst, normals, skin_function(skinning),
-                               lambda p: cpu.normalize_weights(p.joints, p.weights)[0])
+        return deform_instance(self, inst, normals, skin_function(skinning))
 
     def deform_reference(self, inst: Instance, normals: bool = True) -> list[Deformed]:
         """The numpy reference (the oracle) of every primitive of an instance."""

@@ -15,7 +15,7 @@ import moderngl
 from ..model import Primitive
 from ..skeleton.transforms import normal_matrices
 from ..skin.dqs import joint_parts
-from ..skin.weights import normalize_weights
+from ..skin.weights import primitive_weights
 from . import shaders
 
 #: Influence sets (of 4) that fit in vertex attributes next to position,
@@ -158,7 +158,7 @@ class GpuPrimitive:
                                             .tobytes()), "3f", "in_normal"))
         sets = 0
         if skinned and prim.joints is not None:
-            w, _ = normalize_weights(prim.joints, prim.weights)
+            w = primitive_weights(prim)
             j, w, self.limited = limit_influences(prim.joints, w)
             sets = j.shape[1] // 4
             for s in range(sets):

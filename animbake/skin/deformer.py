@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Deformed, Evaluation, primitive_name
 from . import cpu
+from .weights import primitive_weights
 
 #: Skinning methods a deformer may be asked for.
 SKINNING = ("lbs", "dqs")
@@ -90,13 +91,6 @@ class CpuDeformer(Deformer):
     def __init__(self, model, skinning: str = "lbs", warn=None):
         super().__init__(model, skinning, warn)
         self._skin = skin_function(skinning)
-        self._weights: dict = {}
-
-    def _normalized(self, prim) -> np.ndarray:
-        key = id(prim)
-        if key not in self._weights:
-            self._weights[key] = (prim, cpu.normalize_weights(prim.joints, prim.weights)[0])
-        return self._weights[key][1]
 
     def deform(self, ev: Evaluation, normals: bool = True, out: dict | None = None,
                instances: list | None = None) -> list:
@@ -106,18 +100,18 @@ class CpuDeformer(Deformer):
             if out is not None:
                 bufs = [out.get(primitive_name(inst, p))
                         for p in range(len(self.model.meshes[inst.mesh].primitives))]
-            res.append((inst, deform_instance(ev, inst, normals, self._skin, self._normalized,
+            res.append((inst, deform_instance(ev, inst, normals, self._skin,
                                               bufs)))
         return res
 
 
-def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn, weights_of,
+def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
                     out_positions: list | None = None) -> list[Deformed]:
     """Deform one instance's primitives with a compiled-style ``skin_fn``.
 
     ``skin_fn(positions, normals, joints, weights, skin_mats, out_positions)``
     returns (positions, normals, bad) where bad is the first non-finite
-    (frame, vertex) or None; ``weights_of(prim)`` the normalised weights.
+    (frame, vertex) or None; weights come from :func:`~animbake.skin.weights.primitive_weights`.
     """
     mesh = ev.model.meshes[inst.mesh]
     f = ev.times.size
@@ -135,7 +129,7 @@ def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn, weights_of,
                 out.append(Deformed(np.zeros((f, 0, 3), np.float32), None))
                 continue
             if smats is not None and prim.joints is not None:
-                p, n, bad = skin_fn(pos, nrm, prim.joints, weights_of(prim), smats,
+                p, n, bad = skin_fn(pos, nrm, prim.joints, primitive_weights(prim), smats,
                                     out_positions=buf)
                 if bad is not None:
                     raise AnimbakeError(

@@ -102,3 +102,17 @@ def normalize_weights(joints: np.ndarray, weights: np.ndarray
         w[zero] = 0.0
         w[zero, 0] = 1.0
     return w, rep
+
+
+def primitive_weights(prim) -> np.ndarray:
+    """(V, K) float32: a primitive's weights under the rule, computed once.
+
+    A model is read-only after loading, so the result is kept on the
+    primitive; every deformer (compiled, DQS, GPU upload) asks here instead of
+    renormalising per evaluation chunk.
+    """
+    w = prim.__dict__.get("_normalized_weights")
+    if w is None:
+        w = normalize_weights(prim.joints, prim.weights)[0]
+        prim.__dict__["_normalized_weights"] = w
+    return w

@@ -66,3 +66,15 @@ def test_baked_output_has_no_weight_normalisation_errors(path, run_cli, tmp_path
     assert code == 0, err
     errs = _validator_errors(out)
     assert not errs, f"{len(errs)} ACCESSOR_WEIGHTS_NON_NORMALIZED, first {errs[:2]}"
+
+
+def test_primitive_weights_are_the_rule_computed_once():
+    """Deformers ask primitive_weights: the same array as the rule gives, made once."""
+    from animbake.io import load
+    from animbake.skin.weights import normalize_weights, primitive_weights
+    from helpers import SAMPLES
+    m = load(str(SAMPLES / "CesiumMan.glb"))
+    prim = next(p for mesh in m.meshes for p in mesh.primitives if p.joints is not None)
+    w = primitive_weights(prim)
+    assert np.array_equal(w, normalize_weights(prim.joints, prim.weights)[0])
+    assert primitive_weights(prim) is w, "computed once per primitive"
