@@ -125,18 +125,17 @@ def _fail(diag: Diagnostics, msg: str, code: int = 1):
     sys.exit(code)
 
 
-#: command name -> module of this package defining it (a function of the same name,
-#: or NAME_cmd when NAME is taken by the library function it calls).
+#: command name -> "module:attribute" of the click command in this package.
 #: Modules are imported only when their command runs, so a call pays only for
 #: what it uses (batch scripts call animbake thousands of times).
 COMMANDS = {
-    "info": "info",
-    "bake": "bake",
-    "render": "render",
-    "curves": "curves",
-    "batch": "batch",
-    "retarget": "retarget",
-    "attach": "attach",
+    "info": "info:info",
+    "bake": "bake:bake",
+    "render": "render:render",
+    "curves": "curves:curves",
+    "batch": "batch:batch",
+    "retarget": "retarget:retarget_cmd",
+    "attach": "attach:attach_cmd",
 }
 
 
@@ -145,20 +144,10 @@ class LazyGroup(AnimbakeGroup):
         return sorted(set(COMMANDS) | set(self.commands))
 
     def get_command(self, ctx, name):
-        if name in self.commands:
-            return self.commands[name]
-        mod = COMMANDS.get(name)
-        if mod is None:
-            return None
-        module = importlib.import_module(f"{__name__}.{mod}")
-        attr = name.replace("-", "_")
-        cmd = getattr(module, attr, None)
-        if not isinstance(cmd, click.Command):
-            # NAME_cmd where NAME is the library function the command calls
-            # (retarget_cmd, attach_cmd)
-            cmd = getattr(module, attr + "_cmd")
-        self.commands[name] = cmd
-        return cmd
+        if name not in self.commands and name in COMMANDS:
+            mod, attr = COMMANDS[name].split(":")
+            self.commands[name] = getattr(importlib.import_module(f"{__name__}.{mod}"), attr)
+        return self.commands.get(name)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
