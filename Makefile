@@ -34,7 +34,7 @@ three-peer:
 system-deps:
 	@sh scripts/system-deps.sh
 
-$(STAMP): pyproject.toml setup.py animbake/skin/_lbs.c
+$(STAMP): pyproject.toml setup.py $(wildcard animbake/*/*.c)
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip

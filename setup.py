@@ -1,9 +1,24 @@
-"""Build the compiled CPU skinning kernel (animbake/skin/_lbs.c); everything
-else about the package is in pyproject.toml."""
+"""Build the compiled CPU kernels (one C file per package that has one);
+everything else about the package is in pyproject.toml.
+
+Each kernel has a numpy oracle that the tests compare it with:
+
+* ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
+  between two skinnings (key reduction);
+* ``animbake/bake/_refine.c``: LINEAR key selection (bake/fit.py);
+* ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
+* ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
+"""
+
+from pathlib import Path
 
 from setuptools import Extension, setup
 
+KERNELS = ["animbake/skin/_lbs.c", "animbake/bake/_refine.c",
+           "animbake/skeleton/_world.c", "animbake/anim/_interp.c"]
+
 setup(ext_modules=[Extension(
-    "animbake.skin._lbs", ["animbake/skin/_lbs.c"],
-    # -O3 lets gcc unroll the 12-wide blend; no -march, so the wheel runs anywhere
-    extra_compile_args=["-O3", "-fno-math-errno"], optional=False)])
+    src[:-2].replace("/", "."), [src],
+    # -O3 lets gcc unroll the small fixed-size loops; no -march, so the wheel runs anywhere
+    extra_compile_args=["-O3", "-fno-math-errno"], optional=False)
+    for src in KERNELS if Path(src).exists()])
