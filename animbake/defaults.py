@@ -198,3 +198,13 @@ REDUCE_HEURISTIC_FRAMES = 2000
 #: every grid frame) are held about this many times over (measured 2.2x on a
 #: 400-channel, 900k-frame clip); the memory check before resampling uses it.
 REDUCE_TRACK_COPIES = 3
+
+#: Bytes of evaluated frames (skinning matrices, probes; no vertices) that key
+#: reduction keeps between its attempts: the source's at the base times and
+#: the current attempt's (at most a quarter of the available memory).
+REDUCE_CACHE_BYTES = 512 << 20
+
+#: Bins of the histogram of every final-check error (0 to twice the
+#: tolerance) from which the report's 99th percentile is read: it is exact
+#: to 2 T / REDUCE_HIST_BINS, rounded up.
+REDUCE_HIST_BINS = 1 << 12

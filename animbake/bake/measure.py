@@ -27,12 +27,15 @@ from __future__ import annotations
 
 import dataclasses
 import weakref
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import defaults
 from ..evaluate import Evaluation
 from ..model import Clip, Model, MorphTargets
+from ..skin.compiled import vertex_error
+from ..skin.weights import primitive_weights
 
 
 def node_extent(model: Model) -> np.ndarray:
@@ -161,14 +164,59 @@ def _vertex_subset(model: Model) -> Model:
     return dataclasses.replace(model, meshes=meshes)
 
 
+@dataclass
+class Frames:
+    """What the error needs of one evaluation over F times (the vertices
+    themselves stay in :class:`Measure`): independent of the vertex subset,
+    so the source's frames serve both the key search and the final check.
+
+    Attributes
+    ----------
+    times : (F,) float64
+    skins : dict skin index -> (F, J, 12) float64, rows 0-2 of ``jointWorld * inverseBind``
+    nodes : dict node -> (F, 1, 12) float64, rows 0-2 of the world matrix of a
+        node carrying a rigid mesh (or one whose primitives have no joints)
+    weights : dict node -> (F, T) float64 morph weights
+    scale : dict node -> (F,) float64 largest world axis scale (metric "joints")
+    probes : (F, P, 3) float64 probe points of the nodes that move no vertex
+        (metric "vertices") or of every node (metric "joints")
+    """
+
+    times: np.ndarray
+    skins: dict
+    nodes: dict
+    weights: dict
+    scale: dict
+    probes: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for d in (self.skins, self.nodes, self.weights, self.scale)
+                       for a in d.values()) + self.probes.nbytes)
+
+
+@dataclass
+class _Prim:
+    """One drawn primitive as the error kernel takes it."""
+
+    node: int
+    skin: int | None  # None: rigid, rows from Frames.nodes[node]
+    positions: np.ndarray  # (V, 3) float64
+    deltas: np.ndarray | None  # (T, V, 3) float64 morph target position deltas
+    joints: np.ndarray  # (V, K) int32 (rigid: zeros, K = 1)
+    weights: np.ndarray  # (V, K) float32 normalised (rigid: ones)
+
+
 class Measure:
-    """The points of one metric, evaluated for a clip at a set of times.
+    """The points of one metric: :meth:`frames` evaluates a clip at a set of
+    times, :meth:`errors` gives the per-time max distance between two of them.
 
     ``subset=True`` measures on the vertex subset (used while choosing keys),
     ``False`` on every vertex (the final check and the report).
     """
 
     def __init__(self, model: Model, metric: str, subset: bool = True):
+        self.full = model
         self.model = vertex_subset(model) if subset else model
         self.metric = metric
         self.extent = node_extent(model)
@@ -177,49 +225,119 @@ class Measure:
             self.probe_nodes = np.flatnonzero(~moves_vertices(model))
         else:
             self.probe_nodes = np.arange(n)
+        self.prims = self._prims()
         self.chunk_size = self.chunk()
 
-    def points(self, clip: Clip | None, times: np.ndarray) -> np.ndarray:
-        """(F, P, 3) float32 world positions of the measured points."""
+    def _prims(self) -> list[_Prim]:
+        out = []
+        for inst in self.model.instances():
+            for prim in self.model.meshes[inst.mesh].primitives:
+                v = prim.vertex_count
+                if not v:
+                    continue
+                t = prim.targets.positions
+                deltas = None if t is None or not t.size else t.astype(np.float64)
+                if self.metric != "vertices":
+                    if deltas is not None:
+                        out.append(_Prim(inst.node, None, np.zeros((0, 3)), deltas,
+                                         np.zeros((0, 1), np.int32), np.zeros((0, 1), np.float32)))
+                    continue
+                pos = prim.positions.astype(np.float64)
+                if inst.skin is not None and prim.joints is not None:
+                    out.append(_Prim(inst.node, inst.skin, pos, deltas,
+                                     prim.joints.astype(np.int32), primitive_weights(prim)))
+                else:
+                    out.append(_Prim(inst.node, None, pos, deltas, np.zeros((v, 1), np.int32),
+                                     np.ones((v, 1), np.float32)))
+        return out
+
+    def frames(self, clip: Clip | None, times: np.ndarray) -> Frames:
+        """Evaluate ``clip`` (None: the rest pose) at ``times`` (F,) float64."""
         ev = Evaluation.from_clip(self.model, clip, times)
-        parts = []
-        nodes = self.probe_nodes
-        if nodes.size:
-            w = ev.world[:, nodes, :3, :]  # (F, n, 3, 4)
-            o = w[..., 3]
-            parts.append(o)
-            for a in range(3):
-                parts.append(o + w[..., a] * self.extent[nodes][:, None])
-        for inst in ev.instances:
+        skins, nodes, weights, scale = {}, {}, {}, {}
+        for p in self.prims:
             if self.metric == "vertices":
-                for d in ev.deform_cpu(inst, normals=False):
-                    parts.append(d.positions)
+                if p.skin is not None:
+                    if p.skin not in skins:
+                        m = ev.skin_matrices(p.skin)
+                        skins[p.skin] = np.ascontiguousarray(m[:, :, :3, :]).reshape(
+                            m.shape[0], m.shape[1], 12)
+                elif p.node not in nodes:
+                    nodes[p.node] = np.ascontiguousarray(
+                        ev.world[:, p.node:p.node + 1, :3, :]).reshape(-1, 1, 12)
+            elif p.node not in scale:
+                scale[p.node] = np.linalg.norm(ev.world[:, p.node, :3, :3], axis=1).max(1)
+            if p.deltas is not None and p.node not in weights:
+                w = ev.pose.weights.get(p.node)
+                if w is not None:
+                    weights[p.node] = np.asarray(w, np.float64)
+        nodes_ = self.probe_nodes
+        if nodes_.size:
+            w = ev.world[:, nodes_, :3, :]  # (F, n, 3, 4)
+            o = w[..., 3]
+            probes = np.concatenate([o] + [o + w[..., a] * self.extent[nodes_][:, None]
+                                           for a in range(3)], 1)
+        else:
+            probes = np.zeros((times.size, 0, 3))
+        return Frames(np.asarray(times, np.float64), skins, nodes, weights, scale, probes)
+
+    def errors(self, a: Frames, b: Frames, hist: np.ndarray | None = None,
+               hist_scale: float = 0.0) -> np.ndarray:
+        """(F,) float64 max distance between the points of ``a`` and ``b``.
+
+        ``hist`` (B,) int64: every point's distance is also counted into bin
+        ``min(B - 1, floor(d * hist_scale))``.
+        """
+        f = a.times.size
+        out = np.zeros(f)
+        if a.probes.shape[1]:
+            _count(np.linalg.norm(a.probes - b.probes, axis=2), out, hist, hist_scale)
+        for p in self.prims:
+            wa, wb = a.weights.get(p.node), b.weights.get(p.node)
+            if self.metric != "vertices":
+                if wa is None and wb is None:
+                    continue
+                da = _disp(p.deltas, wa, f) * a.scale[p.node][:, None, None]
+                db = _disp(p.deltas, wb, f) * b.scale[p.node][:, None, None]
+                _count(np.linalg.norm(da - db, axis=2), out, hist, hist_scale)
+                continue
+            if p.skin is not None:
+                ra, rb = a.skins[p.skin], b.skins[p.skin]
             else:
-                parts.extend(_morph_points(ev, inst))
-        if not parts:
-            return np.zeros((times.size, 0, 3), np.float32)
-        if len(parts) == 1:
-            return parts[0].astype(np.float32, copy=False)
-        # astype copies by default: the float32 vertex arrays need no copy before the
-        # one that concatenate makes
-        return np.concatenate([p.astype(np.float32, copy=False) for p in parts], 1)
+                ra, rb = a.nodes[p.node], b.nodes[p.node]
+            if p.deltas is None or (wa is None and wb is None):
+                pa, pb = p.positions, None
+            else:
+                pa = p.positions + _disp(p.deltas, wa, f)
+                pb = p.positions + _disp(p.deltas, wb, f)
+            np.maximum(out, vertex_error(pa, pb, p.joints, p.weights, ra, rb, hist, hist_scale),
+                       out=out)
+        return out
 
     def chunk(self) -> int:
-        """Times per evaluation so one chunk stays within defaults.REDUCE_CHUNK_POINTS."""
-        p = max(1, self.points(None, np.zeros(1)).shape[1] + 4 * self.model.rig.count)
-        return max(16, defaults.REDUCE_CHUNK_POINTS // p)
+        """Times per evaluation so one chunk stays within defaults.REDUCE_CHUNK_POINTS
+        (matrices, probes and the per-frame morphed positions count)."""
+        rig = self.model.rig
+        per = 4 * rig.count + self.probe_nodes.size * 4
+        per += sum(len(self.model.skins[s].joints) * 4 for s in {p.skin for p in self.prims
+                                                                 if p.skin is not None})
+        per += sum(2 * p.deltas.shape[1] for p in self.prims if p.deltas is not None)
+        return max(16, defaults.REDUCE_CHUNK_POINTS // max(1, per))
 
 
-def _morph_points(ev: Evaluation, inst) -> list:
-    w = ev.pose.weights.get(inst.node)
+def _disp(deltas: np.ndarray, w: np.ndarray | None, f: int) -> np.ndarray:
+    """(F, V, 3) float64 morph displacement ``sum_t w_t * delta_t`` (zeros without weights)."""
     if w is None:
-        return []
-    scale = np.linalg.norm(ev.world[:, inst.node, :3, :3], axis=1).max(1)  # (F,)
-    out = []
-    for prim in ev.model.meshes[inst.mesh].primitives:
-        d = prim.targets.positions
-        if d is None:
-            continue
-        disp = np.einsum("ft,tvc->fvc", w, d.astype(np.float64))
-        out.append(disp * scale[:, None, None])
-    return out
+        return np.zeros((f,) + deltas.shape[1:])
+    return np.einsum("ft,tvc->fvc", w, deltas)
+
+
+def _count(e: np.ndarray, out: np.ndarray, hist, scale: float) -> None:
+    """Fold (F, P) distances into the per-time max ``out`` and the histogram."""
+    if not e.size:
+        return
+    e = np.where(np.isnan(e), np.inf, e)
+    np.maximum(out, e.max(1), out=out)
+    if hist is not None:
+        b = np.minimum(e.reshape(-1) * scale, hist.size - 1)
+        hist += np.bincount(b.astype(np.int64), minlength=hist.size)

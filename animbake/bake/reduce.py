@@ -48,6 +48,7 @@ from ..anim.interp import evaluate
 from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..model import Channel, Clip, Model
+from ..resources import available_memory
 from .fit import Tracks, refine, rotation_angle
 from .measure import Measure
 from .resample import clip_grid, hemisphere_continuous
@@ -466,27 +467,26 @@ def _keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
 
 # -- measurement ---------------------------------------------------------------
 
-def _errors(meas: Measure, source: Clip, clip: Clip, times: np.ndarray, ref=None,
-            collect: bool = False):
-    """Per-time max error (F,) float64 (and every error, float32, with ``collect``)."""
-    step = meas.chunk_size
+def _errors(meas: Measure, source, clip: Clip, times: np.ndarray, step: int,
+            hist: np.ndarray | None = None, scale: float = 0.0, cache: list | None = None
+            ) -> np.ndarray:
+    """Per-time max error (F,) float64 between ``source`` and ``clip`` at ``times``.
+
+    ``source``: the source Clip, or a list of its :class:`Frames` per chunk of
+    ``step`` times (evaluated once); ``cache``: a list that receives (or, when
+    already filled, gives) the clip's own Frames per chunk.
+    """
     out = np.zeros(times.size)
-    every = []
-    for s in range(0, times.size, step):
+    for k, s in enumerate(range(0, times.size, step)):
         t = times[s:s + step]
-        a = ref[s:s + step] if ref is not None else meas.points(source, t)
-        b = meas.points(clip, t)
-        if a.shape[1] == 0:
-            continue
-        d = a - b
-        # |a - b| per point; einsum is 2.4x faster than linalg.norm over a length-3
-        # axis, and gives the same float32 values
-        e = np.sqrt(np.einsum("fpi,fpi->fp", d, d))
-        out[s:s + step] = e.max(1)
-        if collect:
-            every.append(e.reshape(-1))
-    if collect:
-        return out, (np.concatenate(every) if every else np.zeros(0, np.float32))
+        fa = source[k] if isinstance(source, list) else meas.frames(source, t)
+        if cache is not None and k < len(cache):
+            fb = cache[k]
+        else:
+            fb = meas.frames(clip, t)
+            if cache is not None:
+                cache.append(fb)
+        out[s:s + step] = meas.errors(fa, fb, hist, scale)
     return out
 
 
@@ -544,6 +544,28 @@ def reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResult
     return res
 
 
+def _percentile99(hist: np.ndarray, scale: float, mx: float) -> float:
+    """The 99th percentile (nearest rank above) of the errors counted in ``hist``,
+    as the upper edge of its bin (at most ``mx``; bins are 2 T / B wide)."""
+    n = int(hist.sum())
+    if n == 0 or scale <= 0:
+        return mx if n else 0.0
+    k = min(n - 1, int(np.ceil(0.99 * (n - 1))))
+    i = int(np.searchsorted(np.cumsum(hist), k, side="right"))
+    return min(mx, (i + 1) / scale)
+
+
+def _magnitude(model: Model) -> float:
+    """The largest rest-pose coordinate of the nodes and vertices (what float
+    round-off of the measured points is relative to)."""
+    m = float(np.abs(model.rig.matrix[:, :3, 3]).max()) if model.rig.count else 0.0
+    for mesh in model.meshes:
+        for p in mesh.primitives:
+            if p.vertex_count:
+                m = max(m, float(np.abs(p.positions).max()))
+    return m
+
+
 def _count(clip: Clip) -> dict:
     out = dict.fromkeys(PATHS, 0)
     for ch in clip.channels:
@@ -555,39 +577,46 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     tol = float(opts.tolerance)
     cands, ctimes = _candidates(source, opts)
     meas = Measure(model, opts.metric, subset=True)
+    full = Measure(model, opts.metric, subset=False)
+    step = min(meas.chunk_size, full.chunk_size)  # one chunking: Frames serve both
     src_t = [c.times for c in source.channels]
     base = np.unique(np.concatenate(src_t + [ctimes])) if src_t else ctimes
     if any(c.src.interpolation == "CUBICSPLINE" for c in cands):
         # a cubic source bulges between the samples; a LINEAR one is seen at its keys
         base = np.unique(np.concatenate([base, 0.5 * (base[1:] + base[:-1])]))
-    cache = {}
-
-    def ref():  # the source at the base times, on the subset (only once it is needed)
-        if "ref" not in cache:
-            cache["ref"] = np.concatenate([meas.points(source, base[s:s + meas.chunk_size])
-                                           for s in range(0, base.size, meas.chunk_size)], 0)
-        return cache["ref"]
+    # the source's Frames at the base times, evaluated once (within a memory budget;
+    # else evaluated again each time); they hold no vertex, so the subset and
+    # the final all-vertex check share them
+    avail = available_memory()
+    budget = defaults.REDUCE_CACHE_BYTES if avail is None else \
+        min(defaults.REDUCE_CACHE_BYTES, avail // 4)
+    src_frames: list | Clip = source
+    probe = meas.frames(source, base[:1])
+    if probe.nbytes * base.size <= budget // 2:
+        src_frames = [meas.frames(source, base[s:s + step]) for s in range(0, base.size, step)]
+    keep_frames = isinstance(src_frames, list)
     units = _units(model, source, ctimes, meas)
     quantize = opts.quantize
     rounds = 0
 
     def attempt(scale, quant):
+        """(attempt, its max error on the subset, its Frames at the base times or None)."""
         nonlocal rounds
         rounds += 1
         a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant)
         if _same(source, a.clip):  # every channel is the source's own: no error anywhere
-            return a, 0.0
-        e = _errors(meas, source, a.clip, base, ref())
+            return a, 0.0, None
+        frames = [] if keep_frames else None
+        e = _errors(meas, src_frames, a.clip, base, step, cache=frames)
         mids = np.setdiff1d(_midpoints(a.clip), base)
-        m = _errors(meas, source, a.clip, mids) if mids.size else np.zeros(0)
+        m = _errors(meas, source, a.clip, mids, step) if mids.size else np.zeros(0)
         err = max(float(e.max()) if e.size else 0.0, float(m.max()) if m.size else 0.0)
-        return a, err
+        return a, err, frames
 
     # the grid's floor: the candidates before any key is removed
-    cand0, floor = attempt(0.0, False)
+    cand0, floor, cand0_frames = attempt(0.0, False)
     target = tol
-    if floor > tol and floor > 1e-6 * max(float(np.abs(ref()).max()) if ref().size else 1.0,
-                                          1.0):
+    if floor > tol and floor > 1e-6 * max(_magnitude(model), 1.0):
         where = f"the {opts.fps:g} fps grid" if opts.fps else "sampling the CUBICSPLINE source"
         if opts.warn:
             opts.warn(f"animation {source.index} ({source.name or '-'}): {where} alone misses "
@@ -600,39 +629,39 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         """Loosest scale whose measured (subset) error holds the target."""
         if target == 0.0:
             return None
-        best = None  # (attempt, scale)
-        a, e = attempt(1.0, quant)
+        best = None  # (attempt, scale, frames)
+        a, e, fr = attempt(1.0, quant)
         lo, hi = (1.0, None) if e <= target else (None, 1.0)
         if lo is not None:
-            best = (a, 1.0)
+            best = (a, 1.0, fr)
             s = 1.0
             for _ in range(MAX_LOOSEN):
                 s *= 2.0
-                a2, e2 = attempt(s, quant)
+                a2, e2, fr = attempt(s, quant)
                 if e2 > target:
                     hi = s
                     break
                 lo = s
                 if a2.bytes <= best[0].bytes:
-                    best = (a2, s)
+                    best = (a2, s, fr)
         else:
             s = 1.0
             for _ in range(MAX_ROUNDS):
                 s *= 0.5
-                a2, e2 = attempt(s, quant)
+                a2, e2, fr = attempt(s, quant)
                 if e2 <= target:
-                    lo, best = s, (a2, s)
+                    lo, best = s, (a2, s, fr)
                     break
                 hi = s
         if best is None:
             return None
         for _ in range(BISECT if hi is not None else 0):
             mid = (lo * hi) ** 0.5
-            a2, e2 = attempt(mid, quant)
+            a2, e2, fr = attempt(mid, quant)
             if e2 <= target:
                 lo = mid
                 if a2.bytes <= best[0].bytes:
-                    best = (a2, mid)
+                    best = (a2, mid, fr)
             else:
                 hi = mid
         return best
@@ -641,33 +670,45 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     if best is None and quantize:  # the int16/uint16 steps alone exceed the budget
         quantize = False
         best = search(False)
-    full = Measure(model, opts.metric, subset=False)
-    chosen, scale = (best if best is not None else (None, 0.0))
+    chosen, scale, frames = (best if best is not None else (None, 0.0, None))
     t_check = time.perf_counter()
+    nbins = defaults.REDUCE_HIST_BINS
+    # the histogram of every error, for the 99th percentile: 0 to 2x the target
+    hscale = nbins / (2.0 * target) if target > 0 else 0.0
+
+    def check(a, frames):
+        """Every vertex at every check time (and the base times): (times, per-time
+        max, histogram of every error)."""
+        extra = np.setdiff1d(check_times(source, a.clip, ctimes), base)
+        times = np.concatenate([base, extra])
+        hist = np.zeros(nbins, np.int64)
+        if _same(source, a.clip):
+            return times, np.zeros(times.size), hist
+        per_t = np.concatenate([
+            _errors(full, src_frames, a.clip, base, step, hist, hscale, cache=frames),
+            _errors(full, source, a.clip, extra, step, hist, hscale)])
+        return times, per_t, hist
+
     for _ in range(FINAL_RETRIES + 1):
         if chosen is None:
-            chosen, scale = (attempt(0.0, quantize)[0] if quantize else cand0), 0.0
-        times = check_times(source, chosen.clip, ctimes)
-        if _same(source, chosen.clip):
-            per_t, every = np.zeros(times.size), np.zeros(0, np.float32)
-        else:
-            per_t, every = _errors(full, source, chosen.clip, times, collect=True)
+            if quantize:
+                chosen, _, frames = attempt(0.0, quantize)
+            else:
+                chosen, frames = cand0, cand0_frames
+            scale = 0.0
+        times, per_t, hist = check(chosen, frames)
         mx = float(per_t.max()) if per_t.size else 0.0
         if mx <= target or scale == 0.0:
             break
         # the subset missed a vertex: shrink to where the full error would fit
         scale *= 0.5 * min(1.0, target / mx)
-        chosen, _ = attempt(scale, quantize)
+        chosen, _, frames = attempt(scale, quantize)
     else:
         chosen = cand0
-        times = check_times(source, chosen.clip, ctimes)
-        per_t, every = _errors(full, source, chosen.clip, times, collect=True)
+        times, per_t, hist = check(chosen, cand0_frames)
         mx = float(per_t.max()) if per_t.size else 0.0
     t_check = time.perf_counter() - t_check
-    p99 = 0.0
-    if every.size:
-        k = min(every.size - 1, int(np.ceil(0.99 * (every.size - 1))))
-        p99 = float(np.partition(every, k)[k])  # the 99th percentile (nearest rank above)
+    p99 = _percentile99(hist, hscale, mx)
     return ReduceResult(
         clip=chosen.clip, max_error=mx, p99_error=min(p99, mx), floor=floor,
         keys_before=_count(source), keys_candidate=_count(Clip(

@@ -22,6 +22,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* 4-wide float vectors (GCC/Clang vector extensions: SSE on x86-64, NEON on
@@ -153,10 +154,147 @@ done:
     return ret;
 }
 
+
+/* The vertex error between two deformations of one primitive (key reduction,
+ * bake/reduce.py): for every frame f in [f0, f1) and vertex v,
+ *   e = | sum_k w_k A_f[j_k] pa_v  -  sum_k w_k B_f[j_k] pb_v |
+ * without writing either deformation.  When both sides share a static
+ * position (no morph targets) the blend of A - B (differences in float64,
+ * blended in float32) is applied once; otherwise both blends are float64.
+ * Writes the per-frame max of e into out_max[f] and, when hist is given,
+ * counts e into hist[min(B - 1, floor(e * hist_scale))] (the caller gives
+ * every thread its own histogram).  A NaN error counts as +inf: it is the
+ * max and lands in the last bin.
+ *   pa, pb  (V, 3) or (F, V, 3) f64        joints (V, K) i32 < J, weights (V, K) f32
+ *   A, B    (F, J, 12) f64 rows 0-2 of the skinning (or rigid world) matrices
+ */
+static void error_range(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
+                        const double *pa, int pa_frames, const double *pb, int pb_frames,
+                        const int32_t *joints, const float *weights, int K, const double *A,
+                        const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
+                        Py_ssize_t f1)
+{
+    const int shared = pa == pb && pa_frames == pb_frames;
+    /* shared positions: the per-joint difference A - B, taken in float64 and
+     * then blended in float32 (its rounding is relative to the error itself,
+     * not to the coordinates), 4 wide like the skinning pass */
+    float *D = shared ? (float *)malloc((size_t)(J > 0 ? J : 1) * 12 * sizeof(float)) : NULL;
+    for (Py_ssize_t f = f0; f < f1; ++f) {
+        const double *MA = A + f * J * 12, *MB = B + f * J * 12;
+        const double *P = pa + (pa_frames ? f * V * 3 : 0);
+        const double *Q = pb + (pb_frames ? f * V * 3 : 0);
+        double worst = 0.0;
+        if (D)
+            for (Py_ssize_t i = 0; i < J * 12; ++i) D[i] = (float)(MA[i] - MB[i]);
+        for (Py_ssize_t v = 0; v < V; ++v) {
+            const int32_t *jv = joints + v * K;
+            const float *wv = weights + v * K;
+            double ex, ey, ez;
+            if (D) {
+                v4 r0 = {0}, r1 = {0}, r2 = {0};
+                for (int k = 0; k < K; ++k) {
+                    const float w = wv[k];
+                    const float *m = D + (Py_ssize_t)jv[k] * 12;
+                    r0 += w * ld4(m);
+                    r1 += w * ld4(m + 4);
+                    r2 += w * ld4(m + 8);
+                }
+                float d[12];
+                memcpy(d, &r0, 16); memcpy(d + 4, &r1, 16); memcpy(d + 8, &r2, 16);
+                const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
+                ex = d[0] * x + d[1] * y + d[2] * z + d[3];
+                ey = d[4] * x + d[5] * y + d[6] * z + d[7];
+                ez = d[8] * x + d[9] * y + d[10] * z + d[11];
+            } else {
+                double ra[12] = {0}, rb[12] = {0};
+                for (int k = 0; k < K; ++k) {
+                    const double w = wv[k];
+                    const double *a = MA + (Py_ssize_t)jv[k] * 12;
+                    const double *b = MB + (Py_ssize_t)jv[k] * 12;
+                    for (int i = 0; i < 12; ++i) { ra[i] += w * a[i]; rb[i] += w * b[i]; }
+                }
+                const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
+                const double u = Q[3 * v], s = Q[3 * v + 1], t = Q[3 * v + 2];
+                ex = (ra[0] * x + ra[1] * y + ra[2] * z + ra[3]) -
+                     (rb[0] * u + rb[1] * s + rb[2] * t + rb[3]);
+                ey = (ra[4] * x + ra[5] * y + ra[6] * z + ra[7]) -
+                     (rb[4] * u + rb[5] * s + rb[6] * t + rb[7]);
+                ez = (ra[8] * x + ra[9] * y + ra[10] * z + ra[11]) -
+                     (rb[8] * u + rb[9] * s + rb[10] * t + rb[11]);
+            }
+            double e = sqrt(ex * ex + ey * ey + ez * ez);
+            if (!(e == e)) e = INFINITY;
+            if (e > worst) worst = e;
+            if (hist) {
+                double b = e * hist_scale;
+                Py_ssize_t i = b < (double)(nbins - 1) ? (Py_ssize_t)b : nbins - 1;
+                hist[i] += 1;
+            }
+        }
+        out_max[f] = worst;
+    }
+    free(D);
+}
+
+static PyObject *py_error(PyObject *self, PyObject *args)
+{
+    Py_buffer om = {0}, hb = {0}, pa = {0}, pb = {0}, jb = {0}, wb = {0}, ab = {0}, bb = {0};
+    PyObject *h_o, *pb_o;
+    double scale;
+    int paf, pbf, K;
+    Py_ssize_t V, J, F, f0, f1;
+    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*nnnnn", &om, &h_o, &scale, &pa, &paf, &pb_o,
+                          &pbf, &jb, &wb, &K, &ab, &bb, &V, &J, &F, &f0, &f1))
+        return NULL;
+    PyObject *ret = NULL;
+    int same = pb_o == Py_None;
+    if (h_o != Py_None && PyObject_GetBuffer(h_o, &hb, PyBUF_WRITABLE) < 0) goto done;
+    if (!same && PyObject_GetBuffer(pb_o, &pb, PyBUF_SIMPLE) < 0) goto done;
+    if (!(f0 >= 0 && f0 <= f1 && f1 <= F && K >= 0 && V >= 0 && J >= 0 && scale >= 0)) {
+        PyErr_SetString(PyExc_ValueError, "_lbs.error: bad frame range or sizes");
+        goto done;
+    }
+    if (!need(&om, F * 8, "out_max") || !need(&pa, (paf ? F : 1) * V * 24, "pa") ||
+        !need(&jb, V * K * 4, "joints") || !need(&wb, V * K * 4, "weights") ||
+        !need(&ab, F * J * 96, "A") || !need(&bb, F * J * 96, "B"))
+        goto done;
+    if (!same && !need(&pb, (pbf ? F : 1) * V * 24, "pb")) goto done;
+    if (hb.obj && hb.len < 8) {
+        PyErr_SetString(PyExc_ValueError, "_lbs.error: empty histogram");
+        goto done;
+    }
+    {
+        const int32_t *j = (const int32_t *)jb.buf;
+        for (Py_ssize_t i = 0; i < V * K; ++i)
+            if (j[i] < 0 || j[i] >= J) {
+                PyErr_Format(PyExc_ValueError, "_lbs.error: joint index %d out of range", j[i]);
+                goto done;
+            }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    error_range((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL, hb.obj ? hb.len / 8 : 0,
+                scale, (const double *)pa.buf, paf,
+                same ? (const double *)pa.buf : (const double *)pb.buf, same ? paf : pbf,
+                (const int32_t *)jb.buf, (const float *)wb.buf, K, (const double *)ab.buf,
+                (const double *)bb.buf, V, J, f0, f1);
+    Py_END_ALLOW_THREADS
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&om); PyBuffer_Release(&pa); PyBuffer_Release(&jb); PyBuffer_Release(&wb);
+    PyBuffer_Release(&ab); PyBuffer_Release(&bb);
+    if (hb.obj) PyBuffer_Release(&hb);
+    if (pb.obj) PyBuffer_Release(&pb);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"skin", py_skin, METH_VARARGS,
      "skin(out_pos, out_nrm|None, pos, pos_per_frame, nrm|None, nrm_per_frame, joints, "
      "weights, K, mats, nmats|None, V, J, F, f0, f1) -> -1 or first non-finite f*V+v"},
+    {"error", py_error, METH_VARARGS,
+     "error(out_max, hist|None, hist_scale, pa, pa_per_frame, pb|None (= pa), pb_per_frame, "
+     "joints, weights, K, A, B, V, J, F, f0, f1) -> None"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_lbs",

@@ -115,3 +115,59 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
         b = min(bad)
         first = (b // v, b % v)
     return po, no, first
+
+
+def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
+                 weights: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray,
+                 hist: np.ndarray | None = None, hist_scale: float = 0.0) -> np.ndarray:
+    """Per-frame max distance between two deformations of one primitive (compiled).
+
+    The distance of every vertex between ``sum_k w_k A[j_k] pa`` and
+    ``sum_k w_k B[j_k] pb`` (glTF 2.0 3.7.3), in float64, without writing
+    either deformation: what key reduction measures (bake/reduce.py).
+
+    Parameters
+    ----------
+    pos_a : (V, 3) or (F, V, 3) float64, positions (morphed) of side A
+    pos_b : same for side B, or None when it is ``pos_a`` (no morph targets:
+        the blend of A - B is applied once)
+    joints : (V, K) int, weights : (V, K) float32 normalised
+        (a rigid mesh: K = 1, joints 0, weights 1, and J = 1)
+    rows_a, rows_b : (F, J, 12) float64, rows 0-2 of each frame's matrices
+    hist : (B,) int64, optional; every error is counted into bin
+        ``min(B - 1, floor(e * hist_scale))`` (NaN and inf into the last)
+
+    Returns
+    -------
+    (F,) float64 max error per frame (inf where an error is NaN)
+    """
+    f, nj = rows_a.shape[:2]
+    v, k = joints.shape
+    out = np.zeros(f)
+    if f == 0 or v == 0:
+        return out
+    pa = np.ascontiguousarray(pos_a, np.float64)
+    pb = None if pos_b is None else np.ascontiguousarray(pos_b, np.float64)
+    jt = np.ascontiguousarray(joints, np.int32)
+    wt = np.ascontiguousarray(weights, np.float32)
+    ra = np.ascontiguousarray(rows_a, np.float64)
+    rb = np.ascontiguousarray(rows_b, np.float64)
+    if rb.shape != ra.shape or ra.shape[2:] != (12,):
+        raise ValueError("rows_a and rows_b must both be (F, J, 12)")
+    n = min(threads(), f, max(1, (f * v) // 20000))
+
+    def run(ab, h):
+        _lbs.error(out, h, float(hist_scale), pa, int(pa.ndim == 3), pb,
+                   int(pb is not None and pb.ndim == 3), jt, wt, k, ra, rb, v, nj, f,
+                   int(ab[0]), int(ab[1]))
+
+    if n == 1:
+        run((0, f), hist)
+        return out
+    cuts = np.linspace(0, f, n + 1).astype(int)
+    hists = [None if hist is None else np.zeros_like(hist) for _ in range(n)]
+    list(_pool().map(lambda a: run(*a), zip(zip(cuts[:-1], cuts[1:]), hists)))
+    if hist is not None:
+        for h in hists:
+            hist += h
+    return out
