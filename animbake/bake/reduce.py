@@ -233,17 +233,23 @@ def _units(model: Model, clip: Clip, times: np.ndarray, meas: Measure) -> dict:
             if r > reach[p]:
                 reach[p] = r
     reach = np.maximum(np.asarray(reach), 1e-9)
-    gain = {}
+    gain, spread = {}, {}
     for inst in model.instances():
-        g = 0.0
+        g = l1 = 0.0
         for prim in model.meshes[inst.mesh].primitives:
-            if prim.targets.positions is not None and prim.targets.positions.size:
-                g = max(g, float(np.sqrt((np.linalg.norm(prim.targets.positions, axis=2)
-                                          .max(1) ** 2).sum())))
+            d = prim.targets.positions
+            if d is not None and d.size:
+                n = np.linalg.norm(d, axis=2)  # (T, V)
+                g = max(g, float(np.sqrt((n.max(1) ** 2).sum())))
+                l1 = max(l1, float(n.sum(0).max()))
         gain[inst.node] = max(gain.get(inst.node, 0.0), g * float(scale[inst.node]))
+        spread[inst.node] = max(spread.get(inst.node, 0.0), l1 * float(scale[inst.node]))
     return {"translation": 1.0 / np.maximum(parent_scale, 1e-12), "rotation": 1.0 / reach,
             "scale": 1.0 / reach,
-            "weights": {k: 1.0 / max(v, 1e-9) for k, v in gain.items()}}
+            "weights": {k: 1.0 / max(v, 1e-9) for k, v in gain.items()},
+            # the farthest a vertex moves when every weight changes by 1 (model units):
+            # what rounding all weights by a half step moves it at most
+            "weights_spread": spread}
 
 
 def _unit(units, ch: Channel) -> float:
@@ -267,8 +273,20 @@ def _quant_dtype(path: str, values: np.ndarray) -> str | None:
 
 
 #: normalised integer types: their largest value (glTF 3.11 decoding divisor) and size
-QUANT_MAX = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0}
-QUANT_BYTES = {"int16": 2, "uint16": 2, "uint8": 1}
+QUANT_MAX = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0, "int8": 127.0}
+QUANT_BYTES = {"int16": 2, "uint16": 2, "uint8": 1, "int8": 1}
+
+
+def _byte_dtype(path: str, values: np.ndarray) -> str | None:
+    """The 8-bit normalised type that holds a weights track (glTF 2.0 3.11), or None."""
+    if path != "weights" or not values.size:
+        return None
+    lo, hi = float(values.min()), float(values.max())
+    if lo >= 0 and hi <= 1:
+        return "uint8"
+    if lo >= -1 and hi <= 1:
+        return "int8"
+    return None
 
 
 def quantize_values(values: np.ndarray, dtype: str) -> np.ndarray:
@@ -300,6 +318,7 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
     rig = model.rig
     cubic = opts.interpolation == "cubic"
     results: list = [None] * len(cands)
+    qpref: dict = {}  # cand index -> 8-bit dtype chosen with its keys
     groups = {True: [], False: []}  # rotation? -> [(cand index, local tol)]
     ro_bytes = ro_tracks = 0
     for i, c in enumerate(cands):
@@ -346,26 +365,37 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         lk, _, _ = refine(tr)
         if cubic:
             ck, out_t, in_t = refine(tr, cubic=True)
+        bytes8 = {}  # member -> (8-bit dtype, keys kept) where 8-bit weights are smaller
+        if quantize and not rot:
+            # the rounding of 8-bit weights, in each track's own units
+            steps = {i: units["weights_spread"].get(cands[i].src.node, np.inf)
+                     * _unit(units, cands[i].src) for i, _ in members}
+            bytes8 = _byte_weights(tr, members, cands, lk, steps)
         for m, (i, t) in enumerate(members):
             a, b = tr.starts[m], tr.ends[m] + 1
             c = cands[i]
             cdim = c.values.shape[1]
             lin = ("LINEAR", c.times[lk[a:b]], c.values[lk[a:b]])
+            if m in bytes8:
+                q8, k8 = bytes8[m]
+                lin = ("LINEAR", c.times[k8], c.values[k8])
+                qpref[i] = q8
             results[i] = lin
             if cubic:
                 idx = np.flatnonzero(ck[a:b]) + a
                 nk = idx.size
                 nl = lin[1].size
                 if _out_bytes(c.src.path, "CUBICSPLINE", nk, cdim, None) + 4 * nk < \
-                        _out_bytes(c.src.path, "LINEAR", nl, cdim, None) + 4 * nl:
+                        _out_bytes(c.src.path, "LINEAR", nl, cdim, qpref.get(i)) + 4 * nl:
+                    qpref.pop(i, None)
                     vals = np.zeros((nk, 3, cdim))
                     vals[:, 1] = tr.values[idx, :cdim]
                     vals[:-1, 2] = out_t[idx[:-1], :cdim]
                     vals[1:, 0] = in_t[idx[:-1], :cdim]
                     results[i] = ("CUBICSPLINE", tr.times[idx], vals)
-    _share_source_times(cands, results, quantize)
+    _share_source_times(cands, results, quantize, qpref)
     chans, quant, interp = [], [], {}
-    for c, r in zip(cands, results):
+    for i_c, (c, r) in enumerate(zip(cands, results)):
         ch = c.src
         if r == "drop":
             continue
@@ -387,9 +417,8 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         q = None
         if quantize:
             q = _quant_dtype(ch.path, v)
-            # 8-bit weights where their half step is well inside the track's budget
-            if q == "uint16" and 0.5 / 255.0 <= 0.25 * tol * _unit(units, ch):
-                q = "uint8"
+            if q is not None and not keep_src and kind == "LINEAR" and i_c in qpref:
+                q = qpref[i_c]  # 8-bit weights, keys chosen for the budget left after rounding
             if q is not None:
                 v = quantize_values(v, q)
         chans.append(Channel(ch.node, ch.path, kind, _f32(t), v, ch.sampler))
@@ -399,7 +428,49 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
     return _Attempt(out, quant, interp, ro_bytes, ro_tracks, clip_bytes(out, quant))
 
 
-def _share_source_times(cands: list, results: list, quantize: bool) -> None:
+def _byte_weights(tr: Tracks, members: list, cands: list, keep16: np.ndarray,
+                  spread: dict) -> dict:
+    """Weights tracks that are smaller stored as 8-bit normalised integers.
+
+    Rounding every weight to 8 bits (d = 255 or 127) moves a vertex by up to
+    ``spread * 0.5 / d`` (``spread[i]``: the farthest a vertex moves when all
+    weights change by 1, in the track's units). Where that is under half of
+    the track's tolerance, its keys are chosen again for the tolerance left,
+    and the 8-bit track is kept when it takes fewer bytes than the 16-bit one.
+
+    Returns {member index: (dtype, (K,) int64 indices of the kept samples)}.
+    """
+    picks = {}
+    sel, tols, dts = [], [], {}
+    for m, (i, t) in enumerate(members):
+        c = cands[i]
+        q8 = _byte_dtype(c.src.path, c.values)
+        if q8 is None:
+            continue
+        step = spread[i] * 0.5 / QUANT_MAX[q8]
+        if step < 0.5 * t:
+            sel.append(m)
+            tols.append(t - step)
+            dts[m] = q8
+    if not sel:
+        return picks
+    sub = Tracks.build([tr.times[tr.starts[m]:tr.ends[m] + 1] for m in sel],
+                       [cands[members[m][0]].values for m in sel], tols, False)
+    k8, _, _ = refine(sub)
+    for n, m in enumerate(sel):
+        a, b = sub.starts[n], sub.ends[n] + 1
+        idx = np.flatnonzero(k8[a:b])
+        c = cands[members[m][0]]
+        cdim = c.values.shape[1]
+        n16 = int(keep16[tr.starts[m]:tr.ends[m] + 1].sum())
+        if _out_bytes("weights", "LINEAR", idx.size, cdim, dts[m]) + 4 * idx.size < \
+                _out_bytes("weights", "LINEAR", n16, cdim, "uint16") + 4 * n16:
+            picks[m] = (dts[m], idx)
+    return picks
+
+
+def _share_source_times(cands: list, results: list, quantize: bool,
+                        qpref: dict | None = None) -> None:
     """Keep a LINEAR channel's every source key where that is smaller in bytes.
 
     Channels that keep all their keys share one key-time accessor (the writer
@@ -413,6 +484,8 @@ def _share_source_times(cands: list, results: list, quantize: bool) -> None:
                 or c.times.shape != c.src.times.shape or r[1].size == c.times.size:
             continue
         comp = 2 if quantize and c.src.path in ("rotation", "weights") else 4
+        if qpref and i in qpref:
+            comp = 1
         cdim = c.values.shape[1]
         k_s, k_r = c.times.size, r[1].size
         groups.setdefault(np.asarray(c.times, np.float32).tobytes(), []).append(

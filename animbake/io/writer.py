@@ -133,7 +133,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     renormalize_weights : bool
         Rewrite WEIGHTS_n so every vertex's weights sum to 1 (glTF 3.7.3.3).
     quantized : dict animation index -> list (one per channel of ``clips``) of
-        None or "int16"/"uint16"/"uint8": store that channel's outputs as normalised
+        None or "int16"/"uint16"/"uint8"/"int8": store that channel's outputs as normalised
         integers (3.11 allows them for rotation and weights outputs). Values
         are rounded to the nearest step.
     """
@@ -207,8 +207,8 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
             if q is None:
                 v = ch.values.astype(np.float32)
             else:
-                d = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0}[q]
-                v = np.clip(np.round(ch.values * d), -d if q == "int16" else 0, d).astype(q)
+                d = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0, "int8": 127.0}[q]
+                v = np.clip(np.round(ch.values * d), -d if q[0] == "i" else 0, d).astype(q)
             # CUBICSPLINE (K, 3, C): in-tangent, value, out-tangent per key (Appendix C)
             out = add_accessor(v.reshape(-1) if ch.path == "weights" else
                                v.reshape(-1, v.shape[-1]),

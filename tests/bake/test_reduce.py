@@ -168,6 +168,31 @@ def test_quantized_output_is_valid_and_smaller(path, run_cli, tmp_path):
     assert ctypes & {5121, 5122, 5123}, "normalised integer outputs written"
 
 
+def test_eight_bit_weights_where_their_rounding_fits(run_cli, tmp_path):
+    """MorphStressTest at 0.1%: 8-bit normalised weights (glTF 2.0 3.11), keys chosen
+    for the budget left after rounding, within T by a dense measurement, and
+    smaller than 16-bit weights; at a tolerance below the 8-bit step, 16 bits."""
+    path = SAMPLES / "MorphStressTest.gltf"
+    out = tmp_path / "q.glb"
+    rep = _bake(run_cli, path, out, "--tolerance", "0.1%", "--quantize")["gltf"]
+    kinds = [q for a in rep["animations"] for q in a["quantized"].values()]
+    assert kinds == ["uint8"] * 3, kinds
+    dense = dense_vertex_error(path, out)
+    assert max(dense) <= rep["tolerance"] * 1.001, (dense, rep["tolerance"])
+    doc = load(str(out)).gltf
+    ctypes = [doc["accessors"][s["output"]]["componentType"]
+              for a in doc["animations"] for s in a["samplers"]]
+    assert ctypes == [5121] * 3, ctypes
+    script = _validator()
+    before, after = _issues(script, path), _issues(script, out)
+    assert not {k: v for k, v in after.items() if v > before.get(k, 0)}, after
+    # 16-bit weights and the same keys would take (4 + 2 x 8) bytes per key
+    keys = sum(sum(a["keys_after"].values()) for a in rep["animations"])
+    assert rep["animation_bytes_after"] < keys * 20, rep["animation_bytes_after"]
+    fine = _bake(run_cli, path, tmp_path / "f.glb", "--tolerance", "0.001%", "--quantize")["gltf"]
+    assert {q for a in fine["animations"] for q in a["quantized"].values()} == {"uint16"}
+
+
 def _revolute(tmp_path):
     """Root moves; child joint only rotates but its translation is keyed (mocap style)."""
     b = Builder()
