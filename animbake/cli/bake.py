@@ -82,14 +82,8 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
 
     With no output option, writes ./<stem>_baked.glb (as -o).
     """
-    # imported here, not at module level: `animbake info` and `--help` stay light
-    from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
-    from ..bake.poses import pose_arrays
-    from ..bake.vat import check_vat_path, write_vat
-    from ..bake.vertex_cache import (VertexCacheOptions, cache_format, check_npz_path,
-                                     write_npz, write_vertex_cache)
-    from ..io.writer import check_model_path
-    _B = BakeOptions()
+    # each output's modules are imported only when it is asked for: `animbake info`,
+    # `--help` and a vertex cache (run thousands of times by batch scripts) stay light
     if not any((output, vertices, poses, vat)):
         output = os.path.basename(os.path.splitext(model)[0]) + "_baked.glb"
     fps_value = _parse_fps(fps, output is not None)
@@ -108,13 +102,20 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
                          "onto); with the source's key times STEP keys stay as they are")
     # every output name is checked before any work, so a bad one never follows a good write
     if vertices is not None:
+        from ..bake.vertex_cache import VertexCacheOptions, cache_format, write_vertex_cache
         cache_format(vertices)
     if poses is not None:
+        from ..bake.vertex_cache import check_npz_path, write_npz
+        from ..bake.poses import pose_arrays
         check_npz_path("--poses", poses)
     if vat is not None:
+        from ..bake.vat import check_vat_path, write_vat
         check_vat_path(vat)
     if output is not None:
+        from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
+        from ..io.writer import check_model_path
         check_model_path(output)
+        _B = BakeOptions()
     outs = [p for p in (output, vertices, poses, vat) if p]
     if len(set(outs)) != len(outs):
         raise UsageError("two outputs name the same file")
