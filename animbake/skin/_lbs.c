@@ -168,72 +168,124 @@ done:
  *   pa, pb  (V, 3) or (F, V, 3) f64        joints (V, K) i32 < J, weights (V, K) f32
  *   A, B    (F, J, 12) f64 rows 0-2 of the skinning (or rigid world) matrices
  */
-static void error_range(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
-                        const double *pa, int pa_frames, const double *pb, int pb_frames,
-                        const int32_t *joints, const float *weights, int K, const double *A,
-                        const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
-                        Py_ssize_t f1)
+static inline void count_error(double e, double *worst, long long *hist, Py_ssize_t nbins,
+                               double hist_scale)
 {
-    const int shared = pa == pb && pa_frames == pb_frames;
-    /* shared positions: the per-joint difference A - B, taken in float64 and
-     * then blended in float32 (its rounding is relative to the error itself,
-     * not to the coordinates), 4 wide like the skinning pass */
-    float *D = shared ? (float *)malloc((size_t)(J > 0 ? J : 1) * 12 * sizeof(float)) : NULL;
+    if (!(e == e)) e = INFINITY;
+    if (e > *worst) *worst = e;
+    if (hist) {
+        double b = e * hist_scale;
+        Py_ssize_t i = b < (double)(nbins - 1) ? (Py_ssize_t)b : nbins - 1;
+        hist[i] += 1;
+    }
+}
+
+/* Shared static positions: the per-joint difference A - B, taken in float64
+ * and then blended in float32 (its rounding is relative to the error itself,
+ * not to the coordinates), 4 wide like the skinning pass.  Blocked: a few
+ * frames' differences (at most ERR_BLOCK_BYTES) against blocks of vertices
+ * that stay in cache, instead of every vertex once per frame. */
+#define ERR_BLOCK_BYTES (2 << 20)
+#define ERR_VERTEX_BLOCK 2048
+static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
+                        const double *pa, const int32_t *joints, const float *weights, int K,
+                        const double *A, const double *B, Py_ssize_t V, Py_ssize_t J,
+                        Py_ssize_t f0, Py_ssize_t f1)
+{
+    Py_ssize_t per = (J > 0 ? J : 1) * 12;
+    Py_ssize_t nf = ERR_BLOCK_BYTES / (per * (Py_ssize_t)sizeof(float));
+    if (nf < 1) nf = 1;
+    if (nf > f1 - f0) nf = f1 - f0;
+    float *D = (float *)malloc((size_t)(nf > 0 ? nf : 1) * per * sizeof(float));
+    double *worst = (double *)calloc((size_t)(nf > 0 ? nf : 1), sizeof(double));
+    if (!D || !worst) { free(D); free(worst); return -1; }
+    for (Py_ssize_t g = f0; g < f1; g += nf) {
+        Py_ssize_t n = f1 - g < nf ? f1 - g : nf;
+        for (Py_ssize_t i = 0; i < n * J * 12; ++i)
+            D[i] = (float)(A[g * J * 12 + i] - B[g * J * 12 + i]);
+        for (Py_ssize_t i = 0; i < n; ++i) worst[i] = 0.0;
+        for (Py_ssize_t v0 = 0; v0 < V; v0 += ERR_VERTEX_BLOCK) {
+            Py_ssize_t v1 = V - v0 < ERR_VERTEX_BLOCK ? V : v0 + ERR_VERTEX_BLOCK;
+            for (Py_ssize_t i = 0; i < n; ++i) {
+                const float *Df = D + i * J * 12;
+                for (Py_ssize_t v = v0; v < v1; ++v) {
+                    const int32_t *jv = joints + v * K;
+                    const float *wv = weights + v * K;
+                    v4 r0 = {0}, r1 = {0}, r2 = {0};
+                    for (int k = 0; k < K; ++k) {
+                        const float w = wv[k];
+                        const float *m = Df + (Py_ssize_t)jv[k] * 12;
+                        r0 += w * ld4(m);
+                        r1 += w * ld4(m + 4);
+                        r2 += w * ld4(m + 8);
+                    }
+                    float d[12];
+                    memcpy(d, &r0, 16); memcpy(d + 4, &r1, 16); memcpy(d + 8, &r2, 16);
+                    const float x = (float)pa[3 * v], y = (float)pa[3 * v + 1],
+                                z = (float)pa[3 * v + 2];
+                    const float ex = d[0] * x + d[1] * y + d[2] * z + d[3];
+                    const float ey = d[4] * x + d[5] * y + d[6] * z + d[7];
+                    const float ez = d[8] * x + d[9] * y + d[10] * z + d[11];
+                    count_error(sqrt((double)ex * ex + (double)ey * ey + (double)ez * ez),
+                                worst + i, hist, nbins, hist_scale);
+                }
+            }
+        }
+        for (Py_ssize_t i = 0; i < n; ++i) out_max[g + i] = worst[i];
+    }
+    free(D);
+    free(worst);
+    return 0;
+}
+
+/* Positions that differ (morph targets): both blends in float64, then the difference. */
+static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
+                          const double *pa, int pa_frames, const double *pb, int pb_frames,
+                          const int32_t *joints, const float *weights, int K, const double *A,
+                          const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
+                          Py_ssize_t f1)
+{
     for (Py_ssize_t f = f0; f < f1; ++f) {
         const double *MA = A + f * J * 12, *MB = B + f * J * 12;
         const double *P = pa + (pa_frames ? f * V * 3 : 0);
         const double *Q = pb + (pb_frames ? f * V * 3 : 0);
         double worst = 0.0;
-        if (D)
-            for (Py_ssize_t i = 0; i < J * 12; ++i) D[i] = (float)(MA[i] - MB[i]);
         for (Py_ssize_t v = 0; v < V; ++v) {
             const int32_t *jv = joints + v * K;
             const float *wv = weights + v * K;
-            double ex, ey, ez;
-            if (D) {
-                v4 r0 = {0}, r1 = {0}, r2 = {0};
-                for (int k = 0; k < K; ++k) {
-                    const float w = wv[k];
-                    const float *m = D + (Py_ssize_t)jv[k] * 12;
-                    r0 += w * ld4(m);
-                    r1 += w * ld4(m + 4);
-                    r2 += w * ld4(m + 8);
-                }
-                float d[12];
-                memcpy(d, &r0, 16); memcpy(d + 4, &r1, 16); memcpy(d + 8, &r2, 16);
-                const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
-                ex = d[0] * x + d[1] * y + d[2] * z + d[3];
-                ey = d[4] * x + d[5] * y + d[6] * z + d[7];
-                ez = d[8] * x + d[9] * y + d[10] * z + d[11];
-            } else {
-                double ra[12] = {0}, rb[12] = {0};
-                for (int k = 0; k < K; ++k) {
-                    const double w = wv[k];
-                    const double *a = MA + (Py_ssize_t)jv[k] * 12;
-                    const double *b = MB + (Py_ssize_t)jv[k] * 12;
-                    for (int i = 0; i < 12; ++i) { ra[i] += w * a[i]; rb[i] += w * b[i]; }
-                }
-                const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
-                const double u = Q[3 * v], s = Q[3 * v + 1], t = Q[3 * v + 2];
-                ex = (ra[0] * x + ra[1] * y + ra[2] * z + ra[3]) -
-                     (rb[0] * u + rb[1] * s + rb[2] * t + rb[3]);
-                ey = (ra[4] * x + ra[5] * y + ra[6] * z + ra[7]) -
-                     (rb[4] * u + rb[5] * s + rb[6] * t + rb[7]);
-                ez = (ra[8] * x + ra[9] * y + ra[10] * z + ra[11]) -
-                     (rb[8] * u + rb[9] * s + rb[10] * t + rb[11]);
+            double ra[12] = {0}, rb[12] = {0};
+            for (int k = 0; k < K; ++k) {
+                const double w = wv[k];
+                const double *a = MA + (Py_ssize_t)jv[k] * 12;
+                const double *b = MB + (Py_ssize_t)jv[k] * 12;
+                for (int i = 0; i < 12; ++i) { ra[i] += w * a[i]; rb[i] += w * b[i]; }
             }
-            double e = sqrt(ex * ex + ey * ey + ez * ez);
-            if (!(e == e)) e = INFINITY;
-            if (e > worst) worst = e;
-            if (hist) {
-                double b = e * hist_scale;
-                Py_ssize_t i = b < (double)(nbins - 1) ? (Py_ssize_t)b : nbins - 1;
-                hist[i] += 1;
-            }
+            const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
+            const double u = Q[3 * v], s = Q[3 * v + 1], t = Q[3 * v + 2];
+            const double ex = (ra[0] * x + ra[1] * y + ra[2] * z + ra[3]) -
+                              (rb[0] * u + rb[1] * s + rb[2] * t + rb[3]);
+            const double ey = (ra[4] * x + ra[5] * y + ra[6] * z + ra[7]) -
+                              (rb[4] * u + rb[5] * s + rb[6] * t + rb[7]);
+            const double ez = (ra[8] * x + ra[9] * y + ra[10] * z + ra[11]) -
+                              (rb[8] * u + rb[9] * s + rb[10] * t + rb[11]);
+            count_error(sqrt(ex * ex + ey * ey + ez * ez), &worst, hist, nbins, hist_scale);
         }
         out_max[f] = worst;
     }
-    free(D);
+}
+
+static int error_range(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
+                       const double *pa, int pa_frames, const double *pb, int pb_frames,
+                       const int32_t *joints, const float *weights, int K, const double *A,
+                       const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
+                       Py_ssize_t f1)
+{
+    if (pa == pb && !pa_frames && !pb_frames)
+        return error_shared(out_max, hist, nbins, hist_scale, pa, joints, weights, K, A, B, V,
+                            J, f0, f1);
+    error_general(out_max, hist, nbins, hist_scale, pa, pa_frames, pb, pb_frames, joints,
+                  weights, K, A, B, V, J, f0, f1);
+    return 0;
 }
 
 static PyObject *py_error(PyObject *self, PyObject *args)
@@ -271,13 +323,18 @@ static PyObject *py_error(PyObject *self, PyObject *args)
                 goto done;
             }
     }
+    int rc;
     Py_BEGIN_ALLOW_THREADS
-    error_range((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL, hb.obj ? hb.len / 8 : 0,
+    rc = error_range((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL, hb.obj ? hb.len / 8 : 0,
                 scale, (const double *)pa.buf, paf,
                 same ? (const double *)pa.buf : (const double *)pb.buf, same ? paf : pbf,
                 (const int32_t *)jb.buf, (const float *)wb.buf, K, (const double *)ab.buf,
                 (const double *)bb.buf, V, J, f0, f1);
     Py_END_ALLOW_THREADS
+    if (rc < 0) {
+        PyErr_NoMemory();
+        goto done;
+    }
     Py_INCREF(Py_None);
     ret = Py_None;
 done:
