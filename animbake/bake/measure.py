@@ -173,9 +173,9 @@ class Frames:
     Attributes
     ----------
     times : (F,) float64
-    skins : dict skin index -> (F, J, 12) float64, rows 0-2 of ``jointWorld * inverseBind``
-    nodes : dict node -> (F, 1, 12) float64, rows 0-2 of the world matrix of a
-        node carrying a rigid mesh (or one whose primitives have no joints)
+    skins : dict skin index -> (F, J, 4, 4) float64 ``jointWorld * inverseBind``
+    nodes : dict node -> (F, 1, 4, 4) float64 world matrix of a node carrying a
+        rigid mesh (or one whose primitives have no joints)
     weights : dict node -> (F, T) float64 morph weights
     scale : dict node -> (F,) float64 largest world axis scale (metric "joints")
     probes : (F, P, 3) float64 probe points of the nodes that move no vertex
@@ -259,12 +259,9 @@ class Measure:
             if self.metric == "vertices":
                 if p.skin is not None:
                     if p.skin not in skins:
-                        m = ev.skin_matrices(p.skin)
-                        skins[p.skin] = np.ascontiguousarray(m[:, :, :3, :]).reshape(
-                            m.shape[0], m.shape[1], 12)
+                        skins[p.skin] = ev.skin_matrices(p.skin)
                 elif p.node not in nodes:
-                    nodes[p.node] = np.ascontiguousarray(
-                        ev.world[:, p.node:p.node + 1, :3, :]).reshape(-1, 1, 12)
+                    nodes[p.node] = np.ascontiguousarray(ev.world[:, p.node:p.node + 1])
             elif p.node not in scale:
                 scale[p.node] = np.linalg.norm(ev.world[:, p.node, :3, :3], axis=1).max(1)
             if p.deltas is not None and p.node not in weights:

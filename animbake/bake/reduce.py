@@ -37,6 +37,7 @@ of ``quantize``) before they are measured.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -169,6 +170,20 @@ class _Cand:
     interpolation: str  # LINEAR or STEP
     times: np.ndarray
     values: np.ndarray  # (K, C) float64
+    #: what every attempt asks of the values, computed once (see _Cand.stats)
+    _stats: tuple | None = None
+
+    def stats(self, rig) -> tuple:
+        """(largest |value|, deviation from the first key, from the rest value,
+        of the first key from the rest value) with None where there is no rest."""
+        if self._stats is None:
+            v = self.values
+            rest = None if self.src.path == "weights" else getattr(rig, self.src.path)[self.src.node]
+            self._stats = (
+                float(np.abs(v).max()), float(_distance(self.src.path, v, v[0]).max()),
+                None if rest is None else float(_distance(self.src.path, v, rest).max()),
+                None if rest is None else float(_distance(self.src.path, v[:1], rest)[0]))
+        return self._stats
 
 
 def _f32(a):
@@ -314,7 +329,7 @@ def _distance(path, x, y):
 
 
 def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: ReduceOptions,
-                   quantize: bool) -> _Attempt:
+                   quantize: bool, cache: dict | None = None) -> _Attempt:
     rig = model.rig
     cubic = opts.interpolation == "cubic"
     results: list = [None] * len(cands)
@@ -325,8 +340,9 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         ch = c.src
         v = c.values
         t = tol * _unit(units, ch)
+        vmax, dev_first, dev_rest, first_rest = c.stats(rig)
         # float32 round-off is no change: it does not survive writing
-        t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, float(np.abs(v).max())))
+        t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, vmax))
         rest = None
         if ch.path != "weights":
             rest = getattr(rig, ch.path)[ch.node]
@@ -337,18 +353,17 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
                     keep.append(k)
             results[i] = ("STEP", c.times[keep], v[keep])
             continue
-        dev = _distance(ch.path, v, v[0])
         at_rest = rest is not None and not rig.has_matrix[ch.node]
         if opts.rotation_only and ch.path == "translation" and rig.parents[ch.node] >= 0 \
-                and at_rest and _distance(ch.path, v, rest).max() <= t:
+                and at_rest and dev_rest <= t:
             # a revolute joint: its translation stays at the rest offset
             kk, _, _ = refine(Tracks.build([c.times], [v], [t], False))
             ro_bytes += int(kk.sum()) * 16
             ro_tracks += 1
             results[i] = "drop"
             continue
-        if dev.max() <= t:  # constant: one key; equal to the rest pose: dropped
-            if at_rest and _distance(ch.path, v[:1], rest)[0] <= t:
+        if dev_first <= t:  # constant: one key; equal to the rest pose: dropped
+            if at_rest and first_rest <= t:
                 results[i] = "drop"
             else:
                 results[i] = ("LINEAR", c.times[:1], v[:1])
@@ -360,8 +375,15 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
     for rot, members in groups.items():
         if not members:
             continue
-        tr = Tracks.build([cands[i].times for i, _ in members],
-                          [cands[i].values for i, _ in members], [t for _, t in members], rot)
+        key = (rot, tuple(i for i, _ in members))
+        tr = None if cache is None else cache.get(key)
+        if tr is None:  # the concatenated samples: the same from one attempt to the next
+            tr = Tracks.build([cands[i].times for i, _ in members],
+                              [cands[i].values for i, _ in members], [0.0] * len(members), rot)
+            if cache is not None:
+                cache[key] = tr
+        tr = dataclasses.replace(tr, tol=np.repeat(np.array([t for _, t in members]),
+                                                   tr.ends - tr.starts + 1))
         lk, _, _ = refine(tr)
         if cubic:
             ck, out_t, in_t = refine(tr, cubic=True)
@@ -671,12 +693,13 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     units = _units(model, source, ctimes, meas)
     quantize = opts.quantize
     rounds = 0
+    track_cache: dict = {}
 
     def attempt(scale, quant):
         """(attempt, its max error on the subset, its Frames at the base times or None)."""
         nonlocal rounds
         rounds += 1
-        a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant)
+        a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant, track_cache)
         if _same(source, a.clip):  # every channel is the source's own: no error anywhere
             return a, 0.0, None
         frames = [] if keep_frames else None

@@ -166,7 +166,7 @@ done:
  * every thread its own histogram).  A NaN error counts as +inf: it is the
  * max and lands in the last bin.
  *   pa, pb  (V, 3) or (F, V, 3) f64        joints (V, K) i32 < J, weights (V, K) f32
- *   A, B    (F, J, 12) f64 rows 0-2 of the skinning (or rigid world) matrices
+ *   A, B    (F, J, 4, 4) f64 skinning (or rigid world) matrices; rows 0-2 are used
  */
 static inline void count_error(double e, double *worst, long long *hist, Py_ssize_t nbins,
                                double hist_scale)
@@ -202,7 +202,8 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
     for (Py_ssize_t g = f0; g < f1; g += nf) {
         Py_ssize_t n = f1 - g < nf ? f1 - g : nf;
         for (Py_ssize_t i = 0; i < n * J * 12; ++i)
-            D[i] = (float)(A[g * J * 12 + i] - B[g * J * 12 + i]);
+            D[i] = (float)(A[g * J * 16 + (i / 12) * 16 + i % 12] -
+                               B[g * J * 16 + (i / 12) * 16 + i % 12]);
         for (Py_ssize_t i = 0; i < n; ++i) worst[i] = 0.0;
         for (Py_ssize_t v0 = 0; v0 < V; v0 += ERR_VERTEX_BLOCK) {
             Py_ssize_t v1 = V - v0 < ERR_VERTEX_BLOCK ? V : v0 + ERR_VERTEX_BLOCK;
@@ -246,7 +247,7 @@ static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, do
                           Py_ssize_t f1)
 {
     for (Py_ssize_t f = f0; f < f1; ++f) {
-        const double *MA = A + f * J * 12, *MB = B + f * J * 12;
+        const double *MA = A + f * J * 16, *MB = B + f * J * 16;
         const double *P = pa + (pa_frames ? f * V * 3 : 0);
         const double *Q = pb + (pb_frames ? f * V * 3 : 0);
         double worst = 0.0;
@@ -256,8 +257,8 @@ static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, do
             double ra[12] = {0}, rb[12] = {0};
             for (int k = 0; k < K; ++k) {
                 const double w = wv[k];
-                const double *a = MA + (Py_ssize_t)jv[k] * 12;
-                const double *b = MB + (Py_ssize_t)jv[k] * 12;
+                const double *a = MA + (Py_ssize_t)jv[k] * 16;
+                const double *b = MB + (Py_ssize_t)jv[k] * 16;
                 for (int i = 0; i < 12; ++i) { ra[i] += w * a[i]; rb[i] += w * b[i]; }
             }
             const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
@@ -308,7 +309,7 @@ static PyObject *py_error(PyObject *self, PyObject *args)
     }
     if (!need(&om, F * 8, "out_max") || !need(&pa, (paf ? F : 1) * V * 24, "pa") ||
         !need(&jb, V * K * 4, "joints") || !need(&wb, V * K * 4, "weights") ||
-        !need(&ab, F * J * 96, "A") || !need(&bb, F * J * 96, "B"))
+        !need(&ab, F * J * 128, "A") || !need(&bb, F * J * 128, "B"))
         goto done;
     if (!same && !need(&pb, (pbf ? F : 1) * V * 24, "pb")) goto done;
     if (hb.obj && hb.len < 8) {

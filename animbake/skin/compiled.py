@@ -133,7 +133,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         the blend of A - B is applied once)
     joints : (V, K) int, weights : (V, K) float32 normalised
         (a rigid mesh: K = 1, joints 0, weights 1, and J = 1)
-    rows_a, rows_b : (F, J, 12) float64, rows 0-2 of each frame's matrices
+    rows_a, rows_b : (F, J, 4, 4) float64 matrices of each frame (rows 0-2 are used;
+        C-contiguous arrays are read in place)
     hist : (B,) int64, optional; every error is counted into bin
         ``min(B - 1, floor(e * hist_scale))`` (NaN and inf into the last)
 
@@ -152,8 +153,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     wt = np.ascontiguousarray(weights, np.float32)
     ra = np.ascontiguousarray(rows_a, np.float64)
     rb = np.ascontiguousarray(rows_b, np.float64)
-    if rb.shape != ra.shape or ra.shape[2:] != (12,):
-        raise ValueError("rows_a and rows_b must both be (F, J, 12)")
+    if rb.shape != ra.shape or ra.shape[2:] != (4, 4):
+        raise ValueError("rows_a and rows_b must both be (F, J, 4, 4)")
     n = min(threads(), f, max(1, (f * v) // 20000))
 
     def run(ab, h):

@@ -65,12 +65,12 @@ def test_kernel_histogram_and_threads(tmp_path):
     joints = rng.integers(0, j, (v, k)).astype(np.int32)
     w = rng.random((v, k)).astype(np.float32)
     w /= w.sum(1, keepdims=True)
-    a = rng.normal(size=(f, j, 12))
-    b = a + 1e-2 * rng.normal(size=(f, j, 12))
+    a = rng.normal(size=(f, j, 4, 4))
+    b = a + 1e-2 * rng.normal(size=(f, j, 4, 4))
     pb = pa + 1e-3 * rng.normal(size=(f, v, 3))  # per-frame positions (morphed) on side b
 
     def blend(rows, pos):
-        m = np.einsum("vk,fvkc->fvc", w.astype(np.float64), rows[:, joints]).reshape(f, v, 3, 4)
+        m = np.einsum("vk,fvkij->fvij", w.astype(np.float64), rows[:, joints])[:, :, :3]
         p = np.broadcast_to(pos, (f, v, 3))
         return np.einsum("fvij,fvj->fvi", m[..., :3], p) + m[..., 3]
 
@@ -88,7 +88,7 @@ def test_kernel_histogram_and_threads(tmp_path):
 
 
 def test_kernel_refuses_bad_buffers():
-    a = np.zeros((2, 3, 12))
+    a = np.zeros((2, 3, 4, 4))
     with pytest.raises(ValueError, match="joint index"):
         compiled.vertex_error(np.zeros((4, 3)), None, np.full((4, 1), 3), np.ones((4, 1)), a, a)
     from animbake.skin import _lbs
@@ -98,8 +98,8 @@ def test_kernel_refuses_bad_buffers():
 
 
 def test_nan_error_is_the_max():
-    a = np.zeros((1, 1, 12))
-    b = np.full((1, 1, 12), np.nan)
+    a = np.zeros((1, 1, 4, 4))
+    b = np.full((1, 1, 4, 4), np.nan)
     hist = np.zeros(8, np.int64)
     got = compiled.vertex_error(np.zeros((2, 3)), None, np.zeros((2, 1)), np.ones((2, 1)), a, b,
                                 hist, 1.0)
