@@ -198,3 +198,7 @@ REDUCE_HEURISTIC_FRAMES = 2000
 #: every grid frame) are held about this many times over (measured 2.2x on a
 #: 400-channel, 900k-frame clip); the memory check before resampling uses it.
 REDUCE_TRACK_COPIES = 3
+
+#: Compiled skeleton evaluation (skeleton/compiled.py): matrices (frames x
+#: nodes or joints) per worker thread below which fewer threads are used.
+WORLD_THREAD_MATRICES = 16384

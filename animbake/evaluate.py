@@ -21,7 +21,7 @@ from .anim.select import merge_clips, select_clips
 from .errors import AnimbakeError, UsageError
 from .resources import check_memory
 from .model import Clip, Instance, Model
-from .skeleton.world import local_matrices, world_matrices
+from .skeleton import compiled as skeleton_compiled
 from .skin import cpu
 
 
@@ -89,6 +89,7 @@ class Evaluation:
     pose: Pose
     world: np.ndarray
     overrides: list = field(default_factory=list)
+    _rows: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def create(cls, model: Model, animation: str | int | None, times: np.ndarray
@@ -105,8 +106,10 @@ class Evaluation:
                      f"of {model.rig.count} nodes", "lower --fps or select a shorter range")
         with np.errstate(all="ignore"):  # overflow is checked just below
             pose = pose_clip(model, clip, times)
-            world = world_matrices(model.rig, local_matrices(model.rig, pose))
-        check_finite(world, pose.times, "world matrix of node")
+        # compiled (skeleton/_world.c); the numpy oracle is skeleton.world
+        world, bad = skeleton_compiled.world_matrices(model.rig, pose)
+        if bad is not None:
+            raise_not_finite(pose.times, "world matrix of node", *bad)
         return cls(model, clip, pose.times, pose, world, list(overrides or []))
 
     def frame(self, k: int) -> "Evaluation":
@@ -123,12 +126,28 @@ class Evaluation:
         return self.model.instances()
 
     def skin_matrices(self, skin: int) -> np.ndarray:
-        """(F, J, 4, 4) float64 ``jointWorld * inverseBind`` of one skin."""
-        s = self.model.skins[skin]
-        with np.errstate(all="ignore"):  # overflow is checked just below
-            m = cpu.joint_matrices(self.world, s.joints, s.inverse_bind)
-        check_finite(m, self.times, f"skins[{skin}] matrix of joint")
+        """(F, J, 4, 4) float64 ``jointWorld * inverseBind`` of one skin (compiled;
+        the numpy oracle is :func:`animbake.skin.cpu.joint_matrices`)."""
+        m, _ = self._skin(skin, rows=False)
         return m
+
+    def skin_rows(self, skin: int) -> np.ndarray:
+        """(F, J, 12) float32 rows 0-2 of :meth:`skin_matrices` (what
+        :func:`animbake.skin.compiled.matrix_rows` builds), computed in the same
+        pass; cached per evaluation."""
+        rows = self._rows.get(skin)
+        if rows is None:
+            _, rows = self._skin(skin, rows=True)
+            self._rows[skin] = rows
+        return rows
+
+    def _skin(self, skin: int, rows: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        s = self.model.skins[skin]
+        m, r, bad = skeleton_compiled.joint_matrices(self.world, s.joints, s.inverse_bind,
+                                                     rows)
+        if bad is not None:
+            raise_not_finite(self.times, f"skins[{skin}] matrix of joint", *bad)
+        return m, r
 
     def morph_weights(self, inst: Instance) -> np.ndarray | None:
         """(F, T) float64 morph weights of an instance, or None."""
@@ -165,12 +184,13 @@ class Evaluation:
         return out
 
 
-#: float64 values held per frame and node: TRS (10), local and world matrices (32)
-_VALUES_PER_NODE_FRAME = 42
+#: float64 values held per frame and node: TRS (10) and world matrices (16); the
+#: compiled evaluation makes no local matrices
+_VALUES_PER_NODE_FRAME = 26
 
 
 def evaluation_bytes(model: Model, frames: int) -> int:
-    """Bytes an evaluation of ``frames`` frames allocates (pose + local + world matrices)."""
+    """Bytes an evaluation of ``frames`` frames allocates (pose + world matrices)."""
     weights = sum(len(m.weights) for m in model.meshes) if model.meshes else 0
     return int(frames) * (model.rig.count * _VALUES_PER_NODE_FRAME + weights) * 8
 
@@ -184,8 +204,13 @@ def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
     ok = (np.abs(flat) <= np.finfo(np.float32).max).all(axis=2)
     if not ok.all():
         f, x = (int(v) for v in np.argwhere(~ok)[0])
-        raise AnimbakeError(f"{what} {x} is not finite at t={times[f]:g}s "
-                            "(values in the file overflow 32-bit floats)")
+        raise_not_finite(times, what, f, x)
+
+
+def raise_not_finite(times: np.ndarray, what: str, frame: int, index: int) -> None:
+    """The error :func:`check_finite` raises, for item ``index`` at ``frame``."""
+    raise AnimbakeError(f"{what} {index} is not finite at t={times[frame]:g}s "
+                        "(values in the file overflow 32-bit floats)")
 
 
 def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:
