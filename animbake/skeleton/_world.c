@@ -75,7 +75,9 @@ static inline void compose(double *restrict m, const double *t, const double *q,
                            const double *sc)
 {
     const double x = q[0], y = q[1], z = q[2], w = q[3];
-    const double n2 = x * x + y * y + z * z + w * w;
+    /* summed as numpy's einsum sums 4 values (two 2-wide lanes, then across):
+     * the same |q|^2 bit for bit */
+    const double n2 = (x * x + z * z) + (y * y + w * w);
     const double s = 2.0 / (n2 > 0 ? n2 : 1.0); /* NaN > 0 is false, as in np.where */
     const double xs = x * s, ys = y * s, zs = z * s;
     m[0] = (1 - (y * ys + z * zs)) * sc[0];
