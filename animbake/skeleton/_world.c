@@ -45,34 +45,76 @@ typedef int64_t v2i __attribute__((vector_size(16)));
 static inline v2d ld2(const double *p) { v2d r; memcpy(&r, p, 16); return r; }
 static inline void st2(double *p, v2d v) { memcpy(p, &v, 16); }
 
-/* out = a @ b, 4x4 row-major: row i of out = sum_k a_ik * (row k of b), summed
- * in index order; out may not alias a or b */
-static inline void mul4(double *restrict out, const double *a, const double *b)
+/* A 4x4 row-major matrix as 8 vectors (rows 0-3, low and high halves), kept in
+ * registers between the local matrix, the product and the check. */
+typedef struct { v2d v[8]; } m4;
+/* Rows 0-2 of an affine matrix (row 3 is 0 0 0 1) as 6 vectors. */
+typedef struct { v2d v[6]; } m3;
+
+static inline m4 load4(const double *m)
 {
-    const v2d b0l = ld2(b), b0h = ld2(b + 2), b1l = ld2(b + 4), b1h = ld2(b + 6);
-    const v2d b2l = ld2(b + 8), b2h = ld2(b + 10), b3l = ld2(b + 12), b3h = ld2(b + 14);
+    m4 r;
+    for (int i = 0; i < 8; ++i)
+        r.v[i] = ld2(m + 2 * i);
+    return r;
+}
+
+static inline void put4(double *out, m4 m)
+{
+    for (int i = 0; i < 8; ++i)
+        st2(out + 2 * i, m.v[i]);
+}
+
+/* a @ b: row i = sum_k a_ik * (row k of b), summed in index order */
+static inline m4 mul4(const double *a, m4 b)
+{
+    m4 r;
     for (int i = 0; i < 4; ++i) {
         const double a0 = a[4 * i], a1 = a[4 * i + 1], a2 = a[4 * i + 2], a3 = a[4 * i + 3];
-        st2(out + 4 * i, a0 * b0l + a1 * b1l + a2 * b2l + a3 * b3l);
-        st2(out + 4 * i + 2, a0 * b0h + a1 * b1h + a2 * b2h + a3 * b3h);
+        r.v[2 * i] = a0 * b.v[0] + a1 * b.v[2] + a2 * b.v[4] + a3 * b.v[6];
+        r.v[2 * i + 1] = a0 * b.v[1] + a1 * b.v[3] + a2 * b.v[5] + a3 * b.v[7];
     }
+    return r;
+}
+
+/* a @ b for b affine; the terms a_i3 * b_3j with b_3j = 0 are left out (they
+ * add zero; when a_i3 is not finite, column 3 of the product is not finite
+ * either, so the finiteness check says the same) */
+static inline m4 mul4_affine(const double *a, m3 b)
+{
+    m4 r;
+    for (int i = 0; i < 4; ++i) {
+        const double a0 = a[4 * i], a1 = a[4 * i + 1], a2 = a[4 * i + 2], a3 = a[4 * i + 3];
+        r.v[2 * i] = a0 * b.v[0] + a1 * b.v[2] + a2 * b.v[4];
+        r.v[2 * i + 1] = a0 * b.v[1] + a1 * b.v[3] + a2 * b.v[5] + (v2d){0.0, a3};
+    }
+    return r;
+}
+
+static inline m4 affine4(m3 m)
+{
+    m4 r;
+    for (int i = 0; i < 6; ++i)
+        r.v[i] = m.v[i];
+    r.v[6] = (v2d){0.0, 0.0};
+    r.v[7] = (v2d){0.0, 1.0};
+    return r;
 }
 
 /* 1 when every value is within float32 range: |v| <= FLT_MAX, which NaN fails
  * (the test check_finite makes) */
-static inline int ok16(const double *m)
+static inline int ok4(m4 m)
 {
     const v2i abs = {INT64_MAX, INT64_MAX};
     const v2d lim = {FLT_MAX, FLT_MAX};
-    v2i ok = ((v2d)((v2i)ld2(m) & abs) <= lim);
-    for (int i = 2; i < 16; i += 2)
-        ok &= ((v2d)((v2i)ld2(m + i) & abs) <= lim);
+    v2i ok = (v2d)((v2i)m.v[0] & abs) <= lim;
+    for (int i = 1; i < 8; ++i)
+        ok &= (v2d)((v2i)m.v[i] & abs) <= lim;
     return (ok[0] & ok[1]) != 0;
 }
 
 /* T * R * S (transforms.compose_trs, same operations in the same order) */
-static inline void compose(double *restrict m, const double *t, const double *q,
-                           const double *sc)
+static inline m3 compose(const double *t, const double *q, const double *sc)
 {
     const double x = q[0], y = q[1], z = q[2], w = q[3];
     /* summed as numpy's einsum sums 4 values (two 2-wide lanes, then across):
@@ -80,19 +122,41 @@ static inline void compose(double *restrict m, const double *t, const double *q,
     const double n2 = (x * x + z * z) + (y * y + w * w);
     const double s = 2.0 / (n2 > 0 ? n2 : 1.0); /* NaN > 0 is false, as in np.where */
     const double xs = x * s, ys = y * s, zs = z * s;
-    m[0] = (1 - (y * ys + z * zs)) * sc[0];
-    m[1] = (x * ys - w * zs) * sc[1];
-    m[2] = (x * zs + w * ys) * sc[2];
-    m[3] = t[0];
-    m[4] = (x * ys + w * zs) * sc[0];
-    m[5] = (1 - (x * xs + z * zs)) * sc[1];
-    m[6] = (y * zs - w * xs) * sc[2];
-    m[7] = t[1];
-    m[8] = (x * zs - w * ys) * sc[0];
-    m[9] = (y * zs + w * xs) * sc[1];
-    m[10] = (1 - (x * xs + y * ys)) * sc[2];
-    m[11] = t[2];
-    m[12] = 0.0; m[13] = 0.0; m[14] = 0.0; m[15] = 1.0;
+    const v2d s01 = {sc[0], sc[1]};
+    m3 m;
+    m.v[0] = (v2d){1 - (y * ys + z * zs), x * ys - w * zs} * s01;
+    m.v[1] = (v2d){(x * zs + w * ys) * sc[2], t[0]};
+    m.v[2] = (v2d){x * ys + w * zs, 1 - (x * xs + z * zs)} * s01;
+    m.v[3] = (v2d){(y * zs - w * xs) * sc[2], t[1]};
+    m.v[4] = (v2d){x * zs - w * ys, y * zs + w * xs} * s01;
+    m.v[5] = (v2d){(1 - (x * xs + y * ys)) * sc[2], t[2]};
+    return m;
+}
+
+/* One frame: W (N, 16) written, nodes in `order`; the lowest bad node, or N. */
+static inline Py_ssize_t world_frame(double *W, const double *T, const double *R,
+                                     const double *S, const uint8_t *animated,
+                                     const double *rest, const int32_t *parents,
+                                     const int32_t *order, Py_ssize_t N)
+{
+    Py_ssize_t bad = N;
+    for (Py_ssize_t i = 0; i < N; ++i) {
+        const Py_ssize_t k = order[i];
+        const int32_t p = parents[k];
+        m4 m;
+        if (animated[k]) {
+            const m3 L = compose(T + 3 * k, R + 4 * k, S + 3 * k);
+            m = p >= 0 ? mul4_affine(W + (Py_ssize_t)p * 16, L) : affine4(L);
+        } else {
+            m = load4(rest + k * 16);  /* the rest matrix, exactly */
+            if (p >= 0)
+                m = mul4(W + (Py_ssize_t)p * 16, m);
+        }
+        put4(W + k * 16, m);
+        if (!ok4(m) && k < bad)
+            bad = k;
+    }
+    return bad;
 }
 
 static long long world_range(double *world, const double *t, const double *r, const double *s,
@@ -101,26 +165,8 @@ static long long world_range(double *world, const double *t, const double *r, co
                              Py_ssize_t f0, Py_ssize_t f1)
 {
     for (Py_ssize_t f = f0; f < f1; ++f) {
-        double *W = world + f * N * 16;
-        const double *T = t + f * N * 3, *R = r + f * N * 4, *S = s + f * N * 3;
-        Py_ssize_t bad = N;
-        for (Py_ssize_t i = 0; i < N; ++i) {
-            const Py_ssize_t k = order[i];
-            const int32_t p = parents[k];
-            double *out = W + k * 16;
-            double local[16];
-            const double *L = rest + k * 16;
-            if (animated[k]) {
-                compose(p < 0 ? out : local, T + 3 * k, R + 4 * k, S + 3 * k);
-                L = local;
-            } else if (p < 0) {
-                memcpy(out, L, 16 * sizeof(double));
-            }
-            if (p >= 0)
-                mul4(out, W + (Py_ssize_t)p * 16, L);
-            if (!ok16(out) && k < bad)
-                bad = k;
-        }
+        const Py_ssize_t bad = world_frame(world + f * N * 16, t + f * N * 3, r + f * N * 4,
+                                           s + f * N * 3, animated, rest, parents, order, N);
         if (bad < N)
             return (long long)f * N + bad;
     }
@@ -131,24 +177,25 @@ static long long skin_range(double *mats, float *rows, const double *world,
                             const int32_t *joints, const double *ibind, Py_ssize_t N,
                             Py_ssize_t J, Py_ssize_t f0, Py_ssize_t f1)
 {
-    for (Py_ssize_t f = f0; f < f1; ++f) {
+    long long ret = -1;
+    for (Py_ssize_t f = f0; f < f1 && ret < 0; ++f) {
         const double *W = world + f * N * 16;
         double *M = mats + f * J * 16;
         float *RW = rows ? rows + f * J * 12 : NULL;
-        Py_ssize_t bad = J;
         for (Py_ssize_t j = 0; j < J; ++j) {
-            double *m = M + j * 16;
-            mul4(m, W + (Py_ssize_t)joints[j] * 16, ibind + j * 16);
-            if (RW)
+            const m4 m = mul4(W + (Py_ssize_t)joints[j] * 16, load4(ibind + j * 16));
+            put4(M + j * 16, m);
+            if (RW) {
+                double d[12];
+                memcpy(d, m.v, sizeof d);
                 for (int e = 0; e < 12; ++e)
-                    RW[j * 12 + e] = (float)m[e];
-            if (bad == J && !ok16(m))
-                bad = j;
+                    RW[j * 12 + e] = (float)d[e];
+            }
+            if (ret < 0 && !ok4(m))
+                ret = (long long)f * J + j;
         }
-        if (bad < J)
-            return (long long)f * J + bad;
     }
-    return -1;
+    return ret;
 }
 
 /* -- argument checking ------------------------------------------------------ */
