@@ -13,10 +13,13 @@
  * [f0, f1), checked the same way, optionally also written as the float32
  * rows 0-2 (F, J, 12) that the compiled skinning kernel (_lbs.c) reads.
  *
- * Matrix products are full 4x4 products summed in index order
- * (c_ij = ((a_i0 b_0j + a_i1 b_1j) + a_i2 b_2j) + a_i3 b_3j), so the result of a
- * frame never depends on the frame range or thread it was computed in.
- * The GIL is released: Python threads run disjoint frame ranges.
+ * Matrix products are 4x4 products summed in index order
+ * (c_ij = ((a_i0 b_0j + a_i1 b_1j) + a_i2 b_2j) + a_i3 b_3j; for an animated
+ * local matrix, whose last row is 0 0 0 1, the zero terms are left out), and
+ * no multiply-add is fused, so the result of a frame never depends on the
+ * frame range or thread it was computed in, and the local matrices equal
+ * numpy's bit for bit.  The GIL is released: Python threads run disjoint
+ * frame ranges.
  *
  * Arrays come in through the buffer protocol (C-contiguous, dtype checked
  * from the buffer format; no numpy headers needed).  Shapes (C order):
@@ -31,6 +34,11 @@
  * value that is not finite in float32.  Computation stops after the frame
  * where that happens (the caller raises).
  */
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off") /* no fused a * b + c (arm64 has FMA) */
+#endif
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <float.h>
