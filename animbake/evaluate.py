@@ -89,7 +89,7 @@ class Evaluation:
     pose: Pose
     world: np.ndarray
     overrides: list = field(default_factory=list)
-    _rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def create(cls, model: Model, animation: str | int | None, times: np.ndarray
@@ -104,9 +104,10 @@ class Evaluation:
         """Evaluate one clip (None: the rest pose) at ``times``."""
         check_memory(evaluation_bytes(model, times.size), f"evaluating {times.size} frames "
                      f"of {model.rig.count} nodes", "lower --fps or select a shorter range")
-        with np.errstate(all="ignore"):  # overflow is checked just below
+        with np.errstate(all="ignore"):  # overflow is checked by the world pass
             pose = pose_clip(model, clip, times)
-        # compiled (skeleton/_world.c); the numpy oracle is skeleton.world
+        # compiled (skeleton/_world.c), checked in the same pass; the numpy oracle is
+        # skeleton.world + check_finite
         world, bad = skeleton_compiled.world_matrices(model.rig, pose)
         if bad is not None:
             raise_not_finite(pose.times, "world matrix of node", *bad)
