@@ -208,6 +208,7 @@ REDUCE_CACHE_BYTES = 512 << 20
 #: tolerance) from which the report's 99th percentile is read: it is exact
 #: to 2 T / REDUCE_HIST_BINS, rounded up.
 REDUCE_HIST_BINS = 1 << 12
+
 #: Compiled skeleton evaluation (skeleton/compiled.py): matrices (frames x
 #: nodes or joints) per worker thread below which fewer threads are used.
 WORLD_THREAD_MATRICES = 16384
