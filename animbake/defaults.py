@@ -198,3 +198,7 @@ REDUCE_HEURISTIC_FRAMES = 2000
 #: every grid frame) are held about this many times over (measured 2.2x on a
 #: 400-channel, 900k-frame clip); the memory check before resampling uses it.
 REDUCE_TRACK_COPIES = 3
+
+#: Compiled clip sampling (anim/compiled.py): threads are used once
+#: sample times x channels reaches this (below it one call is faster).
+INTERP_THREAD_SAMPLES = 1 << 15

@@ -1,0 +1,325 @@
+/* Compiled keyframe sampling of many animation channels at once
+ * (glTF 2.0 Appendix C "Interpolation"; 3.11: values clamp outside the key
+ * range).  The numpy oracle is animbake/anim/interp.py (evaluate); this
+ * kernel follows its operation order step by step, so STEP, LINEAR (lerp)
+ * and CUBICSPLINE results are bit-equal to it, and slerp results are too
+ * wherever numpy's sin is the C library's (see animbake/anim/compiled.py).
+ *
+ * One call samples channels [c0, c1) at sample times [f0, f1).  The GIL is
+ * released, so Python threads run disjoint frame (or channel) ranges.
+ * Arrays come in through the buffer protocol (no numpy headers needed to
+ * build); all float64 / int64, C order:
+ *   times   (F,)        sample times, any order (a merge walk when sorted,
+ *                       a binary search per time otherwise)
+ *   keys    (NK,)       every channel's key times, concatenated
+ *   values  (NV,)       every channel's values, concatenated: (K, C) per
+ *                       channel, (K, 3, C) for CUBICSPLINE [in, value, out];
+ *                       rotation keys of STEP / LINEAR channels already
+ *                       normalised (the oracle normalises them first)
+ *   aux     (NA,)       slerp constants per key interval i of a rotation
+ *                       LINEAR channel: (K, 4) [theta, safe, sign, near] of
+ *                       the interval [i, i + 1] (see compiled.py); else unused
+ *   meta    (NC, 6) i64 per channel: key_off, key_cnt, val_off, aux_off,
+ *                       kind (KIND_*), comps C
+ *   outmeta (NC, 3) i64 per channel: index into outs, offset and frame
+ *                       stride (in float64 elements): sample f of component
+ *                       c goes to outs[index][offset + f * stride + c]
+ *   outs    tuple of writable float64 buffers
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* numpy evaluates every + and * separately: no fused multiply-add here either
+ * (x86-64 without -march has none; arm64 compilers would contract). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+enum { KIND_STEP = 0, KIND_LERP = 1, KIND_SLERP = 2, KIND_CUBIC = 3, KIND_CUBIC_ROT = 4 };
+enum { M_KEY_OFF, M_KEY_CNT, M_VAL_OFF, M_AUX_OFF, M_KIND, M_COMPS, M_COLS };
+enum { O_INDEX, O_OFF, O_STRIDE, O_COLS };
+
+/* Number of keys <= t: numpy.searchsorted(keys, t, side="right").  A NaN t
+ * compares after every key, as numpy orders NaN last. */
+static inline Py_ssize_t upper(const double *k, Py_ssize_t K, double t)
+{
+    Py_ssize_t lo = 0, hi = K;
+    while (lo < hi) {
+        Py_ssize_t m = lo + (hi - lo) / 2;
+        if (t < k[m])
+            hi = m;
+        else
+            lo = m + 1;
+    }
+    return lo;
+}
+
+/* numpy.clip(x, 0.0, 1.0) as numpy 2 computes it: NaN stays NaN, -0.0 stays. */
+static inline double clip01(double x)
+{
+    if (x != x)
+        return x;
+    if (x < 0.0)
+        return 0.0;
+    if (x > 1.0)
+        return 1.0;
+    return x;
+}
+
+/* np.linalg.norm(q, axis=-1) of one quaternion: numpy sums the squares left
+ * to right. */
+static inline double norm4(const double *q)
+{
+    return sqrt(((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]) + q[3] * q[3]);
+}
+
+static void sample_channel(const double *t, Py_ssize_t f0, Py_ssize_t f1, int sorted,
+                           const double *keys, Py_ssize_t K, const double *val,
+                           const double *aux, int kind, Py_ssize_t C, double *out,
+                           Py_ssize_t stride)
+{
+    const int cubic = kind == KIND_CUBIC || kind == KIND_CUBIC_ROT;
+    if (K == 1) {
+        /* one key: its value at every time (CUBICSPLINE: the value, not a
+         * tangent); rotation keys of STEP/LINEAR come normalised */
+        const double *v = cubic ? val + C : val;
+        double q[4];
+        if (kind == KIND_CUBIC_ROT) {
+            double n = norm4(v);
+            double d = n > 0.0 ? n : 1.0;
+            for (int c = 0; c < 4; ++c)
+                q[c] = v[c] / d;
+            v = q;
+        }
+        for (Py_ssize_t f = f0; f < f1; ++f)
+            memcpy(out + f * stride, v, (size_t)C * sizeof(double));
+        return;
+    }
+    Py_ssize_t n = -1; /* keys <= t[f] (merge walk over sorted times) */
+    for (Py_ssize_t f = f0; f < f1; ++f) {
+        const double tf = t[f];
+        double *o = out + f * stride;
+        if (!sorted || n < 0)
+            n = upper(keys, K, tf);
+        else
+            while (n < K && !(tf < keys[n]))
+                ++n;
+        if (kind == KIND_STEP) {
+            Py_ssize_t i = n - 1 < 0 ? 0 : n - 1;
+            memcpy(o, val + i * C, (size_t)C * sizeof(double));
+            continue;
+        }
+        /* locate: interval [keys[i], keys[i+1]], u clamped to [0, 1] */
+        Py_ssize_t i = n - 1;
+        if (i < 0)
+            i = 0;
+        if (i > K - 2)
+            i = K - 2;
+        const double t0 = keys[i], t1 = keys[i + 1];
+        const double u = clip01((tf - t0) / (t1 - t0));
+        if (kind == KIND_LERP) {
+            const double *v0 = val + i * C, *v1 = v0 + C;
+            const double w = 1.0 - u;
+            for (Py_ssize_t c = 0; c < C; ++c)
+                o[c] = v0[c] * w + v1[c] * u;
+        } else if (kind == KIND_SLERP) {
+            /* Appendix C: slerp on the shorter arc; nlerp where the keys are
+             * almost equal (the interval's constants come precomputed) */
+            const double *v0 = val + i * 4, *v1 = v0 + 4, *x = aux + i * 4;
+            const double theta = x[0], safe = x[1], sign = x[2];
+            double a, b;
+            if (x[3] != 0.0) {
+                a = 1.0 - u;
+                b = u;
+            } else if (u == 0.0 || u == 1.0) {
+                /* at a key: sin(theta) / sin(theta) = 1 and sin(0) = 0 exactly */
+                a = u == 0.0 ? 1.0 : 0.0;
+                b = u == 0.0 ? 0.0 : 1.0;
+            } else {
+                a = sin((1.0 - u) * theta) / safe;
+                b = sin(u * theta) / safe;
+            }
+            double q[4];
+            for (int c = 0; c < 4; ++c)
+                q[c] = a * v0[c] + b * (sign * v1[c]);
+            const double len = norm4(q);
+            for (int c = 0; c < 4; ++c)
+                o[c] = q[c] / len;
+        } else {
+            /* CUBICSPLINE: Hermite with tangents scaled by the interval */
+            const double td = t1 - t0;
+            const double s = u, s2 = s * s, s3 = s2 * s;
+            const double h00 = (2.0 * s3 - 3.0 * s2) + 1.0;
+            const double h10 = td * ((s3 - 2.0 * s2) + s);
+            const double h01 = -2.0 * s3 + 3.0 * s2;
+            const double h11 = td * (s3 - s2);
+            const double *p = val + i * 3 * C; /* [a_i, v_i, b_i, a_i+1, v_i+1, b_i+1] */
+            for (Py_ssize_t c = 0; c < C; ++c)
+                o[c] = ((h00 * p[C + c] + h10 * p[2 * C + c]) + h01 * p[4 * C + c]) +
+                       h11 * p[3 * C + c];
+            if (kind == KIND_CUBIC_ROT) {
+                /* Appendix C: the quaternion MUST be normalised; zero stays zero */
+                const double len = norm4(o);
+                const double d = len > 0.0 ? len : 1.0;
+                for (int c = 0; c < 4; ++c)
+                    o[c] = o[c] / d;
+            }
+        }
+    }
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *b, int writable, const char *what)
+{
+    if (PyObject_GetBuffer(obj, b, writable ? PyBUF_WRITABLE : PyBUF_SIMPLE) < 0) {
+        PyErr_Clear();
+        b->obj = NULL;
+        PyErr_Format(PyExc_ValueError, "_interp.sample: %s is not a %scontiguous buffer", what,
+                     writable ? "writable " : "");
+        return 0;
+    }
+    if (((uintptr_t)b->buf & 7) != 0) {
+        PyErr_Format(PyExc_ValueError, "_interp.sample: %s is not 8-byte aligned", what);
+        return 0;
+    }
+    return 1;
+}
+
+/* a * b + c <= limit without overflow (all non-negative) */
+static int fits(Py_ssize_t a, Py_ssize_t b, Py_ssize_t c, Py_ssize_t limit)
+{
+    Py_ssize_t p;
+    if (__builtin_mul_overflow(a, b, &p) || __builtin_add_overflow(p, c, &p))
+        return 0;
+    return p <= limit;
+}
+
+static PyObject *py_sample(PyObject *self, PyObject *args)
+{
+    PyObject *t_o, *k_o, *v_o, *a_o, *m_o, *om_o, *outs_o;
+    Py_ssize_t F, NC, c0, c1, f0, f1;
+    if (!PyArg_ParseTuple(args, "OnOOOOnOO!nnnn", &t_o, &F, &k_o, &v_o, &a_o, &m_o, &NC, &om_o,
+                          &PyTuple_Type, &outs_o, &c0, &c1, &f0, &f1))
+        return NULL;
+    Py_buffer tb = {0}, kb = {0}, vb = {0}, ab = {0}, mb = {0}, omb = {0};
+    Py_ssize_t nouts = PyTuple_GET_SIZE(outs_o), got = 0;
+    Py_buffer *ob = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(Py_buffer));
+    double **obuf = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(double *));
+    Py_ssize_t *olen = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(Py_ssize_t));
+    PyObject *ret = NULL;
+    if (!ob || !obuf || !olen) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (!get_buffer(t_o, &tb, 0, "times") || !get_buffer(k_o, &kb, 0, "keys") ||
+        !get_buffer(v_o, &vb, 0, "values") || !get_buffer(a_o, &ab, 0, "aux") ||
+        !get_buffer(m_o, &mb, 0, "meta") || !get_buffer(om_o, &omb, 0, "outmeta"))
+        goto done;
+    for (; got < nouts; ++got) {
+        if (!get_buffer(PyTuple_GET_ITEM(outs_o, got), &ob[got], 1, "an output")) {
+            ++got; /* release it too */
+            goto done;
+        }
+        obuf[got] = (double *)ob[got].buf;
+        olen[got] = ob[got].len / 8;
+    }
+    if (F < 0 || NC < 0 || tb.len / 8 < F || mb.len / 8 / M_COLS < NC ||
+        omb.len / 8 / O_COLS < NC) {
+        PyErr_SetString(PyExc_ValueError, "_interp.sample: times or meta shorter than F, NC");
+        goto done;
+    }
+    if (!(0 <= c0 && c0 <= c1 && c1 <= NC && 0 <= f0 && f0 <= f1 && f1 <= F)) {
+        PyErr_SetString(PyExc_ValueError, "_interp.sample: bad channel or frame range");
+        goto done;
+    }
+    const int64_t *meta = (const int64_t *)mb.buf, *om = (const int64_t *)omb.buf;
+    const Py_ssize_t nk = kb.len / 8, nv = vb.len / 8, na = ab.len / 8;
+    for (Py_ssize_t j = c0; j < c1; ++j) {
+        const int64_t *m = meta + j * M_COLS, *o = om + j * O_COLS;
+        const int64_t koff = m[M_KEY_OFF], K = m[M_KEY_CNT], voff = m[M_VAL_OFF];
+        const int64_t aoff = m[M_AUX_OFF], kind = m[M_KIND], C = m[M_COMPS];
+        const int64_t oi = o[O_INDEX], ooff = o[O_OFF], ostr = o[O_STRIDE];
+        const char *why = NULL;
+        if (kind < KIND_STEP || kind > KIND_CUBIC_ROT)
+            why = "unknown kind";
+        else if (K < 1 || C < 1 || C > nv || ((kind == KIND_SLERP || kind == KIND_CUBIC_ROT) && C != 4))
+            why = "bad key or component count";
+        else if (koff < 0 || K > nk || koff > nk - K)
+            why = "keys out of range";
+        else if (voff < 0 || voff > nv ||
+                 !fits(K, C * ((kind == KIND_CUBIC || kind == KIND_CUBIC_ROT) ? 3 : 1), 0,
+                       nv - voff))
+            why = "values out of range";
+        else if (kind == KIND_SLERP && (aoff < 0 || aoff > na || !fits(K, 4, 0, na - aoff)))
+            why = "aux out of range";
+        else if (oi < 0 || oi >= nouts || ooff < 0 || ostr < 0 || (F > 1 && ostr < C))
+            why = "bad output index, offset or stride";
+        else if (F > 0 && (ooff > olen[oi] || !fits(F - 1, ostr, C, olen[oi] - ooff)))
+            why = "output out of range";
+        if (why) {
+            PyErr_Format(PyExc_ValueError, "_interp.sample: channel %zd: %s", j, why);
+            goto done;
+        }
+    }
+    {
+        const double *t = (const double *)tb.buf, *keys = (const double *)kb.buf;
+        const double *vals = (const double *)vb.buf, *aux = (const double *)ab.buf;
+        Py_BEGIN_ALLOW_THREADS
+        int sorted = 1;
+        for (Py_ssize_t f = f0 + 1; f < f1; ++f)
+            if (!(t[f - 1] <= t[f])) { /* NaN fails too: binary search */
+                sorted = 0;
+                break;
+            }
+        for (Py_ssize_t j = c0; j < c1; ++j) {
+            const int64_t *m = meta + j * M_COLS, *o = om + j * O_COLS;
+            sample_channel(t, f0, f1, sorted, keys + m[M_KEY_OFF], m[M_KEY_CNT],
+                           vals + m[M_VAL_OFF], aux + (m[M_KIND] == KIND_SLERP ? m[M_AUX_OFF] : 0),
+                           (int)m[M_KIND], m[M_COMPS], obuf[o[O_INDEX]] + o[O_OFF], o[O_STRIDE]);
+        }
+        Py_END_ALLOW_THREADS
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    if (tb.obj) PyBuffer_Release(&tb);
+    if (kb.obj) PyBuffer_Release(&kb);
+    if (vb.obj) PyBuffer_Release(&vb);
+    if (ab.obj) PyBuffer_Release(&ab);
+    if (mb.obj) PyBuffer_Release(&mb);
+    if (omb.obj) PyBuffer_Release(&omb);
+    if (ob)
+        for (Py_ssize_t i = 0; i < got; ++i)
+            if (ob[i].obj) PyBuffer_Release(&ob[i]);
+    PyMem_Free(ob);
+    PyMem_Free(obuf);
+    PyMem_Free(olen);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"sample", py_sample, METH_VARARGS,
+     "sample(times, F, keys, values, aux, meta, NC, outmeta, outs, c0, c1, f0, f1) -> None\n"
+     "Sample channels [c0, c1) at times [f0, f1) into outs (see _interp.c)."},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_interp",
+                                 "Compiled keyframe sampling (see _interp.c).", -1, methods};
+
+PyMODINIT_FUNC PyInit__interp(void)
+{
+    PyObject *m = PyModule_Create(&mod);
+    if (m && (PyModule_AddIntConstant(m, "KIND_STEP", KIND_STEP) < 0 ||
+              PyModule_AddIntConstant(m, "KIND_LERP", KIND_LERP) < 0 ||
+              PyModule_AddIntConstant(m, "KIND_SLERP", KIND_SLERP) < 0 ||
+              PyModule_AddIntConstant(m, "KIND_CUBIC", KIND_CUBIC) < 0 ||
+              PyModule_AddIntConstant(m, "KIND_CUBIC_ROT", KIND_CUBIC_ROT) < 0)) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

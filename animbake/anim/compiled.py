@@ -1,0 +1,247 @@
+"""Compiled sampling of whole clips: every channel in one C call (``_interp.c``).
+
+Same maths as the numpy oracle :func:`animbake.anim.interp.evaluate` (glTF
+2.0 Appendix C; 3.11 clamping outside the key range), in float64, following
+its operation order: STEP, LINEAR (lerp) and CUBICSPLINE samples are
+bit-equal to it. Slerp samples are bit-equal wherever numpy's ``sin`` is the
+C library's (it is on x86-64 with numpy 2.4; the tests allow 1e-12): the
+per-interval constants that need ``arccos`` (numpy's may differ from the C
+library's by an ulp) are computed here with numpy, once per clip.
+
+A clip is packed once (keys, values and per-channel metadata concatenated);
+the packing is cached per Clip object, checked against the clip's channels
+(list, Channel objects and their arrays, by identity) on every use, so
+repeated sampling of one clip costs the C call only. Channel arrays are
+treated as immutable once sampled: replace a channel (or its arrays) rather
+than writing into them.
+"""
+
+from __future__ import annotations
+
+import weakref
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import defaults
+from ..model import Channel, Clip
+from ..skin.compiled import threads
+from . import _interp
+
+_POOL: ThreadPoolExecutor | None = None
+# id(clip) -> (weakref to the clip, channel signature, Packed)
+_CACHE: dict[int, tuple] = {}
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-interp")
+    return _POOL
+
+
+@dataclass
+class Packed:
+    """The channels of one clip, packed for ``_interp.sample``.
+
+    Only the last channel on each ``(node, path)`` is kept (the later one
+    wins), at the position of the first: the order of :func:`sample_clip`'s
+    dict is the order of first appearance.
+
+    Attributes
+    ----------
+    targets : list of (node, path), one per packed channel
+    comps : (NC,) int64, components C of each channel
+    columns : (NC,) int64, cumulative C before each channel
+    keys : (NK,) float64, key times concatenated
+    values : (NV,) float64, values concatenated (see ``_interp.c``)
+    aux : (NA,) float64, slerp constants per key interval
+    meta : (NC, 6) int64, key_off, key_cnt, val_off, aux_off, kind, C
+    """
+
+    targets: list
+    comps: np.ndarray
+    columns: np.ndarray
+    keys: np.ndarray
+    values: np.ndarray
+    aux: np.ndarray
+    meta: np.ndarray
+
+
+def _kind(ch: Channel) -> int:
+    rot = ch.path == "rotation"
+    if ch.interpolation == "STEP":
+        return _interp.KIND_STEP
+    if ch.interpolation == "LINEAR":
+        return _interp.KIND_SLERP if rot else _interp.KIND_LERP
+    if ch.interpolation == "CUBICSPLINE":
+        return _interp.KIND_CUBIC_ROT if rot else _interp.KIND_CUBIC
+    raise ValueError(f"unknown interpolation {ch.interpolation!r}")
+
+
+def _dot4(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.sum(a * b, axis=-1)`` of (M, 4) float64, bit-equal (same order)."""
+    return ((a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]) + a[:, 3] * b[:, 3]
+
+
+def pack(channels: list[Channel]) -> Packed:
+    """Pack ``channels`` (the later of two on one target wins)."""
+    last: dict[tuple[int, str], Channel] = {}
+    for ch in channels:
+        last[(int(ch.node), ch.path)] = ch
+    chans = list(last.values())
+    nc = len(chans)
+    # rotation keys of STEP and LINEAR channels go first, normalised in one
+    # numpy pass (the oracle normalises them before interpolating)
+    quats, other, times = [], [], []
+    rows = flat = koff = 0
+    meta, in_quats = [], []
+    for ch in chans:
+        kind = _kind(ch)
+        t = np.asarray(ch.times, np.float64)
+        v = np.asarray(ch.values, np.float64)
+        k = t.shape[0] if t.ndim == 1 else -1
+        cubic = kind >= _interp.KIND_CUBIC
+        if not (k >= 1 and v.ndim == 2 + cubic and v.shape[0] == k
+                and (not cubic or v.shape[1] == 3) and v.shape[-1] >= 1):
+            raise ValueError(f"channel {ch.path} of node {ch.node}: {k} key times and "
+                             f"values of shape {v.shape} ({ch.interpolation})")
+        c = v.shape[-1]
+        if ch.path == "rotation" and c != 4:
+            raise ValueError(f"rotation channel of node {ch.node} has {c} components")
+        times.append(t)
+        quat = ch.path == "rotation" and not cubic
+        in_quats.append(quat)
+        if quat:
+            meta.append((koff, k, rows * 4, rows * 4, kind, c))
+            quats.append(v)
+            rows += k
+        else:
+            meta.append((koff, k, flat, 0, kind, c))
+            other.append(v.reshape(-1))
+            flat += v.size
+        koff += k
+    meta = np.array(meta, np.int64).reshape(nc, 6)
+    keys = np.concatenate(times) if times else np.zeros(0)
+    aux = np.zeros(max(rows, 1) * 4)
+    qflat = np.zeros(0)
+    if quats:
+        q = np.concatenate(quats)
+        # np.linalg.norm(q, axis=-1) as numpy sums it (left to right), by
+        # columns: one pass per column instead of a slow small-axis reduce
+        q = q / np.sqrt(_dot4(q, q))[:, None]
+        qflat = q.reshape(-1)
+        if rows > 1:
+            # slerp_pairs' per-interval constants for keys [r, r + 1] (rows
+            # across two channels are never used): Appendix C shorter arc
+            d = _dot4(q[:-1], q[1:])
+            sign = np.where(d < 0, -1.0, 1.0)
+            d = np.abs(d)
+            near = d > defaults.SLERP_LINEAR_DOT
+            theta = np.arccos(np.clip(d, -1.0, 1.0))
+            safe = np.where(near, 1.0, np.sin(theta))
+            a = aux.reshape(-1, 4)
+            a[:-1, 0], a[:-1, 1], a[:-1, 2], a[:-1, 3] = theta, safe, sign, near
+    meta[~np.array(in_quats, bool), 2] += qflat.size
+    values = np.concatenate([qflat] + other) if (quats or other) else np.zeros(0)
+    comps = np.ascontiguousarray(meta[:, 5])
+    columns = np.zeros(nc, np.int64)
+    np.cumsum(comps[:-1], out=columns[1:])
+    return Packed([(int(ch.node), ch.path) for ch in chans], comps, columns,
+                  np.ascontiguousarray(keys), np.ascontiguousarray(values), aux, meta)
+
+
+def _signature(clip: Clip) -> list:
+    return [(ch, ch.times, ch.values, ch.node, ch.path, ch.interpolation)
+            for ch in clip.channels]
+
+
+def _same(sig: list, clip: Clip) -> bool:
+    chans = clip.channels
+    if len(sig) != len(chans):
+        return False
+    for (c, t, v, n, p, i), ch in zip(sig, chans):
+        if not (c is ch and t is ch.times and v is ch.values and n == ch.node
+                and p == ch.path and i == ch.interpolation):
+            return False
+    return True
+
+
+def _forget(key: int, ref: weakref.ref) -> None:
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is ref:
+        del _CACHE[key]
+
+
+def packed(clip: Clip) -> Packed:
+    """The packing of ``clip``, from the cache while its channels are the same."""
+    key = id(clip)
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0]() is clip and _same(hit[1], clip):
+        return hit[2]
+    p = pack(clip.channels)
+    ref = weakref.ref(clip, lambda r, k=key: _forget(k, r))
+    _CACHE[key] = (ref, _signature(clip), p)
+    return p
+
+
+def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) -> None:
+    """Sample every packed channel at ``times`` into caller-owned buffers.
+
+    Parameters
+    ----------
+    p : Packed
+    times : (F,) float64 C-contiguous, any order
+    outs : tuple of C-contiguous float64 arrays, written
+    outmeta : (NC, 3) int64 C-contiguous
+        Per channel: index into ``outs``, offset and frame stride in
+        elements; sample f, component c goes to
+        ``outs[index].flat[offset + f * stride + c]``.
+
+    Threads (GIL released) over frame ranges, or over channels when there are
+    few frames, once F x NC reaches ``defaults.INTERP_THREAD_SAMPLES``.
+    """
+    f, nc = times.shape[0], p.meta.shape[0]
+    for a in outs:
+        if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous
+                and a.flags.writeable):
+            raise ValueError("outputs must be writable C-contiguous float64 arrays")
+    if not (times.dtype == np.float64 and times.ndim == 1 and times.flags.c_contiguous):
+        raise ValueError("times must be a C-contiguous (F,) float64 array")
+    if not (outmeta.dtype == np.int64 and outmeta.shape == (nc, 3)
+            and outmeta.flags.c_contiguous):
+        raise ValueError(f"outmeta must be a C-contiguous ({nc}, 3) int64 array")
+    args = (times, f, p.keys, p.values, p.aux, p.meta, nc, outmeta, tuple(outs))
+    n = min(threads(), max(1, (f * nc) // defaults.INTERP_THREAD_SAMPLES))
+    if n <= 1 or f == 0 or nc == 0:
+        _interp.sample(*args, 0, nc, 0, f)
+        return
+    if f >= 16 * n:
+        cuts = np.linspace(0, f, n + 1).astype(int)
+        list(_pool().map(lambda ab: _interp.sample(*args, 0, nc, int(ab[0]), int(ab[1])),
+                         zip(cuts[:-1], cuts[1:])))
+    else:
+        n = min(n, nc)
+        cuts = np.linspace(0, nc, n + 1).astype(int)
+        list(_pool().map(lambda ab: _interp.sample(*args, int(ab[0]), int(ab[1]), 0, f),
+                         zip(cuts[:-1], cuts[1:])))
+
+
+def sample_clip(clip: Clip, times: np.ndarray) -> dict[tuple[int, str], np.ndarray]:
+    """Compiled :func:`animbake.anim.sample.sample_clip` (same result).
+
+    Each (F, C) float64 array is a C-contiguous view into one buffer.
+    """
+    t = np.ascontiguousarray(np.asarray(times, np.float64).reshape(-1))
+    p = packed(clip)
+    f, nc = t.size, len(p.targets)
+    buf = np.empty(f * int(p.comps.sum()))
+    outmeta = np.zeros((nc, 3), np.int64)
+    outmeta[:, 1] = p.columns * f
+    outmeta[:, 2] = p.comps
+    sample_into(p, t, (buf,), outmeta)
+    out = {}
+    for tgt, c0, c in zip(p.targets, (p.columns * f).tolist(), p.comps.tolist()):
+        out[tgt] = buf[c0:c0 + f * c].reshape(f, c)
+    return out
