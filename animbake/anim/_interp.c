@@ -11,6 +11,9 @@
  * build); all float64 / int64, C order:
  *   times   (F,)        sample times, any order (a merge walk when sorted,
  *                       a binary search per time otherwise)
+ *   order   (F,) i64    or None: a permutation of [0, F) that sorts times;
+ *                       positions [f0, f1) of it are sampled (merge walk),
+ *                       each written at its own frame
  *   keys    (NK,)       every channel's key times, concatenated
  *   values  (NV,)       every channel's values, concatenated: (K, C) per
  *                       channel, (K, 3, C) for CUBICSPLINE [in, value, out];
@@ -78,8 +81,8 @@ static inline double norm4(const double *q)
     return sqrt(((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]) + q[3] * q[3]);
 }
 
-static void sample_channel(const double *t, Py_ssize_t f0, Py_ssize_t f1, int sorted,
-                           const double *keys, Py_ssize_t K, const double *val,
+static void sample_channel(const double *t, const int64_t *order, Py_ssize_t f0, Py_ssize_t f1,
+                           int sorted, const double *keys, Py_ssize_t K, const double *val,
                            const double *aux, int kind, Py_ssize_t C, double *out,
                            Py_ssize_t stride)
 {
@@ -98,10 +101,11 @@ static void sample_channel(const double *t, Py_ssize_t f0, Py_ssize_t f1, int so
         }
         for (Py_ssize_t f = f0; f < f1; ++f)
             memcpy(out + f * stride, v, (size_t)C * sizeof(double));
-        return;
+        return; /* [f0, f1) of a permutation is still [f0, f1) as a set */
     }
     Py_ssize_t n = -1; /* keys <= t[f] (merge walk over sorted times) */
-    for (Py_ssize_t f = f0; f < f1; ++f) {
+    for (Py_ssize_t r = f0; r < f1; ++r) {
+        const Py_ssize_t f = order ? order[r] : r;
         const double tf = t[f];
         double *o = out + f * stride;
         if (!sorted || n < 0)
@@ -200,12 +204,12 @@ static int fits(Py_ssize_t a, Py_ssize_t b, Py_ssize_t c, Py_ssize_t limit)
 
 static PyObject *py_sample(PyObject *self, PyObject *args)
 {
-    PyObject *t_o, *k_o, *v_o, *a_o, *m_o, *om_o, *outs_o;
+    PyObject *t_o, *r_o, *k_o, *v_o, *a_o, *m_o, *om_o, *outs_o;
     Py_ssize_t F, NC, c0, c1, f0, f1;
-    if (!PyArg_ParseTuple(args, "OnOOOOnOO!nnnn", &t_o, &F, &k_o, &v_o, &a_o, &m_o, &NC, &om_o,
-                          &PyTuple_Type, &outs_o, &c0, &c1, &f0, &f1))
+    if (!PyArg_ParseTuple(args, "OOnOOOOnOO!nnnn", &t_o, &r_o, &F, &k_o, &v_o, &a_o, &m_o, &NC,
+                          &om_o, &PyTuple_Type, &outs_o, &c0, &c1, &f0, &f1))
         return NULL;
-    Py_buffer tb = {0}, kb = {0}, vb = {0}, ab = {0}, mb = {0}, omb = {0};
+    Py_buffer tb = {0}, rb = {0}, kb = {0}, vb = {0}, ab = {0}, mb = {0}, omb = {0};
     Py_ssize_t nouts = PyTuple_GET_SIZE(outs_o), got = 0;
     Py_buffer *ob = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(Py_buffer));
     double **obuf = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(double *));
@@ -217,7 +221,8 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
     }
     if (!get_buffer(t_o, &tb, 0, "times") || !get_buffer(k_o, &kb, 0, "keys") ||
         !get_buffer(v_o, &vb, 0, "values") || !get_buffer(a_o, &ab, 0, "aux") ||
-        !get_buffer(m_o, &mb, 0, "meta") || !get_buffer(om_o, &omb, 0, "outmeta"))
+        !get_buffer(m_o, &mb, 0, "meta") || !get_buffer(om_o, &omb, 0, "outmeta") ||
+        (r_o != Py_None && !get_buffer(r_o, &rb, 0, "order")))
         goto done;
     for (; got < nouts; ++got) {
         if (!get_buffer(PyTuple_GET_ITEM(outs_o, got), &ob[got], 1, "an output")) {
@@ -235,6 +240,18 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
     if (!(0 <= c0 && c0 <= c1 && c1 <= NC && 0 <= f0 && f0 <= f1 && f1 <= F)) {
         PyErr_SetString(PyExc_ValueError, "_interp.sample: bad channel or frame range");
         goto done;
+    }
+    const int64_t *order = rb.obj ? (const int64_t *)rb.buf : NULL;
+    if (order) {
+        if (rb.len / 8 < F) {
+            PyErr_SetString(PyExc_ValueError, "_interp.sample: order shorter than F");
+            goto done;
+        }
+        for (Py_ssize_t r = f0; r < f1; ++r)
+            if (order[r] < 0 || order[r] >= F) {
+                PyErr_Format(PyExc_ValueError, "_interp.sample: order[%zd] out of range", r);
+                goto done;
+            }
     }
     const int64_t *meta = (const int64_t *)mb.buf, *om = (const int64_t *)omb.buf;
     const Py_ssize_t nk = kb.len / 8, nv = vb.len / 8, na = ab.len / 8;
@@ -270,14 +287,14 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
         const double *vals = (const double *)vb.buf, *aux = (const double *)ab.buf;
         Py_BEGIN_ALLOW_THREADS
         int sorted = 1;
-        for (Py_ssize_t f = f0 + 1; f < f1; ++f)
-            if (!(t[f - 1] <= t[f])) { /* NaN fails too: binary search */
-                sorted = 0;
+        for (Py_ssize_t r = f0 + 1; r < f1; ++r)
+            if (!(order ? t[order[r - 1]] <= t[order[r]] : t[r - 1] <= t[r])) {
+                sorted = 0; /* NaN fails too: a binary search per time */
                 break;
             }
         for (Py_ssize_t j = c0; j < c1; ++j) {
             const int64_t *m = meta + j * M_COLS, *o = om + j * O_COLS;
-            sample_channel(t, f0, f1, sorted, keys + m[M_KEY_OFF], m[M_KEY_CNT],
+            sample_channel(t, order, f0, f1, sorted, keys + m[M_KEY_OFF], m[M_KEY_CNT],
                            vals + m[M_VAL_OFF], aux + (m[M_KIND] == KIND_SLERP ? m[M_AUX_OFF] : 0),
                            (int)m[M_KIND], m[M_COMPS], obuf[o[O_INDEX]] + o[O_OFF], o[O_STRIDE]);
         }
@@ -287,6 +304,7 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
     ret = Py_None;
 done:
     if (tb.obj) PyBuffer_Release(&tb);
+    if (rb.obj) PyBuffer_Release(&rb);
     if (kb.obj) PyBuffer_Release(&kb);
     if (vb.obj) PyBuffer_Release(&vb);
     if (ab.obj) PyBuffer_Release(&ab);
@@ -303,8 +321,9 @@ done:
 
 static PyMethodDef methods[] = {
     {"sample", py_sample, METH_VARARGS,
-     "sample(times, F, keys, values, aux, meta, NC, outmeta, outs, c0, c1, f0, f1) -> None\n"
-     "Sample channels [c0, c1) at times [f0, f1) into outs (see _interp.c)."},
+     "sample(times, order|None, F, keys, values, aux, meta, NC, outmeta, outs, c0, c1, f0, f1)"
+     " -> None\nSample channels [c0, c1) at times order[f0:f1] (or [f0, f1)) into outs "
+     "(see _interp.c)."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_interp",

@@ -212,7 +212,12 @@ def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) 
     if not (outmeta.dtype == np.int64 and outmeta.shape == (nc, 3)
             and outmeta.flags.c_contiguous):
         raise ValueError(f"outmeta must be a C-contiguous ({nc}, 3) int64 array")
-    args = (times, f, p.keys, p.values, p.aux, p.meta, nc, outmeta, tuple(outs))
+    order = None
+    if f > 1 and np.any(times[1:] < times[:-1]):
+        # unsorted: sample in sorted order (a merge walk, not a binary search
+        # per time and channel), each sample written at its own frame
+        order = np.argsort(times, kind="stable")
+    args = (times, order, f, p.keys, p.values, p.aux, p.meta, nc, outmeta, tuple(outs))
     n = min(threads(), max(1, (f * nc) // defaults.INTERP_THREAD_SAMPLES))
     if n <= 1 or f == 0 or nc == 0:
         _interp.sample(*args, 0, nc, 0, f)

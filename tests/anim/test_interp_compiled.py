@@ -258,7 +258,7 @@ def _args(nc=1, f=4):
     meta = np.array([[0, 2, 0, 0, _interp.KIND_LERP, 3]] * nc, np.int64)
     outmeta = np.array([[0, 0, 3]] * nc, np.int64)
     out = np.zeros((f, 3))
-    return dict(times=np.linspace(0, 1, f), F=f, keys=keys, values=values, aux=np.zeros(4),
+    return dict(times=np.linspace(0, 1, f), order=None, F=f, keys=keys, values=values, aux=np.zeros(4),
                 meta=meta, NC=nc, outmeta=outmeta, outs=(out,), c0=0, c1=nc, f0=0, f1=f)
 
 
@@ -270,8 +270,13 @@ def _call(**kw):
 
 
 def test_kernel_call_is_valid():
-    np.testing.assert_array_equal(_call(), [[0, 0, 0], [1 / 3, 2 / 3, 1], [2 / 3, 4 / 3, 2],
-                                            [1, 2, 3]])
+    want = [[0, 0, 0], [1 / 3, 2 / 3, 1], [2 / 3, 4 / 3, 2], [1, 2, 3]]
+    np.testing.assert_array_equal(_call(), want)
+    np.testing.assert_array_equal(_call(order=np.array([3, 1, 0, 2], np.int64)), want,
+                                  err_msg="any permutation: each time at its own frame")
+    t = np.array([1.0, 0.0, 2 / 3, 1 / 3])
+    np.testing.assert_array_equal(_call(times=t, order=np.array([1, 3, 2, 0], np.int64)),
+                                  [want[3], want[0], want[2], want[1]])
 
 
 @pytest.mark.parametrize("bad, match", [
@@ -296,6 +301,9 @@ def test_kernel_call_is_valid():
     (dict(outs=(np.frombuffer(bytearray(97), np.float64, 12, 1),)), "writable|aligned"),
     (dict(times=np.frombuffer(bytearray(33), np.float64, 4, 1)), "aligned"),
     (dict(keys=[0.0, 1.0]), "contiguous buffer"),
+    (dict(order=np.array([0, 1, 2], np.int64)), "order shorter"),
+    (dict(order=np.array([0, 1, 4, 2], np.int64)), "order.2. out of range"),
+    (dict(order=np.array([0, 1, -1, 2], np.int64)), "order.2. out of range"),
 ])
 def test_kernel_rejects_bad_buffers(bad, match):
     with pytest.raises(ValueError, match=match):
