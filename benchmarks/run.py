@@ -21,6 +21,7 @@ SUITES = {
     "batch": "bench_batch",
     "reduce": "bench_reduce",
     "reuse": "bench_reuse",
+    "interp": "bench_interp",
 }
 
 ap = argparse.ArgumentParser()

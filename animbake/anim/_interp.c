@@ -263,7 +263,8 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
         const char *why = NULL;
         if (kind < KIND_STEP || kind > KIND_CUBIC_ROT)
             why = "unknown kind";
-        else if (K < 1 || C < 1 || C > nv || ((kind == KIND_SLERP || kind == KIND_CUBIC_ROT) && C != 4))
+        else if (K < 1 || C < 1 || C > nv ||
+                 ((kind == KIND_SLERP || kind == KIND_CUBIC_ROT) && C != 4))
             why = "bad key or component count";
         else if (koff < 0 || K > nk || koff > nk - K)
             why = "keys out of range";

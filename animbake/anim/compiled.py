@@ -85,12 +85,16 @@ def _dot4(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ((a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]) + a[:, 3] * b[:, 3]
 
 
-def pack(channels: list[Channel]) -> Packed:
-    """Pack ``channels`` (the later of two on one target wins)."""
-    last: dict[tuple[int, str], Channel] = {}
-    for ch in channels:
-        last[(int(ch.node), ch.path)] = ch
-    chans = list(last.values())
+def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
+    """Pack ``channels``: with ``dedupe`` the later of two on one target
+    wins (at the first one's position), else every channel is kept."""
+    if dedupe:
+        last: dict[tuple[int, str], Channel] = {}
+        for ch in channels:
+            last[(int(ch.node), ch.path)] = ch
+        chans = list(last.values())
+    else:
+        chans = list(channels)
     nc = len(chans)
     # rotation keys of STEP and LINEAR channels go first, normalised in one
     # numpy pass (the oracle normalises them before interpolating)
@@ -250,3 +254,22 @@ def sample_clip(clip: Clip, times: np.ndarray) -> dict[tuple[int, str], np.ndarr
     for tgt, c0, c in zip(p.targets, (p.columns * f).tolist(), p.comps.tolist()):
         out[tgt] = buf[c0:c0 + f * c].reshape(f, c)
     return out
+
+
+def sample_channels(channels: list[Channel], times: np.ndarray) -> list[np.ndarray]:
+    """Compiled ``[evaluate(ch...) for ch in channels]``: every channel, in
+    order, duplicates included (not cached: for one-off lists of channels).
+
+    Returns a list of (F, C) float64 arrays, C-contiguous views into one
+    buffer.
+    """
+    t = np.ascontiguousarray(np.asarray(times, np.float64).reshape(-1))
+    p = pack(channels, dedupe=False)
+    f, nc = t.size, len(p.targets)
+    buf = np.empty(f * int(p.comps.sum()))
+    outmeta = np.zeros((nc, 3), np.int64)
+    outmeta[:, 1] = p.columns * f
+    outmeta[:, 2] = p.comps
+    sample_into(p, t, (buf,), outmeta)
+    return [buf[c0:c0 + f * c].reshape(f, c)
+            for c0, c in zip((p.columns * f).tolist(), p.comps.tolist())]

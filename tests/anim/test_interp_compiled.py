@@ -167,6 +167,24 @@ def test_duplicate_channels_later_wins_first_position():
     _compare(clip, t, "duplicates")
 
 
+def test_sample_channels_keeps_every_channel_in_order():
+    rng = np.random.default_rng(6)
+    chans = [_random_channel(rng, n, p, s, k) for n, p, s, k in
+             [(0, "rotation", "LINEAR", 9), (0, "rotation", "STEP", 4),
+              (1, "weights", "CUBICSPLINE", 3), (0, "rotation", "CUBICSPLINE", 1),
+              (2, "scale", "LINEAR", 2)]]
+    t = rng.uniform(-3, 6, 77)
+    got = compiled.sample_channels(chans, t)
+    assert len(got) == len(chans)
+    for ch, g in zip(chans, got):
+        w = evaluate(ch.interpolation, ch.path, ch.times, ch.values, t)
+        if _exact(ch):
+            np.testing.assert_array_equal(g, w, err_msg=f"{ch.interpolation} {ch.path}")
+        else:
+            np.testing.assert_allclose(g, w, rtol=0, atol=SLERP_TOL)
+    assert compiled.sample_channels([], t) == []
+
+
 def _model():
     return load([p for p in SAMPLE_FILES if p.endswith("Fox.glb")][0])
 
@@ -258,8 +276,9 @@ def _args(nc=1, f=4):
     meta = np.array([[0, 2, 0, 0, _interp.KIND_LERP, 3]] * nc, np.int64)
     outmeta = np.array([[0, 0, 3]] * nc, np.int64)
     out = np.zeros((f, 3))
-    return dict(times=np.linspace(0, 1, f), order=None, F=f, keys=keys, values=values, aux=np.zeros(4),
-                meta=meta, NC=nc, outmeta=outmeta, outs=(out,), c0=0, c1=nc, f0=0, f1=f)
+    return dict(times=np.linspace(0, 1, f), order=None, F=f, keys=keys, values=values,
+                aux=np.zeros(4), meta=meta, NC=nc, outmeta=outmeta, outs=(out,), c0=0, c1=nc,
+                f0=0, f1=f)
 
 
 def _call(**kw):
