@@ -129,8 +129,13 @@ static void sample_channel(const double *t, const int64_t *order, Py_ssize_t f0,
         if (kind == KIND_LERP) {
             const double *v0 = val + i * C, *v1 = v0 + C;
             const double w = 1.0 - u;
-            for (Py_ssize_t c = 0; c < C; ++c)
-                o[c] = v0[c] * w + v1[c] * u;
+            if (C == 3) { /* translation, scale: unrolled */
+                o[0] = v0[0] * w + v1[0] * u;
+                o[1] = v0[1] * w + v1[1] * u;
+                o[2] = v0[2] * w + v1[2] * u;
+            } else
+                for (Py_ssize_t c = 0; c < C; ++c)
+                    o[c] = v0[c] * w + v1[c] * u;
         } else if (kind == KIND_SLERP) {
             /* Appendix C: slerp on the shorter arc; nlerp where the keys are
              * almost equal (the interval's constants come precomputed) */

@@ -345,3 +345,32 @@ def test_wrapper_rejects_bad_outputs():
     with pytest.raises(ValueError, match="key times and values"):
         compiled.pack([Channel(0, "translation", "LINEAR", np.array([0.0, 1.0]),
                                np.zeros((3, 3)))])
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_threads_work_in_a_forked_child(monkeypatch):
+    import os
+    rng = np.random.default_rng(8)
+    clip = Clip("f", 0, [_random_channel(rng, i, "translation", "LINEAR", 5) for i in range(4)])
+    t = np.linspace(-1, 4, 200)
+    monkeypatch.setattr(defaults, "INTERP_THREAD_SAMPLES", 1)
+    monkeypatch.setattr(compiled, "threads", lambda: 2)
+    monkeypatch.setattr(compiled, "_POOL", None)
+    want = sample_clip(clip, t)
+    # the parent's pool with both its threads started and idle: a child that
+    # reused it would queue its work for threads it does not have
+    import threading
+    both = threading.Barrier(2)
+    list(compiled._pool().map(lambda _: both.wait(10), range(2)))
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: must not wait on the parent's (absent) threads
+        ok = all(np.array_equal(sample_clip(clip, t)[k], want[k]) for k in want)
+        os.write(w, b"1" if ok else b"0")
+        os._exit(0)
+    os.close(w)
+    import select
+    ready, _, _ = select.select([r], [], [], 10)
+    got = os.read(r, 1) if ready else b""
+    os.waitpid(pid, 0) if ready else os.kill(pid, 9)
+    assert got == b"1", "sampling in a forked child finishes with the right result"
