@@ -43,6 +43,12 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+/* 2-wide double vectors (GCC/Clang vector extensions: SSE2 on x86-64, NEON
+ * on arm64); element-wise, so every result is the scalar operation's. */
+typedef double v2 __attribute__((vector_size(16)));
+static inline v2 ld2(const double *p) { v2 r; memcpy(&r, p, 16); return r; }
+static inline void st2(double *p, v2 v) { memcpy(p, &v, 16); }
+
 enum { KIND_STEP = 0, KIND_LERP = 1, KIND_SLERP = 2, KIND_CUBIC = 3, KIND_CUBIC_ROT = 4 };
 enum { M_KEY_OFF, M_KEY_CNT, M_VAL_OFF, M_AUX_OFF, M_KIND, M_COMPS, M_COLS };
 enum { O_INDEX, O_OFF, O_STRIDE, O_COLS };
@@ -153,12 +159,13 @@ static void sample_channel(const double *t, const int64_t *order, Py_ssize_t f0,
                 a = sin((1.0 - u) * theta) / safe;
                 b = sin(u * theta) / safe;
             }
-            double q[4];
-            for (int c = 0; c < 4; ++c)
-                q[c] = a * v0[c] + b * (sign * v1[c]);
-            const double len = norm4(q);
-            for (int c = 0; c < 4; ++c)
-                o[c] = q[c] / len;
+            /* two components per SSE2 operation: the same IEEE operations */
+            const v2 q01 = a * ld2(v0) + b * (sign * ld2(v1));
+            const v2 q23 = a * ld2(v0 + 2) + b * (sign * ld2(v1 + 2));
+            const double len =
+                sqrt(((q01[0] * q01[0] + q01[1] * q01[1]) + q23[0] * q23[0]) + q23[1] * q23[1]);
+            st2(o, q01 / len);
+            st2(o + 2, q23 / len);
         } else {
             /* CUBICSPLINE: Hermite with tangents scaled by the interval */
             const double td = t1 - t0;
