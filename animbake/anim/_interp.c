@@ -52,6 +52,7 @@ static inline void st2(double *p, v2 v) { memcpy(p, &v, 16); }
 enum { KIND_STEP = 0, KIND_LERP = 1, KIND_SLERP = 2, KIND_CUBIC = 3, KIND_CUBIC_ROT = 4 };
 enum { M_KEY_OFF, M_KEY_CNT, M_VAL_OFF, M_AUX_OFF, M_KIND, M_COMPS, M_COLS };
 enum { O_INDEX, O_OFF, O_STRIDE, O_COLS };
+enum { FRAME_TILE = 512 };
 
 /* Number of keys <= t: numpy.searchsorted(keys, t, side="right").  A NaN t
  * compares after every key, as numpy orders NaN last. */
@@ -305,11 +306,27 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
                 sorted = 0; /* NaN fails too: a binary search per time */
                 break;
             }
-        for (Py_ssize_t j = c0; j < c1; ++j) {
-            const int64_t *m = meta + j * M_COLS, *o = om + j * O_COLS;
-            sample_channel(t, order, f0, f1, sorted, keys + m[M_KEY_OFF], m[M_KEY_CNT],
-                           vals + m[M_VAL_OFF], aux + (m[M_KIND] == KIND_SLERP ? m[M_AUX_OFF] : 0),
-                           (int)m[M_KIND], m[M_COMPS], obuf[o[O_INDEX]] + o[O_OFF], o[O_STRIDE]);
+        /* With interleaved outputs (a pose's (F, N, C) arrays, where the
+         * channels of neighbouring nodes share cache lines) tiles of frames,
+         * all channels per tile, so those lines stay in cache (a binary
+         * search restarts each tile's walk); with one block per channel
+         * (sample_clip) each channel in one pass, which streams better. */
+        Py_ssize_t tile = f1 - f0;
+        for (Py_ssize_t j = c0; j < c1; ++j)
+            if (om[j * O_COLS + O_STRIDE] > meta[j * M_COLS + M_COMPS])
+                tile = FRAME_TILE;
+        if (tile < 1)
+            tile = 1;
+        for (Py_ssize_t ft = f0; ft < f1; ft += tile) {
+            const Py_ssize_t fe = f1 - ft > tile ? ft + tile : f1;
+            for (Py_ssize_t j = c0; j < c1; ++j) {
+                const int64_t *m = meta + j * M_COLS, *o = om + j * O_COLS;
+                sample_channel(t, order, ft, fe, sorted, keys + m[M_KEY_OFF], m[M_KEY_CNT],
+                               vals + m[M_VAL_OFF],
+                               aux + (m[M_KIND] == KIND_SLERP ? m[M_AUX_OFF] : 0),
+                               (int)m[M_KIND], m[M_COMPS], obuf[o[O_INDEX]] + o[O_OFF],
+                               o[O_STRIDE]);
+            }
         }
         Py_END_ALLOW_THREADS
     }
@@ -332,7 +349,76 @@ done:
     return ret;
 }
 
+/* normalise(srcs, out, dots): the rotation keys of STEP/LINEAR channels,
+ * concatenated and normalised as interp.slerp does (q / np.linalg.norm(q):
+ * the four squares summed left to right), into out (M, 4); and
+ * dots[r] = np.sum(qn[r] * qn[r + 1]) for r < M - 1 (slerp's dot of the
+ * interval's keys; rows across two channels are computed but never used).
+ * srcs: tuple of (K, 4) float64 buffers. */
+static PyObject *py_normalise(PyObject *self, PyObject *args)
+{
+    PyObject *srcs_o, *out_o, *d_o;
+    if (!PyArg_ParseTuple(args, "O!OO", &PyTuple_Type, &srcs_o, &out_o, &d_o))
+        return NULL;
+    Py_ssize_t n = PyTuple_GET_SIZE(srcs_o), got = 0, rows = 0;
+    Py_buffer ob = {0}, db = {0};
+    Py_buffer *sb = PyMem_Calloc(n > 0 ? n : 1, sizeof(Py_buffer));
+    PyObject *ret = NULL;
+    if (!sb) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (!get_buffer(out_o, &ob, 1, "out") || !get_buffer(d_o, &db, 1, "dots"))
+        goto done;
+    for (; got < n; ++got) {
+        if (!get_buffer(PyTuple_GET_ITEM(srcs_o, got), &sb[got], 0, "a source")) {
+            ++got;
+            goto done;
+        }
+        if (sb[got].len % 32) {
+            ++got;
+            PyErr_SetString(PyExc_ValueError, "_interp.normalise: a source is not (K, 4) float64");
+            goto done;
+        }
+        rows += sb[got].len / 32;
+    }
+    if (ob.len / 32 < rows || db.len / 8 < (rows > 0 ? rows - 1 : 0)) {
+        PyErr_SetString(PyExc_ValueError, "_interp.normalise: out or dots too short");
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    double *q = (double *)ob.buf, *d = (double *)db.buf;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double *src = (const double *)sb[i].buf;
+        const Py_ssize_t k = sb[i].len / 32;
+        for (Py_ssize_t r = 0; r < k; ++r, q += 4) {
+            const double len = norm4(src + 4 * r);
+            st2(q, ld2(src + 4 * r) / len);
+            st2(q + 2, ld2(src + 4 * r + 2) / len);
+        }
+    }
+    q = (double *)ob.buf;
+    for (Py_ssize_t r = 0; r + 1 < rows; ++r) {
+        const double *a = q + 4 * r, *b = a + 4;
+        d[r] = ((a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]) + a[3] * b[3];
+    }
+    Py_END_ALLOW_THREADS
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    if (ob.obj) PyBuffer_Release(&ob);
+    if (db.obj) PyBuffer_Release(&db);
+    if (sb)
+        for (Py_ssize_t i = 0; i < got; ++i)
+            if (sb[i].obj) PyBuffer_Release(&sb[i]);
+    PyMem_Free(sb);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"normalise", py_normalise, METH_VARARGS,
+     "normalise(srcs, out, dots) -> None: concatenate and normalise (K, 4) quaternion keys, "
+     "and the dot of each row with the next (see _interp.c)."},
     {"sample", py_sample, METH_VARARGS,
      "sample(times, order|None, F, keys, values, aux, meta, NC, outmeta, outs, c0, c1, f0, f1)"
      " -> None\nSample channels [c0, c1) at times order[f0:f1] (or [f0, f1)) into outs "

@@ -91,11 +91,6 @@ def _kind(ch: Channel) -> int:
     raise ValueError(f"unknown interpolation {ch.interpolation!r}")
 
 
-def _dot4(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.sum(a * b, axis=-1)`` of (M, 4) float64, bit-equal (same order)."""
-    return ((a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]) + a[:, 3] * b[:, 3]
-
-
 def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
     """Pack ``channels``: with ``dedupe`` the later of two on one target
     wins (at the first one's position), else every channel is kept."""
@@ -107,8 +102,8 @@ def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
     else:
         chans = list(channels)
     nc = len(chans)
-    # rotation keys of STEP and LINEAR channels go first, normalised in one
-    # numpy pass (the oracle normalises them before interpolating)
+    # rotation keys of STEP and LINEAR channels go first, normalised once
+    # (the oracle normalises them before interpolating)
     quats, other, times = [], [], []
     rows = flat = koff = 0
     meta, in_quats = [], []
@@ -138,19 +133,22 @@ def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
             flat += v.size
         koff += k
     meta = np.array(meta, np.int64).reshape(nc, 6)
+    meta[~np.array(in_quats, bool), 2] += rows * 4
     keys = np.concatenate(times) if times else np.zeros(0)
+    values = np.empty(rows * 4 + flat)
+    if other:
+        np.concatenate(other, out=values[rows * 4:])
     aux = np.zeros(max(rows, 1) * 4)
-    qflat = np.zeros(0)
     if quats:
-        q = np.concatenate(quats)
-        # np.linalg.norm(q, axis=-1) as numpy sums it (left to right), by
-        # columns: one pass per column instead of a slow small-axis reduce
-        q = q / np.sqrt(_dot4(q, q))[:, None]
-        qflat = q.reshape(-1)
+        # the oracle normalises the keys first (q / np.linalg.norm(q), the
+        # squares summed left to right: done in C, bit-equal), then slerp_pairs
+        # takes the dot of the interval's keys
+        d = np.empty(max(rows - 1, 0))
+        _interp.normalise(tuple(np.ascontiguousarray(q) for q in quats),
+                          values[:rows * 4], d)
         if rows > 1:
-            # slerp_pairs' per-interval constants for keys [r, r + 1] (rows
-            # across two channels are never used): Appendix C shorter arc
-            d = _dot4(q[:-1], q[1:])
+            # slerp_pairs' per-interval constants for keys [r, r + 1]:
+            # Appendix C shorter arc; arccos and sin are numpy's own
             sign = np.where(d < 0, -1.0, 1.0)
             d = np.abs(d)
             near = d > defaults.SLERP_LINEAR_DOT
@@ -158,13 +156,11 @@ def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
             safe = np.where(near, 1.0, np.sin(theta))
             a = aux.reshape(-1, 4)
             a[:-1, 0], a[:-1, 1], a[:-1, 2], a[:-1, 3] = theta, safe, sign, near
-    meta[~np.array(in_quats, bool), 2] += qflat.size
-    values = np.concatenate([qflat] + other) if (quats or other) else np.zeros(0)
     comps = np.ascontiguousarray(meta[:, 5])
     columns = np.zeros(nc, np.int64)
     np.cumsum(comps[:-1], out=columns[1:])
     return Packed([(int(ch.node), ch.path) for ch in chans], comps, columns,
-                  np.ascontiguousarray(keys), np.ascontiguousarray(values), aux, meta)
+                  np.ascontiguousarray(keys), values, aux, meta)
 
 
 def _signature(clip: Clip) -> list:
@@ -215,7 +211,9 @@ def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) 
         ``outs[index].flat[offset + f * stride + c]``.
 
     Threads (GIL released) over frame ranges, or over channels when there are
-    few frames, once F x NC reaches ``defaults.INTERP_THREAD_SAMPLES``.
+    few frames or the times are unsorted (the scattered writes of two threads
+    would share cache lines), once F x NC reaches
+    ``defaults.INTERP_THREAD_SAMPLES``.
     """
     f, nc = times.shape[0], p.meta.shape[0]
     for a in outs:
@@ -237,7 +235,7 @@ def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) 
     if n <= 1 or f == 0 or nc == 0:
         _interp.sample(*args, 0, nc, 0, f)
         return
-    if f >= 16 * n:
+    if f >= 16 * n and order is None:
         cuts = np.linspace(0, f, n + 1).astype(int)
         list(_pool().map(lambda ab: _interp.sample(*args, 0, nc, int(ab[0]), int(ab[1])),
                          zip(cuts[:-1], cuts[1:])))

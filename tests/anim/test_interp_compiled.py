@@ -238,8 +238,9 @@ def test_threaded_ranges_equal_single_call(monkeypatch):
         got = sample_clip(clip, t)
         for k in want:
             np.testing.assert_array_equal(got[k], want[k], err_msg=f"threaded {name} {k}")
-        if t.size >= 48:
+        if t.size >= 48 and np.all(np.diff(t) >= 0):
             assert len(calls) == 3 and calls[0][2:] == (0, calls[0][3]), (name, calls)
+            assert [c[:2] for c in calls] == [(0, len(clip.channels))] * 3, (name, calls)
         elif t.size:
             assert len(calls) == 3 and all(c[2:] == (0, t.size) for c in calls), (name, calls)
 
@@ -374,3 +375,20 @@ def test_threads_work_in_a_forked_child(monkeypatch):
     got = os.read(r, 1) if ready else b""
     os.waitpid(pid, 0) if ready else os.kill(pid, 9)
     assert got == b"1", "sampling in a forked child finishes with the right result"
+
+
+def test_pose_over_many_frame_tiles():
+    # more frames than one tile of the kernel (512), sorted and not
+    m = _model()
+    rng = np.random.default_rng(12)
+    n = m.rig.count
+    chans = [_random_channel(rng, node, p, s, int(rng.integers(1, 60)))
+             for node in range(n) for p, s in [("translation", "LINEAR"), ("rotation", "LINEAR"),
+                                               ("scale", "CUBICSPLINE")]]
+    clip = Clip("tiles", 0, chans)
+    t = np.linspace(-3, 30, 1700)
+    for name, tt in (("sorted", t), ("unsorted", rng.permutation(t))):
+        a, b = pose_clip(m, clip, tt), pose_clip_reference(m, clip, tt)
+        np.testing.assert_array_equal(a.translation, b.translation, err_msg=name)
+        np.testing.assert_array_equal(a.scale, b.scale, err_msg=name)
+        np.testing.assert_allclose(a.rotation, b.rotation, rtol=0, atol=SLERP_TOL, err_msg=name)
