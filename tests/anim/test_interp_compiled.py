@@ -392,3 +392,22 @@ def test_pose_over_many_frame_tiles():
         np.testing.assert_array_equal(a.translation, b.translation, err_msg=name)
         np.testing.assert_array_equal(a.scale, b.scale, err_msg=name)
         np.testing.assert_allclose(a.rotation, b.rotation, rtol=0, atol=SLERP_TOL, err_msg=name)
+
+
+def test_normalise_matches_numpy_and_checks_buffers():
+    rng = np.random.default_rng(13)
+    qs = [rng.normal(size=(k, 4)) * rng.uniform(0.1, 10, (k, 1)) for k in (1, 3, 40)]
+    out, d = np.empty((44, 4)), np.empty(43)
+    _interp.normalise(tuple(qs), out, d)
+    q = np.concatenate(qs)
+    qn = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    np.testing.assert_array_equal(out, qn, err_msg="bit-equal to np.linalg.norm")
+    np.testing.assert_array_equal(d, np.sum(qn[:-1] * qn[1:], axis=-1))
+    with pytest.raises(ValueError, match="too short"):
+        _interp.normalise(tuple(qs), np.empty((43, 4)), d)
+    with pytest.raises(ValueError, match="too short"):
+        _interp.normalise(tuple(qs), out, np.empty(42))
+    with pytest.raises(ValueError, match="not .K, 4. float64"):
+        _interp.normalise((np.zeros(6),), out, d)
+    with pytest.raises(ValueError, match="writable"):
+        _interp.normalise(tuple(qs), b"\0" * 44 * 32, d)
