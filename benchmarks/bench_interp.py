@@ -48,7 +48,6 @@ def clip(joints: int, keys: int, paths, smooth: bool, seed: int = 0) -> Clip:
 
 def _threads(n):
     compiled.threads = lambda: n
-    compiled._POOL = None
 
 
 def case(name: str, c: Clip, frames: int) -> None:
@@ -79,7 +78,7 @@ def main() -> None:
              clip(200, 400, ("rotation", "translation"), smooth), 10_000)
     case("dance-like 65 x 3 paths, 433 keys, 900 t",
          clip(65, 433, ("translation", "rotation", "scale"), True), 900)
-    compiled.threads, compiled._POOL = ORIG_THREADS, None
+    compiled.threads = ORIG_THREADS
 
 
 default = 1

@@ -27,25 +27,24 @@ import numpy as np
 
 from .. import defaults
 from ..model import Channel, Clip
+from ..skin import compiled as _skin_compiled
 from ..skin.compiled import threads
 from . import _interp
 
-_POOL: ThreadPoolExecutor | None = None
 # id(clip) -> (weakref to the clip, channel signature, Packed)
 _CACHE: dict[int, tuple] = {}
 
 
 def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-interp")
-    return _POOL
+    # the compiled skinning kernel's pool: one set of worker threads for both
+    # kernels (each thread reserves address space, which RLIMIT_AS counts;
+    # the two never run nested)
+    return _skin_compiled._pool()
 
 
 def _forget_pool() -> None:
     # a forked child has the pool object but none of its threads
-    global _POOL
-    _POOL = None
+    _skin_compiled._POOL = None
 
 
 if hasattr(os, "register_at_fork"):

@@ -229,7 +229,7 @@ def test_threaded_ranges_equal_single_call(monkeypatch):
         single[name] = (t, sample_clip(clip, t))
     monkeypatch.setattr(defaults, "INTERP_THREAD_SAMPLES", 1)
     monkeypatch.setattr(compiled, "threads", lambda: 3)
-    monkeypatch.setattr(compiled, "_POOL", None)
+    monkeypatch.setattr(compiled._skin_compiled, "_POOL", None)
     calls = []
     real = _interp.sample
     monkeypatch.setattr(_interp, "sample", lambda *a: calls.append(a[-4:]) or real(*a))
@@ -356,7 +356,8 @@ def test_threads_work_in_a_forked_child(monkeypatch):
     t = np.linspace(-1, 4, 200)
     monkeypatch.setattr(defaults, "INTERP_THREAD_SAMPLES", 1)
     monkeypatch.setattr(compiled, "threads", lambda: 2)
-    monkeypatch.setattr(compiled, "_POOL", None)
+    monkeypatch.setattr(compiled._skin_compiled, "threads", lambda: 2)
+    monkeypatch.setattr(compiled._skin_compiled, "_POOL", None)
     want = sample_clip(clip, t)
     # the parent's pool with both its threads started and idle: a child that
     # reused it would queue its work for threads it does not have
