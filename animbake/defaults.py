@@ -212,3 +212,7 @@ REDUCE_HIST_BINS = 1 << 12
 #: Compiled skeleton evaluation (skeleton/compiled.py): matrices (frames x
 #: nodes or joints) per worker thread below which fewer threads are used.
 WORLD_THREAD_MATRICES = 16384
+
+#: Compiled clip sampling (anim/compiled.py): threads are used once
+#: sample times x channels reaches this (below it one call is faster).
+INTERP_THREAD_SAMPLES = 1 << 15

@@ -22,6 +22,7 @@ SUITES = {
     "reduce": "bench_reduce",
     "reuse": "bench_reuse",
     "world": "bench_world",
+    "interp": "bench_interp",
 }
 
 ap = argparse.ArgumentParser()
