@@ -18,6 +18,7 @@ import numpy as np
 
 from common import best_of, header
 
+from animbake import parallel  # noqa: E402
 from animbake.anim import compiled  # noqa: E402
 from animbake.anim.sample import sample_clip, sample_clip_reference  # noqa: E402
 from animbake.model import Channel, Clip  # noqa: E402
@@ -47,7 +48,7 @@ def clip(joints: int, keys: int, paths, smooth: bool, seed: int = 0) -> Clip:
 
 
 def _threads(n):
-    compiled.threads = lambda: n
+    parallel.threads = lambda: n
 
 
 def case(name: str, c: Clip, frames: int) -> None:
@@ -71,18 +72,18 @@ def case(name: str, c: Clip, frames: int) -> None:
 
 def main() -> None:
     global default
-    default = compiled.threads()
+    default = parallel.threads()
     header(f"interp: whole-clip sampling, numpy vs compiled ({default} threads)")
     for smooth in (False, True):
         case(f"200 rot + 200 tr x 400 keys, 10k t, {'smooth' if smooth else 'random'}",
              clip(200, 400, ("rotation", "translation"), smooth), 10_000)
     case("dance-like 65 x 3 paths, 433 keys, 900 t",
          clip(65, 433, ("translation", "rotation", "scale"), True), 900)
-    compiled.threads = ORIG_THREADS
+    parallel.threads = ORIG_THREADS
 
 
 default = 1
-ORIG_THREADS = compiled.threads
+ORIG_THREADS = parallel.threads
 
 if __name__ == "__main__":
     main()

@@ -176,6 +176,7 @@ def kernel_rate(path, fps):
     header("compiled skinning kernel alone (in process, outputs preallocated)")
     from animbake.evaluate import Evaluation, selection_times
     from animbake.io import load
+    from animbake import parallel
     from animbake.skin import compiled, cpu
     m = load(str(path))
     ev = Evaluation.create(m, "0", selection_times(m, "0", fps))
@@ -190,7 +191,7 @@ def kernel_rate(path, fps):
         compiled.skin(prim.positions, nrm, prim.joints, w, sm, out, no)
         t = min(_timed(lambda: compiled.skin(prim.positions, nrm, prim.joints, w, sm, out, no))
                 for _ in range(3))
-        print(f"{label:<20} {nvf / t / 1e6:7.1f} M vertices/s on {compiled.threads()} threads "
+        print(f"{label:<20} {nvf / t / 1e6:7.1f} M vertices/s on {parallel.threads()} threads "
               f"({ev.times.size} fr x {prim.vertex_count} v)")
     t = _timed(lambda: cpu.skin(prim.positions, None, prim.joints, w, sm))
     print(f"{'numpy oracle':<20} {nvf / t / 1e6:7.1f} M vertices/s (dense weight product)")

@@ -18,37 +18,17 @@ than writing into them.
 
 from __future__ import annotations
 
-import os
 import weakref
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults
+from .. import defaults, parallel
 from ..model import Channel, Clip
-from ..skin import compiled as _skin_compiled
-from ..skin.compiled import threads
 from . import _interp
 
 # id(clip) -> (weakref to the clip, channel signature, Packed)
 _CACHE: dict[int, tuple] = {}
-
-
-def _pool() -> ThreadPoolExecutor:
-    # the compiled skinning kernel's pool: one set of worker threads for both
-    # kernels (each thread reserves address space, which RLIMIT_AS counts;
-    # the two never run nested)
-    return _skin_compiled._pool()
-
-
-def _forget_pool() -> None:
-    # a forked child has the pool object but none of its threads
-    _skin_compiled._POOL = None
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_pool)
 
 
 @dataclass
@@ -230,18 +210,18 @@ def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) 
         # per time and channel), each sample written at its own frame
         order = np.argsort(times, kind="stable")
     args = (times, order, f, p.keys, p.values, p.aux, p.meta, nc, outmeta, tuple(outs))
-    n = min(threads(), max(1, (f * nc) // defaults.INTERP_THREAD_SAMPLES))
+    n = min(parallel.threads(), max(1, (f * nc) // defaults.INTERP_THREAD_SAMPLES))
     if n <= 1 or f == 0 or nc == 0:
         _interp.sample(*args, 0, nc, 0, f)
         return
     if f >= 16 * n and order is None:
         cuts = np.linspace(0, f, n + 1).astype(int)
-        list(_pool().map(lambda ab: _interp.sample(*args, 0, nc, int(ab[0]), int(ab[1])),
+        list(parallel.pool().map(lambda ab: _interp.sample(*args, 0, nc, int(ab[0]), int(ab[1])),
                          zip(cuts[:-1], cuts[1:])))
     else:
         n = min(n, nc)
         cuts = np.linspace(0, nc, n + 1).astype(int)
-        list(_pool().map(lambda ab: _interp.sample(*args, int(ab[0]), int(ab[1]), 0, f),
+        list(parallel.pool().map(lambda ab: _interp.sample(*args, int(ab[0]), int(ab[1]), 0, f),
                          zip(cuts[:-1], cuts[1:])))
 
 

@@ -12,39 +12,22 @@ chunk-invariant.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
-from .. import defaults
+from .. import defaults, parallel
 from ..anim.sample import Pose
 from ..model import Rig
 from . import _world
-
-_POOL: ThreadPoolExecutor | None = None
-
-
-def _threads() -> int:
-    from ..skin.compiled import threads  # one rule for the worker count
-    return threads()
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(_threads(), thread_name_prefix="animbake-world")
-    return _POOL
-
 
 def _run(kernel, args: tuple, frames: int, per_frame: int) -> int:
     """Run ``kernel(*args, f0, f1)`` over [0, frames) split into ranges, one per
     thread when there is enough work (defaults.WORLD_THREAD_MATRICES matrices
     each); the first bad index over all ranges, or -1."""
-    n = min(_threads(), frames, max(1, frames * per_frame // defaults.WORLD_THREAD_MATRICES))
+    n = min(parallel.threads(), frames, max(1, frames * per_frame // defaults.WORLD_THREAD_MATRICES))
     if n <= 1:
         return kernel(*args, 0, frames)
     cuts = np.linspace(0, frames, n + 1).astype(int)
-    bad = [b for b in _pool().map(lambda ab: kernel(*args, int(ab[0]), int(ab[1])),
+    bad = [b for b in parallel.pool().map(lambda ab: kernel(*args, int(ab[0]), int(ab[1])),
                                   zip(cuts[:-1], cuts[1:])) if b >= 0]
     return min(bad) if bad else -1
 

@@ -9,33 +9,11 @@ overflow inside the same pass.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
+from .. import parallel
 from ..skeleton.transforms import normal_matrices
 from . import _lbs
-
-_POOL: ThreadPoolExecutor | None = None
-
-
-def threads() -> int:
-    """Worker threads: ``ANIMBAKE_THREADS`` or the cores this process may use."""
-    env = os.environ.get("ANIMBAKE_THREADS")
-    if env:
-        return max(1, int(env))
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-skin")
-    return _POOL
 
 
 def matrix_rows(skin_mats: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -102,12 +80,12 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
         return po, no, None
     args = (po, no, pos, int(pos.ndim == 3), nrm, int(nrm is not None and nrm.ndim == 3),
             jt, wt, k, rows, nrows, v, nj, f)
-    n = min(threads(), f)
+    n = min(parallel.threads(), f)
     if n == 1:
         bad = [_lbs.skin(*args, 0, f)]
     else:
         cuts = np.linspace(0, f, n + 1).astype(int)
-        bad = list(_pool().map(lambda ab: _lbs.skin(*args, int(ab[0]), int(ab[1])),
+        bad = list(parallel.pool().map(lambda ab: _lbs.skin(*args, int(ab[0]), int(ab[1])),
                                zip(cuts[:-1], cuts[1:])))
     bad = [b for b in bad if b >= 0]
     first = None
@@ -155,7 +133,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     rb = np.ascontiguousarray(rows_b, np.float64)
     if rb.shape != ra.shape or ra.shape[2:] != (4, 4):
         raise ValueError("rows_a and rows_b must both be (F, J, 4, 4)")
-    n = min(threads(), f, max(1, (f * v) // 20000))
+    n = min(parallel.threads(), f, max(1, (f * v) // 20000))
 
     def run(ab, h):
         _lbs.error(out, h, float(hist_scale), pa, int(pa.ndim == 3), pb,
@@ -167,7 +145,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         return out
     cuts = np.linspace(0, f, n + 1).astype(int)
     hists = [None if hist is None else np.zeros_like(hist) for _ in range(n)]
-    list(_pool().map(lambda a: run(*a), zip(zip(cuts[:-1], cuts[1:]), hists)))
+    list(parallel.pool().map(lambda a: run(*a), zip(zip(cuts[:-1], cuts[1:]), hists)))
     if hist is not None:
         for h in hists:
             hist += h

@@ -10,7 +10,7 @@ import gc
 import numpy as np
 import pytest
 
-from animbake import defaults
+from animbake import defaults, parallel
 from animbake.anim import _interp, compiled
 from animbake.anim.interp import evaluate
 from animbake.anim.sample import (pose_clip, pose_clip_reference, sample_clip,
@@ -228,8 +228,8 @@ def test_threaded_ranges_equal_single_call(monkeypatch):
     for name, t in _times(clip, rng).items():
         single[name] = (t, sample_clip(clip, t))
     monkeypatch.setattr(defaults, "INTERP_THREAD_SAMPLES", 1)
-    monkeypatch.setattr(compiled, "threads", lambda: 3)
-    monkeypatch.setattr(compiled._skin_compiled, "_POOL", None)
+    monkeypatch.setattr(parallel, "threads", lambda: 3)
+    monkeypatch.setattr(parallel, "_POOL", None)
     calls = []
     real = _interp.sample
     monkeypatch.setattr(_interp, "sample", lambda *a: calls.append(a[-4:]) or real(*a))
@@ -355,15 +355,14 @@ def test_threads_work_in_a_forked_child(monkeypatch):
     clip = Clip("f", 0, [_random_channel(rng, i, "translation", "LINEAR", 5) for i in range(4)])
     t = np.linspace(-1, 4, 200)
     monkeypatch.setattr(defaults, "INTERP_THREAD_SAMPLES", 1)
-    monkeypatch.setattr(compiled, "threads", lambda: 2)
-    monkeypatch.setattr(compiled._skin_compiled, "threads", lambda: 2)
-    monkeypatch.setattr(compiled._skin_compiled, "_POOL", None)
+    monkeypatch.setattr(parallel, "threads", lambda: 2)
+    monkeypatch.setattr(parallel, "_POOL", None)
     want = sample_clip(clip, t)
     # the parent's pool with both its threads started and idle: a child that
     # reused it would queue its work for threads it does not have
     import threading
     both = threading.Barrier(2)
-    list(compiled._pool().map(lambda _: both.wait(10), range(2)))
+    list(parallel.pool().map(lambda _: both.wait(10), range(2)))
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:  # child: must not wait on the parent's (absent) threads
