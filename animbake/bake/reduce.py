@@ -45,6 +45,7 @@ from typing import Callable
 import numpy as np
 
 from .. import defaults
+from ..anim.compiled import sample_channels
 from ..anim.interp import evaluate
 from ..errors import AnimbakeError
 from ..evaluate import Evaluation
@@ -194,8 +195,15 @@ def _candidates(clip: Clip, opts: ReduceOptions) -> tuple[list, np.ndarray]:
     """Candidate keys of every channel and the union of their times."""
     grid = clip_grid(clip, opts.fps) if opts.fps else None
     out = []
+
+    def stays_step(ch):
+        return ch.interpolation == "STEP" and not (opts.step_as_linear and grid is not None)
+    on_grid = {}
+    if grid is not None:  # every resampled channel at once (compiled, anim/compiled.py)
+        chans = [ch for ch in clip.channels if not stays_step(ch)]
+        on_grid = {id(ch): v for ch, v in zip(chans, sample_channels(chans, grid))}
     for ch in clip.channels:
-        if ch.interpolation == "STEP" and not (opts.step_as_linear and grid is not None):
+        if stays_step(ch):
             out.append(_Cand(ch, "STEP", ch.times.copy(), np.array(ch.values, np.float64)))
             continue
         if grid is not None:
@@ -205,8 +213,12 @@ def _candidates(clip: Clip, opts: ReduceOptions) -> tuple[list, np.ndarray]:
             t = np.unique(_f32(np.concatenate([ch.times, dense])))
         else:
             t = ch.times
-        v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, t) \
-            if (grid is not None or ch.interpolation != "LINEAR") else np.array(ch.values, float)
+        if grid is not None:
+            v = on_grid[id(ch)]
+        elif ch.interpolation != "LINEAR":
+            v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, t)
+        else:
+            v = np.array(ch.values, float)
         if ch.path == "rotation":
             v = v / np.linalg.norm(v, axis=1, keepdims=True)
             v = hemisphere_continuous(v)

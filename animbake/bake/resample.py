@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
-from ..anim.interp import evaluate
+from ..anim.compiled import sample_channels
 from ..evaluate import frame_times
 from ..model import Channel, Clip
 
@@ -74,12 +74,16 @@ def resample_clip(clip: Clip, opts: ResampleOptions) -> tuple[Clip, np.ndarray]:
     """
     grid = clip_grid(clip, opts.fps)
     out = []
+    moving = [ch for ch in clip.channels
+              if not (ch.interpolation == "STEP" and not opts.step_as_linear)]
+    # every resampled channel in one compiled call (anim/compiled.py)
+    sampled = {id(ch): v for ch, v in zip(moving, sample_channels(moving, grid))}
     for ch in clip.channels:
-        if ch.interpolation == "STEP" and not opts.step_as_linear:
+        if id(ch) not in sampled:
             out.append(Channel(ch.node, ch.path, "STEP", ch.times.copy(), ch.values.copy(),
                                ch.sampler))
             continue
-        v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, grid)
+        v = sampled[id(ch)]
         if ch.path == "rotation":
             v = hemisphere_continuous(v)
         out.append(Channel(ch.node, ch.path, "LINEAR", grid.copy(), v, ch.sampler))
