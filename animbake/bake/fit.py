@@ -21,11 +21,15 @@ the quaternions (radians).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from .. import defaults
 from ..anim.interp import slerp_pairs
+from ..skin.compiled import threads
+from . import _refine
 
 
 @dataclass
@@ -151,8 +155,9 @@ def _cubic(tr: Tracks, prev, nxt):
     return approx, out_t, in_t
 
 
-def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
-    """Keys of every track so that each sample is within its track's tolerance.
+def refine_reference(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
+    """Keys of every track so that each sample is within its track's tolerance
+    (numpy, level by level: the oracle of the compiled LINEAR kernel).
 
     Parameters
     ----------
@@ -194,3 +199,75 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
     if cubic:
         return keep, out_t, in_t
     return keep, None, None
+
+
+#: Below this many samples the compiled refinement runs on one thread.
+_THREAD_MIN_SAMPLES = 20000
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-refine")
+    return _POOL
+
+
+def _track_ranges(tr: Tracks, n: int) -> list:
+    """[(r0, r1)] cutting the tracks into n contiguous ranges of about equal samples."""
+    lens = np.maximum(tr.ends - tr.starts + 1, 0)
+    cum = np.cumsum(lens)
+    cuts = np.searchsorted(cum, np.linspace(0, cum[-1], n + 1)[1:-1], side="left") + 1
+    cuts = np.unique(np.concatenate([[0], np.minimum(cuts, lens.size), [lens.size]]))
+    return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+
+
+def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.ndarray:
+    """The LINEAR keys of :func:`refine_reference`, by the C kernel ``_refine.c``.
+
+    Parameters
+    ----------
+    tr : Tracks; its tolerance must be constant within each track
+    keep : (S,) bool, samples that must stay keys (default: each track's ends)
+
+    Returns
+    -------
+    (S,) bool, the kept samples
+    """
+    n = tr.times.size
+    keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
+    if keep.shape != (n,):
+        raise ValueError(f"keep has shape {keep.shape}, needs ({n},)")
+    r = tr.starts.size
+    if n == 0 or r == 0:
+        return keep
+    starts = np.ascontiguousarray(tr.starts, np.int64)
+    ends = np.ascontiguousarray(tr.ends, np.int64)
+    times = np.ascontiguousarray(tr.times, np.float64)
+    values = np.ascontiguousarray(tr.values, np.float64)
+    if values.ndim != 2 or values.shape[0] != n:
+        raise ValueError(f"values have shape {values.shape}, needs ({n}, C)")
+    tol = np.ascontiguousarray(tr.tol[np.clip(starts, 0, n - 1)], np.float64)
+    args = (keep, times, values, tol, starts, ends, values.shape[1], int(tr.rotation),
+            float(defaults.SLERP_LINEAR_DOT), n, r)
+    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES else 1
+    if k == 1:
+        _refine.refine(*args, 0, r)
+    else:
+        list(_pool().map(lambda ab: _refine.refine(*args, ab[0], ab[1]), _track_ranges(tr, k)))
+    return keep
+
+
+def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
+           compiled: bool = True):
+    """Keys of every track so that each sample is within its track's tolerance.
+
+    LINEAR runs the C kernel (:func:`refine_linear_compiled`) unless
+    ``compiled=False`` or a track's tolerance varies along it; CUBICSPLINE
+    and those cases run :func:`refine_reference`. Parameters and returns as
+    :func:`refine_reference`.
+    """
+    if cubic or not compiled or tr.times.size == 0 or \
+            not np.array_equal(tr.tol, np.repeat(tr.tol[tr.starts], tr.ends - tr.starts + 1)):
+        return refine_reference(tr, cubic, keep)
+    return refine_linear_compiled(tr, keep), None, None

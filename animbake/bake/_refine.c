@@ -1,0 +1,265 @@
+/* Compiled LINEAR key selection (Ramer-Douglas-Peucker), the kernel of
+ * animbake.bake.fit.refine(tr, cubic=False).
+ *
+ * For every track r in [r0, r1): its first and last samples are keys; then,
+ * between every two consecutive kept samples, the inner sample with the
+ * largest error (the first one on ties) becomes a key if that error is over
+ * the track's tolerance, and both halves are examined again (explicit stack).
+ * Each segment's errors depend only on its two end keys, so this is the same
+ * key set as the numpy oracle's level-by-level rounds (fit.refine_reference).
+ *
+ * Errors, in float64 and in the oracle's order of operations:
+ *   rotation: slerp between the two kept quaternions as anim.interp.slerp_pairs
+ *     (glTF 2.0 Appendix C "slerp along the shortest path": flip to the shorter
+ *     arc; normalised lerp where |dot| > SLERP_LINEAR_DOT), normalised, then
+ *     the angle 4 asin(min(|q - s r| / 2, 1)) to the sample r (s: hemisphere sign);
+ *   other paths: lerp, Euclidean norm of the difference over the C columns.
+ * A zero-length span (equal times) interpolates with u = 0.
+ *
+ * The GIL is released, so Python threads run disjoint track ranges on all
+ * cores.  Arrays come in through the buffer protocol (no numpy headers).
+ * Shapes (C order):
+ *   keep   (S,) uint8/bool, read (keys that must stay) and written
+ *   times  (S,) f64            values (S, C) f64 (rotation: C >= 4, xyzw first)
+ *   tol    (R,) f64 per track  starts, ends (R,) i64: first and last sample
+ *                              of each track (ends < starts: an empty track)
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+/* The oracle rounds every product and sum: no fused multiply-add. */
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
+typedef struct { Py_ssize_t lo, hi; } span_t;
+
+/* The sample loops are compiled twice on x86-64 Linux, plain (SSE2) and for
+ * AVX2, and the loader picks the one the CPU runs (GCC function multi-
+ * versioning): the wheel still runs anywhere, and gets 4 doubles a step
+ * where it can.  No FMA: the oracle rounds every product. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define MULTIVERSION __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define MULTIVERSION
+#endif
+
+/* Worst inner sample of (lo, hi) of a vector track (its index, or -1 when
+ * there is none) and its error: the errors go to the scratch buffer h first
+ * (a loop that vectorises), then the first largest is picked. */
+MULTIVERSION
+static Py_ssize_t worst_vector(const double *t, const double *v, int C, Py_ssize_t lo,
+                               Py_ssize_t hi, double *err, double *h)
+{
+    const double t0 = t[lo], span = t[hi] - t[lo];
+    const double *a = v + lo * C, *b = v + hi * C;
+    const Py_ssize_t m = hi - lo - 1;
+    for (Py_ssize_t k = 0; k < m; ++k) {
+        const Py_ssize_t i = lo + 1 + k;
+        const double u = span > 0 ? (t[i] - t0) / span : 0.0;
+        const double w = 1.0 - u;
+        const double *x = v + i * C;
+        double s = 0.0;
+        for (int c = 0; c < C; ++c) {
+            const double d = (a[c] * w + b[c] * u) - x[c];
+            s += d * d;
+        }
+        h[k] = sqrt(s);
+    }
+    Py_ssize_t best = -1;
+    double be = -1.0;
+    for (Py_ssize_t k = 0; k < m; ++k)
+        if (h[k] > be) { be = h[k]; best = k; }
+    *err = be;
+    return best < 0 ? -1 : lo + 1 + best;
+}
+
+/* sin x for x in [0, pi/2] (the slerp weights' range): Taylor series to x^23,
+ * truncation < 2e-18, so within an ulp or two of libm, and branch-free so
+ * that the sample loop vectorises. */
+static inline double sin_half_pi(double x)
+{
+    const double x2 = x * x;
+    double p = 1.0 / 25852016738884976640000.0;      /* 1/23! */
+    p = p * x2 - 1.0 / 51090942171709440000.0;        /* 1/21! */
+    p = p * x2 + 1.0 / 121645100408832000.0;          /* 1/19! */
+    p = p * x2 - 1.0 / 355687428096000.0;             /* 1/17! */
+    p = p * x2 + 1.0 / 1307674368000.0;               /* 1/15! */
+    p = p * x2 - 1.0 / 6227020800.0;                  /* 1/13! */
+    p = p * x2 + 1.0 / 39916800.0;                    /* 1/11! */
+    p = p * x2 - 1.0 / 362880.0;                      /* 1/9! */
+    p = p * x2 + 1.0 / 5040.0;                        /* 1/7! */
+    p = p * x2 - 1.0 / 120.0;                         /* 1/5! */
+    p = p * x2 + 1.0 / 6.0;                           /* 1/3! */
+    return x - x * x2 * p;
+}
+
+/* Worst sample of a rotation segment.  h[i] = |q - s r| / 2 of each inner
+ * sample goes to the scratch buffer first (a loop without calls or branches,
+ * which the compiler vectorises), then the first largest one is picked; the
+ * angle 4 asin(min(h, 1)) is monotonic in h, so it is taken of the winner only. */
+MULTIVERSION
+static Py_ssize_t worst_rotation(const double *t, const double *v, int C, Py_ssize_t lo,
+                                 Py_ssize_t hi, double near_dot, double *err, double *h)
+{
+    const double t0 = t[lo], span = t[hi] - t[lo];
+    const double *q0 = v + lo * C;
+    double q1[4] = {v[hi * C], v[hi * C + 1], v[hi * C + 2], v[hi * C + 3]};
+    double d = q0[0] * q1[0] + q0[1] * q1[1] + q0[2] * q1[2] + q0[3] * q1[3];
+    if (d < 0) { q1[0] = -q1[0]; q1[1] = -q1[1]; q1[2] = -q1[2]; q1[3] = -q1[3]; }
+    d = fabs(d);
+    const int near = d > near_dot;
+    const double theta = near ? 0.0 : acos(d < 1.0 ? d : 1.0);
+    const double sin_t = near ? 1.0 : sin(theta);
+    const double inv_span = span > 0 ? 1.0 / span : 0.0;
+    const double a0 = q0[0], a1 = q0[1], a2 = q0[2], a3 = q0[3];
+    const double b0 = q1[0], b1 = q1[1], b2 = q1[2], b3 = q1[3];
+    const Py_ssize_t m = hi - lo - 1;
+    const double *tt = t + lo + 1;
+    if (near) {
+        for (Py_ssize_t k = 0; k < m; ++k) {
+            const double u = (tt[k] - t0) * inv_span;
+            const double wa = 1.0 - u, wb = u;
+            double x = wa * a0 + wb * b0, y = wa * a1 + wb * b1;
+            double z = wa * a2 + wb * b2, w = wa * a3 + wb * b3;
+            const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
+            x *= in; y *= in; z *= in; w *= in;
+            const double *r = v + (lo + 1 + k) * C;
+            const double s = (x * r[0] + y * r[1] + z * r[2] + w * r[3]) < 0 ? -1.0 : 1.0;
+            const double e0 = x - s * r[0], e1 = y - s * r[1], e2 = z - s * r[2],
+                         e3 = w - s * r[3];
+            h[k] = sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) * 0.5;
+        }
+    } else {
+        const double is = 1.0 / sin_t;
+        for (Py_ssize_t k = 0; k < m; ++k) {
+            const double u = (tt[k] - t0) * inv_span;
+            const double wa = sin_half_pi((1.0 - u) * theta) * is;
+            const double wb = sin_half_pi(u * theta) * is;
+            double x = wa * a0 + wb * b0, y = wa * a1 + wb * b1;
+            double z = wa * a2 + wb * b2, w = wa * a3 + wb * b3;
+            const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
+            x *= in; y *= in; z *= in; w *= in;
+            const double *r = v + (lo + 1 + k) * C;
+            const double s = (x * r[0] + y * r[1] + z * r[2] + w * r[3]) < 0 ? -1.0 : 1.0;
+            const double e0 = x - s * r[0], e1 = y - s * r[1], e2 = z - s * r[2],
+                         e3 = w - s * r[3];
+            h[k] = sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) * 0.5;
+        }
+    }
+    Py_ssize_t best = -1;
+    double bh = -1.0;
+    for (Py_ssize_t k = 0; k < m; ++k)
+        if (h[k] > bh) { bh = h[k]; best = k; }
+    if (best < 0) { *err = -1.0; return -1; }
+    *err = 4.0 * asin(bh < 1.0 ? bh : 1.0);
+    return lo + 1 + best;
+}
+
+/* Refine tracks [r0, r1); stack and scratch hold at least (longest track) items. */
+static void refine_range(uint8_t *keep, const double *t, const double *v, int C, int rotation,
+                         double near_dot, const double *tol, const int64_t *starts,
+                         const int64_t *ends, Py_ssize_t r0, Py_ssize_t r1, span_t *stack,
+                         double *scratch)
+{
+    for (Py_ssize_t r = r0; r < r1; ++r) {
+        const Py_ssize_t a = (Py_ssize_t)starts[r], b = (Py_ssize_t)ends[r];
+        if (b < a) continue;
+        keep[a] = keep[b] = 1;
+        Py_ssize_t top = 0, prev = a;
+        for (Py_ssize_t i = a + 1; i <= b; ++i)
+            if (keep[i]) {
+                if (i - prev > 1) stack[top++] = (span_t){prev, i};
+                prev = i;
+            }
+        const double T = tol[r];
+        while (top > 0) {
+            const span_t s = stack[--top];
+            double e;
+            const Py_ssize_t m = rotation ? worst_rotation(t, v, C, s.lo, s.hi, near_dot, &e, scratch)
+                                          : worst_vector(t, v, C, s.lo, s.hi, &e, scratch);
+            if (m < 0 || !(e > T)) continue;
+            keep[m] = 1;
+            if (s.hi - m > 1) stack[top++] = (span_t){m, s.hi};
+            if (m - s.lo > 1) stack[top++] = (span_t){s.lo, m};
+        }
+    }
+}
+
+static int need(Py_buffer *b, Py_ssize_t bytes, const char *what)
+{
+    if (b->len < bytes) {
+        PyErr_Format(PyExc_ValueError, "_refine.refine: %s has %zd bytes, needs %zd", what,
+                     b->len, bytes);
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *py_refine(PyObject *self, PyObject *args)
+{
+    Py_buffer kb = {0}, tb = {0}, vb = {0}, lb = {0}, sb = {0}, eb = {0};
+    int C, rotation;
+    double near_dot;
+    Py_ssize_t S, R, r0, r1;
+    if (!PyArg_ParseTuple(args, "w*y*y*y*y*y*iidnnnn", &kb, &tb, &vb, &lb, &sb, &eb, &C,
+                          &rotation, &near_dot, &S, &R, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    span_t *stack = NULL;
+    double *scratch = NULL;
+    if (!(S >= 0 && R >= 0 && r0 >= 0 && r0 <= r1 && r1 <= R)) {
+        PyErr_SetString(PyExc_ValueError, "_refine.refine: bad track range");
+        goto done;
+    }
+    if (C < 1 || (rotation && C < 4)) {
+        PyErr_Format(PyExc_ValueError, "_refine.refine: %d value columns (rotation needs 4)", C);
+        goto done;
+    }
+    if (!need(&kb, S, "keep") || !need(&tb, S * 8, "times") || !need(&vb, S * C * 8, "values") ||
+        !need(&lb, R * 8, "tol") || !need(&sb, R * 8, "starts") || !need(&eb, R * 8, "ends"))
+        goto done;
+    const int64_t *st = (const int64_t *)sb.buf, *en = (const int64_t *)eb.buf;
+    Py_ssize_t longest = 1;
+    for (Py_ssize_t r = r0; r < r1; ++r) {
+        if (en[r] < st[r]) continue;  /* empty track */
+        if (st[r] < 0 || en[r] >= S) {
+            PyErr_Format(PyExc_ValueError,
+                         "_refine.refine: track %zd spans samples %lld-%lld, outside 0-%zd", r,
+                         (long long)st[r], (long long)en[r], S - 1);
+            goto done;
+        }
+        if (en[r] - st[r] + 1 > longest) longest = (Py_ssize_t)(en[r] - st[r] + 1);
+    }
+    stack = (span_t *)malloc(sizeof(span_t) * (size_t)longest);
+    scratch = (double *)malloc(sizeof(double) * (size_t)longest);
+    if (!stack || !scratch) { PyErr_NoMemory(); goto done; }
+    Py_BEGIN_ALLOW_THREADS
+    refine_range((uint8_t *)kb.buf, (const double *)tb.buf, (const double *)vb.buf, C, rotation,
+                 near_dot, (const double *)lb.buf, st, en, r0, r1, stack, scratch);
+    Py_END_ALLOW_THREADS
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    free(stack);
+    free(scratch);
+    PyBuffer_Release(&kb); PyBuffer_Release(&tb); PyBuffer_Release(&vb);
+    PyBuffer_Release(&lb); PyBuffer_Release(&sb); PyBuffer_Release(&eb);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"refine", py_refine, METH_VARARGS,
+     "refine(keep, times, values, tol, starts, ends, C, rotation, slerp_linear_dot, S, R, r0, "
+     "r1) -> None; marks the kept samples of tracks [r0, r1) in keep"},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_refine",
+                                 "Compiled LINEAR key selection (see _refine.c).", -1, methods};
+
+PyMODINIT_FUNC PyInit__refine(void) { return PyModule_Create(&mod); }
