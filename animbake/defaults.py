@@ -198,3 +198,11 @@ REDUCE_HEURISTIC_FRAMES = 2000
 #: every grid frame) are held about this many times over (measured 2.2x on a
 #: 400-channel, 900k-frame clip); the memory check before resampling uses it.
 REDUCE_TRACK_COPIES = 3
+
+#: Key selection (bake/fit.py): inner samples whose error is within
+#: REFINE_TIE_REL x the segment's worst error + REFINE_TIE_TOL x the track's
+#: tolerance of that worst error are ties, and the first of them becomes the
+#: key. Errors that equal to the last bits (symmetric motion) then pick the
+#: same key whichever libm or SIMD rounded them (numpy oracle and C kernel).
+REFINE_TIE_REL = 1e-12
+REFINE_TIE_TOL = 1e-9

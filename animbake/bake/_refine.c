@@ -54,7 +54,8 @@ typedef struct { Py_ssize_t lo, hi; } span_t;
  * (a loop that vectorises), then the first largest is picked. */
 MULTIVERSION
 static Py_ssize_t worst_vector(const double *t, const double *v, int C, Py_ssize_t lo,
-                               Py_ssize_t hi, double *err, double *h)
+                               Py_ssize_t hi, double T, double tie_rel, double tie_tol,
+                               double *err, double *h)
 {
     const double t0 = t[lo], span = t[hi] - t[lo];
     const double *a = v + lo * C, *b = v + hi * C;
@@ -76,7 +77,12 @@ static Py_ssize_t worst_vector(const double *t, const double *v, int C, Py_ssize
     for (Py_ssize_t k = 0; k < m; ++k)
         if (h[k] > be) { be = h[k]; best = k; }
     *err = be;
-    return best < 0 ? -1 : lo + 1 + best;
+    if (best < 0 || !(be > T)) return -1;
+    /* the first of the ties (see defaults.REFINE_TIE_REL) */
+    const double thr = be - (tie_rel * be + tie_tol * T);
+    for (Py_ssize_t k = 0; k < best; ++k)
+        if (h[k] >= thr && h[k] > T) return lo + 1 + k;
+    return lo + 1 + best;
 }
 
 /* sin x for x in [0, pi/2] (the slerp weights' range): Taylor series to x^23,
@@ -105,7 +111,8 @@ static inline double sin_half_pi(double x)
  * angle 4 asin(min(h, 1)) is monotonic in h, so it is taken of the winner only. */
 MULTIVERSION
 static Py_ssize_t worst_rotation(const double *t, const double *v, int C, Py_ssize_t lo,
-                                 Py_ssize_t hi, double near_dot, double *err, double *h)
+                                 Py_ssize_t hi, double near_dot, double T, double tie_rel,
+                                 double tie_tol, double *err, double *h)
 {
     const double t0 = t[lo], span = t[hi] - t[lo];
     const double *q0 = v + lo * C;
@@ -157,13 +164,25 @@ static Py_ssize_t worst_rotation(const double *t, const double *v, int C, Py_ssi
     for (Py_ssize_t k = 0; k < m; ++k)
         if (h[k] > bh) { bh = h[k]; best = k; }
     if (best < 0) { *err = -1.0; return -1; }
-    *err = 4.0 * asin(bh < 1.0 ? bh : 1.0);
+    const double be = 4.0 * asin(bh < 1.0 ? bh : 1.0);
+    *err = be;
+    if (!(be > T)) return -1;
+    /* the first of the ties (see defaults.REFINE_TIE_REL); the angle is
+     * computed only near the worst one (a slack of 1e-9 on h keeps every tie) */
+    const double thr = be - (tie_rel * be + tie_tol * T);
+    const double hlow = sin(0.25 * thr) * (1.0 - 1e-9);
+    for (Py_ssize_t k = 0; k < best; ++k)
+        if (h[k] >= hlow) {
+            const double e = 4.0 * asin(h[k] < 1.0 ? h[k] : 1.0);
+            if (e >= thr && e > T) return lo + 1 + k;
+        }
     return lo + 1 + best;
 }
 
 /* Refine tracks [r0, r1); stack and scratch hold at least (longest track) items. */
 static void refine_range(uint8_t *keep, const double *t, const double *v, int C, int rotation,
-                         double near_dot, const double *tol, const int64_t *starts,
+                         double near_dot, double tie_rel, double tie_tol,
+                         const double *tol, const int64_t *starts,
                          const int64_t *ends, Py_ssize_t r0, Py_ssize_t r1, span_t *stack,
                          double *scratch)
 {
@@ -181,9 +200,11 @@ static void refine_range(uint8_t *keep, const double *t, const double *v, int C,
         while (top > 0) {
             const span_t s = stack[--top];
             double e;
-            const Py_ssize_t m = rotation ? worst_rotation(t, v, C, s.lo, s.hi, near_dot, &e, scratch)
-                                          : worst_vector(t, v, C, s.lo, s.hi, &e, scratch);
-            if (m < 0 || !(e > T)) continue;
+            const Py_ssize_t m =
+                rotation ? worst_rotation(t, v, C, s.lo, s.hi, near_dot, T, tie_rel, tie_tol, &e,
+                                          scratch)
+                         : worst_vector(t, v, C, s.lo, s.hi, T, tie_rel, tie_tol, &e, scratch);
+            if (m < 0) continue;
             keep[m] = 1;
             if (s.hi - m > 1) stack[top++] = (span_t){m, s.hi};
             if (m - s.lo > 1) stack[top++] = (span_t){s.lo, m};
@@ -205,10 +226,10 @@ static PyObject *py_refine(PyObject *self, PyObject *args)
 {
     Py_buffer kb = {0}, tb = {0}, vb = {0}, lb = {0}, sb = {0}, eb = {0};
     int C, rotation;
-    double near_dot;
+    double near_dot, tie_rel, tie_tol;
     Py_ssize_t S, R, r0, r1;
-    if (!PyArg_ParseTuple(args, "w*y*y*y*y*y*iidnnnn", &kb, &tb, &vb, &lb, &sb, &eb, &C,
-                          &rotation, &near_dot, &S, &R, &r0, &r1))
+    if (!PyArg_ParseTuple(args, "w*y*y*y*y*y*iidddnnnn", &kb, &tb, &vb, &lb, &sb, &eb, &C,
+                          &rotation, &near_dot, &tie_rel, &tie_tol, &S, &R, &r0, &r1))
         return NULL;
     PyObject *ret = NULL;
     span_t *stack = NULL;
@@ -241,7 +262,7 @@ static PyObject *py_refine(PyObject *self, PyObject *args)
     if (!stack || !scratch) { PyErr_NoMemory(); goto done; }
     Py_BEGIN_ALLOW_THREADS
     refine_range((uint8_t *)kb.buf, (const double *)tb.buf, (const double *)vb.buf, C, rotation,
-                 near_dot, (const double *)lb.buf, st, en, r0, r1, stack, scratch);
+                 near_dot, tie_rel, tie_tol, (const double *)lb.buf, st, en, r0, r1, stack, scratch);
     Py_END_ALLOW_THREADS
     Py_INCREF(Py_None);
     ret = Py_None;
@@ -255,8 +276,8 @@ done:
 
 static PyMethodDef methods[] = {
     {"refine", py_refine, METH_VARARGS,
-     "refine(keep, times, values, tol, starts, ends, C, rotation, slerp_linear_dot, S, R, r0, "
-     "r1) -> None; marks the kept samples of tracks [r0, r1) in keep"},
+     "refine(keep, times, values, tol, starts, ends, C, rotation, slerp_linear_dot, tie_rel, "
+     "tie_tol, S, R, r0, r1) -> None; marks the kept samples of tracks [r0, r1) in keep"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_refine",

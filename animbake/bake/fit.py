@@ -192,7 +192,10 @@ def refine_reference(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = 
         kidx = np.flatnonzero(keep)
         segmax = np.maximum.reduceat(np.where(over, e, -1.0), kidx)
         run = np.searchsorted(kidx, np.arange(n), side="right") - 1
-        cand = over & (e == segmax[run])
+        # ties: within the last bits of the worst error (see defaults.REFINE_TIE_REL)
+        worst = segmax[run]
+        cand = over & (e >= worst - (defaults.REFINE_TIE_REL * worst
+                                     + defaults.REFINE_TIE_TOL * tr.tol))
         ci = np.flatnonzero(cand)
         first = np.concatenate([[True], run[ci][1:] != run[ci][:-1]])
         keep[ci[first]] = True
@@ -249,7 +252,8 @@ def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.nda
         raise ValueError(f"values have shape {values.shape}, needs ({n}, C)")
     tol = np.ascontiguousarray(tr.tol[np.clip(starts, 0, n - 1)], np.float64)
     args = (keep, times, values, tol, starts, ends, values.shape[1], int(tr.rotation),
-            float(defaults.SLERP_LINEAR_DOT), n, r)
+            float(defaults.SLERP_LINEAR_DOT), float(defaults.REFINE_TIE_REL),
+            float(defaults.REFINE_TIE_TOL), n, r)
     k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES else 1
     if k == 1:
         _refine.refine(*args, 0, r)
@@ -258,16 +262,160 @@ def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.nda
     return keep
 
 
+def _constant_tol(tr: Tracks) -> bool:
+    lens = tr.ends - tr.starts + 1
+    return bool((lens >= 0).all()) and np.array_equal(tr.tol, np.repeat(tr.tol[tr.starts], lens))
+
+
 def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
            compiled: bool = True):
     """Keys of every track so that each sample is within its track's tolerance.
 
     LINEAR runs the C kernel (:func:`refine_linear_compiled`) unless
-    ``compiled=False`` or a track's tolerance varies along it; CUBICSPLINE
-    and those cases run :func:`refine_reference`. Parameters and returns as
-    :func:`refine_reference`.
+    ``compiled=False`` or a track's tolerance varies along it (then
+    :func:`refine_reference`); CUBICSPLINE runs :func:`refine_cubic`.
+    Parameters and returns as :func:`refine_reference`.
     """
-    if cubic or not compiled or tr.times.size == 0 or \
-            not np.array_equal(tr.tol, np.repeat(tr.tol[tr.starts], tr.ends - tr.starts + 1)):
+    if cubic:
+        return refine_cubic(tr, keep)
+    if not compiled or tr.times.size == 0 or not _constant_tol(tr):
         return refine_reference(tr, cubic, keep)
     return refine_linear_compiled(tr, keep), None, None
+
+
+# -- CUBICSPLINE: longest segments ---------------------------------------------
+
+def _dense(t: np.ndarray, v: np.ndarray, rotation: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The samples and the midpoints between them (the source's own LINEAR
+    interpolation there): (2n - 1,) times and (2n - 1, C) values; sample i is
+    point 2i. A cubic segment can bulge between the samples, so it is fitted
+    to and checked on both."""
+    n = t.size
+    tt = np.empty(2 * n - 1)
+    vv = np.empty((2 * n - 1, v.shape[1]))
+    tt[0::2], vv[0::2] = t, v
+    if n > 1:
+        tt[1::2] = 0.5 * (t[1:] + t[:-1])
+        half = np.full(n - 1, 0.5)
+        vv[1::2] = slerp_pairs(v[:-1], v[1:], half) if rotation else 0.5 * (v[1:] + v[:-1])
+    return tt, vv
+
+
+def _hermite_segment(tt: np.ndarray, vv: np.ndarray, a: int, b: int, rotation: bool):
+    """Least-squares Hermite segment between dense points a and b (both keys).
+
+    glTF 2.0 Appendix C, cubic spline: with td = t_b - t_a and s in [0, 1],
+    p(s) = h00 v_a + td h10 out + h01 v_b + td h11 in; the segment's out and
+    in tangents are its own (glTF keeps a key's in and out tangents apart),
+    solved by least squares over the dense points inside it, with a small
+    ridge towards the chord slope (``_RIDGE``).
+
+    Returns (max error over the inner points, out tangent (C,), in tangent (C,)).
+    """
+    va, vb = vv[a], vv[b]
+    td = tt[b] - tt[a]
+    if b - a < 2 or td <= 0:
+        z = np.zeros_like(va)
+        if b - a < 2:
+            return 0.0, (vb - va) / td if td > 0 else z, (vb - va) / td if td > 0 else z
+        # equal times: the segment jumps; its inner points are the first key's value
+        p = vv[a + 1:b]
+        e = _errors1(np.broadcast_to(va, p.shape), p, rotation)
+        return float(e.max()), z, z
+    s = (tt[a + 1:b] - tt[a]) / td
+    s2 = s * s
+    s3 = s2 * s
+    h00, h10 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s
+    h01, h11 = -2 * s3 + 3 * s2, s3 - s2
+    a1, a2 = td * h10, td * h11
+    p = vv[a + 1:b]
+    r = p - h00[:, None] * va - h01[:, None] * vb
+    lam = _RIDGE * td * td
+    chord = (vb - va) / td
+    m11, m12, m22 = a1 @ a1 + lam, a1 @ a2, a2 @ a2 + lam
+    b1, b2 = a1 @ r + lam * chord, a2 @ r + lam * chord
+    det = m11 * m22 - m12 * m12
+    out_t = (m22 * b1 - m12 * b2) / det
+    in_t = (m11 * b2 - m12 * b1) / det
+    approx = h00[:, None] * va + a1[:, None] * out_t + h01[:, None] * vb + a2[:, None] * in_t
+    return float(_errors1(approx, p, rotation).max()), out_t, in_t
+
+
+def _errors1(approx: np.ndarray, ref: np.ndarray, rotation: bool) -> np.ndarray:
+    """(P,) error of each approximated point; rotations are normalised first
+    (glTF 2.0 Appendix C: a cubic-spline rotation is normalised after interpolation)."""
+    if rotation:
+        n = np.linalg.norm(approx, axis=1, keepdims=True)
+        return rotation_angle(approx / np.where(n > 0, n, 1.0), ref)
+    return np.linalg.norm(approx - ref, axis=1)
+
+
+def _cubic_track(t, v, tol, rotation, forced):
+    """Keys of one track: from each key, the farthest next sample whose
+    segment fits within ``tol`` (doubling, then bisecting on the end); the
+    samples in ``forced`` stay keys. Returns (keys (K,) int64, out (K-1, C), in (K-1, C))."""
+    tt, vv = _dense(t, v, rotation)
+    keys, outs, ins = [0], [], []
+    bounds = np.flatnonzero(forced)
+    for p, q in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        a = p
+        while a < q:
+            e, o, i = _hermite_segment(tt, vv, 2 * a, 2 * q, rotation)
+            if e <= tol:
+                b, fit = q, (o, i)
+            else:
+                good, fit = a + 1, None
+                bad = q
+                step = 2
+                while a + step < q:
+                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * (a + step), rotation)
+                    if e2 > tol:
+                        bad = a + step
+                        break
+                    good, fit = a + step, (o2, i2)
+                    step *= 2
+                while bad - good > 1:
+                    mid = (good + bad) // 2
+                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * mid, rotation)
+                    if e2 <= tol:
+                        good, fit = mid, (o2, i2)
+                    else:
+                        bad = mid
+                b = good
+                if fit is None:  # one sample step: the chord (nothing inside to fit)
+                    _, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * b, rotation)
+                    fit = (o2, i2)
+            keys.append(b)
+            outs.append(fit[0])
+            ins.append(fit[1])
+            a = b
+    c = v.shape[1]
+    return (np.asarray(keys, np.int64), np.asarray(outs, np.float64).reshape(-1, c),
+            np.asarray(ins, np.float64).reshape(-1, c))
+
+
+def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
+    """CUBICSPLINE keys of every track: each segment as long as it can be
+    while its least-squares Hermite curve stays within the track's tolerance
+    at every sample and every midpoint between samples.
+
+    Parameters and returns as :func:`refine_reference` with ``cubic=True``:
+    keep (S,) bool; out_t, in_t (S, C) float64, at each kept key the out
+    tangent of the segment it starts and the in tangent of the key ending it.
+    """
+    n = tr.times.size
+    keep = np.zeros(n, bool) if keep is None else keep.copy()
+    keep[tr.starts] = True
+    keep[tr.ends] = True
+    out_t = np.zeros_like(tr.values)
+    in_t = np.zeros_like(tr.values)
+    for a, b in zip(tr.starts.tolist(), tr.ends.tolist()):
+        if b <= a:
+            continue
+        # (the tightest tolerance along the track, where it varies)
+        k, o, i = _cubic_track(tr.times[a:b + 1], tr.values[a:b + 1], float(tr.tol[a:b + 1].min()),
+                               tr.rotation, keep[a:b + 1])
+        keep[a + k] = True
+        out_t[a + k[:-1]] = o
+        in_t[a + k[:-1]] = i
+    return keep, out_t, in_t

@@ -157,7 +157,7 @@ def _args(n=10, c=4, rotation=1):
     keep = np.zeros(n, bool)
     return [keep, np.arange(n, dtype=np.float64), np.zeros((n, c)), np.full(1, 0.1),
             np.array([0], np.int64), np.array([n - 1], np.int64), c, rotation,
-            defaults.SLERP_LINEAR_DOT, n, 1, 0, 1]
+            defaults.SLERP_LINEAR_DOT, defaults.REFINE_TIE_REL, defaults.REFINE_TIE_TOL, n, 1, 0, 1]
 
 
 @pytest.mark.parametrize("k, bad, msg", [
@@ -169,8 +169,8 @@ def _args(n=10, c=4, rotation=1):
     (5, np.array([10], np.int64), "outside"),
     (4, np.array([-1], np.int64), "outside"),
     (6, 3, "columns"),
-    (12, 2, "track range"),
-    (11, -1, "track range"),
+    (14, 2, "track range"),
+    (13, -1, "track range"),
 ])
 def test_bad_buffers_raise_value_error(k, bad, msg):
     args = _args()
@@ -189,3 +189,20 @@ def test_good_call_and_readonly_keep():
     args[0] = ro
     with pytest.raises((ValueError, TypeError)):
         _refine.refine(*args)
+
+
+def test_last_bit_ties_of_symmetric_motion(tmp_path):
+    """A sine swing has samples whose errors agree to the last bits (the dance
+    stand-in's joint 1: samples 561 and 777 at 0.736564290110871 rad); numpy
+    and C round them differently, so exact ties alone picked different keys (454
+    samples of these tracks, measured); defaults.REFINE_TIE_REL makes them ties."""
+    from gltfbuild import synthetic_rig
+
+    from animbake.io import load
+    m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=256, joints=65, keys=433,
+                           duration=18.0))
+    from animbake.bake.reduce import ReduceOptions, _candidates
+    cands = [c for c in _candidates(m.clips[0], ReduceOptions())[0] if c.src.path == "rotation"]
+    tr = Tracks.build([c.times for c in cands], [c.values for c in cands],
+                      [5.7e-4] * len(cands), True)
+    _same(tr)
