@@ -285,6 +285,11 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
 
 # -- CUBICSPLINE: longest segments ---------------------------------------------
 
+#: Reweighting rounds towards the minimax tangents, and how far over the
+#: tolerance a least-squares fit may be for them to be tried.
+_MINIMAX_ROUNDS = 8
+_MINIMAX_REACH = 3.0
+
 def _dense(t: np.ndarray, v: np.ndarray, rotation: bool) -> tuple[np.ndarray, np.ndarray]:
     """The samples and the midpoints between them (the source's own LINEAR
     interpolation there): (2n - 1,) times and (2n - 1, C) values; sample i is
@@ -301,14 +306,17 @@ def _dense(t: np.ndarray, v: np.ndarray, rotation: bool) -> tuple[np.ndarray, np
     return tt, vv
 
 
-def _hermite_segment(tt: np.ndarray, vv: np.ndarray, a: int, b: int, rotation: bool):
+def _hermite_segment(tt: np.ndarray, vv: np.ndarray, a: int, b: int, rotation: bool,
+                     tol: float | None = None):
     """Least-squares Hermite segment between dense points a and b (both keys).
 
     glTF 2.0 Appendix C, cubic spline: with td = t_b - t_a and s in [0, 1],
     p(s) = h00 v_a + td h10 out + h01 v_b + td h11 in; the segment's out and
     in tangents are its own (glTF keeps a key's in and out tangents apart),
     solved by least squares over the dense points inside it, with a small
-    ridge towards the chord slope (``_RIDGE``).
+    ridge towards the chord slope (``_RIDGE``); with ``tol``, a fit over it
+    by less than ``_MINIMAX_REACH`` times is reweighted towards the minimax
+    fit (at most ``_MINIMAX_ROUNDS`` rounds), and the best round is kept.
 
     Returns (max error over the inner points, out tangent (C,), in tangent (C,)).
     """
@@ -332,13 +340,27 @@ def _hermite_segment(tt: np.ndarray, vv: np.ndarray, a: int, b: int, rotation: b
     r = p - h00[:, None] * va - h01[:, None] * vb
     lam = _RIDGE * td * td
     chord = (vb - va) / td
-    m11, m12, m22 = a1 @ a1 + lam, a1 @ a2, a2 @ a2 + lam
-    b1, b2 = a1 @ r + lam * chord, a2 @ r + lam * chord
-    det = m11 * m22 - m12 * m12
-    out_t = (m22 * b1 - m12 * b2) / det
-    in_t = (m11 * b2 - m12 * b1) / det
-    approx = h00[:, None] * va + a1[:, None] * out_t + h01[:, None] * vb + a2[:, None] * in_t
-    return float(_errors1(approx, p, rotation).max()), out_t, in_t
+    w = np.ones(s.size)
+    best = None
+    for it in range(_MINIMAX_ROUNDS + 1):
+        wa1, wa2 = w * a1, w * a2
+        m11, m12, m22 = wa1 @ a1 + lam, wa1 @ a2, wa2 @ a2 + lam
+        b1, b2 = wa1 @ r + lam * chord, wa2 @ r + lam * chord
+        det = m11 * m22 - m12 * m12
+        out_t = (m22 * b1 - m12 * b2) / det
+        in_t = (m11 * b2 - m12 * b1) / det
+        approx = h00[:, None] * va + a1[:, None] * out_t + h01[:, None] * vb + a2[:, None] * in_t
+        e = _errors1(approx, p, rotation)
+        emax = float(e.max())
+        if best is None or emax < best[0]:
+            best = (emax, out_t, in_t)
+        # least squares first; where it misses the tolerance but not by far, Lawson's
+        # reweighting (w <- w e) moves it towards the minimax (L-infinity) tangents
+        if tol is None or best[0] <= tol or best[0] > _MINIMAX_REACH * tol or emax == 0:
+            break
+        w = w * e
+        w = w / w.sum() * s.size
+    return best
 
 
 def _errors1(approx: np.ndarray, ref: np.ndarray, rotation: bool) -> np.ndarray:
@@ -360,7 +382,7 @@ def _cubic_track(t, v, tol, rotation, forced):
     for p, q in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         a = p
         while a < q:
-            e, o, i = _hermite_segment(tt, vv, 2 * a, 2 * q, rotation)
+            e, o, i = _hermite_segment(tt, vv, 2 * a, 2 * q, rotation, tol)
             if e <= tol:
                 b, fit = q, (o, i)
             else:
@@ -368,7 +390,8 @@ def _cubic_track(t, v, tol, rotation, forced):
                 bad = q
                 step = 2
                 while a + step < q:
-                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * (a + step), rotation)
+                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * (a + step), rotation,
+                                                  tol)
                     if e2 > tol:
                         bad = a + step
                         break
@@ -376,7 +399,7 @@ def _cubic_track(t, v, tol, rotation, forced):
                     step *= 2
                 while bad - good > 1:
                     mid = (good + bad) // 2
-                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * mid, rotation)
+                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * mid, rotation, tol)
                     if e2 <= tol:
                         good, fit = mid, (o2, i2)
                     else:
