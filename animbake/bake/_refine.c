@@ -29,6 +29,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 /* The oracle rounds every product and sum: no fused multiply-add. */
 #if defined(__clang__)
@@ -274,10 +275,248 @@ done:
     return ret;
 }
 
+/* ---- CUBICSPLINE: longest least-squares Hermite segments (fit.refine_cubic) ----
+ *
+ * Per track, on its dense points (samples and the midpoints between them,
+ * sample i = point 2i, prepared by fit._dense): from each key, the farthest
+ * next sample whose segment fits within the track's tolerance (doubling, then
+ * bisecting on the end).  A segment's out and in tangents are its own (glTF
+ * 2.0 Appendix C: p(s) = h00 v_a + td h10 out + h01 v_b + td h11 in), fitted
+ * by least squares with a small ridge towards the chord slope, and, where
+ * that misses the tolerance by less than `reach` times, reweighted towards
+ * the minimax fit (Lawson: w <- w e, at most `rounds` rounds; the best round
+ * is kept).  Rotations are normalised after interpolation before their
+ * angle is taken.  Same steps as the numpy oracle fit._cubic_track_reference. */
+
+typedef struct {
+    const double *tt, *vv;  /* dense times (P,), values (P, C) of the track */
+    int C, rotation, rounds;
+    double tol, ridge, reach;
+    double *w, *e;          /* scratch, (P,) each */
+} cfit_t;
+
+static inline double point_error(const cfit_t *f, const double *approx, const double *ref)
+{
+    const int C = f->C;
+    if (f->rotation) {
+        double n = sqrt(approx[0] * approx[0] + approx[1] * approx[1] + approx[2] * approx[2] +
+                        approx[3] * approx[3]);
+        if (!(n > 0)) n = 1.0;
+        double q[4] = {approx[0] / n, approx[1] / n, approx[2] / n, approx[3] / n};
+        const double d = q[0] * ref[0] + q[1] * ref[1] + q[2] * ref[2] + q[3] * ref[3];
+        const double sg = d < 0 ? -1.0 : 1.0;
+        double ss = 0.0;
+        for (int c = 0; c < 4; ++c) { const double x = q[c] - sg * ref[c]; ss += x * x; }
+        const double h = sqrt(ss) * 0.5;
+        return 4.0 * asin(h < 1.0 ? h : 1.0);
+    }
+    double ss = 0.0;
+    for (int c = 0; c < C; ++c) { const double x = approx[c] - ref[c]; ss += x * x; }
+    return sqrt(ss);
+}
+
+/* Fit the segment between dense points a < b; tangents to out/in (C,) each.
+ * Returns its max error over the inner points. */
+MULTIVERSION
+static double cfit(const cfit_t *f, Py_ssize_t a, Py_ssize_t b, int minimax, double *out,
+                   double *in)
+{
+    const int C = f->C;
+    const double *va = f->vv + a * C, *vb = f->vv + b * C;
+    const double td = f->tt[b] - f->tt[a];
+    if (b - a < 2) {
+        for (int c = 0; c < C; ++c) out[c] = in[c] = td > 0 ? (vb[c] - va[c]) / td : 0.0;
+        return 0.0;
+    }
+    if (!(td > 0)) {  /* equal times: the inner points take the first key's value */
+        double emax = 0.0;
+        for (Py_ssize_t k = a + 1; k < b; ++k) {
+            const double e = point_error(f, va, f->vv + k * C);
+            if (e > emax) emax = e;
+        }
+        for (int c = 0; c < C; ++c) out[c] = in[c] = 0.0;
+        return emax;
+    }
+    const Py_ssize_t m = b - a - 1;
+    const double lam = f->ridge * td * td;
+    double best = -1.0;
+    double bo[64], bi[64], approx[64], b1[64], b2[64];
+    for (Py_ssize_t k = 0; k < m; ++k) f->w[k] = 1.0;
+    for (int round = 0; round <= f->rounds; ++round) {
+        double m11 = 0, m12 = 0, m22 = 0;
+        for (int c = 0; c < C; ++c) b1[c] = b2[c] = 0.0;
+        for (Py_ssize_t k = 0; k < m; ++k) {
+            const double s = (f->tt[a + 1 + k] - f->tt[a]) / td;
+            const double s2 = s * s, s3 = s2 * s;
+            const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s;
+            const double h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
+            const double a1 = td * h10, a2 = td * h11, w = f->w[k];
+            m11 += w * a1 * a1; m12 += w * a1 * a2; m22 += w * a2 * a2;
+            const double *p = f->vv + (a + 1 + k) * C;
+            for (int c = 0; c < C; ++c) {
+                const double r = p[c] - h00 * va[c] - h01 * vb[c];
+                b1[c] += w * a1 * r; b2[c] += w * a2 * r;
+            }
+        }
+        m11 += lam; m22 += lam;
+        const double det = m11 * m22 - m12 * m12;
+        double o[64], i2[64];
+        for (int c = 0; c < C; ++c) {
+            const double chord = (vb[c] - va[c]) / td;
+            const double c1 = b1[c] + lam * chord, c2 = b2[c] + lam * chord;
+            o[c] = (m22 * c1 - m12 * c2) / det;
+            i2[c] = (m11 * c2 - m12 * c1) / det;
+        }
+        double emax = 0.0, esum = 0.0;
+        for (Py_ssize_t k = 0; k < m; ++k) {
+            const double s = (f->tt[a + 1 + k] - f->tt[a]) / td;
+            const double s2 = s * s, s3 = s2 * s;
+            const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s;
+            const double h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
+            for (int c = 0; c < C; ++c)
+                approx[c] = h00 * va[c] + td * h10 * o[c] + h01 * vb[c] + td * h11 * i2[c];
+            const double e = point_error(f, approx, f->vv + (a + 1 + k) * C);
+            f->e[k] = e;
+            if (e > emax) emax = e;
+        }
+        if (best < 0 || emax < best) {
+            best = emax;
+            for (int c = 0; c < C; ++c) { bo[c] = o[c]; bi[c] = i2[c]; }
+        }
+        if (!minimax || best <= f->tol || best > f->reach * f->tol || emax == 0) break;
+        for (Py_ssize_t k = 0; k < m; ++k) { f->w[k] *= f->e[k]; esum += f->w[k]; }
+        for (Py_ssize_t k = 0; k < m; ++k) f->w[k] = f->w[k] / esum * (double)m;
+    }
+    for (int c = 0; c < C; ++c) { out[c] = bo[c]; in[c] = bi[c]; }
+    return best;
+}
+
+/* One track of n samples (dense points 2n - 1): keep (n,) read/written,
+ * out_t/in_t (n, C) written at the segments' first keys. */
+static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *out_t,
+                        double *in_t)
+{
+    const int C = f->C;
+    const double tol = f->tol;
+    double o[64], i[64];
+    keep[0] = keep[n - 1] = 1;
+    Py_ssize_t p = 0;
+    while (p < n - 1) {
+        Py_ssize_t q = p + 1;
+        while (!keep[q]) ++q;
+        Py_ssize_t a = p;
+        while (a < q) {
+            Py_ssize_t b;
+            double e = cfit(f, 2 * a, 2 * q, 1, o, i);
+            if (e <= tol) {
+                b = q;
+            } else {
+                Py_ssize_t good = a + 1, bad = q, step = 2;
+                int have = 0;
+                double go[64], gi[64];
+                while (a + step < q) {
+                    e = cfit(f, 2 * a, 2 * (a + step), 1, o, i);
+                    if (e > tol) { bad = a + step; break; }
+                    good = a + step; have = 1;
+                    memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
+                    step *= 2;
+                }
+                while (bad - good > 1) {
+                    const Py_ssize_t mid = (good + bad) / 2;
+                    e = cfit(f, 2 * a, 2 * mid, 1, o, i);
+                    if (e <= tol) {
+                        good = mid; have = 1;
+                        memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
+                    } else {
+                        bad = mid;
+                    }
+                }
+                b = good;
+                if (!have) cfit(f, 2 * a, 2 * b, 0, go, gi);  /* one step: the chord */
+                memcpy(o, go, sizeof(double) * C); memcpy(i, gi, sizeof(double) * C);
+            }
+            keep[b] = 1;
+            memcpy(out_t + a * C, o, sizeof(double) * C);
+            memcpy(in_t + a * C, i, sizeof(double) * C);
+            a = b;
+        }
+        p = q;
+    }
+}
+
+static PyObject *py_cubic(PyObject *self, PyObject *args)
+{
+    Py_buffer kb = {0}, ob = {0}, ib = {0}, tb = {0}, vb = {0}, lb = {0}, sb = {0}, eb = {0};
+    int C, rotation, rounds;
+    double ridge, reach;
+    Py_ssize_t S, R, r0, r1;
+    if (!PyArg_ParseTuple(args, "w*w*w*y*y*y*y*y*iiiddnnnn", &kb, &ob, &ib, &tb, &vb, &lb, &sb,
+                          &eb, &C, &rotation, &rounds, &ridge, &reach, &S, &R, &r0, &r1))
+        return NULL;
+    PyObject *ret = NULL;
+    double *scratch = NULL;
+    if (!(S >= 0 && R >= 0 && r0 >= 0 && r0 <= r1 && r1 <= R)) {
+        PyErr_SetString(PyExc_ValueError, "_refine.cubic: bad track range");
+        goto done;
+    }
+    if (C < 1 || C > 64 || (rotation && C != 4)) {
+        PyErr_Format(PyExc_ValueError,
+                     "_refine.cubic: %d value columns (1-64; rotation needs 4)", C);
+        goto done;
+    }
+    /* dense arrays: 2S - R points (each track of n samples has 2n - 1) */
+    const Py_ssize_t P = 2 * S - R;
+    if (!need(&kb, S, "keep") || !need(&ob, S * C * 8, "out_t") || !need(&ib, S * C * 8, "in_t") ||
+        !need(&tb, P * 8, "dense times") || !need(&vb, P * C * 8, "dense values") ||
+        !need(&lb, R * 8, "tol") || !need(&sb, R * 8, "starts") || !need(&eb, R * 8, "ends"))
+        goto done;
+    const int64_t *st = (const int64_t *)sb.buf, *en = (const int64_t *)eb.buf;
+    Py_ssize_t longest = 1;
+    for (Py_ssize_t r = r0; r < r1; ++r) {
+        if (st[r] < 0 || en[r] < st[r] || en[r] >= S || 2 * st[r] - r < 0 ||
+            2 * en[r] - r >= P) {
+            PyErr_Format(PyExc_ValueError,
+                         "_refine.cubic: track %zd spans samples %lld-%lld, outside 0-%zd", r,
+                         (long long)st[r], (long long)en[r], S - 1);
+            goto done;
+        }
+        if (2 * (en[r] - st[r]) + 1 > longest) longest = (Py_ssize_t)(2 * (en[r] - st[r]) + 1);
+    }
+    scratch = (double *)malloc(sizeof(double) * 2 * (size_t)longest);
+    if (!scratch) { PyErr_NoMemory(); goto done; }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t r = r0; r < r1; ++r) {
+        const Py_ssize_t a = (Py_ssize_t)st[r], n = (Py_ssize_t)(en[r] - st[r] + 1);
+        const Py_ssize_t d0 = 2 * a - r;  /* first dense point of track r */
+        cfit_t f = {(const double *)tb.buf + d0, (const double *)vb.buf + d0 * C, C, rotation,
+                    rounds, ((const double *)lb.buf)[r], ridge, reach, scratch,
+                    scratch + longest};
+        if (n > 1)
+            cubic_track(&f, n, (uint8_t *)kb.buf + a, (double *)ob.buf + a * C,
+                        (double *)ib.buf + a * C);
+        else
+            ((uint8_t *)kb.buf)[a] = 1;
+    }
+    Py_END_ALLOW_THREADS
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    free(scratch);
+    PyBuffer_Release(&kb); PyBuffer_Release(&ob); PyBuffer_Release(&ib);
+    PyBuffer_Release(&tb); PyBuffer_Release(&vb); PyBuffer_Release(&lb);
+    PyBuffer_Release(&sb); PyBuffer_Release(&eb);
+    return ret;
+}
+
+
 static PyMethodDef methods[] = {
     {"refine", py_refine, METH_VARARGS,
      "refine(keep, times, values, tol, starts, ends, C, rotation, slerp_linear_dot, tie_rel, "
      "tie_tol, S, R, r0, r1) -> None; marks the kept samples of tracks [r0, r1) in keep"},
+    {"cubic", py_cubic, METH_VARARGS,
+     "cubic(keep, out_t, in_t, dense_times, dense_values, tol, starts, ends, C, rotation, "
+     "rounds, ridge, reach, S, R, r0, r1) -> None; CUBICSPLINE keys and tangents of tracks "
+     "[r0, r1)"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_refine",

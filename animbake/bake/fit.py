@@ -277,7 +277,7 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
     Parameters and returns as :func:`refine_reference`.
     """
     if cubic:
-        return refine_cubic(tr, keep)
+        return refine_cubic(tr, keep) if compiled else refine_cubic_reference(tr, keep)
     if not compiled or tr.times.size == 0 or not _constant_tol(tr):
         return refine_reference(tr, cubic, keep)
     return refine_linear_compiled(tr, keep), None, None
@@ -287,8 +287,8 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
 
 #: Reweighting rounds towards the minimax tangents, and how far over the
 #: tolerance a least-squares fit may be for them to be tried.
-_MINIMAX_ROUNDS = 8
-_MINIMAX_REACH = 3.0
+_MINIMAX_ROUNDS = 4
+_MINIMAX_REACH = 1.5
 
 def _dense(t: np.ndarray, v: np.ndarray, rotation: bool) -> tuple[np.ndarray, np.ndarray]:
     """The samples and the midpoints between them (the source's own LINEAR
@@ -417,10 +417,11 @@ def _cubic_track(t, v, tol, rotation, forced):
             np.asarray(ins, np.float64).reshape(-1, c))
 
 
-def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
-    """CUBICSPLINE keys of every track: each segment as long as it can be
-    while its least-squares Hermite curve stays within the track's tolerance
-    at every sample and every midpoint between samples.
+def refine_cubic_reference(tr: Tracks, keep: np.ndarray | None = None):
+    """CUBICSPLINE keys of every track (numpy, one track and segment at a
+    time: the oracle of the compiled :func:`refine_cubic`): each segment as
+    long as it can be while its least-squares Hermite curve stays within the
+    track's tolerance at every sample and every midpoint between samples.
 
     Parameters and returns as :func:`refine_reference` with ``cubic=True``:
     keep (S,) bool; out_t, in_t (S, C) float64, at each kept key the out
@@ -441,4 +442,55 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
         keep[a + k] = True
         out_t[a + k[:-1]] = o
         in_t[a + k[:-1]] = i
+    return keep, out_t, in_t
+
+
+def _contiguous(tr: Tracks) -> bool:
+    """Tracks back to back, each with a sample, covering every sample."""
+    n = tr.times.size
+    return (tr.starts.size > 0 and tr.starts[0] == 0 and tr.ends[-1] == n - 1
+            and bool((tr.ends >= tr.starts).all())
+            and bool((tr.starts[1:] == tr.ends[:-1] + 1).all()))
+
+
+def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
+    """:func:`refine_cubic_reference` by the C kernel ``_refine.c`` (threads over
+    track ranges); tracks that are not back to back go to the reference.
+
+    Returns keep (S,) bool and out_t, in_t (S, C) float64 as
+    :func:`refine_reference` with ``cubic=True``.
+    """
+    n = tr.times.size
+    c = tr.values.shape[1] if tr.values.ndim == 2 else 0
+    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) or (tr.rotation and c != 4):
+        return refine_cubic_reference(tr, keep)
+    keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
+    r = tr.starts.size
+    lens = tr.ends - tr.starts + 1
+    rid = np.repeat(np.arange(r), lens)
+    t = np.ascontiguousarray(tr.times, np.float64)
+    v = np.ascontiguousarray(tr.values, np.float64)
+    # dense points of track k: sample i at 2i - k, the midpoint after it at 2i - k + 1
+    tt = np.empty(2 * n - r)
+    vv = np.empty((2 * n - r, c))
+    di = 2 * np.arange(n) - rid
+    tt[di], vv[di] = t, v
+    inner = np.ones(n, bool)
+    inner[tr.ends] = False
+    i = np.flatnonzero(inner)
+    tt[di[i] + 1] = 0.5 * (t[i] + t[i + 1])
+    vv[di[i] + 1] = slerp_pairs(v[i], v[i + 1], np.full(i.size, 0.5)) if tr.rotation \
+        else 0.5 * (v[i] + v[i + 1])
+    # (the tightest tolerance along a track, where it varies)
+    tol = np.minimum.reduceat(np.asarray(tr.tol, np.float64), tr.starts)
+    out_t = np.zeros((n, c))
+    in_t = np.zeros((n, c))
+    args = (keep, out_t, in_t, tt, vv, np.ascontiguousarray(tol),
+            np.ascontiguousarray(tr.starts, np.int64), np.ascontiguousarray(tr.ends, np.int64),
+            c, int(tr.rotation), _MINIMAX_ROUNDS, _RIDGE, _MINIMAX_REACH, n, r)
+    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES // 10 else 1
+    if k == 1:
+        _refine.cubic(*args, 0, r)
+    else:
+        list(_pool().map(lambda ab: _refine.cubic(*args, ab[0], ab[1]), _track_ranges(tr, k)))
     return keep, out_t, in_t
