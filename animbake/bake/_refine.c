@@ -277,8 +277,9 @@ done:
 
 /* ---- CUBICSPLINE: longest least-squares Hermite segments (fit.refine_cubic) ----
  *
- * Per track, on its dense points (samples and the midpoints between them,
- * sample i = point 2i, prepared by fit._dense): from each key, the farthest
+ * Per track, on its dense points (samples and K - 1 points of the source's
+ * LINEAR interpolation between every two, sample i = point K i, as fit._dense
+ * prepares them): from each key, the farthest
  * next sample whose segment fits within the track's tolerance (doubling, then
  * bisecting on the end).  A segment's out and in tangents are its own (glTF
  * 2.0 Appendix C: p(s) = h00 v_a + td h10 out + h01 v_b + td h11 in), fitted
@@ -290,7 +291,7 @@ done:
 
 typedef struct {
     const double *tt, *vv;  /* dense times (P,), values (P, C) of the track */
-    int C, rotation, rounds;
+    int C, rotation, rounds, K;
     double tol, ridge, reach;
     double *w, *e;          /* scratch, (P,) each */
 } cfit_t;
@@ -391,12 +392,13 @@ static double cfit(const cfit_t *f, Py_ssize_t a, Py_ssize_t b, int minimax, dou
     return best;
 }
 
-/* One track of n samples (dense points 2n - 1): keep (n,) read/written,
+/* One track of n samples (dense points K (n - 1) + 1): keep (n,) read/written,
  * out_t/in_t (n, C) written at the segments' first keys. */
 static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *out_t,
                         double *in_t)
 {
     const int C = f->C;
+    const Py_ssize_t K = f->K;
     const double tol = f->tol;
     double o[64], i[64];
     keep[0] = keep[n - 1] = 1;
@@ -407,7 +409,7 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
         Py_ssize_t a = p;
         while (a < q) {
             Py_ssize_t b;
-            double e = cfit(f, 2 * a, 2 * q, 1, o, i);
+            double e = cfit(f, K * a, K * q, 1, o, i);
             if (e <= tol) {
                 b = q;
             } else {
@@ -415,7 +417,7 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
                 int have = 0;
                 double go[64], gi[64];
                 while (a + step < q) {
-                    e = cfit(f, 2 * a, 2 * (a + step), 1, o, i);
+                    e = cfit(f, K * a, K * (a + step), 1, o, i);
                     if (e > tol) { bad = a + step; break; }
                     good = a + step; have = 1;
                     memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
@@ -423,7 +425,7 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
                 }
                 while (bad - good > 1) {
                     const Py_ssize_t mid = (good + bad) / 2;
-                    e = cfit(f, 2 * a, 2 * mid, 1, o, i);
+                    e = cfit(f, K * a, K * mid, 1, o, i);
                     if (e <= tol) {
                         good = mid; have = 1;
                         memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
@@ -432,7 +434,7 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
                     }
                 }
                 b = good;
-                if (!have) cfit(f, 2 * a, 2 * b, 0, go, gi);  /* one step: the chord */
+                if (!have) cfit(f, K * a, K * b, 0, go, gi);  /* one step: the chord */
                 memcpy(o, go, sizeof(double) * C); memcpy(i, gi, sizeof(double) * C);
             }
             keep[b] = 1;
@@ -447,11 +449,11 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
 static PyObject *py_cubic(PyObject *self, PyObject *args)
 {
     Py_buffer kb = {0}, ob = {0}, ib = {0}, tb = {0}, vb = {0}, lb = {0}, sb = {0}, eb = {0};
-    int C, rotation, rounds;
+    int C, rotation, K, rounds;
     double ridge, reach;
     Py_ssize_t S, R, r0, r1;
-    if (!PyArg_ParseTuple(args, "w*w*w*y*y*y*y*y*iiiddnnnn", &kb, &ob, &ib, &tb, &vb, &lb, &sb,
-                          &eb, &C, &rotation, &rounds, &ridge, &reach, &S, &R, &r0, &r1))
+    if (!PyArg_ParseTuple(args, "w*w*w*y*y*y*y*y*iiiiddnnnn", &kb, &ob, &ib, &tb, &vb, &lb, &sb,
+                          &eb, &C, &rotation, &K, &rounds, &ridge, &reach, &S, &R, &r0, &r1))
         return NULL;
     PyObject *ret = NULL;
     double *scratch = NULL;
@@ -464,8 +466,12 @@ static PyObject *py_cubic(PyObject *self, PyObject *args)
                      "_refine.cubic: %d value columns (1-64; rotation needs 4)", C);
         goto done;
     }
-    /* dense arrays: 2S - R points (each track of n samples has 2n - 1) */
-    const Py_ssize_t P = 2 * S - R;
+    if (K < 1 || K > 64) {
+        PyErr_Format(PyExc_ValueError, "_refine.cubic: %d points per interval (1-64)", K);
+        goto done;
+    }
+    /* dense arrays: K S - (K - 1) R points (each track of n samples has K (n - 1) + 1) */
+    const Py_ssize_t P = K * S - (K - 1) * R;
     if (!need(&kb, S, "keep") || !need(&ob, S * C * 8, "out_t") || !need(&ib, S * C * 8, "in_t") ||
         !need(&tb, P * 8, "dense times") || !need(&vb, P * C * 8, "dense values") ||
         !need(&lb, R * 8, "tol") || !need(&sb, R * 8, "starts") || !need(&eb, R * 8, "ends"))
@@ -473,23 +479,23 @@ static PyObject *py_cubic(PyObject *self, PyObject *args)
     const int64_t *st = (const int64_t *)sb.buf, *en = (const int64_t *)eb.buf;
     Py_ssize_t longest = 1;
     for (Py_ssize_t r = r0; r < r1; ++r) {
-        if (st[r] < 0 || en[r] < st[r] || en[r] >= S || 2 * st[r] - r < 0 ||
-            2 * en[r] - r >= P) {
+        if (st[r] < 0 || en[r] < st[r] || en[r] >= S || K * st[r] - (K - 1) * r < 0 ||
+            K * en[r] - (K - 1) * r >= P) {
             PyErr_Format(PyExc_ValueError,
                          "_refine.cubic: track %zd spans samples %lld-%lld, outside 0-%zd", r,
                          (long long)st[r], (long long)en[r], S - 1);
             goto done;
         }
-        if (2 * (en[r] - st[r]) + 1 > longest) longest = (Py_ssize_t)(2 * (en[r] - st[r]) + 1);
+        if (K * (en[r] - st[r]) + 1 > longest) longest = (Py_ssize_t)(K * (en[r] - st[r]) + 1);
     }
     scratch = (double *)malloc(sizeof(double) * 2 * (size_t)longest);
     if (!scratch) { PyErr_NoMemory(); goto done; }
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t r = r0; r < r1; ++r) {
         const Py_ssize_t a = (Py_ssize_t)st[r], n = (Py_ssize_t)(en[r] - st[r] + 1);
-        const Py_ssize_t d0 = 2 * a - r;  /* first dense point of track r */
+        const Py_ssize_t d0 = K * a - (K - 1) * r;  /* first dense point of track r */
         cfit_t f = {(const double *)tb.buf + d0, (const double *)vb.buf + d0 * C, C, rotation,
-                    rounds, ((const double *)lb.buf)[r], ridge, reach, scratch,
+                    rounds, K, ((const double *)lb.buf)[r], ridge, reach, scratch,
                     scratch + longest};
         if (n > 1)
             cubic_track(&f, n, (uint8_t *)kb.buf + a, (double *)ob.buf + a * C,
@@ -515,7 +521,7 @@ static PyMethodDef methods[] = {
      "tie_tol, S, R, r0, r1) -> None; marks the kept samples of tracks [r0, r1) in keep"},
     {"cubic", py_cubic, METH_VARARGS,
      "cubic(keep, out_t, in_t, dense_times, dense_values, tol, starts, ends, C, rotation, "
-     "rounds, ridge, reach, S, R, r0, r1) -> None; CUBICSPLINE keys and tangents of tracks "
+     "K, rounds, ridge, reach, S, R, r0, r1) -> None; CUBICSPLINE keys and tangents of tracks "
      "[r0, r1)"},
     {NULL, NULL, 0, NULL}};
 

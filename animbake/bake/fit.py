@@ -289,20 +289,27 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
 #: tolerance a least-squares fit may be for them to be tried.
 _MINIMAX_ROUNDS = 4
 _MINIMAX_REACH = 1.5
+#: Points per sample interval the cubic fit is fitted to and checked on (the
+#: sample and 7 between it and the next: a segment bulges between samples).
+_CUBIC_POINTS = 8
 
-def _dense(t: np.ndarray, v: np.ndarray, rotation: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The samples and the midpoints between them (the source's own LINEAR
-    interpolation there): (2n - 1,) times and (2n - 1, C) values; sample i is
-    point 2i. A cubic segment can bulge between the samples, so it is fitted
-    to and checked on both."""
+def _dense(t: np.ndarray, v: np.ndarray, rotation: bool,
+           k: int = None) -> tuple[np.ndarray, np.ndarray]:
+    """The samples and ``k - 1`` points evenly between every two of them (the
+    source's own LINEAR interpolation there): (k (n - 1) + 1,) times and
+    (k (n - 1) + 1, C) values; sample i is point k i. A cubic segment can
+    bulge between the samples, so it is fitted to and checked on all of them."""
+    k = _CUBIC_POINTS if k is None else k
     n = t.size
-    tt = np.empty(2 * n - 1)
-    vv = np.empty((2 * n - 1, v.shape[1]))
-    tt[0::2], vv[0::2] = t, v
-    if n > 1:
-        tt[1::2] = 0.5 * (t[1:] + t[:-1])
-        half = np.full(n - 1, 0.5)
-        vv[1::2] = slerp_pairs(v[:-1], v[1:], half) if rotation else 0.5 * (v[1:] + v[:-1])
+    m = k * (n - 1) + 1
+    tt = np.empty(m)
+    vv = np.empty((m, v.shape[1]))
+    tt[0::k], vv[0::k] = t, v
+    for j in range(1, k if n > 1 else 1):
+        u = j / k
+        tt[j::k] = t[:-1] + u * (t[1:] - t[:-1])
+        vv[j::k] = slerp_pairs(v[:-1], v[1:], np.full(n - 1, u)) if rotation \
+            else v[:-1] * (1 - u) + v[1:] * u
     return tt, vv
 
 
@@ -377,12 +384,13 @@ def _cubic_track(t, v, tol, rotation, forced):
     segment fits within ``tol`` (doubling, then bisecting on the end); the
     samples in ``forced`` stay keys. Returns (keys (K,) int64, out (K-1, C), in (K-1, C))."""
     tt, vv = _dense(t, v, rotation)
+    K = _CUBIC_POINTS
     keys, outs, ins = [0], [], []
     bounds = np.flatnonzero(forced)
     for p, q in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         a = p
         while a < q:
-            e, o, i = _hermite_segment(tt, vv, 2 * a, 2 * q, rotation, tol)
+            e, o, i = _hermite_segment(tt, vv, K * a, K * q, rotation, tol)
             if e <= tol:
                 b, fit = q, (o, i)
             else:
@@ -390,7 +398,7 @@ def _cubic_track(t, v, tol, rotation, forced):
                 bad = q
                 step = 2
                 while a + step < q:
-                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * (a + step), rotation,
+                    e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * (a + step), rotation,
                                                   tol)
                     if e2 > tol:
                         bad = a + step
@@ -399,14 +407,14 @@ def _cubic_track(t, v, tol, rotation, forced):
                     step *= 2
                 while bad - good > 1:
                     mid = (good + bad) // 2
-                    e2, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * mid, rotation, tol)
+                    e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * mid, rotation, tol)
                     if e2 <= tol:
                         good, fit = mid, (o2, i2)
                     else:
                         bad = mid
                 b = good
                 if fit is None:  # one sample step: the chord (nothing inside to fit)
-                    _, o2, i2 = _hermite_segment(tt, vv, 2 * a, 2 * b, rotation)
+                    _, o2, i2 = _hermite_segment(tt, vv, K * a, K * b, rotation)
                     fit = (o2, i2)
             keys.append(b)
             outs.append(fit[0])
@@ -421,7 +429,7 @@ def refine_cubic_reference(tr: Tracks, keep: np.ndarray | None = None):
     """CUBICSPLINE keys of every track (numpy, one track and segment at a
     time: the oracle of the compiled :func:`refine_cubic`): each segment as
     long as it can be while its least-squares Hermite curve stays within the
-    track's tolerance at every sample and every midpoint between samples.
+    track's tolerance at every sample and at ``_CUBIC_POINTS - 1`` points between every two.
 
     Parameters and returns as :func:`refine_reference` with ``cubic=True``:
     keep (S,) bool; out_t, in_t (S, C) float64, at each kept key the out
@@ -470,24 +478,27 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     rid = np.repeat(np.arange(r), lens)
     t = np.ascontiguousarray(tr.times, np.float64)
     v = np.ascontiguousarray(tr.values, np.float64)
-    # dense points of track k: sample i at 2i - k, the midpoint after it at 2i - k + 1
-    tt = np.empty(2 * n - r)
-    vv = np.empty((2 * n - r, c))
-    di = 2 * np.arange(n) - rid
+    # dense points of track r: sample i at K i - (K - 1) r, then K - 1 between it and the next
+    K = _CUBIC_POINTS
+    tt = np.empty(K * n - (K - 1) * r)
+    vv = np.empty((tt.size, c))
+    di = K * np.arange(n) - (K - 1) * rid
     tt[di], vv[di] = t, v
     inner = np.ones(n, bool)
     inner[tr.ends] = False
     i = np.flatnonzero(inner)
-    tt[di[i] + 1] = 0.5 * (t[i] + t[i + 1])
-    vv[di[i] + 1] = slerp_pairs(v[i], v[i + 1], np.full(i.size, 0.5)) if tr.rotation \
-        else 0.5 * (v[i] + v[i + 1])
+    for j in range(1, K):
+        u = j / K
+        tt[di[i] + j] = t[i] + u * (t[i + 1] - t[i])
+        vv[di[i] + j] = slerp_pairs(v[i], v[i + 1], np.full(i.size, u)) if tr.rotation \
+            else v[i] * (1 - u) + v[i + 1] * u
     # (the tightest tolerance along a track, where it varies)
     tol = np.minimum.reduceat(np.asarray(tr.tol, np.float64), tr.starts)
     out_t = np.zeros((n, c))
     in_t = np.zeros((n, c))
     args = (keep, out_t, in_t, tt, vv, np.ascontiguousarray(tol),
             np.ascontiguousarray(tr.starts, np.int64), np.ascontiguousarray(tr.ends, np.int64),
-            c, int(tr.rotation), _MINIMAX_ROUNDS, _RIDGE, _MINIMAX_REACH, n, r)
+            c, int(tr.rotation), K, _MINIMAX_ROUNDS, _RIDGE, _MINIMAX_REACH, n, r)
     k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES // 10 else 1
     if k == 1:
         _refine.cubic(*args, 0, r)
