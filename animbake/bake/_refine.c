@@ -1,5 +1,6 @@
-/* Compiled LINEAR key selection (Ramer-Douglas-Peucker), the kernel of
- * animbake.bake.fit.refine(tr, cubic=False).
+/* Compiled key selection: LINEAR (Ramer-Douglas-Peucker), the kernel of
+ * animbake.bake.fit.refine(tr, cubic=False), and CUBICSPLINE (longest
+ * least-squares Hermite segments, fit.refine_cubic; see "CUBICSPLINE" below).
  *
  * For every track r in [r0, r1): its first and last samples are keys; then,
  * between every two consecutive kept samples, the inner sample with the
@@ -287,7 +288,7 @@ done:
  * that misses the tolerance by less than `reach` times, reweighted towards
  * the minimax fit (Lawson: w <- w e, at most `rounds` rounds; the best round
  * is kept).  Rotations are normalised after interpolation before their
- * angle is taken.  Same steps as the numpy oracle fit._cubic_track_reference. */
+ * angle is taken.  Same steps as the numpy oracle fit.refine_cubic_reference. */
 
 typedef struct {
     const double *tt, *vv;  /* dense times (P,), values (P, C) of the track */
@@ -526,6 +527,6 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_refine",
-                                 "Compiled LINEAR key selection (see _refine.c).", -1, methods};
+                                 "Compiled LINEAR and CUBICSPLINE key selection (see _refine.c).", -1, methods};
 
 PyMODINIT_FUNC PyInit__refine(void) { return PyModule_Create(&mod); }

@@ -1,5 +1,5 @@
 """Key selection for many tracks at once: LINEAR (Ramer-Douglas-Peucker) and
-CUBICSPLINE (Hermite, least-squares tangents, knot insertion).
+CUBICSPLINE (Hermite, least-squares tangents, longest segments).
 
 Input -> output example::
 
@@ -7,12 +7,17 @@ Input -> output example::
     -> the sample indices each track keeps, every sample within its
        track's tolerance of the interpolated keys
 
-All tracks of a group are concatenated into one array and refined level by
-level: every round adds, in every segment whose worst sample is over its
-track's tolerance, that worst sample as a key. One round is a few numpy
-calls over all samples of all tracks, so the cost does not depend on the
-number of tracks or segments (the old per-segment loop made 40k small
-numpy calls on a dance clip).
+All tracks of a group are concatenated into one array (:class:`Tracks`).
+LINEAR: between every two kept samples, the worst inner sample becomes a key
+while it is over its track's tolerance, and both halves are examined again.
+The C kernel ``_refine.c`` does this per track on all cores
+(:func:`refine_linear_compiled`); :func:`refine_reference` does it level by
+level in numpy (every round a few numpy calls over all samples of all
+tracks) and is the oracle: same keys, tested.
+
+CUBICSPLINE (:func:`refine_cubic`, C; :func:`refine_cubic_reference`, numpy):
+from each key the segment is made as long as its least-squares Hermite
+curve stays within the tolerance at the samples and between them.
 
 Errors per sample: the distance between the values (translation, scale,
 morph weights: Euclidean norm of the vector) or the rotation angle between
