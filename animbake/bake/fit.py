@@ -1,5 +1,5 @@
 """Key selection for many tracks at once: LINEAR (Ramer-Douglas-Peucker) and
-CUBICSPLINE (Hermite, least-squares tangents, knot insertion).
+CUBICSPLINE (Hermite, least-squares tangents, longest segments).
 
 Input -> output example::
 
@@ -7,12 +7,17 @@ Input -> output example::
     -> the sample indices each track keeps, every sample within its
        track's tolerance of the interpolated keys
 
-All tracks of a group are concatenated into one array and refined level by
-level: every round adds, in every segment whose worst sample is over its
-track's tolerance, that worst sample as a key. One round is a few numpy
-calls over all samples of all tracks, so the cost does not depend on the
-number of tracks or segments (the old per-segment loop made 40k small
-numpy calls on a dance clip).
+All tracks of a group are concatenated into one array (:class:`Tracks`).
+LINEAR: between every two kept samples, the worst inner sample becomes a key
+while it is over its track's tolerance, and both halves are examined again.
+The C kernel ``_refine.c`` does this per track on all cores
+(:func:`refine_linear_compiled`); :func:`refine_reference` does it level by
+level in numpy (every round a few numpy calls over all samples of all
+tracks) and is the oracle: same keys, tested.
+
+CUBICSPLINE (:func:`refine_cubic`, C; :func:`refine_cubic_reference`, numpy):
+from each key the segment is made as long as its least-squares Hermite
+curve stays within the tolerance at the samples and between them.
 
 Errors per sample: the distance between the values (translation, scale,
 morph weights: Euclidean norm of the vector) or the rotation angle between
@@ -21,11 +26,15 @@ the quaternions (radians).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from .. import defaults
 from ..anim.interp import slerp_pairs
+from ..skin.compiled import threads
+from . import _refine
 
 
 @dataclass
@@ -151,8 +160,9 @@ def _cubic(tr: Tracks, prev, nxt):
     return approx, out_t, in_t
 
 
-def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
-    """Keys of every track so that each sample is within its track's tolerance.
+def refine_reference(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
+    """Keys of every track so that each sample is within its track's tolerance
+    (numpy, level by level: the oracle of the compiled LINEAR kernel).
 
     Parameters
     ----------
@@ -187,10 +197,316 @@ def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None):
         kidx = np.flatnonzero(keep)
         segmax = np.maximum.reduceat(np.where(over, e, -1.0), kidx)
         run = np.searchsorted(kidx, np.arange(n), side="right") - 1
-        cand = over & (e == segmax[run])
+        # ties: within the last bits of the worst error (see defaults.REFINE_TIE_REL)
+        worst = segmax[run]
+        cand = over & (e >= worst - (defaults.REFINE_TIE_REL * worst
+                                     + defaults.REFINE_TIE_TOL * tr.tol))
         ci = np.flatnonzero(cand)
         first = np.concatenate([[True], run[ci][1:] != run[ci][:-1]])
         keep[ci[first]] = True
     if cubic:
         return keep, out_t, in_t
     return keep, None, None
+
+
+#: Below this many samples the compiled refinement runs on one thread.
+_THREAD_MIN_SAMPLES = 20000
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-refine")
+    return _POOL
+
+
+def _track_ranges(tr: Tracks, n: int) -> list:
+    """[(r0, r1)] cutting the tracks into n contiguous ranges of about equal samples."""
+    lens = np.maximum(tr.ends - tr.starts + 1, 0)
+    cum = np.cumsum(lens)
+    cuts = np.searchsorted(cum, np.linspace(0, cum[-1], n + 1)[1:-1], side="left") + 1
+    cuts = np.unique(np.concatenate([[0], np.minimum(cuts, lens.size), [lens.size]]))
+    return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+
+
+def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.ndarray:
+    """The LINEAR keys of :func:`refine_reference`, by the C kernel ``_refine.c``.
+
+    Parameters
+    ----------
+    tr : Tracks; its tolerance must be constant within each track
+    keep : (S,) bool, samples that must stay keys (default: each track's ends)
+
+    Returns
+    -------
+    (S,) bool, the kept samples
+    """
+    n = tr.times.size
+    keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
+    if keep.shape != (n,):
+        raise ValueError(f"keep has shape {keep.shape}, needs ({n},)")
+    r = tr.starts.size
+    if n == 0 or r == 0:
+        return keep
+    starts = np.ascontiguousarray(tr.starts, np.int64)
+    ends = np.ascontiguousarray(tr.ends, np.int64)
+    times = np.ascontiguousarray(tr.times, np.float64)
+    values = np.ascontiguousarray(tr.values, np.float64)
+    if values.ndim != 2 or values.shape[0] != n:
+        raise ValueError(f"values have shape {values.shape}, needs ({n}, C)")
+    tol = np.ascontiguousarray(tr.tol[np.clip(starts, 0, n - 1)], np.float64)
+    args = (keep, times, values, tol, starts, ends, values.shape[1], int(tr.rotation),
+            float(defaults.SLERP_LINEAR_DOT), float(defaults.REFINE_TIE_REL),
+            float(defaults.REFINE_TIE_TOL), n, r)
+    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES else 1
+    if k == 1:
+        _refine.refine(*args, 0, r)
+    else:
+        list(_pool().map(lambda ab: _refine.refine(*args, ab[0], ab[1]), _track_ranges(tr, k)))
+    return keep
+
+
+def _constant_tol(tr: Tracks) -> bool:
+    lens = tr.ends - tr.starts + 1
+    return bool((lens >= 0).all()) and np.array_equal(tr.tol, np.repeat(tr.tol[tr.starts], lens))
+
+
+def refine(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = None,
+           compiled: bool = True):
+    """Keys of every track so that each sample is within its track's tolerance.
+
+    LINEAR runs the C kernel (:func:`refine_linear_compiled`) unless
+    ``compiled=False`` or a track's tolerance varies along it (then
+    :func:`refine_reference`); CUBICSPLINE runs :func:`refine_cubic`.
+    Parameters and returns as :func:`refine_reference`.
+    """
+    if cubic:
+        return refine_cubic(tr, keep) if compiled else refine_cubic_reference(tr, keep)
+    if not compiled or tr.times.size == 0 or not _constant_tol(tr):
+        return refine_reference(tr, cubic, keep)
+    return refine_linear_compiled(tr, keep), None, None
+
+
+# -- CUBICSPLINE: longest segments ---------------------------------------------
+
+#: Reweighting rounds towards the minimax tangents, and how far over the
+#: tolerance a least-squares fit may be for them to be tried.
+_MINIMAX_ROUNDS = 4
+_MINIMAX_REACH = 1.5
+#: Points per sample interval the cubic fit is fitted to and checked on (the
+#: sample and 7 between it and the next: a segment bulges between samples).
+_CUBIC_POINTS = 8
+
+def _dense(t: np.ndarray, v: np.ndarray, rotation: bool,
+           k: int = None) -> tuple[np.ndarray, np.ndarray]:
+    """The samples and ``k - 1`` points evenly between every two of them (the
+    source's own LINEAR interpolation there): (k (n - 1) + 1,) times and
+    (k (n - 1) + 1, C) values; sample i is point k i. A cubic segment can
+    bulge between the samples, so it is fitted to and checked on all of them."""
+    k = _CUBIC_POINTS if k is None else k
+    n = t.size
+    m = k * (n - 1) + 1
+    tt = np.empty(m)
+    vv = np.empty((m, v.shape[1]))
+    tt[0::k], vv[0::k] = t, v
+    for j in range(1, k if n > 1 else 1):
+        u = j / k
+        tt[j::k] = t[:-1] + u * (t[1:] - t[:-1])
+        vv[j::k] = slerp_pairs(v[:-1], v[1:], np.full(n - 1, u)) if rotation \
+            else v[:-1] * (1 - u) + v[1:] * u
+    return tt, vv
+
+
+def _hermite_segment(tt: np.ndarray, vv: np.ndarray, a: int, b: int, rotation: bool,
+                     tol: float | None = None):
+    """Least-squares Hermite segment between dense points a and b (both keys).
+
+    glTF 2.0 Appendix C, cubic spline: with td = t_b - t_a and s in [0, 1],
+    p(s) = h00 v_a + td h10 out + h01 v_b + td h11 in; the segment's out and
+    in tangents are its own (glTF keeps a key's in and out tangents apart),
+    solved by least squares over the dense points inside it, with a small
+    ridge towards the chord slope (``_RIDGE``); with ``tol``, a fit over it
+    by less than ``_MINIMAX_REACH`` times is reweighted towards the minimax
+    fit (at most ``_MINIMAX_ROUNDS`` rounds), and the best round is kept.
+
+    Returns (max error over the inner points, out tangent (C,), in tangent (C,)).
+    """
+    va, vb = vv[a], vv[b]
+    td = tt[b] - tt[a]
+    if b - a < 2 or td <= 0:
+        z = np.zeros_like(va)
+        if b - a < 2:
+            return 0.0, (vb - va) / td if td > 0 else z, (vb - va) / td if td > 0 else z
+        # equal times: the segment jumps; its inner points are the first key's value
+        p = vv[a + 1:b]
+        e = _errors1(np.broadcast_to(va, p.shape), p, rotation)
+        return float(e.max()), z, z
+    s = (tt[a + 1:b] - tt[a]) / td
+    s2 = s * s
+    s3 = s2 * s
+    h00, h10 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s
+    h01, h11 = -2 * s3 + 3 * s2, s3 - s2
+    a1, a2 = td * h10, td * h11
+    p = vv[a + 1:b]
+    r = p - h00[:, None] * va - h01[:, None] * vb
+    lam = _RIDGE * td * td
+    chord = (vb - va) / td
+    w = np.ones(s.size)
+    best = None
+    for it in range(_MINIMAX_ROUNDS + 1):
+        wa1, wa2 = w * a1, w * a2
+        m11, m12, m22 = wa1 @ a1 + lam, wa1 @ a2, wa2 @ a2 + lam
+        b1, b2 = wa1 @ r + lam * chord, wa2 @ r + lam * chord
+        det = m11 * m22 - m12 * m12
+        out_t = (m22 * b1 - m12 * b2) / det
+        in_t = (m11 * b2 - m12 * b1) / det
+        approx = h00[:, None] * va + a1[:, None] * out_t + h01[:, None] * vb + a2[:, None] * in_t
+        e = _errors1(approx, p, rotation)
+        emax = float(e.max())
+        if best is None or emax < best[0]:
+            best = (emax, out_t, in_t)
+        # least squares first; where it misses the tolerance but not by far, Lawson's
+        # reweighting (w <- w e) moves it towards the minimax (L-infinity) tangents
+        if tol is None or best[0] <= tol or best[0] > _MINIMAX_REACH * tol or emax == 0:
+            break
+        w = w * e
+        w = w / w.sum() * s.size
+    return best
+
+
+def _errors1(approx: np.ndarray, ref: np.ndarray, rotation: bool) -> np.ndarray:
+    """(P,) error of each approximated point; rotations are normalised first
+    (glTF 2.0 Appendix C: a cubic-spline rotation is normalised after interpolation)."""
+    if rotation:
+        n = np.linalg.norm(approx, axis=1, keepdims=True)
+        return rotation_angle(approx / np.where(n > 0, n, 1.0), ref)
+    return np.linalg.norm(approx - ref, axis=1)
+
+
+def _cubic_track(t, v, tol, rotation, forced):
+    """Keys of one track: from each key, the farthest next sample whose
+    segment fits within ``tol`` (doubling, then bisecting on the end); the
+    samples in ``forced`` stay keys. Returns (keys (K,) int64, out (K-1, C), in (K-1, C))."""
+    tt, vv = _dense(t, v, rotation)
+    K = _CUBIC_POINTS
+    keys, outs, ins = [0], [], []
+    bounds = np.flatnonzero(forced)
+    for p, q in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        a = p
+        while a < q:
+            e, o, i = _hermite_segment(tt, vv, K * a, K * q, rotation, tol)
+            if e <= tol:
+                b, fit = q, (o, i)
+            else:
+                good, fit = a + 1, None
+                bad = q
+                step = 2
+                while a + step < q:
+                    e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * (a + step), rotation,
+                                                  tol)
+                    if e2 > tol:
+                        bad = a + step
+                        break
+                    good, fit = a + step, (o2, i2)
+                    step *= 2
+                while bad - good > 1:
+                    mid = (good + bad) // 2
+                    e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * mid, rotation, tol)
+                    if e2 <= tol:
+                        good, fit = mid, (o2, i2)
+                    else:
+                        bad = mid
+                b = good
+                if fit is None:  # one sample step: the chord (nothing inside to fit)
+                    _, o2, i2 = _hermite_segment(tt, vv, K * a, K * b, rotation)
+                    fit = (o2, i2)
+            keys.append(b)
+            outs.append(fit[0])
+            ins.append(fit[1])
+            a = b
+    c = v.shape[1]
+    return (np.asarray(keys, np.int64), np.asarray(outs, np.float64).reshape(-1, c),
+            np.asarray(ins, np.float64).reshape(-1, c))
+
+
+def refine_cubic_reference(tr: Tracks, keep: np.ndarray | None = None):
+    """CUBICSPLINE keys of every track (numpy, one track and segment at a
+    time: the oracle of the compiled :func:`refine_cubic`): each segment as
+    long as it can be while its least-squares Hermite curve stays within the
+    track's tolerance at every sample and at ``_CUBIC_POINTS - 1`` points between every two.
+
+    Parameters and returns as :func:`refine_reference` with ``cubic=True``:
+    keep (S,) bool; out_t, in_t (S, C) float64, at each kept key the out
+    tangent of the segment it starts and the in tangent of the key ending it.
+    """
+    n = tr.times.size
+    keep = np.zeros(n, bool) if keep is None else keep.copy()
+    keep[tr.starts] = True
+    keep[tr.ends] = True
+    out_t = np.zeros_like(tr.values)
+    in_t = np.zeros_like(tr.values)
+    for a, b in zip(tr.starts.tolist(), tr.ends.tolist()):
+        if b <= a:
+            continue
+        # (the tightest tolerance along the track, where it varies)
+        k, o, i = _cubic_track(tr.times[a:b + 1], tr.values[a:b + 1], float(tr.tol[a:b + 1].min()),
+                               tr.rotation, keep[a:b + 1])
+        keep[a + k] = True
+        out_t[a + k[:-1]] = o
+        in_t[a + k[:-1]] = i
+    return keep, out_t, in_t
+
+
+def _contiguous(tr: Tracks) -> bool:
+    """Tracks back to back, each with a sample, covering every sample."""
+    n = tr.times.size
+    return (tr.starts.size > 0 and tr.starts[0] == 0 and tr.ends[-1] == n - 1
+            and bool((tr.ends >= tr.starts).all())
+            and bool((tr.starts[1:] == tr.ends[:-1] + 1).all()))
+
+
+def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
+    """:func:`refine_cubic_reference` by the C kernel ``_refine.c`` (threads over
+    track ranges); tracks that are not back to back go to the reference.
+
+    Returns keep (S,) bool and out_t, in_t (S, C) float64 as
+    :func:`refine_reference` with ``cubic=True``.
+    """
+    n = tr.times.size
+    c = tr.values.shape[1] if tr.values.ndim == 2 else 0
+    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) or (tr.rotation and c != 4):
+        return refine_cubic_reference(tr, keep)
+    keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
+    r = tr.starts.size
+    lens = tr.ends - tr.starts + 1
+    rid = np.repeat(np.arange(r), lens)
+    t = np.ascontiguousarray(tr.times, np.float64)
+    v = np.ascontiguousarray(tr.values, np.float64)
+    # dense points of track r: sample i at K i - (K - 1) r, then K - 1 between it and the next
+    K = _CUBIC_POINTS
+    tt = np.empty(K * n - (K - 1) * r)
+    vv = np.empty((tt.size, c))
+    di = K * np.arange(n) - (K - 1) * rid
+    tt[di], vv[di] = t, v
+    inner = np.ones(n, bool)
+    inner[tr.ends] = False
+    i = np.flatnonzero(inner)
+    for j in range(1, K):
+        u = j / K
+        tt[di[i] + j] = t[i] + u * (t[i + 1] - t[i])
+        vv[di[i] + j] = slerp_pairs(v[i], v[i + 1], np.full(i.size, u)) if tr.rotation \
+            else v[i] * (1 - u) + v[i + 1] * u
+    # (the tightest tolerance along a track, where it varies)
+    tol = np.minimum.reduceat(np.asarray(tr.tol, np.float64), tr.starts)
+    out_t = np.zeros((n, c))
+    in_t = np.zeros((n, c))
+    args = (keep, out_t, in_t, tt, vv, np.ascontiguousarray(tol),
+            np.ascontiguousarray(tr.starts, np.int64), np.ascontiguousarray(tr.ends, np.int64),
+            c, int(tr.rotation), K, _MINIMAX_ROUNDS, _RIDGE, _MINIMAX_REACH, n, r)
+    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES // 10 else 1
+    if k == 1:
+        _refine.cubic(*args, 0, r)
+    else:
+        list(_pool().map(lambda ab: _refine.cubic(*args, ab[0], ab[1]), _track_ranges(tr, k)))
+    return keep, out_t, in_t
