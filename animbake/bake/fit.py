@@ -26,14 +26,12 @@ the quaternions (radians).
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults
+from .. import defaults, parallel
 from ..anim.interp import slerp_pairs
-from ..skin.compiled import threads
 from . import _refine
 
 
@@ -211,14 +209,6 @@ def refine_reference(tr: Tracks, cubic: bool = False, keep: np.ndarray | None = 
 
 #: Below this many samples the compiled refinement runs on one thread.
 _THREAD_MIN_SAMPLES = 20000
-_POOL: ThreadPoolExecutor | None = None
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="animbake-refine")
-    return _POOL
 
 
 def _track_ranges(tr: Tracks, n: int) -> list:
@@ -259,11 +249,11 @@ def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.nda
     args = (keep, times, values, tol, starts, ends, values.shape[1], int(tr.rotation),
             float(defaults.SLERP_LINEAR_DOT), float(defaults.REFINE_TIE_REL),
             float(defaults.REFINE_TIE_TOL), n, r)
-    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES else 1
+    k = min(parallel.threads(), r) if n >= _THREAD_MIN_SAMPLES else 1
     if k == 1:
         _refine.refine(*args, 0, r)
     else:
-        list(_pool().map(lambda ab: _refine.refine(*args, ab[0], ab[1]), _track_ranges(tr, k)))
+        list(parallel.pool().map(lambda ab: _refine.refine(*args, ab[0], ab[1]), _track_ranges(tr, k)))
     return keep
 
 
@@ -504,9 +494,9 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     args = (keep, out_t, in_t, tt, vv, np.ascontiguousarray(tol),
             np.ascontiguousarray(tr.starts, np.int64), np.ascontiguousarray(tr.ends, np.int64),
             c, int(tr.rotation), K, _MINIMAX_ROUNDS, _RIDGE, _MINIMAX_REACH, n, r)
-    k = min(threads(), r) if n >= _THREAD_MIN_SAMPLES // 10 else 1
+    k = min(parallel.threads(), r) if n >= _THREAD_MIN_SAMPLES // 10 else 1
     if k == 1:
         _refine.cubic(*args, 0, r)
     else:
-        list(_pool().map(lambda ab: _refine.cubic(*args, ab[0], ab[1]), _track_ranges(tr, k)))
+        list(parallel.pool().map(lambda ab: _refine.cubic(*args, ab[0], ab[1]), _track_ranges(tr, k)))
     return keep, out_t, in_t
