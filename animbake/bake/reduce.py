@@ -575,26 +575,46 @@ def _keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
 # -- measurement ---------------------------------------------------------------
 
 def _errors(meas: Measure, source, clip: Clip, times: np.ndarray, step: int,
-            hist: np.ndarray | None = None, scale: float = 0.0, cache: list | None = None
-            ) -> np.ndarray:
+            hist: np.ndarray | None = None, scale: float = 0.0, cache: dict | None = None,
+            stop_above: float | None = None, order=None) -> np.ndarray:
     """Per-time max error (F,) float64 between ``source`` and ``clip`` at ``times``.
 
     ``source``: the source Clip, or a list of its :class:`Frames` per chunk of
-    ``step`` times (evaluated once); ``cache``: a list that receives (or, when
-    already filled, gives) the clip's own Frames per chunk.
+    ``step`` times (evaluated once); ``cache``: a dict that receives (or, where
+    already filled, gives) the clip's own Frames per chunk index. With
+    ``stop_above``, chunks are measured in ``order`` (chunk indices) and the
+    rest skipped (left 0) once one exceeds it: the attempt has failed.
     """
     out = np.zeros(times.size)
-    for k, s in enumerate(range(0, times.size, step)):
+    starts = list(range(0, times.size, step))
+    for k in (order if order is not None else range(len(starts))):
+        s = starts[k]
         t = times[s:s + step]
         fa = source[k] if isinstance(source, list) else meas.frames(source, t)
-        if cache is not None and k < len(cache):
+        if cache is not None and k in cache:
             fb = cache[k]
         else:
             fb = meas.frames(clip, t)
             if cache is not None:
-                cache.append(fb)
+                cache[k] = fb
         out[s:s + step] = meas.errors(fa, fb, hist, scale)
+        if stop_above is not None and out[s:s + step].max() > stop_above:
+            break
     return out
+
+
+def _new_times(t: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """The times of sorted ``t`` that are not in sorted ``base``, where "in" means
+    within float32 resolution: key times are float32 in the file, so a midpoint
+    that a float32 time cannot tell from a base time is that time (a 30 fps
+    grid's float32 frames make half their midpoints such near-copies)."""
+    if not t.size or not base.size:
+        return t
+    i = np.clip(np.searchsorted(base, t), 1, base.size - 1)
+    near = np.minimum(np.abs(t - base[i - 1]), np.abs(t - base[i]))
+    if base.size == 1:
+        near = np.abs(t - base[0])
+    return t[near > np.spacing(np.abs(t).astype(np.float32)).astype(np.float64)]
 
 
 def _midpoints(clip: Clip) -> np.ndarray:
@@ -707,22 +727,39 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     rounds = 0
     track_cache: dict = {}
 
-    def attempt(scale, quant):
-        """(attempt, its max error on the subset, its Frames at the base times or None)."""
+    nchunks = -(-base.size // step)
+    # per base chunk, the largest error of the last attempt: the next attempt
+    # measures the worst chunks first and stops at the first over the target
+    chunk_err = np.zeros(nchunks)
+
+    def attempt(scale, quant, mids=True, stop_above=None):
+        """(attempt, its max error on the subset (with ``stop_above``: a value over
+        it where it fails), its Frames at the base times or None)."""
         nonlocal rounds
         rounds += 1
         a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant, track_cache)
         if _same(source, a.clip):  # every channel is the source's own: no error anywhere
             return a, 0.0, None
-        frames = [] if keep_frames else None
-        e = _errors(meas, src_frames, a.clip, base, step, cache=frames)
-        mids = np.setdiff1d(_midpoints(a.clip), base)
-        m = _errors(meas, source, a.clip, mids, step) if mids.size else np.zeros(0)
-        err = max(float(e.max()) if e.size else 0.0, float(m.max()) if m.size else 0.0)
+        frames = {} if keep_frames else None
+        order = np.argsort(-chunk_err, kind="stable")
+        e = _errors(meas, src_frames, a.clip, base, step, cache=frames, stop_above=stop_above,
+                    order=order)
+        err = float(e.max()) if e.size else 0.0
+        if stop_above is not None and err > stop_above:
+            return a, err, None
+        chunk_err[:] = np.maximum.reduceat(e, np.arange(0, base.size, step)) if e.size else 0
+        mids = _new_times(_midpoints(a.clip), base) if mids else np.zeros(0)
+        m = _errors(meas, source, a.clip, mids, step, stop_above=stop_above) \
+            if mids.size else np.zeros(0)
+        err = max(err, float(m.max()) if m.size else 0.0)
         return a, err, frames
 
-    # the grid's floor: the candidates before any key is removed
-    cand0, floor, cand0_frames = attempt(0.0, False)
+    # the grid's floor: the candidates before any key is removed, at the base times
+    # (every source key and candidate; with a CUBICSPLINE source also their
+    # midpoints): between two candidates a LINEAR source and its linear
+    # resampling part most at the source's own keys. The final check measures
+    # the midpoints too.
+    cand0, floor, cand0_frames = attempt(0.0, False, mids=False)
     target = tol
     if floor > tol and floor > 1e-6 * max(_magnitude(model), 1.0):
         where = f"the {opts.fps:g} fps grid" if opts.fps else "sampling the CUBICSPLINE source"
@@ -738,14 +775,14 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         if target == 0.0:
             return None
         best = None  # (attempt, scale, frames)
-        a, e, fr = attempt(1.0, quant)
+        a, e, fr = attempt(1.0, quant, stop_above=target)
         lo, hi = (1.0, None) if e <= target else (None, 1.0)
         if lo is not None:
             best = (a, 1.0, fr)
             s = 1.0
             for _ in range(MAX_LOOSEN):
                 s *= 2.0
-                a2, e2, fr = attempt(s, quant)
+                a2, e2, fr = attempt(s, quant, stop_above=target)
                 if e2 > target:
                     hi = s
                     break
@@ -756,7 +793,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
             s = 1.0
             for _ in range(MAX_ROUNDS):
                 s *= 0.5
-                a2, e2, fr = attempt(s, quant)
+                a2, e2, fr = attempt(s, quant, stop_above=target)
                 if e2 <= target:
                     lo, best = s, (a2, s, fr)
                     break
@@ -765,7 +802,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
             return None
         for _ in range(BISECT if hi is not None else 0):
             mid = (lo * hi) ** 0.5
-            a2, e2, fr = attempt(mid, quant)
+            a2, e2, fr = attempt(mid, quant, stop_above=target)
             if e2 <= target:
                 lo = mid
                 if a2.bytes <= best[0].bytes:
@@ -787,7 +824,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     def check(a, frames):
         """Every vertex at every check time (and the base times): (times, per-time
         max, histogram of every error)."""
-        extra = np.setdiff1d(check_times(source, a.clip, ctimes), base)
+        extra = _new_times(check_times(source, a.clip, ctimes), base)
         times = np.concatenate([base, extra])
         hist = np.zeros(nbins, np.int64)
         if _same(source, a.clip):
