@@ -178,8 +178,11 @@ REDUCE_METRIC = "vertices"
 #: subset (besides per-joint and per-target extremes) while keys are chosen.
 REDUCE_SPREAD_VERTICES = 64
 
-#: bake -o: points (times x measured points) evaluated per chunk, bounding memory.
-REDUCE_CHUNK_POINTS = 1 << 21
+#: bake -o: bytes of the largest array of one evaluation chunk (the world
+#: matrices, or a morphed primitive's positions): small chunks bound memory,
+#: let a failing attempt stop early, and stay under the allocator's mmap
+#: threshold, so chunk after chunk reuses memory instead of faulting in new pages.
+REDUCE_CHUNK_BYTES = 4 << 20
 
 #: bake -o with the source's key times: a CUBICSPLINE source is sampled at
 #: its keys and at this rate for LINEAR candidates (frames per second).
@@ -199,10 +202,11 @@ REDUCE_HEURISTIC_FRAMES = 2000
 #: 400-channel, 900k-frame clip); the memory check before resampling uses it.
 REDUCE_TRACK_COPIES = 3
 
-#: Bytes of evaluated frames (skinning matrices, probes; no vertices) that key
-#: reduction keeps between its attempts: the source's at the base times and
-#: the current attempt's (at most a quarter of the available memory).
-REDUCE_CACHE_BYTES = 512 << 20
+#: Bytes of evaluated frames (world matrices, probes; no vertices) that key
+#: reduction keeps between its attempts: the source's at the base times and,
+#: when three copies fit, the current and the best attempt's (at most a
+#: quarter of the available memory).
+REDUCE_CACHE_BYTES = 1 << 30
 
 #: Bins of the histogram of every final-check error (0 to twice the
 #: tolerance) from which the report's 99th percentile is read: it is exact

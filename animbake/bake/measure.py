@@ -173,26 +173,22 @@ class Frames:
     Attributes
     ----------
     times : (F,) float64
-    skins : dict skin index -> (F, J, 4, 4) float64 ``jointWorld * inverseBind``
-    nodes : dict node -> (F, 1, 4, 4) float64 world matrix of a node carrying a
-        rigid mesh (or one whose primitives have no joints)
+    world : (F, N, 4, 4) float64 world matrices of every node (the error
+        kernel forms the skinning matrices from them)
     weights : dict node -> (F, T) float64 morph weights
-    scale : dict node -> (F,) float64 largest world axis scale (metric "joints")
     probes : (F, P, 3) float64 probe points of the nodes that move no vertex
         (metric "vertices") or of every node (metric "joints")
     """
 
     times: np.ndarray
-    skins: dict
-    nodes: dict
+    world: np.ndarray
     weights: dict
-    scale: dict
     probes: np.ndarray
 
     @property
     def nbytes(self) -> int:
-        return int(sum(a.nbytes for d in (self.skins, self.nodes, self.weights, self.scale)
-                       for a in d.values()) + self.probes.nbytes)
+        return int(self.world.nbytes + sum(a.nbytes for a in self.weights.values())
+                   + self.probes.nbytes)
 
 
 @dataclass
@@ -200,11 +196,12 @@ class _Prim:
     """One drawn primitive as the error kernel takes it."""
 
     node: int
-    skin: int | None  # None: rigid, rows from Frames.nodes[node]
     positions: np.ndarray  # (V, 3) float64
     deltas: np.ndarray | None  # (T, V, 3) float64 morph target position deltas
-    joints: np.ndarray  # (V, K) int32 (rigid: zeros, K = 1)
+    joints: np.ndarray  # (V, K) int32 into ``nodes`` (rigid: zeros, K = 1)
     weights: np.ndarray  # (V, K) float32 normalised (rigid: ones)
+    nodes: np.ndarray  # (J,) int32 the node of each joint (rigid: the mesh's node)
+    inverse_bind: np.ndarray  # (J, 4, 4) float64 (rigid: identity)
 
 
 class Measure:
@@ -230,6 +227,7 @@ class Measure:
 
     def _prims(self) -> list[_Prim]:
         out = []
+        eye = np.eye(4)[None]
         for inst in self.model.instances():
             for prim in self.model.meshes[inst.mesh].primitives:
                 v = prim.vertex_count
@@ -237,33 +235,29 @@ class Measure:
                     continue
                 t = prim.targets.positions
                 deltas = None if t is None or not t.size else t.astype(np.float64)
+                node = np.array([inst.node], np.int32)
                 if self.metric != "vertices":
                     if deltas is not None:
-                        out.append(_Prim(inst.node, None, np.zeros((0, 3)), deltas,
-                                         np.zeros((0, 1), np.int32), np.zeros((0, 1), np.float32)))
+                        out.append(_Prim(inst.node, np.zeros((0, 3)), deltas,
+                                         np.zeros((0, 1), np.int32),
+                                         np.zeros((0, 1), np.float32), node, eye))
                     continue
                 pos = prim.positions.astype(np.float64)
                 if inst.skin is not None and prim.joints is not None:
-                    out.append(_Prim(inst.node, inst.skin, pos, deltas,
-                                     prim.joints.astype(np.int32), primitive_weights(prim)))
+                    s = self.model.skins[inst.skin]
+                    out.append(_Prim(inst.node, pos, deltas, prim.joints.astype(np.int32),
+                                     primitive_weights(prim), np.asarray(s.joints, np.int32),
+                                     np.asarray(s.inverse_bind, np.float64)))
                 else:
-                    out.append(_Prim(inst.node, None, pos, deltas, np.zeros((v, 1), np.int32),
-                                     np.ones((v, 1), np.float32)))
+                    out.append(_Prim(inst.node, pos, deltas, np.zeros((v, 1), np.int32),
+                                     np.ones((v, 1), np.float32), node, eye))
         return out
 
     def frames(self, clip: Clip | None, times: np.ndarray) -> Frames:
         """Evaluate ``clip`` (None: the rest pose) at ``times`` (F,) float64."""
         ev = Evaluation.from_clip(self.model, clip, times)
-        skins, nodes, weights, scale = {}, {}, {}, {}
+        weights = {}
         for p in self.prims:
-            if self.metric == "vertices":
-                if p.skin is not None:
-                    if p.skin not in skins:
-                        skins[p.skin] = ev.skin_matrices(p.skin)
-                elif p.node not in nodes:
-                    nodes[p.node] = np.ascontiguousarray(ev.world[:, p.node:p.node + 1])
-            elif p.node not in scale:
-                scale[p.node] = np.linalg.norm(ev.world[:, p.node, :3, :3], axis=1).max(1)
             if p.deltas is not None and p.node not in weights:
                 w = ev.pose.weights.get(p.node)
                 if w is not None:
@@ -276,7 +270,7 @@ class Measure:
                                            for a in range(3)], 1)
         else:
             probes = np.zeros((times.size, 0, 3))
-        return Frames(np.asarray(times, np.float64), skins, nodes, weights, scale, probes)
+        return Frames(np.asarray(times, np.float64), ev.world, weights, probes)
 
     def errors(self, a: Frames, b: Frames, hist: np.ndarray | None = None,
                hist_scale: float = 0.0) -> np.ndarray:
@@ -294,32 +288,30 @@ class Measure:
             if self.metric != "vertices":
                 if wa is None and wb is None:
                     continue
-                da = _disp(p.deltas, wa, f) * a.scale[p.node][:, None, None]
-                db = _disp(p.deltas, wb, f) * b.scale[p.node][:, None, None]
+                da = _disp(p.deltas, wa, f) * _axis_scale(a.world, p.node)[:, None, None]
+                db = _disp(p.deltas, wb, f) * _axis_scale(b.world, p.node)[:, None, None]
                 _count(np.linalg.norm(da - db, axis=2), out, hist, hist_scale)
                 continue
-            if p.skin is not None:
-                ra, rb = a.skins[p.skin], b.skins[p.skin]
-            else:
-                ra, rb = a.nodes[p.node], b.nodes[p.node]
             if p.deltas is None or (wa is None and wb is None):
                 pa, pb = p.positions, None
             else:
                 pa = p.positions + _disp(p.deltas, wa, f)
                 pb = p.positions + _disp(p.deltas, wb, f)
-            np.maximum(out, vertex_error(pa, pb, p.joints, p.weights, ra, rb, hist, hist_scale),
-                       out=out)
+            np.maximum(out, vertex_error(pa, pb, p.joints, p.weights, a.world, b.world,
+                                         p.nodes, p.inverse_bind, hist, hist_scale), out=out)
         return out
 
     def chunk(self) -> int:
-        """Times per evaluation so one chunk stays within defaults.REDUCE_CHUNK_POINTS
-        (matrices, probes and the per-frame morphed positions count)."""
-        rig = self.model.rig
-        per = 4 * rig.count + self.probe_nodes.size * 4
-        per += sum(len(self.model.skins[s].joints) * 4 for s in {p.skin for p in self.prims
-                                                                 if p.skin is not None})
-        per += sum(2 * p.deltas.shape[1] for p in self.prims if p.deltas is not None)
-        return max(16, defaults.REDUCE_CHUNK_POINTS // max(1, per))
+        """Times per evaluation so that its largest array (the world matrices, or
+        a morphed primitive's positions) stays within defaults.REDUCE_CHUNK_BYTES."""
+        per = max([self.model.rig.count * 128, self.probe_nodes.size * 96]
+                  + [p.deltas.shape[1] * 24 for p in self.prims if p.deltas is not None])
+        return max(16, defaults.REDUCE_CHUNK_BYTES // max(1, per))
+
+
+def _axis_scale(world: np.ndarray, node: int) -> np.ndarray:
+    """(F,) float64 largest axis length of a node's world matrix."""
+    return np.linalg.norm(world[:, node, :3, :3], axis=1).max(1)
 
 
 def _disp(deltas: np.ndarray, w: np.ndarray | None, f: int) -> np.ndarray:

@@ -235,7 +235,7 @@ def _units(model: Model, clip: Clip, times: np.ndarray, meas: Measure) -> dict:
     n = rig.count
     # a bounded number of frames: (F, N, 4, 4) world matrices must fit in memory
     cap = max(8, min(defaults.REDUCE_HEURISTIC_FRAMES,
-                     defaults.REDUCE_CHUNK_POINTS // max(1, n)))
+                     16 * defaults.REDUCE_CHUNK_BYTES // max(1, 128 * n)))
     if times.size > cap:
         times = times[np.linspace(0, times.size - 1, cap).astype(np.int64)]
     ev = Evaluation.from_clip(model, clip, times)
@@ -718,10 +718,11 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     budget = defaults.REDUCE_CACHE_BYTES if avail is None else \
         min(defaults.REDUCE_CACHE_BYTES, avail // 4)
     src_frames: list | Clip = source
-    probe = meas.frames(source, base[:1])
-    if probe.nbytes * base.size <= budget // 2:
+    size = meas.frames(source, base[:1]).nbytes * base.size
+    if size <= budget:
         src_frames = [meas.frames(source, base[s:s + step]) for s in range(0, base.size, step)]
-    keep_frames = isinstance(src_frames, list)
+    # the attempts' own frames too (the current and the best one), for the final check
+    keep_frames = 3 * size <= budget
     units = _units(model, source, ctimes, meas)
     quantize = opts.quantize
     rounds = 0

@@ -158,15 +158,18 @@ done:
 /* The vertex error between two deformations of one primitive (key reduction,
  * bake/reduce.py): for every frame f in [f0, f1) and vertex v,
  *   e = | sum_k w_k A_f[j_k] pa_v  -  sum_k w_k B_f[j_k] pb_v |
- * without writing either deformation.  When both sides share a static
- * position (no morph targets) the blend of A - B (differences in float64,
- * blended in float32) is applied once; otherwise both blends are float64.
- * Writes the per-frame max of e into out_max[f] and, when hist is given,
- * counts e into hist[min(B - 1, floor(e * hist_scale))] (the caller gives
- * every thread its own histogram).  A NaN error counts as +inf: it is the
- * max and lands in the last bin.
- *   pa, pb  (V, 3) or (F, V, 3) f64        joints (V, K) i32 < J, weights (V, K) f32
- *   A, B    (F, J, 4, 4) f64 skinning (or rigid world) matrices; rows 0-2 are used
+ * with the skinning matrices A_f[j] = WA_f[node_j] * IB_j (glTF 2.0 3.7.3)
+ * formed here from the two sides' world matrices, without writing either
+ * deformation.  When both sides share a static position (no morph targets)
+ * the blend of A - B (differences in float64, blended in float32) is applied
+ * once; otherwise both blends are float64.  Writes the per-frame max of e
+ * into out_max[f] and, when hist is given, counts e into
+ * hist[min(B - 1, floor(e * hist_scale))] (the caller gives every thread its
+ * own histogram).  A NaN error counts as +inf: it is the max and lands in the
+ * last bin.
+ *   pa, pb   (V, 3) or (F, V, 3) f64      joints (V, K) i32 < J, weights (V, K) f32
+ *   WA, WB   (F, N, 4, 4) f64 world matrices of every node
+ *   nodes    (J,) i32 < N: the node of each joint      IB (J, 4, 4) f64 inverse binds
  */
 static inline void count_error(double e, double *worst, long long *hist, Py_ssize_t nbins,
                                double hist_scale)
@@ -180,16 +183,26 @@ static inline void count_error(double e, double *worst, long long *hist, Py_ssiz
     }
 }
 
-/* Shared static positions: the per-joint difference A - B, taken in float64
- * and then blended in float32 (its rounding is relative to the error itself,
- * not to the coordinates), 4 wide like the skinning pass.  Blocked: a few
- * frames' differences (at most ERR_BLOCK_BYTES) against blocks of vertices
- * that stay in cache, instead of every vertex once per frame. */
+/* rows 0-2 of W * IB (both 4x4 row-major) into out[12] */
+static inline void skin_rows(double *out, const double *W, const double *IB)
+{
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c)
+            out[r * 4 + c] = W[r * 4] * IB[c] + W[r * 4 + 1] * IB[4 + c] +
+                             W[r * 4 + 2] * IB[8 + c] + W[r * 4 + 3] * IB[12 + c];
+}
+
+/* Shared static positions: the per-joint difference A - B = (WA - WB) IB, in
+ * float64, then blended in float32 (its rounding is relative to the error
+ * itself, not to the coordinates), 4 wide like the skinning pass.  Blocked:
+ * a few frames' differences (at most ERR_BLOCK_BYTES) against blocks of
+ * vertices that stay in cache, instead of every vertex once per frame. */
 #define ERR_BLOCK_BYTES (2 << 20)
 #define ERR_VERTEX_BLOCK 2048
 static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
                         const double *pa, const int32_t *joints, const float *weights, int K,
-                        const double *A, const double *B, Py_ssize_t V, Py_ssize_t J,
+                        const double *WA, const double *WB, const int32_t *nodes,
+                        const double *IB, Py_ssize_t V, Py_ssize_t J, Py_ssize_t N,
                         Py_ssize_t f0, Py_ssize_t f1)
 {
     Py_ssize_t per = (J > 0 ? J : 1) * 12;
@@ -201,10 +214,18 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
     if (!D || !worst) { free(D); free(worst); return -1; }
     for (Py_ssize_t g = f0; g < f1; g += nf) {
         Py_ssize_t n = f1 - g < nf ? f1 - g : nf;
-        for (Py_ssize_t i = 0; i < n * J * 12; ++i)
-            D[i] = (float)(A[g * J * 16 + (i / 12) * 16 + i % 12] -
-                               B[g * J * 16 + (i / 12) * 16 + i % 12]);
-        for (Py_ssize_t i = 0; i < n; ++i) worst[i] = 0.0;
+        for (Py_ssize_t i = 0; i < n; ++i) {
+            worst[i] = 0.0;
+            for (Py_ssize_t j = 0; j < J; ++j) {
+                const double *a = WA + ((g + i) * N + nodes[j]) * 16;
+                const double *b = WB + ((g + i) * N + nodes[j]) * 16;
+                double d[16], r[12];
+                for (int q = 0; q < 16; ++q) d[q] = a[q] - b[q];
+                skin_rows(r, d, IB + j * 16);
+                float *o = D + (i * J + j) * 12;
+                for (int q = 0; q < 12; ++q) o[q] = (float)r[q];
+            }
+        }
         for (Py_ssize_t v0 = 0; v0 < V; v0 += ERR_VERTEX_BLOCK) {
             Py_ssize_t v1 = V - v0 < ERR_VERTEX_BLOCK ? V : v0 + ERR_VERTEX_BLOCK;
             for (Py_ssize_t i = 0; i < n; ++i) {
@@ -240,14 +261,21 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
 }
 
 /* Positions that differ (morph targets): both blends in float64, then the difference. */
-static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
-                          const double *pa, int pa_frames, const double *pb, int pb_frames,
-                          const int32_t *joints, const float *weights, int K, const double *A,
-                          const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
-                          Py_ssize_t f1)
+static int error_general(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
+                         const double *pa, int pa_frames, const double *pb, int pb_frames,
+                         const int32_t *joints, const float *weights, int K, const double *WA,
+                         const double *WB, const int32_t *nodes, const double *IB,
+                         Py_ssize_t V, Py_ssize_t J, Py_ssize_t N, Py_ssize_t f0,
+                         Py_ssize_t f1)
 {
+    double *MA = (double *)malloc((size_t)(J > 0 ? J : 1) * 24 * sizeof(double));
+    if (!MA) return -1;
+    double *MB = MA + (J > 0 ? J : 1) * 12;
     for (Py_ssize_t f = f0; f < f1; ++f) {
-        const double *MA = A + f * J * 16, *MB = B + f * J * 16;
+        for (Py_ssize_t j = 0; j < J; ++j) {
+            skin_rows(MA + j * 12, WA + (f * N + nodes[j]) * 16, IB + j * 16);
+            skin_rows(MB + j * 12, WB + (f * N + nodes[j]) * 16, IB + j * 16);
+        }
         const double *P = pa + (pa_frames ? f * V * 3 : 0);
         const double *Q = pb + (pb_frames ? f * V * 3 : 0);
         double worst = 0.0;
@@ -257,8 +285,8 @@ static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, do
             double ra[12] = {0}, rb[12] = {0};
             for (int k = 0; k < K; ++k) {
                 const double w = wv[k];
-                const double *a = MA + (Py_ssize_t)jv[k] * 16;
-                const double *b = MB + (Py_ssize_t)jv[k] * 16;
+                const double *a = MA + (Py_ssize_t)jv[k] * 12;
+                const double *b = MB + (Py_ssize_t)jv[k] * 12;
                 for (int i = 0; i < 12; ++i) { ra[i] += w * a[i]; rb[i] += w * b[i]; }
             }
             const double x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
@@ -273,43 +301,35 @@ static void error_general(double *out_max, long long *hist, Py_ssize_t nbins, do
         }
         out_max[f] = worst;
     }
-}
-
-static int error_range(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
-                       const double *pa, int pa_frames, const double *pb, int pb_frames,
-                       const int32_t *joints, const float *weights, int K, const double *A,
-                       const double *B, Py_ssize_t V, Py_ssize_t J, Py_ssize_t f0,
-                       Py_ssize_t f1)
-{
-    if (pa == pb && !pa_frames && !pb_frames)
-        return error_shared(out_max, hist, nbins, hist_scale, pa, joints, weights, K, A, B, V,
-                            J, f0, f1);
-    error_general(out_max, hist, nbins, hist_scale, pa, pa_frames, pb, pb_frames, joints,
-                  weights, K, A, B, V, J, f0, f1);
+    free(MA);
     return 0;
 }
 
 static PyObject *py_error(PyObject *self, PyObject *args)
 {
-    Py_buffer om = {0}, hb = {0}, pa = {0}, pb = {0}, jb = {0}, wb = {0}, ab = {0}, bb = {0};
+    Py_buffer om = {0}, hb = {0}, pa = {0}, pb = {0}, jb = {0}, wb = {0}, ab = {0}, bb = {0},
+              nb = {0}, ib = {0};
     PyObject *h_o, *pb_o;
     double scale;
     int paf, pbf, K;
-    Py_ssize_t V, J, F, f0, f1;
-    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*nnnnn", &om, &h_o, &scale, &pa, &paf, &pb_o,
-                          &pbf, &jb, &wb, &K, &ab, &bb, &V, &J, &F, &f0, &f1))
+    Py_ssize_t V, J, N, F, f0, f1;
+    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*y*y*nnnnnn", &om, &h_o, &scale, &pa, &paf,
+                          &pb_o, &pbf, &jb, &wb, &K, &ab, &bb, &nb, &ib, &V, &J, &N, &F, &f0,
+                          &f1))
         return NULL;
     PyObject *ret = NULL;
     int same = pb_o == Py_None;
     if (h_o != Py_None && PyObject_GetBuffer(h_o, &hb, PyBUF_WRITABLE) < 0) goto done;
     if (!same && PyObject_GetBuffer(pb_o, &pb, PyBUF_SIMPLE) < 0) goto done;
-    if (!(f0 >= 0 && f0 <= f1 && f1 <= F && K >= 0 && V >= 0 && J >= 0 && scale >= 0)) {
+    if (!(f0 >= 0 && f0 <= f1 && f1 <= F && K >= 0 && V >= 0 && J >= 0 && N >= 0 &&
+          scale >= 0)) {
         PyErr_SetString(PyExc_ValueError, "_lbs.error: bad frame range or sizes");
         goto done;
     }
     if (!need(&om, F * 8, "out_max") || !need(&pa, (paf ? F : 1) * V * 24, "pa") ||
         !need(&jb, V * K * 4, "joints") || !need(&wb, V * K * 4, "weights") ||
-        !need(&ab, F * J * 128, "A") || !need(&bb, F * J * 128, "B"))
+        !need(&ab, F * N * 128, "WA") || !need(&bb, F * N * 128, "WB") ||
+        !need(&nb, J * 4, "nodes") || !need(&ib, J * 128, "IB"))
         goto done;
     if (!same && !need(&pb, (pbf ? F : 1) * V * 24, "pb")) goto done;
     if (hb.obj && hb.len < 8) {
@@ -323,14 +343,29 @@ static PyObject *py_error(PyObject *self, PyObject *args)
                 PyErr_Format(PyExc_ValueError, "_lbs.error: joint index %d out of range", j[i]);
                 goto done;
             }
+        const int32_t *n = (const int32_t *)nb.buf;
+        for (Py_ssize_t i = 0; i < J; ++i)
+            if (n[i] < 0 || n[i] >= N) {
+                PyErr_Format(PyExc_ValueError, "_lbs.error: node index %d out of range", n[i]);
+                goto done;
+            }
     }
     int rc;
+    const double *PA = (const double *)pa.buf;
     Py_BEGIN_ALLOW_THREADS
-    rc = error_range((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL, hb.obj ? hb.len / 8 : 0,
-                scale, (const double *)pa.buf, paf,
-                same ? (const double *)pa.buf : (const double *)pb.buf, same ? paf : pbf,
-                (const int32_t *)jb.buf, (const float *)wb.buf, K, (const double *)ab.buf,
-                (const double *)bb.buf, V, J, f0, f1);
+    if (same && !paf)
+        rc = error_shared((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL,
+                          hb.obj ? hb.len / 8 : 0, scale, PA, (const int32_t *)jb.buf,
+                          (const float *)wb.buf, K, (const double *)ab.buf,
+                          (const double *)bb.buf, (const int32_t *)nb.buf,
+                          (const double *)ib.buf, V, J, N, f0, f1);
+    else
+        rc = error_general((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL,
+                           hb.obj ? hb.len / 8 : 0, scale, PA, paf,
+                           same ? PA : (const double *)pb.buf, same ? paf : pbf,
+                           (const int32_t *)jb.buf, (const float *)wb.buf, K,
+                           (const double *)ab.buf, (const double *)bb.buf,
+                           (const int32_t *)nb.buf, (const double *)ib.buf, V, J, N, f0, f1);
     Py_END_ALLOW_THREADS
     if (rc < 0) {
         PyErr_NoMemory();
@@ -340,7 +375,7 @@ static PyObject *py_error(PyObject *self, PyObject *args)
     ret = Py_None;
 done:
     PyBuffer_Release(&om); PyBuffer_Release(&pa); PyBuffer_Release(&jb); PyBuffer_Release(&wb);
-    PyBuffer_Release(&ab); PyBuffer_Release(&bb);
+    PyBuffer_Release(&ab); PyBuffer_Release(&bb); PyBuffer_Release(&nb); PyBuffer_Release(&ib);
     if (hb.obj) PyBuffer_Release(&hb);
     if (pb.obj) PyBuffer_Release(&pb);
     return ret;
@@ -352,7 +387,7 @@ static PyMethodDef methods[] = {
      "weights, K, mats, nmats|None, V, J, F, f0, f1) -> -1 or first non-finite f*V+v"},
     {"error", py_error, METH_VARARGS,
      "error(out_max, hist|None, hist_scale, pa, pa_per_frame, pb|None (= pa), pb_per_frame, "
-     "joints, weights, K, A, B, V, J, F, f0, f1) -> None"},
+     "joints, weights, K, WA, WB, nodes, IB, V, J, N, F, f0, f1) -> None"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_lbs",

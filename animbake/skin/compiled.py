@@ -96,13 +96,16 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
 
 
 def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
-                 weights: np.ndarray, rows_a: np.ndarray, rows_b: np.ndarray,
+                 weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
+                 nodes: np.ndarray, inverse_bind: np.ndarray,
                  hist: np.ndarray | None = None, hist_scale: float = 0.0) -> np.ndarray:
     """Per-frame max distance between two deformations of one primitive (compiled).
 
     The distance of every vertex between ``sum_k w_k A[j_k] pa`` and
-    ``sum_k w_k B[j_k] pb`` (glTF 2.0 3.7.3), in float64, without writing
-    either deformation: what key reduction measures (bake/reduce.py).
+    ``sum_k w_k B[j_k] pb``, with the skinning matrices ``A[j] =
+    world_a[nodes[j]] * inverse_bind[j]`` (glTF 2.0 3.7.3) formed in the
+    kernel, in float64, without writing either deformation: what key
+    reduction measures (bake/reduce.py).
 
     Parameters
     ----------
@@ -110,9 +113,10 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     pos_b : same for side B, or None when it is ``pos_a`` (no morph targets:
         the blend of A - B is applied once)
     joints : (V, K) int, weights : (V, K) float32 normalised
-        (a rigid mesh: K = 1, joints 0, weights 1, and J = 1)
-    rows_a, rows_b : (F, J, 4, 4) float64 matrices of each frame (rows 0-2 are used;
-        C-contiguous arrays are read in place)
+        (a rigid mesh: K = 1, joints 0, weights 1, nodes [its node], identity)
+    world_a, world_b : (F, N, 4, 4) float64 world matrices of every node
+        (C-contiguous arrays are read in place)
+    nodes : (J,) int, the node of each joint; inverse_bind : (J, 4, 4) float64
     hist : (B,) int64, optional; every error is counted into bin
         ``min(B - 1, floor(e * hist_scale))`` (NaN and inf into the last)
 
@@ -120,7 +124,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     -------
     (F,) float64 max error per frame (inf where an error is NaN)
     """
-    f, nj = rows_a.shape[:2]
+    f, n = world_a.shape[:2]
     v, k = joints.shape
     out = np.zeros(f)
     if f == 0 or v == 0:
@@ -129,22 +133,24 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     pb = None if pos_b is None else np.ascontiguousarray(pos_b, np.float64)
     jt = np.ascontiguousarray(joints, np.int32)
     wt = np.ascontiguousarray(weights, np.float32)
-    ra = np.ascontiguousarray(rows_a, np.float64)
-    rb = np.ascontiguousarray(rows_b, np.float64)
-    if rb.shape != ra.shape or ra.shape[2:] != (4, 4):
-        raise ValueError("rows_a and rows_b must both be (F, J, 4, 4)")
-    n = min(parallel.threads(), f, max(1, (f * v) // 20000))
+    wa = np.ascontiguousarray(world_a, np.float64)
+    wb = np.ascontiguousarray(world_b, np.float64)
+    nd = np.ascontiguousarray(nodes, np.int32)
+    ib = np.ascontiguousarray(inverse_bind, np.float64)
+    if wb.shape != wa.shape or wa.shape[2:] != (4, 4) or ib.shape != (nd.size, 4, 4):
+        raise ValueError("world_a and world_b must both be (F, N, 4, 4), inverse_bind (J, 4, 4)")
+    nt = min(parallel.threads(), f, max(1, (f * v) // 20000))
 
     def run(ab, h):
         _lbs.error(out, h, float(hist_scale), pa, int(pa.ndim == 3), pb,
-                   int(pb is not None and pb.ndim == 3), jt, wt, k, ra, rb, v, nj, f,
-                   int(ab[0]), int(ab[1]))
+                   int(pb is not None and pb.ndim == 3), jt, wt, k, wa, wb, nd, ib, v,
+                   nd.size, n, f, int(ab[0]), int(ab[1]))
 
-    if n == 1:
+    if nt == 1:
         run((0, f), hist)
         return out
-    cuts = np.linspace(0, f, n + 1).astype(int)
-    hists = [None if hist is None else np.zeros_like(hist) for _ in range(n)]
+    cuts = np.linspace(0, f, nt + 1).astype(int)
+    hists = [None if hist is None else np.zeros_like(hist) for _ in range(nt)]
     list(parallel.pool().map(lambda a: run(*a), zip(zip(cuts[:-1], cuts[1:]), hists)))
     if hist is not None:
         for h in hists:

@@ -79,7 +79,8 @@ def test_kernel_histogram_and_threads(tmp_path):
         scale = 64 / want.max()
         want_hist = np.bincount(np.minimum(want * scale, 63).astype(int).ravel(), minlength=64)
         hist = np.zeros(64, np.int64)
-        got = compiled.vertex_error(pa, side_b, joints, w, a, b, hist, scale)
+        eye = np.broadcast_to(np.eye(4), (j, 4, 4))
+        got = compiled.vertex_error(pa, side_b, joints, w, a, b, np.arange(j), eye, hist, scale)
         rel = np.abs(got - want.max(1)).max() / want.max()
         assert rel <= tol, f"per-frame max off by {rel:.2e} of the largest error (pb={side_b is not None})"
         # bins can differ only for errors within rounding of a bin edge
@@ -89,12 +90,18 @@ def test_kernel_histogram_and_threads(tmp_path):
 
 def test_kernel_refuses_bad_buffers():
     a = np.zeros((2, 3, 4, 4))
+    eye = np.broadcast_to(np.eye(4), (3, 4, 4))
     with pytest.raises(ValueError, match="joint index"):
-        compiled.vertex_error(np.zeros((4, 3)), None, np.full((4, 1), 3), np.ones((4, 1)), a, a)
+        compiled.vertex_error(np.zeros((4, 3)), None, np.full((4, 1), 3), np.ones((4, 1)), a, a,
+                              np.arange(3), eye)
+    with pytest.raises(ValueError, match="node index"):
+        compiled.vertex_error(np.zeros((4, 3)), None, np.zeros((4, 1)), np.ones((4, 1)), a, a,
+                              np.array([0, 1, 3]), eye)
     from animbake.skin import _lbs
     with pytest.raises(ValueError, match="pa has"):
         _lbs.error(np.zeros(2), None, 0.0, np.zeros(3), 0, None, 0, np.zeros(4, np.int32),
-                   np.ones(4, np.float32), 1, a, a, 4, 3, 2, 0, 2)
+                   np.ones(4, np.float32), 1, a, a, np.arange(3, dtype=np.int32),
+                   np.ascontiguousarray(eye), 4, 3, 3, 2, 0, 2)
 
 
 def test_nan_error_is_the_max():
@@ -102,7 +109,7 @@ def test_nan_error_is_the_max():
     b = np.full((1, 1, 4, 4), np.nan)
     hist = np.zeros(8, np.int64)
     got = compiled.vertex_error(np.zeros((2, 3)), None, np.zeros((2, 1)), np.ones((2, 1)), a, b,
-                                hist, 1.0)
+                                np.zeros(1), np.eye(4)[None], hist, 1.0)
     assert got[0] == np.inf and hist[-1] == 2, (got, hist)
 
 
@@ -126,9 +133,7 @@ def test_subset_and_full_share_frames(tmp_path):
     t = frame_times(0, 1, 20)
     sub, full = Measure(m, "vertices"), Measure(m, "vertices", subset=False)
     fa, fb = sub.frames(clip, t), full.frames(clip, t)
-    assert fa.skins.keys() == fb.skins.keys() and fa.nodes.keys() == fb.nodes.keys()
-    for s in fa.skins:
-        assert np.array_equal(fa.skins[s], fb.skins[s])
+    assert np.array_equal(fa.world, fb.world) and fa.weights.keys() == fb.weights.keys()
     other = _shifted(clip, 0.1)
     e_sub = sub.errors(fa, sub.frames(other, t))
     e_full = full.errors(fa, full.frames(other, t))
