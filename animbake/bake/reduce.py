@@ -150,6 +150,8 @@ _NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 def source_bytes(model: Model, clip: Clip) -> int:
     """Animation data bytes of the source's evaluable channels (shared accessors once)."""
     doc = model.gltf
+    if clip.index < 0:  # clips merged by --animation all: no one animation holds them
+        return clip_bytes(clip)
     try:
         samplers = doc["animations"][clip.index].get("samplers", [])
         accs = doc.get("accessors", [])
