@@ -80,15 +80,15 @@ def model_diagonal(model: Model) -> float:
         t = frame_times(clip.start, clip.end, 10) if clip is not None else np.zeros(1)
         for s in range(0, t.size, 256):
             ev = Evaluation.from_clip(sub, clip, t[s:s + 256])
-            parts = [ev.world[:, :, :3, 3].reshape(-1, 3)]
+            parts = [ev.world[:, :, :3, 3]]
             for inst in ev.instances:
                 for d in ev.deform_cpu(inst, normals=False):
                     if d.positions.size:
-                        parts.append(d.positions.reshape(-1, 3))
-            p = np.concatenate(parts, 0)
-            if p.size:
-                lo = np.minimum(lo, p.min(0))
-                hi = np.maximum(hi, p.max(0))
+                        parts.append(d.positions)
+            for p in parts:  # (F, P, 3): the extremes of each coordinate
+                if p.size:
+                    lo = np.minimum(lo, p.min(axis=(0, 1)))
+                    hi = np.maximum(hi, p.max(axis=(0, 1)))
     if not np.isfinite(lo).all():
         return 0.0
     return float(np.linalg.norm(hi - lo))

@@ -173,20 +173,24 @@ class _Cand:
     interpolation: str  # LINEAR or STEP
     times: np.ndarray
     values: np.ndarray  # (K, C) float64
-    #: what every attempt asks of the values, computed once (see _Cand.stats)
-    _stats: tuple | None = None
+    #: what the attempts ask of the values, computed once each (see _Cand.stat)
+    _stats: dict = field(default_factory=dict)
 
-    def stats(self, rig) -> tuple:
-        """(largest |value|, deviation from the first key, from the rest value,
-        of the first key from the rest value) with None where there is no rest."""
-        if self._stats is None:
-            v = self.values
-            rest = None if self.src.path == "weights" else getattr(rig, self.src.path)[self.src.node]
-            self._stats = (
-                float(np.abs(v).max()), float(_distance(self.src.path, v, v[0]).max()),
-                None if rest is None else float(_distance(self.src.path, v, rest).max()),
-                None if rest is None else float(_distance(self.src.path, v[:1], rest)[0]))
-        return self._stats
+    def stat(self, name: str, rig) -> float:
+        """``vmax`` (largest |value|), ``dev_first`` (largest deviation from the
+        first key), ``dev_rest`` (from the rest value) or ``first_rest`` (of the
+        first key from the rest value); the last two only for T, R and S."""
+        if name not in self._stats:
+            v, path = self.values, self.src.path
+            if name == "vmax":
+                x = float(np.abs(v).max())
+            elif name == "dev_first":
+                x = float(_distance(path, v, v[0]).max())
+            else:
+                rest = getattr(rig, path)[self.src.node]
+                x = float(_distance(path, v if name == "dev_rest" else v[:1], rest).max())
+            self._stats[name] = x
+        return self._stats[name]
 
 
 def _f32(a):
@@ -221,11 +225,24 @@ def _candidates(clip: Clip, opts: ReduceOptions) -> tuple[list, np.ndarray]:
             v = evaluate(ch.interpolation, ch.path, ch.times, ch.values, t)
         else:
             v = np.array(ch.values, float)
-        if ch.path == "rotation":
-            v = v / np.linalg.norm(v, axis=1, keepdims=True)
-            v = hemisphere_continuous(v)
+        if ch.path == "rotation" and grid is None:
+            v = hemisphere_continuous(v / np.linalg.norm(v, axis=1, keepdims=True))
         out.append(_Cand(ch, "LINEAR", np.asarray(t, np.float64).copy(), v))
-    times = np.unique(np.concatenate([c.times for c in out])) if out else np.zeros(1)
+    rot = [c for c in out if c.src.path == "rotation" and c.interpolation == "LINEAR"]
+    if grid is not None and rot:  # every grid rotation track at once: (R, F, 4)
+        # unit quaternions already: the sampler normalises (glTF Appendix C)
+        q = np.stack([c.values for c in rot])
+        d = np.einsum("rfi,rfi->rf", q[:, 1:], q[:, :-1])
+        sign = np.cumprod(np.where(d < 0, -1.0, 1.0), axis=1)
+        q[:, 1:] *= sign[..., None]  # each on the previous one's hemisphere
+        for c, v in zip(rot, q):
+            c.values = v
+    if not out:
+        return out, np.zeros(1)
+    if grid is not None:  # the grid, and the times of STEP channels kept as they are
+        return out, np.unique(np.concatenate([grid] + [c.times for c in out
+                                                       if c.interpolation == "STEP"]))
+    times = np.unique(np.concatenate([c.times for c in out]))
     return out, times
 
 
@@ -354,9 +371,8 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
         ch = c.src
         v = c.values
         t = tol * _unit(units, ch)
-        vmax, dev_first, dev_rest, first_rest = c.stats(rig)
         # float32 round-off is no change: it does not survive writing
-        t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, vmax))
+        t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, c.stat("vmax", rig)))
         rest = None
         if ch.path != "weights":
             rest = getattr(rig, ch.path)[ch.node]
@@ -369,15 +385,15 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
             continue
         at_rest = rest is not None and not rig.has_matrix[ch.node]
         if opts.rotation_only and ch.path == "translation" and rig.parents[ch.node] >= 0 \
-                and at_rest and dev_rest <= t:
+                and at_rest and c.stat("dev_rest", rig) <= t:
             # a revolute joint: its translation stays at the rest offset
             kk, _, _ = refine(Tracks.build([c.times], [v], [t], False))
             ro_bytes += int(kk.sum()) * 16
             ro_tracks += 1
             results[i] = "drop"
             continue
-        if dev_first <= t:  # constant: one key; equal to the rest pose: dropped
-            if at_rest and first_rest <= t:
+        if c.stat("dev_first", rig) <= t:  # constant: one key; equal to the rest pose: dropped
+            if at_rest and c.stat("first_rest", rig) <= t:
                 results[i] = "drop"
             else:
                 results[i] = ("LINEAR", c.times[:1], v[:1])
