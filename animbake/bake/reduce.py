@@ -471,6 +471,12 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
             q = _quant_dtype(ch.path, v)
             if q is not None and not keep_src and kind == "LINEAR" and i_c in qpref:
                 q = qpref[i_c]  # 8-bit weights, keys chosen for the budget left after rounding
+            elif q is not None and keep_src and ch.path == "weights":
+                # the source's own keys add no error: the whole budget is the rounding's
+                q8 = _byte_dtype(ch.path, v)
+                step = units["weights_spread"].get(ch.node, np.inf) * _unit(units, ch)
+                if q8 is not None and step * 0.5 / QUANT_MAX[q8] < 0.5 * tol * _unit(units, ch):
+                    q = q8
             if q is not None:
                 v = quantize_values(v, q)
         chans.append(Channel(ch.node, ch.path, kind, _f32(t), v, ch.sampler))
