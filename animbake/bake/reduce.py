@@ -360,9 +360,11 @@ def _distance(path, x, y):
 
 
 def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: ReduceOptions,
-                   quantize: bool, cache: dict | None = None) -> _Attempt:
+                   quantize: bool, cache: dict | None = None, cubic: bool | None = None
+                   ) -> _Attempt:
     rig = model.rig
-    cubic = opts.interpolation == "cubic"
+    if cubic is None:
+        cubic = opts.interpolation == "cubic"
     results: list = [None] * len(cands)
     qpref: dict = {}  # cand index -> 8-bit dtype chosen with its keys
     groups = {True: [], False: []}  # rotation? -> [(cand index, local tol)]
@@ -751,6 +753,9 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     quantize = opts.quantize
     rounds = 0
     track_cache: dict = {}
+    # also fit CUBICSPLINE keys (the search is run again LINEAR-only, and the
+    # smaller result kept: a cubic fit must never cost bytes)
+    mode = {"cubic": opts.interpolation == "cubic"}
 
     nchunks = -(-base.size // step)
     # per base chunk, the largest error of the last attempt: the next attempt
@@ -762,7 +767,8 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         it where it fails), its Frames at the base times or None)."""
         nonlocal rounds
         rounds += 1
-        a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant, track_cache)
+        a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant, track_cache,
+                           mode["cubic"])
         if _same(source, a.clip):  # every channel is the source's own: no error anywhere
             return a, 0.0, None
         frames = {} if keep_frames else None
@@ -836,12 +842,6 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
                 hi = mid
         return best
 
-    best = search(quantize)
-    if best is None and quantize:  # the int16/uint16 steps alone exceed the budget
-        quantize = False
-        best = search(False)
-    chosen, scale, frames = (best if best is not None else (None, 0.0, None))
-    t_check = time.perf_counter()
     nbins = defaults.REDUCE_HIST_BINS
     # the histogram of every error, for the 99th percentile: 0 to 2x the target
     hscale = nbins / (2.0 * target) if target > 0 else 0.0
@@ -859,24 +859,41 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
             _errors(full, source, a.clip, extra, step, hist, hscale)])
         return times, per_t, hist
 
-    for _ in range(FINAL_RETRIES + 1):
-        if chosen is None:
-            if quantize:
-                chosen, _, frames = attempt(0.0, quantize)
-            else:
-                chosen, frames = cand0, cand0_frames
-            scale = 0.0
-        times, per_t, hist = check(chosen, frames)
-        mx = float(per_t.max()) if per_t.size else 0.0
-        if mx <= target or scale == 0.0:
-            break
-        # the subset missed a vertex: shrink to where the full error would fit
-        scale *= 0.5 * min(1.0, target / mx)
-        chosen, _, frames = attempt(scale, quantize)
-    else:
-        chosen = cand0
-        times, per_t, hist = check(chosen, cand0_frames)
-        mx = float(per_t.max()) if per_t.size else 0.0
+    def finish(quant):
+        """Search, then the final all-vertex check (tolerances shrunk while it is
+        over the target): (attempt, check times, per-time max, histogram, max)."""
+        best = search(quant)
+        if best is None and quant:  # the int16/uint16 steps alone exceed the budget
+            quant = False
+            best = search(False)
+        chosen, scale, frames = (best if best is not None else (None, 0.0, None))
+        for _ in range(FINAL_RETRIES + 1):
+            if chosen is None:
+                if quant:
+                    chosen, _, frames = attempt(0.0, quant)
+                else:
+                    chosen, frames = cand0, cand0_frames
+                scale = 0.0
+            times, per_t, hist = check(chosen, frames)
+            mx = float(per_t.max()) if per_t.size else 0.0
+            if mx <= target or scale == 0.0:
+                return chosen, times, per_t, hist, mx
+            # the subset missed a vertex: shrink to where the full error would fit
+            scale *= 0.5 * min(1.0, target / mx)
+            chosen, _, frames = attempt(scale, quant)
+        times, per_t, hist = check(cand0, cand0_frames)
+        return cand0, times, per_t, hist, float(per_t.max()) if per_t.size else 0.0
+
+    t_check = time.perf_counter()
+    result = finish(quantize)
+    if mode["cubic"]:
+        # the same search LINEAR-only: the cubic fit is kept only where it is smaller
+        mode["cubic"] = False
+        lin = finish(quantize)
+        if lin[4] <= max(target, result[4]) and (lin[0].bytes < result[0].bytes
+                                                 or result[4] > target):
+            result = lin
+    chosen, times, per_t, hist, mx = result
     t_check = time.perf_counter() - t_check
     p99 = _percentile99(hist, hscale, mx)
     return ReduceResult(

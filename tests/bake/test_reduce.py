@@ -136,6 +136,22 @@ def test_cubic_fit_is_within_tolerance_and_smaller(run_cli, tmp_path):
             np.testing.assert_allclose(np.linalg.norm(q[:, c.node], axis=1), 1, atol=1e-6)
 
 
+@pytest.mark.parametrize("path", [SAMPLES / "Fox.glb", SAMPLES / "CesiumMan.glb",
+                                  SAMPLES / "MorphStressTest.gltf"], ids=lambda p: p.name)
+def test_cubic_never_costs_bytes(path, run_cli, tmp_path):
+    """--interpolation cubic keeps a cubic fit only where it is smaller: never more
+    animation bytes than LINEAR, within the same bound (measured densely)."""
+    for tol in ("0.1%", "0.5%"):
+        lin = _bake(run_cli, path, tmp_path / "l.glb", "--tolerance", tol)["gltf"]
+        out = tmp_path / "c.glb"
+        cub = _bake(run_cli, path, out, "--tolerance", tol, "--interpolation", "cubic")["gltf"]
+        for a, b in zip(lin["animations"], cub["animations"]):
+            assert b["animation_bytes_after"] <= a["animation_bytes_after"], \
+                f"{path.name} {tol} {a['name']}: cubic {b['animation_bytes_after']} B > " \
+                f"linear {a['animation_bytes_after']} B"
+        assert max(dense_vertex_error(path, out)) <= cub["tolerance"] * 1.001
+
+
 def test_cubicspline_source_kept_when_smaller(run_cli, tmp_path):
     path = SAMPLES / "blender-io/01_cs_morph/01_cs_morph.gltf"
     src = load(str(path))
