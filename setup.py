@@ -5,12 +5,11 @@ Each kernel has a numpy oracle that the tests compare it with:
 
 * ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
   between two skinnings (key reduction);
-* ``animbake/bake/_refine.c``: LINEAR key selection (bake/fit.py);
+* ``animbake/bake/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
+  (bake/fit.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
 * ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
 """
-
-from pathlib import Path
 
 from setuptools import Extension, setup
 
@@ -21,4 +20,4 @@ setup(ext_modules=[Extension(
     src[:-2].replace("/", "."), [src],
     # -O3 lets gcc unroll the small fixed-size loops; no -march, so the wheel runs anywhere
     extra_compile_args=["-O3", "-fno-math-errno"], optional=False)
-    for src in KERNELS if Path(src).exists()])
+    for src in KERNELS])
