@@ -230,18 +230,8 @@ def sample_clip(clip: Clip, times: np.ndarray) -> dict[tuple[int, str], np.ndarr
 
     Each (F, C) float64 array is a C-contiguous view into one buffer.
     """
-    t = np.ascontiguousarray(np.asarray(times, np.float64).reshape(-1))
     p = packed(clip)
-    f, nc = t.size, len(p.targets)
-    buf = np.empty(f * int(p.comps.sum()))
-    outmeta = np.zeros((nc, 3), np.int64)
-    outmeta[:, 1] = p.columns * f
-    outmeta[:, 2] = p.comps
-    sample_into(p, t, (buf,), outmeta)
-    out = {}
-    for tgt, c0, c in zip(p.targets, (p.columns * f).tolist(), p.comps.tolist()):
-        out[tgt] = buf[c0:c0 + f * c].reshape(f, c)
-    return out
+    return dict(zip(p.targets, _sample_blocks(p, times)))
 
 
 def sample_channels(channels: list[Channel], times: np.ndarray) -> list[np.ndarray]:
@@ -251,8 +241,13 @@ def sample_channels(channels: list[Channel], times: np.ndarray) -> list[np.ndarr
     Returns a list of (F, C) float64 arrays, C-contiguous views into one
     buffer.
     """
+    return _sample_blocks(pack(channels, dedupe=False), times)
+
+
+def _sample_blocks(p: "Packed", times: np.ndarray) -> list[np.ndarray]:
+    """Every packed channel at ``times``: (F, C) float64 C-contiguous views into
+    one buffer, one block of F x C per channel."""
     t = np.ascontiguousarray(np.asarray(times, np.float64).reshape(-1))
-    p = pack(channels, dedupe=False)
     f, nc = t.size, len(p.targets)
     buf = np.empty(f * int(p.comps.sum()))
     outmeta = np.zeros((nc, 3), np.int64)

@@ -107,6 +107,17 @@ static inline double sin_half_pi(double x)
     return x - x * x2 * p;
 }
 
+/* half the chord between the normalised (x, y, z, w) and the sample r on its
+ * hemisphere: sin(angle / 4), what the rotation error compares (fit.py) */
+static inline double half_chord(double x, double y, double z, double w, const double *r)
+{
+    const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
+    x *= in; y *= in; z *= in; w *= in;
+    const double s = (x * r[0] + y * r[1] + z * r[2] + w * r[3]) < 0 ? -1.0 : 1.0;
+    const double e0 = x - s * r[0], e1 = y - s * r[1], e2 = z - s * r[2], e3 = w - s * r[3];
+    return sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) * 0.5;
+}
+
 /* Worst sample of a rotation segment.  h[i] = |q - s r| / 2 of each inner
  * sample goes to the scratch buffer first (a loop without calls or branches,
  * which the compiler vectorises), then the first largest one is picked; the
@@ -134,15 +145,8 @@ static Py_ssize_t worst_rotation(const double *t, const double *v, int C, Py_ssi
         for (Py_ssize_t k = 0; k < m; ++k) {
             const double u = (tt[k] - t0) * inv_span;
             const double wa = 1.0 - u, wb = u;
-            double x = wa * a0 + wb * b0, y = wa * a1 + wb * b1;
-            double z = wa * a2 + wb * b2, w = wa * a3 + wb * b3;
-            const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
-            x *= in; y *= in; z *= in; w *= in;
-            const double *r = v + (lo + 1 + k) * C;
-            const double s = (x * r[0] + y * r[1] + z * r[2] + w * r[3]) < 0 ? -1.0 : 1.0;
-            const double e0 = x - s * r[0], e1 = y - s * r[1], e2 = z - s * r[2],
-                         e3 = w - s * r[3];
-            h[k] = sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) * 0.5;
+            h[k] = half_chord(wa * a0 + wb * b0, wa * a1 + wb * b1, wa * a2 + wb * b2,
+                              wa * a3 + wb * b3, v + (lo + 1 + k) * C);
         }
     } else {
         const double is = 1.0 / sin_t;
@@ -150,15 +154,8 @@ static Py_ssize_t worst_rotation(const double *t, const double *v, int C, Py_ssi
             const double u = (tt[k] - t0) * inv_span;
             const double wa = sin_half_pi((1.0 - u) * theta) * is;
             const double wb = sin_half_pi(u * theta) * is;
-            double x = wa * a0 + wb * b0, y = wa * a1 + wb * b1;
-            double z = wa * a2 + wb * b2, w = wa * a3 + wb * b3;
-            const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
-            x *= in; y *= in; z *= in; w *= in;
-            const double *r = v + (lo + 1 + k) * C;
-            const double s = (x * r[0] + y * r[1] + z * r[2] + w * r[3]) < 0 ? -1.0 : 1.0;
-            const double e0 = x - s * r[0], e1 = y - s * r[1], e2 = z - s * r[2],
-                         e3 = w - s * r[3];
-            h[k] = sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3) * 0.5;
+            h[k] = half_chord(wa * a0 + wb * b0, wa * a1 + wb * b1, wa * a2 + wb * b2,
+                              wa * a3 + wb * b3, v + (lo + 1 + k) * C);
         }
     }
     Py_ssize_t best = -1;
