@@ -30,6 +30,23 @@
 typedef float v4 __attribute__((vector_size(16)));
 static inline v4 ld4(const float *p) { v4 r; memcpy(&r, p, 16); return r; }
 
+/* out[12] = sum_k w[k] * M[j[k]] over one vertex's K influences (3x4 rows) */
+static inline void blend12(float *out, const float *M, const int32_t *jv, const float *wv,
+                           int K)
+{
+    v4 r0 = {0}, r1 = {0}, r2 = {0};
+    /* no branch on zero weights: the matrices are finite (checked before),
+     * so w = 0 adds exactly 0 */
+    for (int k = 0; k < K; ++k) {
+        const float w = wv[k];
+        const float *m = M + (Py_ssize_t)jv[k] * 12;
+        r0 += w * ld4(m);
+        r1 += w * ld4(m + 4);
+        r2 += w * ld4(m + 8);
+    }
+    memcpy(out, &r0, 16); memcpy(out + 4, &r1, 16); memcpy(out + 8, &r2, 16);
+}
+
 static long long skin_range(float *out_pos, float *out_nrm, const float *pos, int pos_frames,
                             const float *nrm, int nrm_frames, const int32_t *joints,
                             const float *weights, int K, const float *mats, const float *nmats,
@@ -44,32 +61,11 @@ static long long skin_range(float *out_pos, float *out_nrm, const float *pos, in
         float *op = out_pos + f * V * 3;
         float *on = out_nrm ? out_nrm + f * V * 3 : NULL;
         for (Py_ssize_t v = 0; v < V; ++v) {
-            v4 r0 = {0}, r1 = {0}, r2 = {0};
-            v4 n0 = {0}, n1 = {0}, n2 = {0};
             const int32_t *jv = joints + v * K;
             const float *wv = weights + v * K;
-            /* no branch on zero weights: skinning matrices are finite (checked
-             * before), so w = 0 adds exactly 0 */
-            for (int k = 0; k < K; ++k) {
-                const float w = wv[k];
-                const float *m = M + (Py_ssize_t)jv[k] * 12;
-                r0 += w * ld4(m);
-                r1 += w * ld4(m + 4);
-                r2 += w * ld4(m + 8);
-            }
-            if (N) {
-                for (int k = 0; k < K; ++k) {
-                    const float w = wv[k];
-                    const float *q = N + (Py_ssize_t)jv[k] * 12;
-                    n0 += w * ld4(q);
-                    n1 += w * ld4(q + 4);
-                    n2 += w * ld4(q + 8);
-                }
-            }
-            float r[12];
-            memcpy(r, &r0, 16); memcpy(r + 4, &r1, 16); memcpy(r + 8, &r2, 16);
-            float n[12];
-            memcpy(n, &n0, 16); memcpy(n + 4, &n1, 16); memcpy(n + 8, &n2, 16);
+            float r[12], n[12];
+            blend12(r, M, jv, wv, K);
+            if (N) blend12(n, N, jv, wv, K);
             float x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
             float a = r[0] * x + r[1] * y + r[2] * z + r[3];
             float b = r[4] * x + r[5] * y + r[6] * z + r[7];
@@ -231,18 +227,8 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
             for (Py_ssize_t i = 0; i < n; ++i) {
                 const float *Df = D + i * J * 12;
                 for (Py_ssize_t v = v0; v < v1; ++v) {
-                    const int32_t *jv = joints + v * K;
-                    const float *wv = weights + v * K;
-                    v4 r0 = {0}, r1 = {0}, r2 = {0};
-                    for (int k = 0; k < K; ++k) {
-                        const float w = wv[k];
-                        const float *m = Df + (Py_ssize_t)jv[k] * 12;
-                        r0 += w * ld4(m);
-                        r1 += w * ld4(m + 4);
-                        r2 += w * ld4(m + 8);
-                    }
                     float d[12];
-                    memcpy(d, &r0, 16); memcpy(d + 4, &r1, 16); memcpy(d + 8, &r2, 16);
+                    blend12(d, Df, joints + v * K, weights + v * K, K);
                     const float x = (float)pa[3 * v], y = (float)pa[3 * v + 1],
                                 z = (float)pa[3 * v + 2];
                     const float ex = d[0] * x + d[1] * y + d[2] * z + d[3];
