@@ -846,9 +846,18 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     # the histogram of every error, for the 99th percentile: 0 to 2x the target
     hscale = nbins / (2.0 * target) if target > 0 else 0.0
 
+    check_seconds = [0.0]
+
     def check(a, frames):
         """Every vertex at every check time (and the base times): (times, per-time
         max, histogram of every error)."""
+        t0 = time.perf_counter()
+        try:
+            return _check(a, frames)
+        finally:
+            check_seconds[0] += time.perf_counter() - t0
+
+    def _check(a, frames):
         extra = _new_times(check_times(source, a.clip, ctimes), base)
         times = np.concatenate([base, extra])
         hist = np.zeros(nbins, np.int64)
@@ -884,7 +893,6 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         times, per_t, hist = check(cand0, cand0_frames)
         return cand0, times, per_t, hist, float(per_t.max()) if per_t.size else 0.0
 
-    t_check = time.perf_counter()
     result = finish(quantize)
     if mode["cubic"]:
         # the same search LINEAR-only: the cubic fit is kept only where it is smaller
@@ -894,7 +902,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
                                                  or result[4] > target):
             result = lin
     chosen, times, per_t, hist, mx = result
-    t_check = time.perf_counter() - t_check
+    t_check = check_seconds[0]
     p99 = _percentile99(hist, hscale, mx)
     return ReduceResult(
         clip=chosen.clip, max_error=mx, p99_error=min(p99, mx), floor=floor,
