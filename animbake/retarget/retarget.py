@@ -39,11 +39,11 @@ from ..anim.sample import Pose
 from ..anim.select import select_clips
 from ..bake.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, check_finite
+from ..evaluate import Evaluation, raise_not_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat
-from ..skeleton.world import local_matrices, world_matrices
+from ..skeleton import compiled as skeleton_compiled
 from ..io.merge import animation_names, with_new_animations
 from .match import JointMap, match_joints
 from .rest import ancestors, bind_world, descendants, offset_to, rest_world
@@ -241,9 +241,9 @@ def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
 
 def pose_world(model: Model, pose: Pose) -> np.ndarray:
     """(F, N, 4, 4) world matrices of a pose."""
-    with np.errstate(all="ignore"):
-        w = world_matrices(model.rig, local_matrices(model.rig, pose))
-    check_finite(w, pose.times, "world matrix of node")
+    w, bad = skeleton_compiled.world_matrices(model.rig, pose)  # numpy oracle: skeleton.world
+    if bad is not None:
+        raise_not_finite(pose.times, "world matrix of node", *bad)
     return w
 
 
