@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean
+.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep
 
 setup: $(STAMP) validator
 
@@ -56,6 +56,18 @@ bench: setup three-peer reduce-peers
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.
 reduce-peers:
 	$(call npm_ci,reduce-peers,gltfpack,the reduction benchmark runs animbake only)
+
+# What scripts/device-check.sh needs on a GPU machine that cannot fetch anything
+# (see that script): wheels for its Python 3.12 and the GL loader packages.
+device-prep: setup
+	$(PY) -m pip download -q moderngl==5.13.0 glcontext==3.1.0 pygltflib==1.16.5 \
+	    --python-version 3.12 --only-binary=:all: --platform manylinux2014_x86_64 \
+	    --platform manylinux_2_17_x86_64 --platform manylinux_2_28_x86_64 -d .device/wheels
+	mkdir -p .device/gl /tmp/amd64/partial
+	cd .device/gl && apt-get -oAPT::Architecture=amd64 -oAPT::Architectures=amd64 \
+	    -oDir::State::Lists=/tmp/amd64 update -qq && \
+	    apt-get -oAPT::Architecture=amd64 -oAPT::Architectures=amd64 \
+	    -oDir::State::Lists=/tmp/amd64 download libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2
 
 clean:
 	rm -rf $(VENV) $(OUTDIR) build *.egg-info .pytest_cache

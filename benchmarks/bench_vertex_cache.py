@@ -227,7 +227,10 @@ def main():
         animbake_case("Mixamo-size stand-in (546 fr @30)", dance, 30, d, three=True)
         for s in sorted(SAMPLES.glob("*.gl*")):
             animbake_case(s.name, str(s), 30, d, three=True)
-        for v in (50_000, 200_000, 1_000_000):
+        # ANIMBAKE_BENCH_QUICK=1 (scripts/device-check.sh): the 50k rig only
+        sizes = (50_000,) if os.environ.get("ANIMBAKE_BENCH_QUICK") else \
+            (50_000, 200_000, 1_000_000)
+        for v in sizes:
             r = rig(f"vc_{v}", vertices=v, joints=65, influences=4, keys=30, duration=10.0)
             for fps in (30, 300):   # 301 and 3001 frames
                 animbake_case(f"synthetic {v // 1000}k v, 65 joints", r, fps, d,
