@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep
+.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize
 
 setup: $(STAMP) validator
 
@@ -56,6 +56,10 @@ bench: setup three-peer reduce-peers
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.
 reduce-peers:
 	$(call npm_ci,reduce-peers,gltfpack,the reduction benchmark runs animbake only)
+
+# The C kernels under AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh).
+sanitize: setup
+	sh scripts/sanitize.sh
 
 # What scripts/device-check.sh needs on a GPU machine that cannot fetch anything
 # (see that script): wheels for its Python 3.12 and the GL loader packages.
