@@ -406,21 +406,22 @@ static void cubic_track(const cfit_t *f, Py_ssize_t n, uint8_t *keep, double *ou
         while (!keep[q]) ++q;
         Py_ssize_t a = p;
         while (a < q) {
-            Py_ssize_t b;
-            double e = cfit(f, K * a, K * q, 1, o, i);
-            if (e <= tol) {
+            /* doubling from 2 samples, the whole span [a, q] last: the work per
+             * segment is linear in its length */
+            Py_ssize_t b, good = a + 1, bad = -1, step = 2;
+            int have = 0;
+            double go[64], gi[64], e;
+            while (a + step < q) {
+                e = cfit(f, K * a, K * (a + step), 1, o, i);
+                if (e > tol) { bad = a + step; break; }
+                good = a + step; have = 1;
+                memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
+                step *= 2;
+            }
+            if (bad < 0 && !(cfit(f, K * a, K * q, 1, o, i) <= tol)) bad = q;
+            if (bad < 0) {
                 b = q;
             } else {
-                Py_ssize_t good = a + 1, bad = q, step = 2;
-                int have = 0;
-                double go[64], gi[64];
-                while (a + step < q) {
-                    e = cfit(f, K * a, K * (a + step), 1, o, i);
-                    if (e > tol) { bad = a + step; break; }
-                    good = a + step; have = 1;
-                    memcpy(go, o, sizeof(double) * C); memcpy(gi, i, sizeof(double) * C);
-                    step *= 2;
-                }
                 while (bad - good > 1) {
                     const Py_ssize_t mid = (good + bad) / 2;
                     e = cfit(f, K * a, K * mid, 1, o, i);

@@ -385,21 +385,24 @@ def _cubic_track(t, v, tol, rotation, forced):
     for p, q in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         a = p
         while a < q:
-            e, o, i = _hermite_segment(tt, vv, K * a, K * q, rotation, tol)
-            if e <= tol:
+            # doubling from 2 samples, the whole span [a, q] last: the work per
+            # segment is linear in its length (trying [a, q] first made it
+            # quadratic in the track's length on long clips)
+            good, fit, bad = a + 1, None, None
+            step = 2
+            while a + step < q:
+                e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * (a + step), rotation, tol)
+                if e2 > tol:
+                    bad = a + step
+                    break
+                good, fit = a + step, (o2, i2)
+                step *= 2
+            if bad is None:
+                e, o, i = _hermite_segment(tt, vv, K * a, K * q, rotation, tol)
+                bad = None if e <= tol else q
+            if bad is None:
                 b, fit = q, (o, i)
             else:
-                good, fit = a + 1, None
-                bad = q
-                step = 2
-                while a + step < q:
-                    e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * (a + step), rotation,
-                                                  tol)
-                    if e2 > tol:
-                        bad = a + step
-                        break
-                    good, fit = a + step, (o2, i2)
-                    step *= 2
                 while bad - good > 1:
                     mid = (good + bad) // 2
                     e2, o2, i2 = _hermite_segment(tt, vv, K * a, K * mid, rotation, tol)
