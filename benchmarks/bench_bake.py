@@ -3,23 +3,11 @@ with --tolerance: keys removed, error reached, time taken."""
 
 from __future__ import annotations
 
-import os
-import tempfile
-import time
-
-from common import SAMPLES, header, rig
-
-from animbake.bake.gltf_bake import BakeOptions, bake_gltf
-from animbake.io import load
+from common import SAMPLES, header, rig, timed_bake
 
 
 def run(label, path, fps, tolerance, metric="vertices"):
-    m = load(path)
-    with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
-        r = bake_gltf(m, BakeOptions(fps=fps, tolerance=tolerance, error_metric=metric),
-                      os.path.join(d, "o.glb"))
-        dt = time.perf_counter() - t
+    r, dt = timed_bake(path, fps=fps, tolerance=tolerance, error_metric=metric)
     kb, ka = sum(r.keys_before.values()), sum(r.keys_after.values())
     print(f"{label:<30} tol {tolerance:>6} {metric:<8} | {kb:>8} -> {ka:>8} keys "
           f"({100 * (1 - ka / max(kb, 1)):5.1f}% removed) | max err {r.max_error:9.3g} "

@@ -12,7 +12,7 @@ from common import SAMPLES, best_of, header, rig
 from animbake.errors import GLUnavailableError
 from animbake.evaluate import Evaluation, clip_range
 from animbake.io import load
-from animbake.render.context import gl_info
+from animbake.gl.context import gl_info
 from animbake.render.renderer import Renderer, RenderOptions
 from animbake.skin.gpu import deform_gpu
 

@@ -29,7 +29,7 @@ import tempfile
 import time
 
 import numpy as np
-from common import ROOT, SAMPLES, header, rig
+from common import ROOT, SAMPLES, header, rig, timed_bake
 
 from animbake.bake.gltf_bake import BakeOptions, bake_gltf, parse_tolerance
 from animbake.evaluate import Evaluation
@@ -191,11 +191,7 @@ def compare(name: str, d: str) -> None:
 
 
 def speed(label, path, tol, fps=None):
-    m = load(path)
-    with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
-        r = bake_gltf(m, BakeOptions(tolerance=tol, fps=fps), os.path.join(d, "o.glb"))
-        dt = time.perf_counter() - t
+    r, dt = timed_bake(path, tolerance=tol, fps=fps)
     kb, ka = sum(r.keys_before.values()), sum(r.keys_after.values())
     print(f"  {label:<34} fps {fps or 'source'} tol {tol:>5} | {kb:>8} -> {ka:>7} keys | max err "
           f"{r.max_error:9.3g} (T {r.tolerance:8.3g}) | {dt:7.2f} s in-process, of which "

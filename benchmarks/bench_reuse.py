@@ -10,11 +10,8 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 
-import numpy as np
-
-from common import CACHE, best_of, header, rig
+from common import best_of, header, rig
 
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load

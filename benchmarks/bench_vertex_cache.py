@@ -70,7 +70,6 @@ def best(cmd, repeat=2):
 
 
 def cache_shape(path) -> tuple[int, int]:
-    from animbake.evaluate import selection_times
     from animbake.io import load
     from animbake.bake.vertex_cache import drawn_primitives
     m = load(str(path))

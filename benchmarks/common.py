@@ -37,3 +37,17 @@ def best_of(fn, repeat: int = 3) -> float:
 
 def header(title: str) -> None:
     print(f"\n== {title}")
+
+
+def timed_bake(path: str, **options):
+    """``bake_gltf`` of the model at ``path`` into a scratch file: (report, seconds),
+    the load not counted."""
+    import tempfile
+
+    from animbake.bake.gltf_bake import BakeOptions, bake_gltf
+    from animbake.io import load
+    m = load(path)
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        r = bake_gltf(m, BakeOptions(**options), os.path.join(d, "o.glb"))
+        return r, time.perf_counter() - t

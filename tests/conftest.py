@@ -24,7 +24,7 @@ def run_cli():
 @pytest.fixture
 def gl():
     """The real headless EGL context; fails the test if a GL error is left set."""
-    from animbake.render.context import get_context
+    from animbake.gl.context import get_context
     ctx = get_context()  # no skip: CI installs Mesa's EGL, a missing GL is a failure
     assert ctx.error == "GL_NO_ERROR"
     yield ctx

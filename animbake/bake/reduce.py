@@ -306,33 +306,26 @@ def _unit(units, ch: Channel) -> float:
 
 # -- quantisation (glTF 2.0 3.11: normalised integer sampler outputs) ---------
 
-def _quant_dtype(path: str, values: np.ndarray) -> str | None:
+def _quant_dtype(path: str, values: np.ndarray, bits: int = 16) -> str | None:
+    """The normalised integer type of ``bits`` (16 or 8) that holds a track's
+    outputs (glTF 2.0 3.11), or None: rotations 16-bit signed; weights
+    unsigned in [0, 1], signed in [-1, 1]."""
+    if not values.size:
+        return None
     if path == "rotation":
-        return "int16" if np.abs(values).max() <= 1.0 else None
+        return "int16" if bits == 16 and np.abs(values).max() <= 1.0 else None
     if path == "weights":
         lo, hi = float(values.min()), float(values.max())
         if lo >= 0 and hi <= 1:
-            return "uint16"
+            return f"uint{bits}"
         if lo >= -1 and hi <= 1:
-            return "int16"
+            return f"int{bits}"
     return None
 
 
 #: normalised integer types: their largest value (glTF 3.11 decoding divisor) and size
 QUANT_MAX = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0, "int8": 127.0}
 QUANT_BYTES = {"int16": 2, "uint16": 2, "uint8": 1, "int8": 1}
-
-
-def _byte_dtype(path: str, values: np.ndarray) -> str | None:
-    """The 8-bit normalised type that holds a weights track (glTF 2.0 3.11), or None."""
-    if path != "weights" or not values.size:
-        return None
-    lo, hi = float(values.min()), float(values.max())
-    if lo >= 0 and hi <= 1:
-        return "uint8"
-    if lo >= -1 and hi <= 1:
-        return "int8"
-    return None
 
 
 def quantize_values(values: np.ndarray, dtype: str) -> np.ndarray:
@@ -475,7 +468,7 @@ def _reduce_tracks(model, clip: Clip, cands: list, tol: float, units, opts: Redu
                 q = qpref[i_c]  # 8-bit weights, keys chosen for the budget left after rounding
             elif q is not None and keep_src and ch.path == "weights":
                 # the source's own keys add no error: the whole budget is the rounding's
-                q8 = _byte_dtype(ch.path, v)
+                q8 = _quant_dtype(ch.path, v, 8)
                 step = units["weights_spread"].get(ch.node, np.inf) * _unit(units, ch)
                 if q8 is not None and step * 0.5 / QUANT_MAX[q8] < 0.5 * tol * _unit(units, ch):
                     q = q8
@@ -504,7 +497,7 @@ def _byte_weights(tr: Tracks, members: list, cands: list, keep16: np.ndarray,
     sel, tols, dts = [], [], {}
     for m, (i, t) in enumerate(members):
         c = cands[i]
-        q8 = _byte_dtype(c.src.path, c.values)
+        q8 = _quant_dtype(c.src.path, c.values, 8)
         if q8 is None:
             continue
         step = spread[i] * 0.5 / QUANT_MAX[q8]
@@ -755,7 +748,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
     track_cache: dict = {}
     # also fit CUBICSPLINE keys (the search is run again LINEAR-only, and the
     # smaller result kept: a cubic fit must never cost bytes)
-    mode = {"cubic": opts.interpolation == "cubic"}
+    fit_cubic = opts.interpolation == "cubic"
 
     nchunks = -(-base.size // step)
     # per base chunk, the largest error of the last attempt: the next attempt
@@ -768,7 +761,7 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         nonlocal rounds
         rounds += 1
         a = _reduce_tracks(model, source, cands, scale * tol, units, opts, quant, track_cache,
-                           mode["cubic"])
+                           fit_cubic)
         if _same(source, a.clip):  # every channel is the source's own: no error anywhere
             return a, 0.0, None
         frames = {} if keep_frames else None
@@ -894,9 +887,9 @@ def _reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResul
         return cand0, times, per_t, hist, float(per_t.max()) if per_t.size else 0.0
 
     result = finish(quantize)
-    if mode["cubic"]:
+    if fit_cubic:
         # the same search LINEAR-only: the cubic fit is kept only where it is smaller
-        mode["cubic"] = False
+        fit_cubic = False
         lin = finish(quantize)
         if lin[4] <= max(target, result[4]) and (lin[0].bytes < result[0].bytes
                                                  or result[4] > target):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 
 import click
@@ -12,7 +11,8 @@ from ..io import load
 from ..io.writer import check_model_path, write_model
 from ..retarget.match import load_map
 from ..text import printable
-from .options import diagnostics, json_opt, path_option, quiet_opt, set_quiet, warn
+from .options import (diagnostics, finish_report, json_opt, path_option, quiet_opt,
+                      set_quiet, warn)
 
 
 @click.command("attach")
@@ -45,11 +45,8 @@ def attach_cmd(body, parts, output, map_path, drop_unmapped, to, as_json, quiet)
     wr = write_model(model, output, {}, inputs=(body, *parts))
     rep["output"] = output
     rep["bytes_after"] = wr.bytes_after
-    rep["seconds"] = time.perf_counter() - t0
-    rep["warnings"] = diagnostics().as_list()
-    if as_json:
-        click.echo(json.dumps(rep, indent=2))
-    elif not quiet:
+    finish_report(rep, t0, as_json)
+    if not (as_json or quiet):
         lines = [f"{printable(output)}: {len(ps)} part(s) attached in {rep['seconds']:.2f}s"]
         for pr in rep["parts"]:
             lines.append(f"  {printable(pr['file'])}: {len(pr['meshes'])} mesh(es)")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -10,12 +9,12 @@ import time
 import click
 
 from .. import defaults
-from ..errors import AnimbakeError, UsageError
+from ..errors import UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
 from ..batch.cache import load  # the batch worker's model cache (off outside batch)
 from .options import (animation_option, device_opt, end_opt, json_opt, model_arg,
                       diagnostics, note, path_option, quiet_opt, set_quiet, start_opt, warn)
-from .options import skinning_opt
+from .options import finish_report, skinning_opt
 
 def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
     """(fps of -o: None = the source's keys, fps of the other outputs)."""
@@ -172,7 +171,4 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
             report["vat"] = {"files": files, "frames": int(times.size)}
             if talk:
                 click.echo(f"wrote {', '.join(files)}", err=True)
-    report["seconds"] = time.perf_counter() - t0
-    report["warnings"] = diagnostics().as_list()
-    if as_json:
-        click.echo(json.dumps(report, indent=2))
+    finish_report(report, t0, as_json)

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import contextvars
+import json
+import time
 
 import click
 
@@ -83,3 +85,13 @@ skinning_opt = click.option(
     "--skinning", type=click.Choice(["lbs", "dqs"]), default="lbs", show_default=True,
     help="Linear blend skinning (the glTF rule) or dual quaternions (no candy-wrapper "
          "collapse; scale and shear applied before the rigid part).")
+
+
+def finish_report(report: dict, t0: float, as_json: bool) -> dict:
+    """A command's report completed with its time and warnings, and printed as
+    JSON on stdout with ``--json``."""
+    report["seconds"] = time.perf_counter() - t0
+    report["warnings"] = diagnostics().as_list()
+    if as_json:
+        click.echo(json.dumps(report, indent=2))
+    return report

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 
 import click
@@ -13,7 +12,8 @@ from ..io.writer import check_model_path, write_model
 from ..retarget.match import load_map
 from ..retarget.retarget import RetargetOptions, retarget
 from ..text import printable
-from .options import diagnostics, json_opt, path_option, quiet_opt, set_quiet, warn
+from .options import (diagnostics, finish_report, json_opt, path_option, quiet_opt,
+                      set_quiet, warn)
 
 _R = RetargetOptions()
 
@@ -80,11 +80,8 @@ def retarget_cmd(source, target, output, animation, map_path, replace, scale_roo
     rep = res.report
     rep["output"] = output
     rep["bytes_after"] = wr.bytes_after
-    rep["seconds"] = time.perf_counter() - t0
-    rep["warnings"] = diagnostics().as_list()
-    if as_json:
-        click.echo(json.dumps(rep, indent=2))
-    elif not quiet:
+    finish_report(rep, t0, as_json)
+    if not (as_json or quiet):
         click.echo(format_report(rep), err=True)
 
 

@@ -49,7 +49,7 @@ def assemble(name: str, defines: dict | None = None, root=None) -> tuple[str, li
     out = [lines[0]]
     for k, v in (defines or {}).items():
         out.append(f"#define {k} {int(v) if isinstance(v, bool) else v}")
-    out.append(f"#line 2 0")
+    out.append("#line 2 0")
     for i, line in enumerate(lines[1:], start=2):
         m = _INCLUDE.match(line)
         if m:

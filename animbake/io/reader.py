@@ -10,7 +10,6 @@ Example
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
@@ -429,6 +428,16 @@ class _Builder:
         return rig, node_mesh, node_skin, node_camera, node_weights
 
     # ------------------------------------------------------------------
+    def _zeros_limit(self, index: int, h: dict, where: str, what: str) -> None:
+        """Refuse an accessor with no bufferView (glTF 2.0 3.6.2: all zeros) whose count is
+        over defaults.MAX_ZERO_POSITION_VERTICES: it costs memory, not file bytes."""
+        if "bufferView" not in self.acc.accessors[index] and \
+                h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
+            raise AnimbakeError(
+                f"{where}: accessor {index} declares {h['count']} {what} with no bufferView "
+                f"(zeros); over the limit of {defaults.MAX_ZERO_POSITION_VERTICES} "
+                "(MAX_ZERO_POSITION_VERTICES)")
+
     def _attr(self, attrs: dict, name: str, where: str, count=None, types=None, comps=None):
         i = attrs.get(name)
         if i is None:
@@ -487,12 +496,7 @@ class _Builder:
                              material=material)
         pi = self._attr(attrs, "POSITION", w, comps=("VEC3",))
         h = self.acc.info(pi, f"{w}.POSITION")
-        if "bufferView" not in self.acc.accessors[pi] and \
-                h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
-            raise AnimbakeError(
-                f"{w}.attributes.POSITION: accessor {pi} declares {h['count']} vertices with "
-                f"no bufferView (zeros); over the limit of "
-                f"{defaults.MAX_ZERO_POSITION_VERTICES} (MAX_ZERO_POSITION_VERTICES)")
+        self._zeros_limit(pi, h, f"{w}.attributes.POSITION", "vertices")
         pos = self.acc.floats(pi, f"{w}.POSITION")
         v = pos.shape[0]
         self._finite(pos, f"{w}.attributes.POSITION")
@@ -536,12 +540,7 @@ class _Builder:
             h = self.acc.info(ii, f"{w}.indices")
             if h["type"] != "SCALAR" or h["componentType"] not in (5121, 5123, 5125):
                 raise AnimbakeError(f"{w}.indices: accessor {ii} must be SCALAR unsigned ints")
-            if "bufferView" not in self.acc.accessors[ii] and \
-                    h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
-                raise AnimbakeError(
-                    f"{w}.indices: accessor {ii} declares {h['count']} indices with no "
-                    f"bufferView (zeros); over the limit of "
-                    f"{defaults.MAX_ZERO_POSITION_VERTICES} (MAX_ZERO_POSITION_VERTICES)")
+            self._zeros_limit(ii, h, f"{w}.indices", "indices")
             idx = self.acc.raw(ii, f"{w}.indices").reshape(-1).astype(np.uint32)
             if idx.size and int(idx.max()) >= v:
                 raise AnimbakeError(f"{w}.indices: index {int(idx.max())} is out of range "

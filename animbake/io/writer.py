@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from ..errors import AnimbakeError, UsageError
+from ..errors import UsageError
 
 _RANGE = re.compile(r"^(\d+)(?:-(\d+)(?:[x:](\d+))?)?$")
 

@@ -7,7 +7,7 @@ import pytest
 from animbake import defaults
 from animbake.evaluate import Evaluation, clip_range, frame_times
 from animbake.io import load
-from animbake.render.gpu_mesh import joint_texture_data, limit_influences
+from animbake.gl.gpu_mesh import joint_texture_data, limit_influences
 from animbake.skin.gpu import deform_gpu
 from helpers import SAMPLE_FILES
 from gltfbuild import synthetic_rig

@@ -2,7 +2,7 @@
 
 import pytest
 
-from animbake.render import shaders
+from animbake.gl import shaders
 
 
 def test_every_shipped_shader_starts_with_version():

@@ -56,7 +56,7 @@ def test_chunks_give_byte_identical_frames(extra, run_cli, tmp_path, gl):
 
 def test_library_chunks_reuse_one_context(tmp_path, gl):
     """The batch worker's use: one process, one GL context, one shot, many chunks."""
-    from animbake.render.context import get_context
+    from animbake.gl.context import get_context
     m = load(str(FOX))
     job = RenderJob(output=str(tmp_path / "a" / "f_####.png"), animation="Walk", fps=8,
                     options=RenderOptions(width=48, height=48))
