@@ -22,7 +22,7 @@ from .errors import AnimbakeError, UsageError
 from .resources import check_memory
 from .model import Clip, Instance, Model
 from .skeleton import compiled as skeleton_compiled
-from .skin import cpu
+from .oracles import lbs as cpu
 
 
 def frame_times(start: float, end: float, fps: float) -> np.ndarray:
@@ -177,7 +177,7 @@ class Evaluation:
                     nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
                 if smats is not None and prim.joints is not None:
                     w, _ = cpu.normalize_weights(prim.joints, prim.weights)
-                    p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
+                    p, n, _ = cpu.skin(pos, nrm, prim.joints, w, smats)
                 else:
                     p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
             check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")

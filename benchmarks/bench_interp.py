@@ -20,7 +20,8 @@ from common import best_of, header
 
 from animbake import parallel  # noqa: E402
 from animbake.anim import compiled  # noqa: E402
-from animbake.anim.sample import sample_clip, sample_clip_reference  # noqa: E402
+from animbake.anim.sample import sample_clip  # noqa: E402
+from animbake.oracles import interp as oracle  # noqa: E402
 from animbake.model import Channel, Clip  # noqa: E402
 
 
@@ -54,9 +55,9 @@ def _threads(n):
 def case(name: str, c: Clip, frames: int) -> None:
     t = np.linspace(-0.5, 10.5, frames)
     shuffled = np.random.default_rng(1).permutation(t)
-    ref = best_of(lambda: sample_clip_reference(c, t), 2)
+    ref = best_of(lambda: oracle.sample_clip(c, t), 2)
     pack = best_of(lambda: compiled.pack(c.channels), 3)
-    want = sample_clip_reference(c, t)
+    want = oracle.sample_clip(c, t)
     got = sample_clip(c, t)
     err = max(float(np.max(np.abs(got[k] - want[k]))) for k in want)
     same = sum(int(np.sum(got[k] != want[k])) for k in want)

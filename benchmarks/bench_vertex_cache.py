@@ -176,7 +176,8 @@ def kernel_rate(path, fps):
     from animbake.evaluate import Evaluation, selection_times
     from animbake.io import load
     from animbake import parallel
-    from animbake.skin import compiled, cpu
+    from animbake.oracles import lbs as cpu
+    from animbake.skin import compiled
     m = load(str(path))
     ev = Evaluation.create(m, "0", selection_times(m, "0", fps))
     inst = ev.instances[0]

@@ -22,16 +22,15 @@ from animbake.anim.sample import pose_clip  # noqa: E402
 from animbake.evaluate import check_finite  # noqa: E402
 from animbake.io import load  # noqa: E402
 from animbake.skeleton import compiled  # noqa: E402
-from animbake.skeleton.world import local_matrices, world_matrices  # noqa: E402
-from animbake.skin import cpu  # noqa: E402
+from animbake.oracles.world import joint_matrices, local_matrices, world_from_local  # noqa: E402
 
 
 def _numpy(m, pose, s):
     with np.errstate(all="ignore"):
-        world = world_matrices(m.rig, local_matrices(m.rig, pose))
+        world = world_from_local(m.rig, local_matrices(m.rig, pose))
     check_finite(world, pose.times, "world matrix of node")
     with np.errstate(all="ignore"):
-        mats = cpu.joint_matrices(world, s.joints, s.inverse_bind)
+        mats = joint_matrices(world, s.joints, s.inverse_bind)[0]
     check_finite(mats, pose.times, "skins[0] matrix of joint")
     return world, mats
 
@@ -45,11 +44,11 @@ def main(frames: int = 10_000):
           f" MiB, skinning matrices {frames * len(s.joints) * 128 / 2**20:.0f} MiB")
     with np.errstate(all="ignore"):
         local = local_matrices(m.rig, pose)
-        world = world_matrices(m.rig, local)
+        world = world_from_local(m.rig, local)
     t_local = best_of(lambda: local_matrices(m.rig, pose), 1)
-    t_world = best_of(lambda: world_matrices(m.rig, local), 1)
+    t_world = best_of(lambda: world_from_local(m.rig, local), 1)
     t_check = best_of(lambda: check_finite(world, pose.times, "w"), 1)
-    t_skin = best_of(lambda: cpu.joint_matrices(world, s.joints, s.inverse_bind), 1)
+    t_skin = best_of(lambda: joint_matrices(world, s.joints, s.inverse_bind)[0], 1)
     np_world = t_local + t_world + t_check
     np_skin = t_skin + t_check * len(s.joints) / m.rig.count
     print(f"  {'':<22} {'world':>8} {'skin mats':>10} {'both':>8}")

@@ -29,3 +29,22 @@ def gl():
     assert ctx.error == "GL_NO_ERROR"
     yield ctx
     assert ctx.error == "GL_NO_ERROR", f"GL error left by the test: {ctx.error}"
+
+
+@pytest.fixture
+def kernels(request):
+    """The kernel backend a test runs on (animbake.backend): modules that use
+    it (``pytestmark = pytest.mark.usefixtures("kernels")``) run every test on
+    the compiled kernels and again on their numpy oracles, the fallback of an
+    install without a C compiler; ``@pytest.mark.compiled_only`` keeps a test
+    that calls a C extension directly to the compiled run."""
+    from animbake import backend
+    with backend.use(request.param):
+        yield request.param
+
+
+def pytest_generate_tests(metafunc):
+    if "kernels" in metafunc.fixturenames:
+        only = metafunc.definition.get_closest_marker("compiled_only") is not None
+        metafunc.parametrize("kernels", ["compiled"] if only else ["compiled", "numpy"],
+                             indirect=True)

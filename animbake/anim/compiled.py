@@ -1,6 +1,7 @@
 """Compiled sampling of whole clips: every channel in one C call (``_interp.c``).
 
-Same maths as the numpy oracle :func:`animbake.anim.interp.evaluate` (glTF
+Same maths as the numpy oracle :mod:`animbake.oracles.interp` (one
+:func:`animbake.anim.interp.evaluate` per channel; glTF
 2.0 Appendix C; 3.11 clamping outside the key range), in float64, following
 its operation order: STEP, LINEAR (lerp) and CUBICSPLINE samples are
 bit-equal to it. Slerp samples are bit-equal wherever numpy's ``sin`` is the
@@ -14,6 +15,11 @@ the packing is cached per Clip object, checked against the clip's channels
 repeated sampling of one clip costs the C call only. Channel arrays are
 treated as immutable once sampled: replace a channel (or its arrays) rather
 than writing into them.
+
+Where the extension is not built, or ``ANIMBAKE_BACKEND=numpy``
+(:mod:`animbake.backend`), :func:`sample_clip` and :func:`sample_channels`
+run their oracles instead; :func:`pack` and :func:`sample_into` are the
+compiled path itself.
 """
 
 from __future__ import annotations
@@ -23,9 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults, parallel
+from .. import backend, defaults, parallel
 from ..model import Channel, Clip
-from . import _interp
+from ..oracles import interp as oracle
+
+#: channel kinds of ``_interp.sample`` (the KIND_* constants of ``_interp.c``)
+KIND_STEP, KIND_LERP, KIND_SLERP, KIND_CUBIC, KIND_CUBIC_ROT = range(5)
 
 # id(clip) -> (weakref to the clip, channel signature, Packed)
 _CACHE: dict[int, tuple] = {}
@@ -62,17 +71,18 @@ class Packed:
 def _kind(ch: Channel) -> int:
     rot = ch.path == "rotation"
     if ch.interpolation == "STEP":
-        return _interp.KIND_STEP
+        return KIND_STEP
     if ch.interpolation == "LINEAR":
-        return _interp.KIND_SLERP if rot else _interp.KIND_LERP
+        return KIND_SLERP if rot else KIND_LERP
     if ch.interpolation == "CUBICSPLINE":
-        return _interp.KIND_CUBIC_ROT if rot else _interp.KIND_CUBIC
+        return KIND_CUBIC_ROT if rot else KIND_CUBIC
     raise ValueError(f"unknown interpolation {ch.interpolation!r}")
 
 
 def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
     """Pack ``channels``: with ``dedupe`` the later of two on one target
     wins (at the first one's position), else every channel is kept."""
+    _interp = _kernel()
     if dedupe:
         last: dict[tuple[int, str], Channel] = {}
         for ch in channels:
@@ -91,7 +101,7 @@ def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
         t = np.asarray(ch.times, np.float64)
         v = np.asarray(ch.values, np.float64)
         k = t.shape[0] if t.ndim == 1 else -1
-        cubic = kind >= _interp.KIND_CUBIC
+        cubic = kind >= KIND_CUBIC
         if not (k >= 1 and v.ndim == 2 + cubic and v.shape[0] == k
                 and (not cubic or v.shape[1] == 3) and v.shape[-1] >= 1):
             raise ValueError(f"channel {ch.path} of node {ch.node}: {k} key times and "
@@ -140,6 +150,15 @@ def pack(channels: list[Channel], dedupe: bool = True) -> Packed:
     np.cumsum(comps[:-1], out=columns[1:])
     return Packed([(int(ch.node), ch.path) for ch in chans], comps, columns,
                   np.ascontiguousarray(keys), values, aux, meta)
+
+
+def _kernel():
+    """The ``_interp`` extension; the compiled path's own functions need it."""
+    mod = backend.kernel("interp")
+    if mod is None:
+        raise RuntimeError("the compiled sampler is not in use (animbake.backend); "
+                           "call sample_clip or sample_channels")
+    return mod
 
 
 def _signature(clip: Clip) -> list:
@@ -209,6 +228,7 @@ def sample_into(p: Packed, times: np.ndarray, outs: tuple, outmeta: np.ndarray) 
         # unsorted: sample in sorted order (a merge walk, not a binary search
         # per time and channel), each sample written at its own frame
         order = np.argsort(times, kind="stable")
+    _interp = _kernel()
     args = (times, order, f, p.keys, p.values, p.aux, p.meta, nc, outmeta, tuple(outs))
     n = min(parallel.threads(), max(1, (f * nc) // defaults.INTERP_THREAD_SAMPLES))
     if n <= 1 or f == 0 or nc == 0:
@@ -230,6 +250,8 @@ def sample_clip(clip: Clip, times: np.ndarray) -> dict[tuple[int, str], np.ndarr
 
     Each (F, C) float64 array is a C-contiguous view into one buffer.
     """
+    if backend.kernel("interp") is None:
+        return oracle.sample_clip(clip, times)
     p = packed(clip)
     return dict(zip(p.targets, _sample_blocks(p, times)))
 
@@ -241,6 +263,8 @@ def sample_channels(channels: list[Channel], times: np.ndarray) -> list[np.ndarr
     Returns a list of (F, C) float64 arrays, C-contiguous views into one
     buffer.
     """
+    if backend.kernel("interp") is None:
+        return oracle.sample_channels(channels, times)
     return _sample_blocks(pack(channels, dedupe=False), times)
 
 

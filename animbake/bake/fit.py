@@ -30,9 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import defaults, parallel
+from .. import backend, defaults, parallel
 from ..anim.interp import slerp_pairs
-from . import _refine
 
 
 @dataclass
@@ -232,6 +231,9 @@ def refine_linear_compiled(tr: Tracks, keep: np.ndarray | None = None) -> np.nda
     -------
     (S,) bool, the kept samples
     """
+    _refine = backend.kernel("refine")
+    if _refine is None:  # not built, or ANIMBAKE_BACKEND=numpy: the oracle
+        return refine_reference(tr, False, keep)[0]
     n = tr.times.size
     keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
     if keep.shape != (n,):
@@ -466,9 +468,10 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     Returns keep (S,) bool and out_t, in_t (S, C) float64 as
     :func:`refine_reference` with ``cubic=True``.
     """
+    _refine = backend.kernel("refine")
     n = tr.times.size
     c = tr.values.shape[1] if tr.values.ndim == 2 else 0
-    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) or (tr.rotation and c != 4):
+    if _refine is None or n == 0 or not _contiguous(tr) or not (1 <= c <= 64) or (tr.rotation and c != 4):
         return refine_cubic_reference(tr, keep)
     keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
     r = tr.starts.size

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..anim.sample import Pose
+from ..anim.pose import Pose
 from ..anim.select import select_clips
 from ..bake.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError

@@ -1,8 +1,9 @@
 """Compiled skeleton evaluation (``_world.c``), parallel over frame ranges.
 
-Same maths as the numpy oracle (:func:`animbake.skeleton.world.local_matrices`,
-:func:`~animbake.skeleton.world.world_matrices`,
-:func:`animbake.skin.cpu.joint_matrices`): local ``T * R * S`` (glTF 2.0
+Same maths as the numpy oracle (:func:`animbake.oracles.world.world_matrices`,
+:func:`animbake.oracles.world.joint_matrices`, same names and signatures,
+which run instead where the extension is not built or
+``ANIMBAKE_BACKEND=numpy``: :mod:`animbake.backend`): local ``T * R * S`` (glTF 2.0
 3.5.2), world = parent world x local (3.5.3), skinning matrices
 ``jointWorld * inverseBind`` (3.7.3), in one pass per frame range that also
 checks every value is a finite float32. Each frame is computed on its own,
@@ -14,10 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import defaults, parallel
-from ..anim.sample import Pose
+from .. import backend, defaults, parallel
+from ..anim.pose import Pose
 from ..model import Rig
-from . import _world
+from ..oracles import world as oracle
+
 
 def _run(kernel, args: tuple, frames: int, per_frame: int) -> int:
     """Run ``kernel(*args, f0, f1)`` over [0, frames) split into ranges, one per
@@ -53,6 +55,9 @@ def world_matrices(rig: Rig, pose: Pose) -> tuple[np.ndarray, tuple[int, int] | 
         :func:`animbake.evaluate.check_finite` reports), or None. When bad is
         not None, frames after it may be left uncomputed.
     """
+    _world = backend.kernel("world")
+    if _world is None:
+        return oracle.world_matrices(rig, pose)
     f, n = pose.translation.shape[:2]
     world = np.empty((f, n, 4, 4), np.float64)
     if f == 0 or n == 0:
@@ -85,6 +90,9 @@ def joint_matrices(world: np.ndarray, joints: np.ndarray, inverse_bind: np.ndarr
     bad : (frame, joint) of the first matrix with a value that is not a finite
         float32 (lowest frame, then lowest joint), or None.
     """
+    _world = backend.kernel("world")
+    if _world is None:
+        return oracle.joint_matrices(world, joints, inverse_bind, rows)
     f, n = world.shape[:2]
     j = len(joints)
     mats = np.empty((f, j, 4, 4), np.float64)

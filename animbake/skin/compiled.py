@@ -1,19 +1,22 @@
 """The compiled CPU deformer: linear blend skinning in C (``_lbs.c``),
 parallel over frame ranges on all cores.
 
-Same maths as the numpy oracle :func:`animbake.skin.cpu.skin` (glTF 2.0
+Same maths as the numpy oracle :func:`animbake.oracles.lbs.skin` (glTF 2.0
 3.7.3), but each vertex gathers only the influences it has (O(influences)
 per vertex), in float32 like the GPU, and the float32 output is checked for
-overflow inside the same pass.
+overflow inside the same pass. Where the extension is not built, or
+``ANIMBAKE_BACKEND=numpy`` (:mod:`animbake.backend`), :func:`skin` and
+:func:`vertex_error` run their oracles (:mod:`animbake.oracles.lbs`, same
+names and signatures) instead.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .. import parallel
+from .. import backend, parallel
+from ..oracles import lbs as oracle
 from ..skeleton.transforms import normal_matrices
-from . import _lbs
 
 
 def matrix_rows(skin_mats: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -61,6 +64,10 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     bad : (frame, vertex) of the first position that is not a finite float32
         (lowest frame first), or None
     """
+    _lbs = backend.kernel("lbs")
+    if _lbs is None:
+        return oracle.skin(positions, normals, joints, weights, skin_mats, out_positions,
+                           out_normals)
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape
     rows, nrows = matrix_rows(skin_mats, normals is not None)
@@ -124,6 +131,10 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     -------
     (F,) float64 max error per frame (inf where an error is NaN)
     """
+    _lbs = backend.kernel("lbs")
+    if _lbs is None:
+        return oracle.vertex_error(pos_a, pos_b, joints, weights, world_a, world_b, nodes,
+                                   inverse_bind, hist, hist_scale)
     f, n = world_a.shape[:2]
     v, k = joints.shape
     out = np.zeros(f)

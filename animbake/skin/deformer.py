@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Deformed, Evaluation, primitive_name
-from . import cpu
+from ..oracles import lbs as cpu
 from .weights import primitive_weights
 
 #: Skinning methods a deformer may be asked for.

@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import defaults
 from ..skeleton.transforms import matrix_to_quat, normal_matrices
-from .cpu import dense_weights
+from ..oracles.lbs import dense_weights
 
 
 def polar(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

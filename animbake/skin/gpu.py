@@ -1,6 +1,6 @@
 """GPU deformation of one evaluation, through the deformer interface.
 
-Same maths as :mod:`animbake.skin.cpu` (morph, then linear blend skinning
+Same maths as :mod:`animbake.oracles.lbs` (morph, then linear blend skinning
 with the one weight rule), run by shaders/skinning.glsl; the OpenGL work is
 done by :mod:`animbake.gl.deformer` (owned by :class:`GpuDeformer`).
 """

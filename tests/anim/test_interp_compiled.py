@@ -13,11 +13,14 @@ import pytest
 from animbake import defaults, parallel
 from animbake.anim import _interp, compiled
 from animbake.anim.interp import evaluate
-from animbake.anim.sample import (pose_clip, pose_clip_reference, sample_clip,
-                                  sample_clip_reference)
+from animbake.anim.sample import pose_clip, sample_clip
 from animbake.io import load
 from animbake.model import Channel, Clip
+from animbake.oracles import interp as oracle
 from helpers import SAMPLE_FILES
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 SLERP_TOL = 1e-12
 
@@ -28,7 +31,7 @@ def _exact(ch: Channel) -> bool:
 
 def _compare(clip: Clip, t: np.ndarray, what: str) -> None:
     got = sample_clip(clip, t)
-    want = sample_clip_reference(clip, t)
+    want = oracle.sample_clip(clip, t)
     assert list(got) == list(want), f"{what}: same targets in the same order"
     last = {(c.node, c.path): c for c in clip.channels}
     for key, w in want.items():
@@ -69,7 +72,7 @@ def test_every_sample_clip_matches_numpy(path):
             continue
         for name, t in _times(clip, rng).items():
             _compare(clip, t, f"{path} clip {clip.name!r} {name}")
-            pa, pb = pose_clip(m, clip, t), pose_clip_reference(m, clip, t)
+            pa, pb = pose_clip(m, clip, t), oracle.pose_clip(m, clip, t)
             for f in ("translation", "rotation", "scale", "animated"):
                 np.testing.assert_allclose(getattr(pa, f), getattr(pb, f), rtol=0,
                                            atol=SLERP_TOL, err_msg=f"{path} pose {f} {name}")
@@ -200,7 +203,7 @@ def test_pose_duplicates_and_weights_written_in_place():
              _random_channel(rng, 0, "weights", "LINEAR", 3, c=2)]
     clip = Clip("p", 0, chans)
     t = np.linspace(-1, 3, 33)
-    a, b = pose_clip(m, clip, t), pose_clip_reference(m, clip, t)
+    a, b = pose_clip(m, clip, t), oracle.pose_clip(m, clip, t)
     for f in ("translation", "rotation", "scale", "animated"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert a.animated.sum() == 2 and a.animated[3] and a.animated[n - 1]
@@ -218,6 +221,7 @@ def test_pose_duplicates_and_weights_written_in_place():
         pose_clip(m, bad, t)
 
 
+@pytest.mark.compiled_only
 def test_threaded_ranges_equal_single_call(monkeypatch):
     rng = np.random.default_rng(2)
     chans = [_random_channel(rng, i, p, s, int(rng.integers(1, 40)))
@@ -245,6 +249,7 @@ def test_threaded_ranges_equal_single_call(monkeypatch):
             assert len(calls) == 3 and all(c[2:] == (0, t.size) for c in calls), (name, calls)
 
 
+@pytest.mark.compiled_only
 def test_packing_cached_per_clip_and_checked():
     rng = np.random.default_rng(4)
     chans = [_random_channel(rng, i, "translation", "LINEAR", 4) for i in range(3)]
@@ -289,6 +294,7 @@ def _call(**kw):
     return a["outs"][0]
 
 
+@pytest.mark.compiled_only
 def test_kernel_call_is_valid():
     want = [[0, 0, 0], [1 / 3, 2 / 3, 1], [2 / 3, 4 / 3, 2], [1, 2, 3]]
     np.testing.assert_array_equal(_call(), want)
@@ -325,11 +331,13 @@ def test_kernel_call_is_valid():
     (dict(order=np.array([0, 1, 4, 2], np.int64)), "order.2. out of range"),
     (dict(order=np.array([0, 1, -1, 2], np.int64)), "order.2. out of range"),
 ])
+@pytest.mark.compiled_only
 def test_kernel_rejects_bad_buffers(bad, match):
     with pytest.raises(ValueError, match=match):
         _call(**bad)
 
 
+@pytest.mark.compiled_only
 def test_wrapper_rejects_bad_outputs():
     clip = Clip("w", 0, [Channel(0, "translation", "LINEAR", np.array([0.0, 1.0]),
                                  np.zeros((2, 3)))])
@@ -348,6 +356,7 @@ def test_wrapper_rejects_bad_outputs():
                                np.zeros((3, 3)))])
 
 
+@pytest.mark.compiled_only
 @pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
 def test_threads_work_in_a_forked_child(monkeypatch):
     import os
@@ -388,12 +397,13 @@ def test_pose_over_many_frame_tiles():
     clip = Clip("tiles", 0, chans)
     t = np.linspace(-3, 30, 1700)
     for name, tt in (("sorted", t), ("unsorted", rng.permutation(t))):
-        a, b = pose_clip(m, clip, tt), pose_clip_reference(m, clip, tt)
+        a, b = pose_clip(m, clip, tt), oracle.pose_clip(m, clip, tt)
         np.testing.assert_array_equal(a.translation, b.translation, err_msg=name)
         np.testing.assert_array_equal(a.scale, b.scale, err_msg=name)
         np.testing.assert_allclose(a.rotation, b.rotation, rtol=0, atol=SLERP_TOL, err_msg=name)
 
 
+@pytest.mark.compiled_only
 def test_normalise_matches_numpy_and_checks_buffers():
     rng = np.random.default_rng(13)
     qs = [rng.normal(size=(k, 4)) * rng.uniform(0.1, 10, (k, 1)) for k in (1, 3, 40)]

@@ -12,7 +12,7 @@ from animbake.anim.sample import pose_clip
 from animbake.bake.resample import ResampleOptions, hemisphere_continuous, resample_clip
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
-from animbake.skeleton.world import local_matrices, world_matrices
+from animbake.oracles.world import local_matrices, world_from_local
 from helpers import ROOT, SAMPLE_FILES, SAMPLES, assert_clean_error
 from gltfbuild import Builder, triangle_mesh
 
@@ -21,7 +21,7 @@ IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
 def _world(model, clip, times):
     pose = pose_clip(model, clip, times)
-    return world_matrices(model.rig, local_matrices(model.rig, pose))
+    return world_from_local(model.rig, local_matrices(model.rig, pose))
 
 
 def _bake(run_cli, src, out, *args):

@@ -13,6 +13,9 @@ from animbake.skin import compiled
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
 
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
+
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
 
@@ -113,6 +116,7 @@ def test_nan_error_is_the_max():
     assert got[0] == np.inf and hist[-1] == 2, (got, hist)
 
 
+@pytest.mark.compiled_only
 def test_percentile_from_histogram_is_the_rank_rounded_up():
     rng = np.random.default_rng(1)
     e = rng.random(100001) * 0.9

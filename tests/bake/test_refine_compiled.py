@@ -8,6 +8,9 @@ from animbake import defaults
 from animbake.bake import _refine, fit
 from animbake.bake.fit import Tracks, refine, refine_linear_compiled, refine_reference
 
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
+
 
 def _quat_walk(rng, n, step):
     """(n, 4) unit quaternions of a random walk of the rotation vector, ``step`` rad a sample."""
@@ -126,6 +129,7 @@ def test_antipodal_flips(tol):
     _same(tr)
 
 
+@pytest.mark.compiled_only
 def test_threads_split_tracks(monkeypatch):
     """Several track ranges on the thread pool give the one-thread result."""
     rng = np.random.default_rng(3)
@@ -172,6 +176,7 @@ def _args(n=10, c=4, rotation=1):
     (14, 2, "track range"),
     (13, -1, "track range"),
 ])
+@pytest.mark.compiled_only
 def test_bad_buffers_raise_value_error(k, bad, msg):
     args = _args()
     args[k] = bad
@@ -179,6 +184,7 @@ def test_bad_buffers_raise_value_error(k, bad, msg):
         _refine.refine(*args)
 
 
+@pytest.mark.compiled_only
 def test_good_call_and_readonly_keep():
     args = _args()
     args[2][:, 3] = 1.0

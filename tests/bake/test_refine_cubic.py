@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from animbake.anim.interp import evaluate
-from animbake.bake import fit
+from animbake.bake import _refine, fit
 from animbake.bake.fit import Tracks, refine, refine_cubic, refine_cubic_reference
 from animbake.bake.fit import rotation_angle
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 
 def _smooth_tracks(rng, lens, rotation, tols, c=3, repeats=False):
@@ -125,6 +128,7 @@ def test_smaller_than_linear_on_smooth_motion(rotation):
                                          f"{lin_bytes} B"
 
 
+@pytest.mark.compiled_only
 def test_bad_buffers_raise_value_error():
     n, c = 10, 4
     keep = np.zeros(n, bool)
@@ -133,7 +137,7 @@ def test_bad_buffers_raise_value_error():
     tt, vv = np.arange(K * (n - 1) + 1, dtype=float), np.zeros((K * (n - 1) + 1, c))
     base = [keep, o, i, tt, vv, np.full(1, 0.1), np.array([0], np.int64),
             np.array([n - 1], np.int64), c, 1, K, 4, fit._RIDGE, 1.5, n, 1, 0, 1]
-    assert fit._refine.cubic(*base) is None and keep[0] and keep[-1]
+    assert _refine.cubic(*base) is None and keep[0] and keep[-1]
     for k, bad, msg in [(3, np.zeros(5), "dense times"), (4, np.zeros((5, c)), "dense values"),
                         (1, np.zeros((2, c)), "out_t"), (8, 3, "columns"),
                         (7, np.array([n], np.int64), "outside"), (17, 2, "track range"),
@@ -142,4 +146,4 @@ def test_bad_buffers_raise_value_error():
         args[0] = np.zeros(n, bool)
         args[k] = bad
         with pytest.raises(ValueError, match=msg):
-            fit._refine.cubic(*args)
+            _refine.cubic(*args)

@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from animbake.skin import cpu, dqs
+from animbake.oracles import lbs as cpu
+from animbake.skin import dqs
 from animbake.skeleton.transforms import compose_trs
 from gltfbuild import Builder
 
@@ -66,7 +67,7 @@ def test_twist_180_keeps_the_radius_under_dqs_and_collapses_under_lbs():
     pos, nrm, tris, j, w = cylinder()
     sm = mats(about([0, 1, 0], quat([0, 1, 0], 180)))
     pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, _ = cpu.skin(pos, nrm, j, w, sm)
+    pl, _, _ = cpu.skin(pos, nrm, j, w, sm)
     mid = np.abs(pos[:, 1] - 1.0) < 1e-6
     assert mid.sum() == SEG
     rd = np.linalg.norm(pd[0, mid][:, [0, 2]], axis=1).mean()
@@ -82,7 +83,7 @@ def test_bend_90_keeps_the_volume_within_5_percent():
     v0 = volume(pos.astype(np.float64), tris)
     sm = mats(about([0, 1, 0], quat([0, 0, 1], 90)))
     pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, _ = cpu.skin(pos, nrm, j, w, sm)
+    pl, _, _ = cpu.skin(pos, nrm, j, w, sm)
     vd, vl = volume(pd[0].astype(np.float64), tris), volume(pl[0].astype(np.float64), tris)
     print(f"volume after a 90 deg bend: DQS {vd / v0:.4f}, LBS {vl / v0:.4f} of rest")
     assert abs(vd / v0 - 1) <= 0.05, f"DQS volume {vd / v0:.4f} of rest"
@@ -113,7 +114,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     w = np.zeros((v, 4), np.float32)
     w[:, 0] = 1.0                                  # single influence
     pd, nd, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, nl = cpu.skin(pos, nrm, j, w, sm)
+    pl, nl, _ = cpu.skin(pos, nrm, j, w, sm)
     ext = np.abs(pl).max()
     assert np.abs(pd - pl).max() <= 1e-6 * max(ext, 1), "single influence differs from LBS"
     assert np.abs(nd - nl).max() <= 1e-5, "single-influence normals differ from LBS"
@@ -122,7 +123,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     w2 = rng.random((v, 4)).astype(np.float32)
     w2 /= w2.sum(1, keepdims=True)
     pd, _, _ = dqs.skin(pos, None, j, w2, same)
-    pl, _ = cpu.skin(pos, None, j, w2, same)
+    pl, _, _ = cpu.skin(pos, None, j, w2, same)
     assert np.abs(pd - pl).max() <= 1e-6 * max(np.abs(pl).max(), 1), "rigid differs from LBS"
 
 

@@ -8,7 +8,7 @@ from animbake.anim.sample import pose_clip
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from animbake.skeleton.transforms import compose_trs
-from animbake.skeleton.world import local_matrices, world_matrices
+from animbake.oracles.world import local_matrices, world_from_local
 from gltfbuild import Builder, triangle_mesh
 
 
@@ -57,7 +57,7 @@ def test_mechanism_world_positions(tmp_path):
     m = revolver(tmp_path)
     times = np.array([-1.0, 0.0, 0.5, 1.0, 2.0])  # before, at, between, at last, after
     pose = pose_clip(m, m.clips[0], times)
-    world = world_matrices(m.rig, local_matrices(m.rig, pose))
+    world = world_from_local(m.rig, local_matrices(m.rig, pose))
     origin = world[:, :, :3, 3]
     # body: 10 -> 12 along x
     np.testing.assert_allclose(origin[:, 0], [[10, 0, 0], [10, 0, 0], [11, 0, 0],
@@ -109,7 +109,7 @@ def test_matrix_nodes_keep_exact_matrix(tmp_path):
                       {"translation": [0, 2, 0]}]
     m = load(b.save(tmp_path / "m.gltf"))
     pose = pose_clip(m, None, np.array([0.0]))
-    world = world_matrices(m.rig, local_matrices(m.rig, pose))
+    world = world_from_local(m.rig, local_matrices(m.rig, pose))
     np.testing.assert_allclose(world[0, 0], shear)
     np.testing.assert_allclose(world[0, 1, :3, 3], [1, 2, 0])
 
@@ -128,7 +128,7 @@ def test_world_equals_chain_product_random():
                                                                10, 11], np.int32),
               translation=t[0], rotation=q[0], scale=s[0], matrix=local[0],
               has_matrix=np.zeros(n, bool))
-    world = world_matrices(rig, local)
+    world = world_from_local(rig, local)
     for f in range(4):
         for i in range(n):
             m, j = np.eye(4), i
@@ -139,7 +139,7 @@ def test_world_equals_chain_product_random():
 
 
 def test_depth_levels_group_nodes_by_depth():
-    from animbake.skeleton.world import depth_levels
+    from animbake.oracles.world import depth_levels
     #   0      5
     #   ├─1    └─6
     #   │ └─2
@@ -152,7 +152,7 @@ def test_depth_levels_group_nodes_by_depth():
 
 
 def test_depth_levels_match_a_walk_on_random_forests():
-    from animbake.skeleton.world import depth_levels
+    from animbake.oracles.world import depth_levels
     rng = np.random.default_rng(3)
     for n in (1, 2, 50, 5000):
         parents = np.array([-1 if (i == 0 or rng.random() < 0.05) else rng.integers(0, i)
@@ -182,7 +182,7 @@ def test_world_matrices_by_level_equal_the_per_node_product():
     rig = Rig(names=[""] * n, parents=parents.astype(np.int32), order=np.zeros(n, np.int32),
               translation=np.zeros((n, 3)), rotation=np.zeros((n, 4)), scale=np.ones((n, 3)),
               matrix=np.tile(np.eye(4), (n, 1, 1)), has_matrix=np.zeros(n, bool))
-    world = world_matrices(rig, local)
+    world = world_from_local(rig, local)
     for i in range(n):
         chain, k = [], i
         while k >= 0:

@@ -1,7 +1,7 @@
 """The compiled skeleton evaluation (skeleton/_world.c) against the numpy oracle.
 
-The oracle is ``world_matrices(local_matrices(...))`` + ``check_finite`` and
-``skin.cpu.joint_matrices``. Matrix products may sum in another order than
+The oracle is ``oracles.world.world_matrices`` (local, then world matrices,
+and the finiteness check) and ``oracles.world.joint_matrices``. Matrix products may sum in another order than
 numpy's BLAS, so results are compared within 1e-12 of the largest value of
 the frame; the local matrices (roots) and rest matrices are compared exactly.
 """
@@ -20,11 +20,13 @@ from animbake.model import Rig
 from animbake.skeleton import _world
 from animbake.skeleton import compiled
 from animbake.skeleton.transforms import compose_trs
-from animbake.skeleton.world import local_matrices, world_matrices
-from animbake.skin import cpu
+from animbake.oracles.world import joint_matrices, local_matrices, world_from_local
 from animbake.skin.compiled import matrix_rows
 from gltfbuild import Builder, synthetic_rig, triangle_mesh
 from helpers import SAMPLE_FILES
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 REL = 1e-12
 
@@ -43,7 +45,7 @@ EXACT_LOCAL = _einsum_pairs()
 
 def oracle(rig: Rig, pose: Pose) -> np.ndarray:
     with np.errstate(all="ignore"):
-        return world_matrices(rig, local_matrices(rig, pose))
+        return world_from_local(rig, local_matrices(rig, pose))
 
 
 def assert_matches(got: np.ndarray, want: np.ndarray, what: str) -> None:
@@ -83,7 +85,7 @@ def check_model(m, times: np.ndarray, what: str) -> int:
             np.testing.assert_array_equal(got[:, k], np.broadcast_to(m.rig.matrix[k], got[:, k].shape),
                                           err_msg=f"{name}: rest matrix of node {k} not kept")
         for si, s in enumerate(m.skins):
-            ref = cpu.joint_matrices(want, s.joints, s.inverse_bind)
+            ref = joint_matrices(want, s.joints, s.inverse_bind)[0]
             mats, rows, bad = compiled.joint_matrices(got, s.joints, s.inverse_bind, rows=True)
             assert bad is None
             assert_matches(mats, ref, f"{name} skins[{si}]")
@@ -111,7 +113,7 @@ def _rig(parents, matrix=None, order=None, has_matrix=None) -> Rig:
     parents = np.asarray(parents, np.int32)
     n = parents.size
     if order is None:  # parents first, by depth
-        from animbake.skeleton.world import depth_levels
+        from animbake.oracles.world import depth_levels
         order = np.concatenate(depth_levels(parents)) if n else np.zeros(0, np.int64)
     mat = np.tile(np.eye(4), (n, 1, 1)) if matrix is None else np.asarray(matrix, np.float64)
     return Rig(names=[""] * n, parents=parents, order=np.asarray(order, np.int32),
@@ -210,6 +212,7 @@ def test_nan_propagates_like_numpy():
     assert_matches(got[:3], want[:3], "NaN rotation")
 
 
+@pytest.mark.compiled_only
 def test_chunks_and_threads_give_identical_frames(tmp_path, monkeypatch):
     m = load(synthetic_rig(tmp_path / "rig.glb", vertices=200, joints=40, seed=3))
     times = np.linspace(0, 10, 301)
@@ -298,7 +301,7 @@ def test_skin_overflow_reports_what_numpy_reports(tmp_path):
     s.inverse_bind = ib  # Skin is a plain dataclass; this model is the test's own
     with pytest.raises(AnimbakeError) as want:
         with np.errstate(all="ignore"):
-            check_finite(cpu.joint_matrices(ev.world, s.joints, ib), ev.times,
+            check_finite(joint_matrices(ev.world, s.joints, ib)[0], ev.times,
                          "skins[0] matrix of joint")
     with pytest.raises(AnimbakeError) as got:
         ev.skin_matrices(0)
@@ -315,6 +318,7 @@ def _world_args(f=3, n=4):
             np.array([-1, 0, 1, 0], np.int32), np.array([0, 1, 3, 2], np.int32), f, n, 0, f]
 
 
+@pytest.mark.compiled_only
 def test_world_kernel_accepts_good_args():
     a = _world_args()
     assert _world.world(*a) == -1
@@ -337,6 +341,7 @@ def test_world_kernel_accepts_good_args():
     (10, -1, "frame range"),
     (11, 4, "frame range"),
 ])
+@pytest.mark.compiled_only
 def test_world_kernel_refuses_bad_buffers(i, value, msg):
     a = _world_args()
     a[i] = value
@@ -344,6 +349,7 @@ def test_world_kernel_refuses_bad_buffers(i, value, msg):
         _world.world(*a)
 
 
+@pytest.mark.compiled_only
 def test_world_kernel_refuses_read_only_output():
     a = _world_args()
     a[0].setflags(write=False)
@@ -368,6 +374,7 @@ def _skin_args(f=3, n=4, j=2):
     (8, -1, "frame range"),
     (9, 4, "frame range"),
 ])
+@pytest.mark.compiled_only
 def test_skin_kernel_refuses_bad_buffers(i, value, msg):
     a = _skin_args()
     assert _world.skin(*a) == -1

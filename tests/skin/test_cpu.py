@@ -7,7 +7,7 @@ import pytest
 
 from animbake.evaluate import Evaluation
 from animbake.io import load
-from animbake.skin import cpu
+from animbake.oracles import lbs as cpu
 from helpers import SAMPLES
 from gltfbuild import Builder
 
@@ -213,12 +213,12 @@ def test_every_output_slot_is_written_across_blocks(monkeypatch):
     w /= w.sum(1, keepdims=True)
     m = np.tile(np.eye(4), (f, j, 1, 1))
     m[:, :, :3, :] += rng.normal(size=(f, j, 3, 4)) * 0.2
-    ref_p, ref_n = cpu.skin(pos, nrm, jt, w, m)
+    ref_p, ref_n, _ = cpu.skin(pos, nrm, jt, w, m)
     monkeypatch.setattr(defaults, "SKIN_DENSE_ELEMENTS", j * 10)   # blocks of 10 vertices
     monkeypatch.setattr(defaults, "SKIN_BLOCK_BYTES", 48 * 10 * 2)  # batches of 2 frames
     op = np.full((f, v, 3), np.nan, np.float32)
     on = np.full((f, v, 3), np.nan, np.float32)
-    p, n = cpu.skin(pos, nrm, jt, w, m, out_positions=op, out_normals=on)
+    p, n, _ = cpu.skin(pos, nrm, jt, w, m, out_positions=op, out_normals=on)
     assert p is op and n is on
     assert np.isfinite(op).all() and np.isfinite(on).all(), "a slot was not written"
     np.testing.assert_allclose(op, ref_p, rtol=1e-5, atol=1e-5)

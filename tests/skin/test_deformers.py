@@ -11,6 +11,9 @@ from animbake.skin.deformer import CpuDeformer, GpuDeformer, make_deformer
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
 
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
+
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
 
@@ -51,6 +54,7 @@ def test_compiled_equals_oracle_on_every_sample(path):
     assert _compare(ev, 1e-6) > 0
 
 
+@pytest.mark.compiled_only
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=IDS)
 def test_gpu_equals_oracle_on_every_sample(path, gl):
     m = load(path)
@@ -68,6 +72,7 @@ def test_compiled_and_gpu_equal_oracle_on_synthetic_rigs(tmp_path, joints, influ
     assert _compare(ev, defaults.GPU_CPU_REL_TOL, devices=("gpu",)) > 0
 
 
+@pytest.mark.compiled_only
 def test_twenty_thousand_joints_gpu_equals_cpu(tmp_path, gl):
     """issue 12: the joint texture is 2-D, so 20,000 joints fit the GL's height limit."""
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
@@ -92,6 +97,7 @@ def test_kernel_reports_first_overflowing_vertex():
     assert compiled.skin(pos, None, j, w, m)[2] is None
 
 
+@pytest.mark.compiled_only
 def test_kernel_splits_frames_over_threads_identically(monkeypatch, tmp_path):
     path = synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=30, keys=10)
     m = load(path)
@@ -113,6 +119,7 @@ def test_deformers_share_the_interface_and_skinning_switch():
         make_deformer("cpu", m, skinning="nope")
 
 
+@pytest.mark.compiled_only
 def test_render_with_twenty_thousand_joints(tmp_path, gl):
     """issue 12: `render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
     skinning now draws the same image as CPU skinning + upload."""
@@ -131,6 +138,7 @@ def test_render_with_twenty_thousand_joints(tmp_path, gl):
     assert (diff > 8).mean() < 0.01, f"{(diff > 8).mean():.3%} of pixels differ"
 
 
+@pytest.mark.compiled_only
 def test_nothing_in_skin_imports_render_or_moderngl():
     import ast
     from pathlib import Path

@@ -1,8 +1,11 @@
-"""CPU reference deformation: morph targets, then linear blend skinning.
+"""The oracle of ``skin/_lbs.c``: morph targets, then linear blend skinning.
 
-This numpy code is the oracle every other path (the GPU vertex shader, the
-baked file) is checked against. It follows glTF 2.0 3.7.2.2 "Morph Targets"
-and 3.7.3 "Skins" literally:
+This numpy code is the oracle every other path (the compiled kernel of
+:mod:`animbake.skin.compiled`, the GPU vertex shader, the baked file) is
+checked against; :func:`skin` and :func:`vertex_error` have the names and
+signatures of the compiled wrappers, and run in their place on the numpy
+backend (:mod:`animbake.backend`). It follows glTF 2.0 3.7.2.2 "Morph
+Targets" and 3.7.3 "Skins" literally:
 
 * morph:  ``p = p0 + sum_t w_t * dp_t`` (likewise normals);
 * skin:   ``p' = sum_i w_i * (jointWorld_i * inverseBind_i) * p``; the skinned
@@ -19,24 +22,8 @@ import numpy as np
 
 from .. import defaults
 from ..skeleton.transforms import normal_matrices
-from .weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
-
-
-def joint_matrices(world: np.ndarray, joints: np.ndarray, inverse_bind: np.ndarray
-                   ) -> np.ndarray:
-    """Skinning matrices ``jointWorld * inverseBind``.
-
-    Parameters
-    ----------
-    world : (F, N, 4, 4) float64
-    joints : (J,) int32 node indices
-    inverse_bind : (J, 4, 4) float64
-
-    Returns
-    -------
-    (F, J, 4, 4) float64
-    """
-    return world[:, joints] @ inverse_bind
+from ..skin.weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
+from ._finite import first_not_finite
 
 
 def morph(base: np.ndarray, deltas: np.ndarray | None, weights: np.ndarray | None,
@@ -98,10 +85,13 @@ def _apply(y: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
     return o
 
 
+@np.errstate(all="ignore")  # overflow is reported in ``bad``, as the kernel does
 def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
          weights: np.ndarray, skin_mats: np.ndarray, out_positions: np.ndarray | None = None,
-         out_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Linear blend skinning of every vertex at every frame.
+         out_normals: np.ndarray | None = None
+         ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | None]:
+    """Linear blend skinning of every vertex at every frame (the oracle of
+    :func:`animbake.skin.compiled.skin`).
 
     The blend ``sum_i w_i M_i`` is one matrix product per batch of frames:
     dense weights (J, V) times the joints' matrix rows, which BLAS runs at
@@ -114,7 +104,7 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     normals : (F, V, 3) or (V, 3) float32, or None
     joints : (V, K) uint32, indices into the skin's joints
     weights : (V, K) float32, already normalised
-    skin_mats : (F, J, 4, 4) float64, from :func:`joint_matrices`
+    skin_mats : (F, J, 4, 4) float64, from :func:`animbake.oracles.world.joint_matrices`
     out_positions, out_normals : (F, V, 3) float32, optional
         Caller-owned buffers to write into (every element is written).
 
@@ -122,6 +112,8 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     -------
     positions : (F, V, 3) float32
     normals : (F, V, 3) float32 unit vectors, or None
+    bad : (frame, vertex) of the first position that is not a finite float32
+        (lowest frame first), or None
     """
     f, nj = skin_mats.shape[:2]
     v = joints.shape[0]
@@ -157,7 +149,7 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
                 ln = np.sqrt(o[:, 0] ** 2 + o[:, 1] ** 2 + o[:, 2] ** 2)[:, None]
                 np.divide(o, ln, out=o, where=ln > 0)
                 nrm_out[a:b, lo:hi] = o.transpose(0, 2, 1)
-    return pos_out, nrm_out
+    return pos_out, nrm_out, first_not_finite(pos_out)
 
 
 def rigid(positions: np.ndarray, normals: np.ndarray | None, node_world: np.ndarray
@@ -190,3 +182,74 @@ def rigid(positions: np.ndarray, normals: np.ndarray | None, node_world: np.ndar
 def _normalize(v: np.ndarray) -> None:
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
     np.divide(v, n, out=v, where=n > 0)
+
+
+#: bytes of blended matrices :func:`vertex_error` holds at once
+_ERROR_BLOCK_BYTES = 64 << 20
+
+
+def _blend_apply(mats: np.ndarray, joints: np.ndarray, w: np.ndarray, pos: np.ndarray
+                 ) -> np.ndarray:
+    """``sum_k w_k M[j_k] p`` of every vertex: mats (f, J, 3, 4), joints and w
+    (V, K), pos (V, 3) or (f, V, 3) float64 -> (f, V, 3) float64."""
+    m = np.einsum("vk,fvkij->fvij", w, mats[:, joints])
+    sub = "vj" if pos.ndim == 2 else "fvj"
+    return np.einsum(f"fvij,{sub}->fvi", m[..., :3], pos) + m[..., 3]
+
+
+def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
+                 weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
+                 nodes: np.ndarray, inverse_bind: np.ndarray,
+                 hist: np.ndarray | None = None, hist_scale: float = 0.0) -> np.ndarray:
+    """Per-frame max distance between two deformations of one primitive (the
+    oracle of :func:`animbake.skin.compiled.vertex_error`, same parameters).
+
+    Both sides are skinned in float64 (glTF 2.0 3.7.3: ``A[j] =
+    world_a[nodes[j]] * inverse_bind[j]``, blended by the weights), a few
+    frames at a time, and the distance of every vertex is taken. A NaN
+    distance counts as +inf (it is the max and goes to the last bin).
+
+    Returns
+    -------
+    (F,) float64 max error per frame; ``hist`` (B,) int64, when given, has
+    every error counted into bin ``min(B - 1, floor(e * hist_scale))``.
+    """
+    f, n = world_a.shape[:2]
+    v, k = joints.shape
+    out = np.zeros(f)
+    if f == 0 or v == 0:
+        return out
+    jt = np.asarray(joints, np.int64)
+    nd = np.asarray(nodes, np.int64).reshape(-1)
+    ib = np.asarray(inverse_bind, np.float64)
+    wa, wb = np.asarray(world_a, np.float64), np.asarray(world_b, np.float64)
+    if wb.shape != wa.shape or wa.shape[2:] != (4, 4) or ib.shape != (nd.size, 4, 4):
+        raise ValueError("world_a and world_b must both be (F, N, 4, 4), inverse_bind (J, 4, 4)")
+    if jt.size and not (0 <= jt.min() and jt.max() < nd.size):
+        bad = jt[(jt < 0) | (jt >= nd.size)][0]
+        raise ValueError(f"vertex_error: joint index {bad} out of range")
+    if nd.size and not (0 <= nd.min() and nd.max() < n):
+        bad = nd[(nd < 0) | (nd >= n)][0]
+        raise ValueError(f"vertex_error: node index {bad} out of range")
+    if hist is not None and hist.size == 0:
+        raise ValueError("vertex_error: empty histogram")
+    w = np.asarray(weights, np.float32).astype(np.float64)
+    pa = np.asarray(pos_a, np.float64)
+    pb = pa if pos_b is None else np.asarray(pos_b, np.float64)
+    step = max(1, _ERROR_BLOCK_BYTES // (v * max(k, 1) * 96))
+    with np.errstate(all="ignore"):  # a non-finite error is the answer, not a failure
+        for a in range(0, f, step):
+            b = min(f, a + step)
+            ma = (wa[a:b, nd] @ ib)[:, :, :3, :]
+            mb = (wb[a:b, nd] @ ib)[:, :, :3, :]
+            ea = _blend_apply(ma, jt, w, pa if pa.ndim == 2 else pa[a:b])
+            eb = _blend_apply(mb, jt, w, pb if pb.ndim == 2 else pb[a:b])
+            e = np.sqrt(((ea - eb) ** 2).sum(axis=2))
+            e[np.isnan(e)] = np.inf
+            out[a:b] = e.max(axis=1)
+            if hist is not None:
+                nb = hist.size
+                s = e * float(hist_scale)
+                idx = np.where(s < nb - 1, s, nb - 1).astype(np.int64)
+                hist += np.bincount(idx.reshape(-1), minlength=nb).astype(hist.dtype)
+    return out
