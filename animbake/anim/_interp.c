@@ -43,11 +43,38 @@
 #pragma GCC optimize("fp-contract=off")
 #endif
 
+/* ANIMBAKE_PORTABLE (defined by the build, or where the compiler has no
+ * GCC/Clang vector extensions, e.g. MSVC) selects plain C99: the same
+ * element-wise operations in the same order, so both paths give the same
+ * results bit for bit (tests/anim/test_portable.py). */
+#if !defined(ANIMBAKE_PORTABLE) && !(defined(__GNUC__) || defined(__clang__))
+#define ANIMBAKE_PORTABLE 1
+#endif
+
+#ifndef ANIMBAKE_PORTABLE
 /* 2-wide double vectors (GCC/Clang vector extensions: SSE2 on x86-64, NEON
  * on arm64); element-wise, so every result is the scalar operation's. */
 typedef double v2 __attribute__((vector_size(16)));
 static inline v2 ld2(const double *p) { v2 r; memcpy(&r, p, 16); return r; }
 static inline void st2(double *p, v2 v) { memcpy(p, &v, 16); }
+static inline v2 lerp2(double a, const double *p, double b, double sign, const double *q)
+{
+    return a * ld2(p) + b * (sign * ld2(q));
+}
+static inline void div2(double *o, v2 v, double d) { st2(o, v / d); }
+#define LANE(v, i) ((v)[i])
+#else
+typedef struct { double e[2]; } v2;
+static inline v2 lerp2(double a, const double *p, double b, double sign, const double *q)
+{
+    v2 r;
+    r.e[0] = a * p[0] + b * (sign * q[0]);
+    r.e[1] = a * p[1] + b * (sign * q[1]);
+    return r;
+}
+static inline void div2(double *o, v2 v, double d) { o[0] = v.e[0] / d; o[1] = v.e[1] / d; }
+#define LANE(v, i) ((v).e[i])
+#endif
 
 enum { KIND_STEP = 0, KIND_LERP = 1, KIND_SLERP = 2, KIND_CUBIC = 3, KIND_CUBIC_ROT = 4 };
 enum { M_KEY_OFF, M_KEY_CNT, M_VAL_OFF, M_AUX_OFF, M_KIND, M_COMPS, M_COLS };
@@ -161,12 +188,13 @@ static void sample_channel(const double *t, const int64_t *order, Py_ssize_t f0,
                 b = sin(u * theta) / safe;
             }
             /* two components per SSE2 operation: the same IEEE operations */
-            const v2 q01 = a * ld2(v0) + b * (sign * ld2(v1));
-            const v2 q23 = a * ld2(v0 + 2) + b * (sign * ld2(v1 + 2));
+            const v2 q01 = lerp2(a, v0, b, sign, v1);
+            const v2 q23 = lerp2(a, v0 + 2, b, sign, v1 + 2);
             const double len =
-                sqrt(((q01[0] * q01[0] + q01[1] * q01[1]) + q23[0] * q23[0]) + q23[1] * q23[1]);
-            st2(o, q01 / len);
-            st2(o + 2, q23 / len);
+                sqrt(((LANE(q01, 0) * LANE(q01, 0) + LANE(q01, 1) * LANE(q01, 1)) +
+                      LANE(q23, 0) * LANE(q23, 0)) + LANE(q23, 1) * LANE(q23, 1));
+            div2(o, q01, len);
+            div2(o + 2, q23, len);
         } else {
             /* CUBICSPLINE: Hermite with tangents scaled by the interval */
             const double td = t1 - t0;
@@ -206,13 +234,18 @@ static int get_buffer(PyObject *obj, Py_buffer *b, int writable, const char *wha
     return 1;
 }
 
-/* a * b + c <= limit without overflow (all non-negative) */
+/* a * b + c <= limit without overflow (all non-negative): plain C, so that
+ * every compiler builds it (no __builtin_mul_overflow) */
 static int fits(Py_ssize_t a, Py_ssize_t b, Py_ssize_t c, Py_ssize_t limit)
 {
-    Py_ssize_t p;
-    if (__builtin_mul_overflow(a, b, &p) || __builtin_add_overflow(p, c, &p))
+    if (a < 0 || b < 0 || c < 0)
         return 0;
-    return p <= limit;
+    if (a != 0 && b > PY_SSIZE_T_MAX / a)
+        return 0;
+    const Py_ssize_t p = a * b;
+    if (c > PY_SSIZE_T_MAX - p)
+        return 0;
+    return p + c <= limit;
 }
 
 static PyObject *py_sample(PyObject *self, PyObject *args)
@@ -223,7 +256,7 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
                           &om_o, &PyTuple_Type, &outs_o, &c0, &c1, &f0, &f1))
         return NULL;
     Py_buffer tb = {0}, rb = {0}, kb = {0}, vb = {0}, ab = {0}, mb = {0}, omb = {0};
-    Py_ssize_t nouts = PyTuple_GET_SIZE(outs_o), got = 0;
+    Py_ssize_t nouts = PyTuple_Size(outs_o), got = 0;
     Py_buffer *ob = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(Py_buffer));
     double **obuf = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(double *));
     Py_ssize_t *olen = PyMem_Calloc(nouts > 0 ? nouts : 1, sizeof(Py_ssize_t));
@@ -238,7 +271,7 @@ static PyObject *py_sample(PyObject *self, PyObject *args)
         (r_o != Py_None && !get_buffer(r_o, &rb, 0, "order")))
         goto done;
     for (; got < nouts; ++got) {
-        if (!get_buffer(PyTuple_GET_ITEM(outs_o, got), &ob[got], 1, "an output")) {
+        if (!get_buffer(PyTuple_GetItem(outs_o, got), &ob[got], 1, "an output")) {
             ++got; /* release it too */
             goto done;
         }
@@ -360,7 +393,7 @@ static PyObject *py_normalise(PyObject *self, PyObject *args)
     PyObject *srcs_o, *out_o, *d_o;
     if (!PyArg_ParseTuple(args, "O!OO", &PyTuple_Type, &srcs_o, &out_o, &d_o))
         return NULL;
-    Py_ssize_t n = PyTuple_GET_SIZE(srcs_o), got = 0, rows = 0;
+    Py_ssize_t n = PyTuple_Size(srcs_o), got = 0, rows = 0;
     Py_buffer ob = {0}, db = {0};
     Py_buffer *sb = PyMem_Calloc(n > 0 ? n : 1, sizeof(Py_buffer));
     PyObject *ret = NULL;
@@ -371,7 +404,7 @@ static PyObject *py_normalise(PyObject *self, PyObject *args)
     if (!get_buffer(out_o, &ob, 1, "out") || !get_buffer(d_o, &db, 1, "dots"))
         goto done;
     for (; got < n; ++got) {
-        if (!get_buffer(PyTuple_GET_ITEM(srcs_o, got), &sb[got], 0, "a source")) {
+        if (!get_buffer(PyTuple_GetItem(srcs_o, got), &sb[got], 0, "a source")) {
             ++got;
             goto done;
         }
@@ -393,8 +426,8 @@ static PyObject *py_normalise(PyObject *self, PyObject *args)
         const Py_ssize_t k = sb[i].len / 32;
         for (Py_ssize_t r = 0; r < k; ++r, q += 4) {
             const double len = norm4(src + 4 * r);
-            st2(q, ld2(src + 4 * r) / len);
-            st2(q + 2, ld2(src + 4 * r + 2) / len);
+            for (int c = 0; c < 4; ++c)  /* element-wise: vectorised by the compiler or not */
+                q[c] = src[4 * r + c] / len;
         }
     }
     q = (double *)ob.buf;

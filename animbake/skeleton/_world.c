@@ -46,10 +46,30 @@
 #include <stdint.h>
 #include <string.h>
 
+/* ANIMBAKE_PORTABLE (defined by the build, or where the compiler has no
+ * GCC/Clang vector extensions, e.g. MSVC) selects plain C99 pairs of doubles:
+ * the same element-wise operations in the same order, so both paths give the
+ * same results bit for bit (tests/skeleton/test_portable.py). */
+#if !defined(ANIMBAKE_PORTABLE) && !(defined(__GNUC__) || defined(__clang__))
+#define ANIMBAKE_PORTABLE 1
+#endif
+
+#ifndef ANIMBAKE_PORTABLE
 /* 2-wide double vectors (GCC/Clang vector extensions: SSE2 on x86-64, NEON
  * on arm64, plain code elsewhere); two per matrix row. */
 typedef double v2d __attribute__((vector_size(16)));
 typedef int64_t v2i __attribute__((vector_size(16)));
+static inline v2d V2(double a, double b) { v2d r = {a, b}; return r; }
+static inline v2d add2(v2d a, v2d b) { return a + b; }
+static inline v2d mul2(v2d a, v2d b) { return a * b; }
+static inline v2d smul2(double s, v2d b) { return s * b; }
+#else
+typedef struct { double e[2]; } v2d;
+static inline v2d V2(double a, double b) { v2d r; r.e[0] = a; r.e[1] = b; return r; }
+static inline v2d add2(v2d a, v2d b) { return V2(a.e[0] + b.e[0], a.e[1] + b.e[1]); }
+static inline v2d mul2(v2d a, v2d b) { return V2(a.e[0] * b.e[0], a.e[1] * b.e[1]); }
+static inline v2d smul2(double s, v2d b) { return V2(s * b.e[0], s * b.e[1]); }
+#endif
 static inline v2d ld2(const double *p) { v2d r; memcpy(&r, p, 16); return r; }
 static inline void st2(double *p, v2d v) { memcpy(p, &v, 16); }
 
@@ -79,8 +99,10 @@ static inline m4 mul4(const double *a, m4 b)
     m4 r;
     for (int i = 0; i < 4; ++i) {
         const double a0 = a[4 * i], a1 = a[4 * i + 1], a2 = a[4 * i + 2], a3 = a[4 * i + 3];
-        r.v[2 * i] = a0 * b.v[0] + a1 * b.v[2] + a2 * b.v[4] + a3 * b.v[6];
-        r.v[2 * i + 1] = a0 * b.v[1] + a1 * b.v[3] + a2 * b.v[5] + a3 * b.v[7];
+        r.v[2 * i] = add2(add2(add2(smul2(a0, b.v[0]), smul2(a1, b.v[2])), smul2(a2, b.v[4])),
+                          smul2(a3, b.v[6]));
+        r.v[2 * i + 1] = add2(add2(add2(smul2(a0, b.v[1]), smul2(a1, b.v[3])),
+                                   smul2(a2, b.v[5])), smul2(a3, b.v[7]));
     }
     return r;
 }
@@ -93,8 +115,9 @@ static inline m4 mul4_affine(const double *a, m3 b)
     m4 r;
     for (int i = 0; i < 4; ++i) {
         const double a0 = a[4 * i], a1 = a[4 * i + 1], a2 = a[4 * i + 2], a3 = a[4 * i + 3];
-        r.v[2 * i] = a0 * b.v[0] + a1 * b.v[2] + a2 * b.v[4];
-        r.v[2 * i + 1] = a0 * b.v[1] + a1 * b.v[3] + a2 * b.v[5] + (v2d){0.0, a3};
+        r.v[2 * i] = add2(add2(smul2(a0, b.v[0]), smul2(a1, b.v[2])), smul2(a2, b.v[4]));
+        r.v[2 * i + 1] = add2(add2(add2(smul2(a0, b.v[1]), smul2(a1, b.v[3])),
+                                   smul2(a2, b.v[5])), V2(0.0, a3));
     }
     return r;
 }
@@ -104,8 +127,8 @@ static inline m4 affine4(m3 m)
     m4 r;
     for (int i = 0; i < 6; ++i)
         r.v[i] = m.v[i];
-    r.v[6] = (v2d){0.0, 0.0};
-    r.v[7] = (v2d){0.0, 1.0};
+    r.v[6] = V2(0.0, 0.0);
+    r.v[7] = V2(0.0, 1.0);
     return r;
 }
 
@@ -113,12 +136,19 @@ static inline m4 affine4(m3 m)
  * (the test check_finite makes) */
 static inline int ok4(m4 m)
 {
+#ifndef ANIMBAKE_PORTABLE
     const v2i abs = {INT64_MAX, INT64_MAX};
     const v2d lim = {FLT_MAX, FLT_MAX};
     v2i ok = (v2d)((v2i)m.v[0] & abs) <= lim;
     for (int i = 1; i < 8; ++i)
         ok &= (v2d)((v2i)m.v[i] & abs) <= lim;
     return (ok[0] & ok[1]) != 0;
+#else
+    int ok = 1;
+    for (int i = 0; i < 8; ++i)
+        ok &= (fabs(m.v[i].e[0]) <= FLT_MAX) & (fabs(m.v[i].e[1]) <= FLT_MAX);
+    return ok;
+#endif
 }
 
 /* T * R * S (transforms.compose_trs, same operations in the same order) */
@@ -130,14 +160,14 @@ static inline m3 compose(const double *t, const double *q, const double *sc)
     const double n2 = (x * x + z * z) + (y * y + w * w);
     const double s = 2.0 / (n2 > 0 ? n2 : 1.0); /* NaN > 0 is false, as in np.where */
     const double xs = x * s, ys = y * s, zs = z * s;
-    const v2d s01 = {sc[0], sc[1]};
+    const v2d s01 = V2(sc[0], sc[1]);
     m3 m;
-    m.v[0] = (v2d){1 - (y * ys + z * zs), x * ys - w * zs} * s01;
-    m.v[1] = (v2d){(x * zs + w * ys) * sc[2], t[0]};
-    m.v[2] = (v2d){x * ys + w * zs, 1 - (x * xs + z * zs)} * s01;
-    m.v[3] = (v2d){(y * zs - w * xs) * sc[2], t[1]};
-    m.v[4] = (v2d){x * zs - w * ys, y * zs + w * xs} * s01;
-    m.v[5] = (v2d){(1 - (x * xs + y * ys)) * sc[2], t[2]};
+    m.v[0] = mul2(V2(1 - (y * ys + z * zs), x * ys - w * zs), s01);
+    m.v[1] = V2((x * zs + w * ys) * sc[2], t[0]);
+    m.v[2] = mul2(V2(x * ys + w * zs, 1 - (x * xs + z * zs)), s01);
+    m.v[3] = V2((y * zs - w * xs) * sc[2], t[1]);
+    m.v[4] = mul2(V2(x * zs - w * ys, y * zs + w * xs), s01);
+    m.v[5] = V2((1 - (x * xs + y * ys)) * sc[2], t[2]);
     return m;
 }
 

@@ -25,15 +25,26 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* ANIMBAKE_PORTABLE (defined by the build, or where the compiler has no
+ * GCC/Clang vector extensions, e.g. MSVC) selects plain C99: the same
+ * element-wise float operations in the same order, one lane at a time, so
+ * both paths give the same results bit for bit (tests/skin/test_portable.py). */
+#if !defined(ANIMBAKE_PORTABLE) && !(defined(__GNUC__) || defined(__clang__))
+#define ANIMBAKE_PORTABLE 1
+#endif
+
+#ifndef ANIMBAKE_PORTABLE
 /* 4-wide float vectors (GCC/Clang vector extensions: SSE on x86-64, NEON on
  * arm64, plain code elsewhere); one per matrix row. */
 typedef float v4 __attribute__((vector_size(16)));
 static inline v4 ld4(const float *p) { v4 r; memcpy(&r, p, 16); return r; }
+#endif
 
 /* out[12] = sum_k w[k] * M[j[k]] over one vertex's K influences (3x4 rows) */
 static inline void blend12(float *out, const float *M, const int32_t *jv, const float *wv,
                            int K)
 {
+#ifndef ANIMBAKE_PORTABLE
     v4 r0 = {0}, r1 = {0}, r2 = {0};
     /* no branch on zero weights: the matrices are finite (checked before),
      * so w = 0 adds exactly 0 */
@@ -45,6 +56,16 @@ static inline void blend12(float *out, const float *M, const int32_t *jv, const 
         r2 += w * ld4(m + 8);
     }
     memcpy(out, &r0, 16); memcpy(out + 4, &r1, 16); memcpy(out + 8, &r2, 16);
+#else
+    float r[12] = {0};
+    for (int k = 0; k < K; ++k) {
+        const float w = wv[k];
+        const float *m = M + (Py_ssize_t)jv[k] * 12;
+        for (int i = 0; i < 12; ++i)
+            r[i] += w * m[i];
+    }
+    memcpy(out, r, sizeof r);
+#endif
 }
 
 static long long skin_range(float *out_pos, float *out_nrm, const float *pos, int pos_frames,
