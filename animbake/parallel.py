@@ -13,14 +13,40 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 
+from .errors import UsageError
+
 _POOL: ThreadPoolExecutor | None = None
+
+
+#: the environment variable that sets the worker threads
+ENV = "ANIMBAKE_THREADS"
+#: the most threads it may ask for
+MAX_THREADS = 1024
+
+
+def parse_threads(value: str | None) -> int | None:
+    """The thread count ``ANIMBAKE_THREADS=value`` asks for (None or empty:
+    None, all the cores this process may use).
+
+    Raises
+    ------
+    UsageError
+        Unless the value is a whole number from 1 to :data:`MAX_THREADS`.
+    """
+    if value is None or value.strip() == "":
+        return None
+    v = value.strip()
+    if not (v.isascii() and v.isdigit() and 1 <= int(v) <= MAX_THREADS):
+        raise UsageError(f"{ENV}={value!r}: must be a whole number of threads from 1 to "
+                         f"{MAX_THREADS} (unset: every core this process may use)")
+    return int(v)
 
 
 def threads() -> int:
     """Worker threads: ``ANIMBAKE_THREADS`` or the cores this process may use."""
-    env = os.environ.get("ANIMBAKE_THREADS")
-    if env:
-        return max(1, int(env))
+    n = parse_threads(os.environ.get(ENV))
+    if n is not None:
+        return n
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux

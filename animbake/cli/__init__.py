@@ -26,7 +26,7 @@ import traceback
 
 import click
 
-from .. import __version__
+from .. import __version__, backend, environment
 from ..diagnostics import Diagnostics
 from ..errors import AnimbakeError, UsageError
 from ..text import printable
@@ -34,6 +34,14 @@ from . import options
 
 
 class AnimbakeGroup(click.Group):
+    def parse_args(self, ctx, args):
+        # bare `animbake`: the help on stdout, exit 0 -- click 8.2+ raises a
+        # usage error for a group called with no arguments; 8.1 printed it
+        if not args and self.no_args_is_help and not ctx.resilient_parsing:
+            click.echo(ctx.get_help(), color=ctx.color)
+            ctx.exit()
+        return super().parse_args(ctx, args)
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
              **extra):
         diag = Diagnostics(sink=_say)
@@ -108,7 +116,7 @@ def _stdout_failed() -> bool:
 
 
 def _internal(diag: Diagnostics, e: BaseException):
-    if os.environ.get("ANIMBAKE_DEBUG"):
+    if environment.debug():
         traceback.print_exc()
     _fail(diag, f"internal error: {type(e).__name__}: {e} "
           "(please report; ANIMBAKE_DEBUG=1 shows a traceback)", 3)
@@ -150,10 +158,34 @@ class LazyGroup(AnimbakeGroup):
         return self.commands.get(name)
 
 
+def version_text() -> str:
+    """``animbake --version``: the version, the kernels in use (compiled, or
+    the numpy fallback) and the Python."""
+    py = ".".join(str(v) for v in sys.version_info[:3])
+    return f"animbake {__version__} (kernels: {backend.in_use()}; Python {py})"
+
+
+def _version(ctx, param, value):
+    if value and not ctx.resilient_parsing:
+        click.echo(version_text())
+        ctx.exit()
+
+
+#: the fallback note is said once per process (batch runs many commands in one)
+_NOTED = False
+
+
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="animbake")
+@click.option("-V", "--version", is_flag=True, expose_value=False, is_eager=True,
+              callback=_version, help="Show the version and the kernels in use, and exit.")
 def cli():
     """Bake and render glTF 2.0 animation, headless."""
+    global _NOTED
+    environment.check()  # a bad ANIMBAKE_* value: exit 2 before any work
+    note = None if _NOTED else backend.fallback_note()
+    if note:
+        _NOTED = True
+        options.diagnostics().note(note, kind="numpy-fallback")
 
 
 def main(argv=None):

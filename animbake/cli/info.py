@@ -6,8 +6,10 @@ import json
 
 import click
 
+from .. import backend
 from ..describe import describe, format_text
-from ..io import load
+from ..errors import UsageError
+from ..io import load, load_stream
 from .options import json_opt, model_arg
 
 
@@ -15,10 +17,15 @@ from .options import json_opt, model_arg
 @model_arg
 @json_opt
 def info(model, as_json):
-    """Describe MODEL: scenes, nodes, meshes, skins, animations, extensions."""
-    m = load(model)
+    """Describe MODEL: scenes, nodes, meshes, skins, animations, extensions.
+
+    MODEL - reads the model from standard input (relative URIs resolve
+    against the current folder).
+    """
+    m = _stdin_model() if model == "-" else load(model)
     d = describe(m)
     if as_json:
+        d["backend"] = {"kernels": backend.in_use(), "each": backend.kernels()}
         from ..gl.context import choose_device, gl_info
         d["gl"] = gl_info()
         dev, why = choose_device("auto", probe=True)  # the context exists already
@@ -26,6 +33,14 @@ def info(model, as_json):
         click.echo(dumps(d))
     else:
         click.echo(format_text(d))
+
+
+def _stdin_model():
+    stream = click.get_binary_stream("stdin")
+    if stream.isatty():
+        raise UsageError("info -: standard input is a terminal; pipe a model in "
+                         "(animbake info - < model.glb)")
+    return load_stream(stream)
 
 
 def dumps(d: dict) -> str:

@@ -1,26 +1,26 @@
 """The one OpenGL context factory.
 
-moderngl's standalone context on the EGL backend: Mesa's llvmpipe where
-there is no GPU, the vendor's driver where there is one -- the same code.
+The platform's standalone context (:mod:`animbake.gl.platforms`): EGL on
+Linux, headless (Mesa's llvmpipe where there is no GPU, the vendor's driver
+where there is one -- the same code); CGL on macOS; WGL on Windows.
+``ANIMBAKE_GL_BACKEND`` overrides the choice (validated there).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 import moderngl
 
 from ..errors import GLUnavailableError
+from .platforms import choose_backend, how_to_get_gl
 
 #: Minimum OpenGL version (3.3 core: integer attributes, texelFetch, transform feedback).
 REQUIRE = 330
 
 _CTX: moderngl.Context | None = None
 _ERR: str | None = None
-
-HOW_TO_GET_GL = (
-    "install Mesa's EGL and DRI drivers (Debian/Ubuntu: apt-get install libegl1 "
-    "libegl-mesa0 libgl1-mesa-dri libgbm1) or a GPU driver with EGL")
 
 
 def get_context() -> moderngl.Context:
@@ -30,20 +30,22 @@ def get_context() -> moderngl.Context:
     ------
     GLUnavailableError
         When no OpenGL 3.3+ context can be made; the message says what is
-        missing and how to get it.
+        missing and how to get it on this platform.
+    UsageError
+        When ``ANIMBAKE_GL_BACKEND`` is not a backend of this platform.
     """
     global _CTX, _ERR
     if _CTX is not None:
         return _CTX
     if _ERR is not None:
         raise GLUnavailableError(_ERR)
-    backend = os.environ.get("ANIMBAKE_GL_BACKEND", "egl")
+    name, kwargs = choose_backend(sys.platform, os.environ)
     try:
-        _CTX = moderngl.create_standalone_context(backend=backend, require=REQUIRE)
+        _CTX = moderngl.create_standalone_context(require=REQUIRE, **kwargs)
     except Exception as e:  # moderngl/glcontext raise several types; all mean "no GL"
-        _ERR = (f"no OpenGL {REQUIRE // 100}.{REQUIRE % 100 // 10}+ context via {backend} "
+        _ERR = (f"no OpenGL {REQUIRE // 100}.{REQUIRE % 100 // 10}+ context via {name} "
                 f"({str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}); "
-                f"{HOW_TO_GET_GL}")
+                f"{how_to_get_gl(sys.platform, name)}")
         raise GLUnavailableError(_ERR) from None
     # Mesa reports GL_INVALID_FRAMEBUFFER_OPERATION for draws (transform
     # feedback included) with no framebuffer bound; keep a 1x1 one bound.

@@ -66,18 +66,57 @@ def load(path: str) -> Model:
     """
     where = printable(shorten(os.path.basename(path) or path))
     data = container.read_file(path)
+    if not container.is_glb(data) and path.lower().endswith(".glb"):
+        raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
+    return load_bytes(data, path, os.path.dirname(os.path.abspath(path)))
+
+
+def load_stream(stream, name: str = "<stdin>") -> Model:
+    """Read and validate a glTF or GLB document from a binary stream (standard
+    input: ``animbake info -``); relative URIs resolve against the current
+    folder. A stream over :data:`animbake.defaults.MAX_FILE_BYTES` is refused
+    without reading the rest."""
+    chunks, size = [], 0
+    try:
+        while True:  # in pieces: read(limit) would allocate the whole limit at once
+            chunk = stream.read(1 << 20)
+            if not chunk:
+                break
+            size += len(chunk)
+            if size > defaults.MAX_FILE_BYTES:
+                raise AnimbakeError(f"{name}: over the {defaults.MAX_FILE_BYTES}-byte file "
+                                    "limit")
+            chunks.append(chunk)
+    except OSError as e:
+        raise AnimbakeError(f"{name}: cannot read ({e.strerror or e})") from None
+    data = b"".join(chunks)
+    if not data:
+        raise AnimbakeError(f"{name}: empty (no glTF or GLB data)")
+    return load_bytes(data, name, os.getcwd())
+
+
+def load_bytes(data: bytes, name: str, base_dir: str) -> Model:
+    """Read and validate a glTF (JSON) or GLB document held in memory.
+
+    Parameters
+    ----------
+    data : bytes, the whole file
+    name : how messages name it (a path or ``<stdin>``)
+    base_dir : the folder relative URIs (external buffers, images) resolve against
+
+    Returns and raises as :func:`load`.
+    """
+    where = printable(shorten(os.path.basename(name) or name))
     early: list[str] = []
     if container.is_glb(data):
         doc, binchunk = container.split_glb(data, where, early.append)
     else:
-        if path.lower().endswith(".glb"):
-            raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
         doc, binchunk = container.parse_json(data, where), None
     try:
         # Numeric edge cases (huge values, signalling NaNs) are checked
         # explicitly below; numpy's warnings about them are not the report.
         with np.errstate(all="ignore"):
-            builder = _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path)
+            builder = _Builder(doc, binchunk, base_dir, name)
             builder.warnings.extend(early)
             return builder.build()
     except AnimbakeError as e:
