@@ -23,3 +23,20 @@ class UsageError(AnimbakeError):
 
 class GLUnavailableError(AnimbakeError):
     """No usable OpenGL context could be created."""
+
+
+class AnimbakeWarning(UserWarning):
+    """A problem animbake worked around (``warning:`` on the command line).
+
+    Raised through :mod:`warnings`, so a script filters or records them as
+    usual; ``kind`` groups messages that differ only in indices and numbers
+    (the command line prints one line per kind, with a count).
+    """
+
+    def __init__(self, message: str, kind: str | None = None):
+        super().__init__(message)
+        self.kind = kind
+
+
+class AnimbakeNote(AnimbakeWarning):
+    """Advice, not a problem (``note:`` on the command line)."""

@@ -120,11 +120,14 @@ def drawn_primitives(model: Model) -> list[tuple]:
     return out
 
 
-def bake_vertex_cache(model: Model, opts: VertexCacheOptions) -> dict[str, np.ndarray]:
+def bake_vertex_cache(model: Model, opts: VertexCacheOptions,
+                      times: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The whole vertex cache in memory (see module doc); for small jobs and
-    tests -- :func:`write_vertex_cache` streams to disk in bounded memory."""
+    tests -- :func:`write_vertex_cache` streams to disk in bounded memory.
+    ``times`` (F,) float64 replaces the options' frame grid."""
     from ..skin.deformer import make_deformer
-    times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
+    if times is None:
+        times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
     ev = Evaluation.create(model, opts.animation, times)
     out: dict[str, np.ndarray] = {"times": times}
     with make_deformer(opts.device, model, opts.skinning, opts.warn) as d:

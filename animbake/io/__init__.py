@@ -1,5 +1,5 @@
 """glTF input and output: the only package that knows the file format."""
 
-from .reader import SUPPORTED_REQUIRED, load
+from .reader import SUPPORTED_REQUIRED, load, load_bytes
 
-__all__ = ["load", "SUPPORTED_REQUIRED"]
+__all__ = ["load", "load_bytes", "SUPPORTED_REQUIRED"]

@@ -299,6 +299,9 @@ def resolve_uri(uri: str, base_dir: str, where: str) -> str:
         len(rel) > 1 and rel[1] == ":"
     ):
         raise AnimbakeError(f"{where}: absolute URI '{shorten(uri)}' is not allowed")
+    if not base_dir:  # read from bytes with no folder: nothing outside the file itself
+        raise AnimbakeError(f"{where}: URI '{shorten(uri)}' names a file, but the model was "
+                            "read from bytes with no folder (embed it, or read the file by path)")
     base = os.path.realpath(base_dir)
     target = os.path.realpath(os.path.join(base, rel))
     if os.path.commonpath([base, target]) != base:

@@ -64,8 +64,17 @@ def load(path: str) -> Model:
         For any file that is not valid glTF 2.0 or that uses a required
         extension animbake does not support; the message names the place.
     """
-    where = printable(shorten(os.path.basename(path) or path))
-    data = container.read_file(path)
+    return load_bytes(container.read_file(path), path)
+
+
+def load_bytes(data: bytes, path: str = "", base_dir: str | None = None) -> Model:
+    """:func:`load` of a file's bytes, already read (standard input, a network
+    stream). ``path`` names it in messages (and a ``.glb`` name must hold a
+    GLB); relative buffer and image URIs resolve against ``base_dir``
+    (default: ``path``'s folder; with neither, only data URIs and the GLB's
+    own buffer can be read).
+    """
+    where = printable(shorten(os.path.basename(path) or path or "<bytes>"))
     early: list[str] = []
     if container.is_glb(data):
         doc, binchunk = container.split_glb(data, where, early.append)
@@ -73,11 +82,13 @@ def load(path: str) -> Model:
         if path.lower().endswith(".glb"):
             raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
         doc, binchunk = container.parse_json(data, where), None
+    if base_dir is None:
+        base_dir = os.path.dirname(os.path.abspath(path)) if path else ""
     try:
         # Numeric edge cases (huge values, signalling NaNs) are checked
         # explicitly below; numpy's warnings about them are not the report.
         with np.errstate(all="ignore"):
-            builder = _Builder(doc, binchunk, os.path.dirname(os.path.abspath(path)), path)
+            builder = _Builder(doc, binchunk, base_dir, path)
             builder.warnings.extend(early)
             return builder.build()
     except AnimbakeError as e:

@@ -99,6 +99,8 @@ class RenderResult:
     samples: int = 0
     #: the camera of the shot (None with --camera: the file's camera)
     camera: ShotCamera | None = None
+    #: warnings and notes raised while rendering (also raised through :mod:`warnings`)
+    warnings: list = field(default_factory=list)
 
 
 def default_output(model_path: str) -> str:

@@ -1,0 +1,158 @@
+"""Rendering: PNG frames and stills, GIF/WebP/APNG, MP4 and contact sheets.
+
+:class:`RenderCommand` is ``animbake render`` as data; :func:`render` is the
+same for scripts::
+
+    >>> r = animbake.render("Fox.glb", "fox.gif", animation="Run", fps=24)
+    >>> r.files, r.frames
+    (['fox.gif'], 18)
+    >>> animbake.render(m, "still.png", time=0.5, size=(256, 256)).camera.to_json()["yaw"]
+    30.0
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .. import defaults
+from ..errors import UsageError
+from ..evaluate import animation_note
+from ..render.job import RenderJob, RenderResult, default_output, parse_color, plan_times
+from ..render.renderer import RenderOptions
+from .common import ModelLike, collected, inputs_of, load, note, public, warn
+from .values import fraction, size as parse_size
+
+_D = RenderOptions()
+
+
+@dataclass
+class RenderCommand:
+    """``animbake render``: what to draw and where (defaults shared with the CLI)."""
+
+    model: ModelLike
+    output: str | None = None
+    contact_sheet: str | None = None
+    fps: float = defaults.FPS
+    animation: str | int = defaults.ANIMATION
+    start: float | None = None
+    end: float | None = None
+    frames: str | None = None
+    time: float | None = None
+    size: str | tuple = (_D.width, _D.height)
+    samples: int = _D.samples
+    background: str = "dark"
+    yaw: float | None = None
+    pitch: float | None = None
+    distance: float | None = None
+    zoom: float | None = None
+    margin: str | float | None = None
+    turntable: bool = False
+    camera: str | None = None
+    save_camera: str | None = None
+    load_camera: str | None = None
+    png_compression: int = defaults.PNG_COMPRESSION
+    encode_threads: int = defaults.ENCODE_THREADS
+    grid: bool = False
+    skinning: str = "lbs"
+    #: say which animation plays when the file has several that belong together
+    animation_note: bool = True
+
+    def job(self) -> RenderJob:
+        """The render job, every value checked that needs no model."""
+        w, h = parse_size(self.size)
+        opts = RenderOptions(width=w, height=h, samples=self.samples,
+                             background=parse_color(self.background), yaw=self.yaw,
+                             pitch=self.pitch, distance=self.distance, zoom=self.zoom,
+                             margin=fraction(self.margin, "--margin"),
+                             turntable=self.turntable, camera=self.camera, grid=self.grid,
+                             skinning=self.skinning)
+        output = self.output
+        if output is None and self.contact_sheet is None:
+            path = os.fspath(self.model) if isinstance(self.model, (str, os.PathLike)) else \
+                getattr(self.model, "path", "")
+            if not path:
+                raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
+            output = default_output(path)
+        return RenderJob(output=output, contact_sheet=self.contact_sheet, fps=self.fps,
+                         animation=str(self.animation), start=self.start, end=self.end,
+                         frames=self.frames, time=self.time, options=opts,
+                         save_camera=self.save_camera, load_camera=self.load_camera,
+                         png_compression=self.png_compression, threads=self.encode_threads)
+
+    def check(self) -> "RenderCommand":
+        from ..render.job import check_job
+        check_job(self.job())
+        return self
+
+    def run(self, progress=None, before=None) -> RenderResult:
+        """Load the model, render and write; returns the files written.
+
+        ``progress(n)`` is called with 1 per frame drawn; ``before(model,
+        frames)`` once the plan is known (a progress bar's length).
+        """
+        from ..render.job import run
+        job = self.job()
+        m = load(self.model)
+        if not m.instances():
+            warn(f"{m.path or 'the model'}: the default scene draws no mesh; the images "
+                 "will be empty")
+        if self.animation_note:
+            msg = animation_note(m, job.animation)
+            if msg:
+                note(msg, kind="animation-all")
+        plan = plan_times(m, job)
+        if before is not None:
+            before(m, len(plan[1]))
+        with collected() as said:
+            res = run(m, job, inputs=inputs_of(m), progress=progress, plan=plan, warn=warn,
+                      note=note)
+        res.warnings = [str(w) for w in said]
+        return res
+
+
+@public
+def render(model: ModelLike, output: str | os.PathLike | None, *,
+           animation: str | int = defaults.ANIMATION, fps: float = defaults.FPS,
+           frames: str | None = None, time: float | None = None,
+           size: tuple[int, int] = (_D.width, _D.height), camera: str | None = None,
+           contact_sheet: str | None = None, start: float | None = None,
+           end: float | None = None, samples: int = _D.samples, background: str = "dark",
+           yaw: float | None = None, pitch: float | None = None,
+           distance: float | None = None, zoom: float | None = None,
+           margin: float | str | None = None, turntable: bool = False,
+           save_camera: str | None = None, load_camera: str | None = None,
+           grid: bool = False, skinning: str = "lbs",
+           png_compression: int = defaults.PNG_COMPRESSION) -> RenderResult:
+    """Render ``model``'s animation (``animbake render``).
+
+    Parameters
+    ----------
+    output : str or None
+        ``frames/walk_####.png`` (or ``%04d``), one ``.png`` (with ``time``, or
+        one frame), ``.gif``, ``.webp``, ``.apng`` or ``.mp4``; None with a
+        ``contact_sheet`` only.
+    frames : str, optional
+        Frame numbers from 1: ``"1-100"``, ``"1-100x2"``, ``"1-3,5"``.
+    time : float, optional
+        One still at this time in seconds.
+    size : (width, height)
+    camera : NAME or INDEX, optional
+        A camera of the file instead of the fitted orbit.
+
+    Returns
+    -------
+    RenderResult
+        ``.files`` written, ``.frames`` drawn, ``.samples`` (MSAA used),
+        ``.camera`` (the shot camera; None with a file camera) and
+        ``.warnings`` (the messages raised as warnings meanwhile).
+    """
+    c = RenderCommand(model, output=None if output is None else os.fspath(output),
+                      contact_sheet=contact_sheet, fps=fps, animation=animation, start=start,
+                      end=end, frames=frames, time=time, size=size, samples=samples,
+                      background=background, yaw=yaw, pitch=pitch, distance=distance,
+                      zoom=zoom, margin=margin, turntable=turntable, camera=camera,
+                      save_camera=save_camera, load_camera=load_camera, grid=grid,
+                      skinning=skinning, png_compression=png_compression,
+                      animation_note=False)
+    return c.run()
