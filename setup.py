@@ -5,7 +5,7 @@ Each kernel has a numpy oracle that the tests compare it with:
 
 * ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
   between two skinnings (key reduction);
-* ``animbake/bake/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
+* ``animbake/baking/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
   (bake/fit.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
 * ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
@@ -13,7 +13,7 @@ Each kernel has a numpy oracle that the tests compare it with:
 
 from setuptools import Extension, setup
 
-KERNELS = ["animbake/skin/_lbs.c", "animbake/bake/_refine.c",
+KERNELS = ["animbake/skin/_lbs.c", "animbake/baking/_refine.c",
            "animbake/skeleton/_world.c", "animbake/anim/_interp.c"]
 
 setup(ext_modules=[Extension(

@@ -18,7 +18,7 @@ Problems worked around are :class:`AnimbakeWarning` through :mod:`warnings`
 
 Data flows one way: read (:mod:`animbake.io`) -> sample (:mod:`animbake.anim`)
 -> pose (:mod:`animbake.skeleton`) -> deform (:mod:`animbake.skin`) -> render
-(:mod:`animbake.render`) or write (:mod:`animbake.bake`, :mod:`animbake.io`).
+(:mod:`animbake.rendering`) or write (:mod:`animbake.baking`, :mod:`animbake.io`).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from animbake.errors import GLUnavailableError
 from animbake.evaluate import Evaluation, clip_range
 from animbake.io import load
 from animbake.gl.context import gl_info
-from animbake.render.renderer import Renderer, RenderOptions
+from animbake.rendering.renderer import Renderer, RenderOptions
 from animbake.skin.gpu import deform_gpu
 
 FRAMES = 60

@@ -31,7 +31,7 @@ import time
 import numpy as np
 from common import ROOT, SAMPLES, header, rig, timed_bake
 
-from animbake.bake.gltf_bake import BakeOptions, bake_gltf, parse_tolerance
+from animbake.baking.gltf_bake import BakeOptions, bake_gltf, parse_tolerance
 from animbake.evaluate import Evaluation
 from animbake.io import load
 

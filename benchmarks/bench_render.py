@@ -35,8 +35,8 @@ def _encode_figures(model: str, anim: str) -> str:
 
     from animbake.evaluate import Evaluation
     from animbake.io import load
-    from animbake.render.job import RenderJob, plan_times, shot_camera
-    from animbake.render.renderer import Renderer, RenderOptions
+    from animbake.rendering.job import RenderJob, plan_times, shot_camera
+    from animbake.rendering.renderer import Renderer, RenderOptions
     m = load(model)
     job = RenderJob(animation=anim, output="x_####.png", options=RenderOptions())
     times, _ = plan_times(m, job)

@@ -71,7 +71,7 @@ def best(cmd, repeat=2):
 
 def cache_shape(path) -> tuple[int, int]:
     from animbake.io import load
-    from animbake.bake.vertex_cache import drawn_primitives
+    from animbake.baking.vertex_cache import drawn_primitives
     m = load(str(path))
     return 0, sum(v for *_, v in drawn_primitives(m))
 
@@ -86,7 +86,7 @@ def animbake_case(label, path, fps, d, devices=("cpu", "gpu"), repeat=2, three=F
                   end=None):
     from animbake.io import load
     from animbake.evaluate import selection_times
-    from animbake.bake.vertex_cache import drawn_primitives
+    from animbake.baking.vertex_cache import drawn_primitives
     m = load(str(path))
     times = selection_times(m, "0", fps)
     f = times.size
@@ -153,7 +153,7 @@ def formats(path, fps, d):
     header("vertex cache: MB/s written per format (whole process, cpu)")
     from animbake.io import load
     from animbake.evaluate import selection_times
-    from animbake.bake.vertex_cache import drawn_primitives
+    from animbake.baking.vertex_cache import drawn_primitives
     m = load(str(path))
     f = selection_times(m, "0", fps).size
     v = sum(n for *_, n in drawn_primitives(m))

@@ -44,7 +44,7 @@ def timed_bake(path: str, **options):
     the load not counted."""
     import tempfile
 
-    from animbake.bake.gltf_bake import BakeOptions, bake_gltf
+    from animbake.baking.gltf_bake import BakeOptions, bake_gltf
     from animbake.io import load
     m = load(path)
     with tempfile.TemporaryDirectory() as d:

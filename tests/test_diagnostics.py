@@ -92,8 +92,8 @@ def test_a_command_imports_only_its_own_module():
     from helpers import SAMPLES
     code = ("import sys\nfrom animbake.cli import main\n"
             "try:\n    main(['info', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
-            "bad = sorted(m for m in sys.modules if m.startswith(('animbake.bake', "
-            "'animbake.render', 'animbake.gl', 'moderngl', 'PIL')))\n"
+            "bad = sorted(m for m in sys.modules if m.startswith(('animbake.baking', "
+            "'animbake.rendering', 'animbake.gl', 'moderngl', 'PIL')))\n"
             "print('LOADED', bad, file=sys.stderr)\n")
     r = subprocess.run([sys.executable, "-c", code, str(SAMPLES / "Fox.glb")],
                        capture_output=True, text=True, timeout=60)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.io import load
 from helpers import SAMPLE_FILES
 

@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..bake.gltf_bake import BakeOptions, BakeReport
-from ..bake.vertex_cache import VertexCacheOptions, VertexCacheReport, bake_vertex_cache
+from ..baking.gltf_bake import BakeOptions, BakeReport
+from ..baking.vertex_cache import (VertexCacheOptions, VertexCacheReport,
+                                     bake_vertex_cache)
 from ..errors import UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
 from .common import ModelLike, inputs_of, load, note, public, warn
@@ -124,13 +125,13 @@ class BakeCommand:
         # each output's modules are imported only when it is asked for: a vertex cache
         # (run thousands of times by batch scripts) stays light
         if self.vertices is not None:
-            from ..bake.vertex_cache import cache_format
+            from ..baking.vertex_cache import cache_format
             cache_format(self.vertices)
         if self.poses is not None:
-            from ..bake.vertex_cache import check_npz_path
+            from ..baking.vertex_cache import check_npz_path
             check_npz_path("--poses", self.poses)
         if self.vat is not None:
-            from ..bake.vat import check_vat_path
+            from ..baking.vat import check_vat_path
             check_vat_path(self.vat)
         if self.output is not None:
             from ..io.writer import check_model_path
@@ -156,7 +157,7 @@ class BakeCommand:
             r = _bake_gltf(m, self, inputs)
             report["gltf"] = r.as_dict()
             if say:
-                from ..bake.gltf_bake import format_report
+                from ..baking.gltf_bake import format_report
                 say(format_report(r))
         anim = "0" if self.animation is None else str(self.animation)
         fps = self._fps[1]
@@ -174,8 +175,8 @@ class BakeCommand:
             times = selection_times(m, anim, fps, self.start, self.end)
             ev = Evaluation.create(m, anim, times)
             if self.poses:
-                from ..bake.poses import pose_arrays
-                from ..bake.vertex_cache import write_npz
+                from ..baking.poses import pose_arrays
+                from ..baking.vertex_cache import write_npz
                 arr = pose_arrays(ev)
                 write_npz(self.poses, arr, inputs=inputs)
                 p = PosesReport(self.poses, int(times.size), int(arr["nodes"].size))
@@ -184,7 +185,7 @@ class BakeCommand:
                     say(f"wrote {self.poses}: {p.frames} frames, {p.animated_nodes} animated "
                         f"nodes, {len(m.skins)} skin(s)")
             if self.vat:
-                from ..bake.vat import write_vat
+                from ..baking.vat import write_vat
                 files = write_vat(self.vat, ev, fps, inputs=inputs, warn=warn,
                                   skinning=self.skinning)
                 report["vat"] = VatReport(files, int(times.size)).as_dict()
@@ -194,7 +195,7 @@ class BakeCommand:
 
 
 def _bake_gltf(m, c: BakeCommand, inputs) -> BakeReport:
-    from ..bake.gltf_bake import bake_gltf
+    from ..baking.gltf_bake import bake_gltf
     opts = BakeOptions(
         fps=c._fps[0], animation="all" if c.animation is None else str(c.animation),
         tolerance=_B.tolerance if c.tolerance is None else str(c.tolerance),
@@ -206,7 +207,7 @@ def _bake_gltf(m, c: BakeCommand, inputs) -> BakeReport:
 
 
 def _bake_vertices(m, c: BakeCommand, anim: str, fps: float, inputs):
-    from ..bake.vertex_cache import write_vertex_cache
+    from ..baking.vertex_cache import write_vertex_cache
     from ..gl.context import choose_device
     dev, why = choose_device(c.device)
     r = write_vertex_cache(m, VertexCacheOptions(

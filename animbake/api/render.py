@@ -18,8 +18,9 @@ from dataclasses import dataclass
 from .. import defaults
 from ..errors import UsageError
 from ..evaluate import animation_note
-from ..render.job import RenderJob, RenderResult, default_output, parse_color, plan_times
-from ..render.renderer import RenderOptions
+from ..rendering.job import (RenderJob, RenderResult, default_output, parse_color,
+                             plan_times)
+from ..rendering.renderer import RenderOptions
 from .common import ModelLike, collected, inputs_of, load, note, public, warn
 from .values import fraction, size as parse_size
 
@@ -81,7 +82,7 @@ class RenderCommand:
                          png_compression=self.png_compression, threads=self.encode_threads)
 
     def check(self) -> "RenderCommand":
-        from ..render.job import check_job
+        from ..rendering.job import check_job
         check_job(self.job())
         return self
 
@@ -91,7 +92,7 @@ class RenderCommand:
         ``progress(n)`` is called with 1 per frame drawn; ``before(model,
         frames)`` once the plan is known (a progress bar's length).
         """
-        from ..render.job import run
+        from ..rendering.job import run
         job = self.job()
         m = load(self.model)
         if not m.instances():

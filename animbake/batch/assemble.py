@@ -45,7 +45,7 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
     -------
     list[str] : the files written
     """
-    from ..render.output import AnimatedWriter, VideoWriter
+    from ..rendering.output import AnimatedWriter, VideoWriter
     frames = spec["frames"]
     out, kind = spec["output"], spec["kind"]
     inputs = tuple(inputs)

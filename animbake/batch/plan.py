@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
-from ..render.frames import frame_ranges  # frame lists only; no GL
+from ..rendering.frames import frame_ranges  # frame lists only; no GL
 from .jobs import Job
 
 #: Options of each known command that name files it writes / reads.
@@ -149,8 +149,8 @@ class _Render:
 def _render_plan(params: dict, load_model) -> _Render | None:
     """Frames of a render job, or None when it runs as one task (a still, no -o,
     or a job the command itself will reject: its error is then the task's)."""
-    from ..render.job import RenderJob, default_output, plan_times
-    from ..render.output import output_kind
+    from ..rendering.job import RenderJob, default_output, plan_times
+    from ..rendering.output import output_kind
     if params.get("time_") is not None:
         return None
     if not params.get("output") and not params.get("contact_sheet"):
@@ -215,7 +215,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             req, opt = command_outputs(job.command, params)
             frames = len(r.nums) if r is not None else 1
             if r is not None and r.kind == "sequence":  # the frames, not the pattern
-                from ..render.frames import frame_name
+                from ..rendering.frames import frame_name
                 req = [frame_name(params["output"], n) for n in r.nums] + req[1:]
             add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
                 outputs=req, optional=opt, frames=frames)
@@ -226,7 +226,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
         base = replace_option(base, ("--contact-sheet",), None)
         base = replace_option(base, ("--frames",), None)
         if r.kind == "sequence":
-            from ..render.frames import frame_name
+            from ..rendering.frames import frame_name
             pattern, scratch = out, None
         else:
             digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
@@ -234,7 +234,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             scratch = os.path.join(d, f".{name}.{digest}.frames")
             pattern = os.path.join(scratch, "f_########.png")
             base = replace_option(base, ("-o", "--output"), pattern)
-            from ..render.frames import frame_name
+            from ..rendering.frames import frame_name
         ids = []
         cam = params.get("save_camera")
         for c, nums in enumerate(chunks, 1):
@@ -248,7 +248,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
         if sheet:
             # the sheet is its own render of the frames it shows (the render command
             # picks and tiles them; chunks never see --contact-sheet)
-            from ..render.job import SHEET_FRAMES
+            from ..rendering.job import SHEET_FRAMES
             argv = replace_option(list(job.argv()), ("-o", "--output"), None)
             argv = replace_option(argv, ("--save-camera",), None)
             n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))

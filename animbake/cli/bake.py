@@ -101,17 +101,17 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
                          "onto); with the source's key times STEP keys stay as they are")
     # every output name is checked before any work, so a bad one never follows a good write
     if vertices is not None:
-        from ..bake.vertex_cache import VertexCacheOptions, cache_format, write_vertex_cache
+        from ..baking.vertex_cache import VertexCacheOptions, cache_format, write_vertex_cache
         cache_format(vertices)
     if poses is not None:
-        from ..bake.vertex_cache import check_npz_path, write_npz
-        from ..bake.poses import pose_arrays
+        from ..baking.vertex_cache import check_npz_path, write_npz
+        from ..baking.poses import pose_arrays
         check_npz_path("--poses", poses)
     if vat is not None:
-        from ..bake.vat import check_vat_path, write_vat
+        from ..baking.vat import check_vat_path, write_vat
         check_vat_path(vat)
     if output is not None:
-        from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
+        from ..baking.gltf_bake import BakeOptions, bake_gltf, format_report
         from ..io.writer import check_model_path
         check_model_path(output)
         _B = BakeOptions()

@@ -10,7 +10,7 @@ import click
 from .. import defaults
 from ..errors import UsageError
 from ..batch.cache import load  # the batch worker's model cache (off outside batch)
-from ..render.renderer import RenderOptions
+from ..rendering.renderer import RenderOptions
 from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
 from .options import skinning_opt
@@ -83,7 +83,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
            as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..evaluate import animation_note
-    from ..render.job import RenderJob, default_output, parse_color, plan_times, run
+    from ..rendering.job import RenderJob, default_output, parse_color, plan_times, run
 
     w, h = _size(size)
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
@@ -125,7 +125,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
                "warnings": diagnostics().as_list()}
         click.echo(json.dumps(doc, indent=2))
     elif not quiet:
-        from ..render.frames import is_pattern
+        from ..rendering.frames import is_pattern
         seq = job.output is not None and is_pattern(job.output)
         parts = [f"{job.output} ({res.frames} PNG files)"] if seq else []
         parts += [f for f in res.files if not seq or f in (contact_sheet, save_camera)]

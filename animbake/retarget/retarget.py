@@ -37,7 +37,7 @@ import numpy as np
 from .. import defaults
 from ..anim.sample import Pose
 from ..anim.select import select_clips
-from ..bake.resample import clip_grid, hemisphere_continuous
+from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, raise_not_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
@@ -271,8 +271,8 @@ def _size(mats: np.ndarray) -> float:
 
 def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
-    from ..bake.gltf_bake import parse_tolerance
-    from ..bake.reduce import ReduceOptions, reduce_clip
+    from ..baking.gltf_bake import parse_tolerance
+    from ..baking.reduce import ReduceOptions, reduce_clip
     from .footlock import FootLock, find_feet
 
     t0 = time.perf_counter()

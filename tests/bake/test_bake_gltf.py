@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from animbake.anim.sample import pose_clip
-from animbake.bake.resample import ResampleOptions, hemisphere_continuous, resample_clip
+from animbake.baking.resample import ResampleOptions, hemisphere_continuous, resample_clip
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
 from animbake.skeleton.world import local_matrices, world_matrices
@@ -351,7 +351,7 @@ def test_failure_mid_write_leaves_nothing(run_cli, tmp_path, monkeypatch):
 def test_grid_is_strictly_increasing_in_float32(path, fps):
     """A float32 end time a hair past a frame (MorphStressTest 'Pulse': 6.3333335 s
     at 30 fps) must not add a frame that collapses onto the previous one."""
-    from animbake.bake.resample import clip_grid
+    from animbake.baking.resample import clip_grid
     for clip in load(path).clips:
         g = clip_grid(clip, fps)
         assert (np.diff(g.astype(np.float32)) > 0).all(), clip.name

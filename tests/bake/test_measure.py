@@ -4,8 +4,8 @@ against distances of the numpy oracle's deformed vertices."""
 import numpy as np
 import pytest
 
-from animbake.bake.measure import Measure
-from animbake.bake.reduce import _percentile99
+from animbake.baking.measure import Measure
+from animbake.baking.reduce import _percentile99
 from animbake.evaluate import Evaluation, active_clip, frame_times
 from animbake.io import load
 from animbake.model import Clip

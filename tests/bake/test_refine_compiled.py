@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.bake import _refine, fit
-from animbake.bake.fit import Tracks, refine, refine_linear_compiled, refine_reference
+from animbake.baking import _refine, fit
+from animbake.baking.fit import Tracks, refine, refine_linear_compiled, refine_reference
 
 
 def _quat_walk(rng, n, step):
@@ -201,7 +201,7 @@ def test_last_bit_ties_of_symmetric_motion(tmp_path):
     from animbake.io import load
     m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=256, joints=65, keys=433,
                            duration=18.0))
-    from animbake.bake.reduce import ReduceOptions, _candidates
+    from animbake.baking.reduce import ReduceOptions, _candidates
     cands = [c for c in _candidates(m.clips[0], ReduceOptions())[0] if c.src.path == "rotation"]
     tr = Tracks.build([c.times for c in cands], [c.values for c in cands],
                       [5.7e-4] * len(cands), True)

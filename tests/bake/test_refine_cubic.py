@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from animbake.anim.interp import evaluate
-from animbake.bake import fit
-from animbake.bake.fit import Tracks, refine, refine_cubic, refine_cubic_reference
-from animbake.bake.fit import rotation_angle
+from animbake.baking import fit
+from animbake.baking.fit import Tracks, refine, refine_cubic, refine_cubic_reference
+from animbake.baking.fit import rotation_angle
 
 
 def _smooth_tracks(rng, lens, rotation, tols, c=3, repeats=False):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from animbake.bake.vertex_cache import VertexCacheOptions, write_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, write_vertex_cache
 from animbake.evaluate import Evaluation, selection_times
 from animbake.io import load
 from helpers import ROOT, SAMPLE_FILES

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from animbake.bake import vertex_cache as vc
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache, write_vertex_cache
+from animbake.baking import vertex_cache as vc
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache, write_vertex_cache
 from animbake.io import load
 from gltfbuild import synthetic_rig
 from helpers import ROOT, SAMPLE_FILES, assert_clean_error

@@ -8,7 +8,7 @@ import pytest
 from animbake.batch import cache
 from animbake.batch.jobs import Job, anim_label, expand_template, read_jobs
 from animbake.batch.plan import default_chunk, plan, replace_option, up_to_date
-from animbake.render.frames import frame_ranges as frame_spec
+from animbake.rendering.frames import frame_ranges as frame_spec
 from animbake.errors import AnimbakeError, UsageError
 from helpers import SAMPLES
 

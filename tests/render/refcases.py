@@ -21,7 +21,7 @@ def render_case(name):
 
     from animbake.evaluate import Evaluation
     from animbake.io import load
-    from animbake.render.renderer import Renderer, RenderOptions
+    from animbake.rendering.renderer import Renderer, RenderOptions
     sample, anim, t, extra = CASES[name]
     m = load(str(SAMPLES / sample))
     ev = Evaluation.create(m, anim, np.array([t]))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from animbake.render.frames import frame_name, parse_frames
+from animbake.rendering.frames import frame_name, parse_frames
 from helpers import SAMPLES, assert_clean_error, run_with_tty_stderr
 
 FOX = SAMPLES / "Fox.glb"
@@ -190,7 +190,7 @@ def test_progress_bar_on_a_terminal(tmp_path):
 @pytest.mark.parametrize("out", ["a.gif", "a.mp4", "a.webp", "a.apng", "f/a_####.png"])
 def test_failure_mid_render_leaves_no_output(out, run_cli, tmp_path, monkeypatch):
     from animbake.errors import AnimbakeError
-    from animbake.render.renderer import Renderer
+    from animbake.rendering.renderer import Renderer
     real = Renderer.render
 
     def failing(self, k):

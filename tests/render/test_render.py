@@ -8,7 +8,7 @@ from PIL import Image
 
 from animbake.evaluate import Evaluation, clip_range, frame_times
 from animbake.io import load
-from animbake.render.renderer import Renderer, RenderOptions
+from animbake.rendering.renderer import Renderer, RenderOptions
 from helpers import SAMPLE_FILES
 from gltfbuild import Builder, synthetic_rig
 from refcases import CASES, REF, render_case

@@ -11,8 +11,8 @@ import pytest
 from PIL import Image
 
 from animbake.io import load
-from animbake.render.job import RenderJob, plan_times, run, shot_camera
-from animbake.render.renderer import Renderer, RenderOptions
+from animbake.rendering.job import RenderJob, plan_times, run, shot_camera
+from animbake.rendering.renderer import Renderer, RenderOptions
 from animbake.evaluate import Evaluation
 from helpers import SAMPLE_FILES, SAMPLES, assert_clean_error
 
@@ -411,7 +411,7 @@ def test_png_sequence_failing_mid_way_names_the_frames_written(run_cli, tmp_path
     import errno
 
     from animbake.fsutil import atomic_path
-    from animbake.render import output
+    from animbake.rendering import output
     real = output.write_bytes
 
     def failing(path, data, inputs=()):
@@ -467,7 +467,7 @@ def test_every_sample_renders_each_frame_alone_as_in_the_full_range(path, gl):
 @pytest.mark.parametrize("aspect", [1.0, 16 / 9, 0.5])
 def test_fit_puts_the_limiting_points_on_the_margin(turntable, aspect):
     """Analytic check of the fit: every point inside |NDC| <= 1 - 2 * margin, touching it."""
-    from animbake.render.camera import FitAccumulator
+    from animbake.rendering.camera import FitAccumulator
     rng = np.random.default_rng(7)
     pts = rng.normal(size=(20000, 3)) * [0.3, 1.7, 0.6] + [5, -2, 1]
     acc = FitAccumulator(aspect, 30.0, 15.0, 0.05, turntable=turntable)

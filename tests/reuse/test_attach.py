@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from gltfbuild import Builder

@@ -212,7 +212,7 @@ def test_skinning_option_on_vertices_and_vat(run_cli, tmp_path):
 def test_render_skinning_dqs_gpu_matches_cpu_and_differs_from_lbs(gl, tmp_path):
     from animbake.evaluate import Evaluation
     from animbake.io import load
-    from animbake.render.renderer import Renderer, RenderOptions
+    from animbake.rendering.renderer import Renderer, RenderOptions
     m = load(_cylinder_gltf(tmp_path / "c.glb"))
     ev = Evaluation.create(m, "0", np.array([0.5, 0.9]))
     imgs = {}

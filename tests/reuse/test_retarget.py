@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from animbake.retarget.match import normalize_name

@@ -116,7 +116,7 @@ def test_deformers_share_the_interface_and_skinning_switch():
 def test_render_with_twenty_thousand_joints(tmp_path, gl):
     """issue 12: `render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
     skinning now draws the same image as CPU skinning + upload."""
-    from animbake.render.renderer import RenderOptions, Renderer
+    from animbake.rendering.renderer import RenderOptions, Renderer
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
                          keys=3, duration=1.0, seed=5, branching=50)
     m = load(path)

@@ -83,7 +83,7 @@ class Renderer:
         Parameters
         ----------
         bounds : ((3,), (3,)) float world box to frame, or None
-        shot : the camera of the shot (see :func:`animbake.render.job.shot_camera`);
+        shot : the camera of the shot (see :func:`animbake.rendering.job.shot_camera`);
             None: fitted to ``bounds``' corners, or else to this evaluation's
             own frames (which then depends on the frames asked for)
         warn : ``warn(message, kind=None)`` callable, or None

@@ -18,11 +18,11 @@ Method:
    error travels: a translation by the parent's world scale, a rotation or
    scale by the *reach* of the node (its farthest descendant point), morph
    weights by the largest displacement a unit of weight makes. The tracks
-   are refined all at once (:mod:`animbake.bake.fit`), LINEAR and, with
+   are refined all at once (:mod:`animbake.baking.fit`), LINEAR and, with
    ``interpolation="cubic"``, CUBICSPLINE; each channel keeps the smaller in
    bytes (a CUBICSPLINE source also competes as it is).
 3. Measurement. The whole clip is evaluated against the source on a
-   measuring subset of vertices (:mod:`animbake.bake.measure`) at the
+   measuring subset of vertices (:mod:`animbake.baking.measure`) at the
    candidates' times, the source keys, and the midpoints; the per-track
    tolerances are scaled (halved while over T, doubled while within,
    then bisected) to the loosest that holds.

@@ -47,7 +47,7 @@ class BakeOptions:
     #: Where the error is measured: "vertices" (skinned, morphed) or "joints"
     #: (and points offset from them).
     error_metric: str = defaults.REDUCE_METRIC
-    #: "auto", "linear" or "cubic" (see :class:`~animbake.bake.reduce.ReduceOptions`).
+    #: "auto", "linear" or "cubic" (see :class:`~animbake.baking.reduce.ReduceOptions`).
     interpolation: str = "auto"
     #: Normalised int16 rotations / uint16 weights where the error budget allows.
     quantize: bool = False

@@ -17,7 +17,7 @@ Layout (other tools compare against it; keep it exactly):
 
 Formats, by the path given to ``--vertices``: ``OUT.npz`` (one uncompressed
 zip of .npy entries), ``DIR/`` (one .npy per array), ``OUT.usdc|.usda|.usd``
-(a USD point cache, :mod:`animbake.bake.usd_cache`).
+(a USD point cache, :mod:`animbake.baking.usd_cache`).
 
 Streaming: frames are evaluated, deformed and written chunk by chunk
 (``defaults.VERTEX_CHUNK_BYTES`` of positions per chunk), so memory holds
