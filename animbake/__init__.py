@@ -36,7 +36,7 @@ _LAZY = {
     "bake_poses": "bake", "bake_vat": "bake", "render": "render", "retarget": "reuse",
     "attach": "reuse", "describe": "inspect", "curves": "inspect",
     "BakeCommand": "bake", "RenderCommand": "render", "RetargetCommand": "reuse",
-    "AttachCommand": "reuse", "CurvesCommand": "inspect",
+    "AttachCommand": "reuse", "CurvesCommand": "inspect", "InfoCommand": "inspect",
 }
 
 __all__ = ["__version__", "AnimbakeError", "UsageError", "AnimbakeWarning", "AnimbakeNote",
@@ -63,6 +63,6 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, eagerly
     from .api.bake import (BakeCommand, bake, bake_poses, bake_vat, bake_vertices,
                            vertices)
     from .api.common import load
-    from .api.inspect import CurvesCommand, curves, describe
+    from .api.inspect import CurvesCommand, InfoCommand, curves, describe
     from .api.render import RenderCommand, render
     from .api.reuse import AttachCommand, RetargetCommand, attach, retarget

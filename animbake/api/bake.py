@@ -100,7 +100,11 @@ class BakeCommand:
         """Every check that needs no model: option values, combinations and
         output names, so a bad one never follows a good write. Returns self."""
         if not self.outputs():
-            raise UsageError("nothing to write: give -o, --vertices, --poses or --vat")
+            if not isinstance(self.model, (str, os.PathLike)):
+                raise UsageError("nothing to write: give -o, --vertices, --poses or --vat")
+            # the command's default: ./<stem>_baked.glb (never beside the input)
+            self.output = os.path.basename(os.path.splitext(os.fspath(self.model))[0]) + \
+                "_baked.glb"
         gltf = self.output is not None
         if self.fps is None:
             self._fps = (None, defaults.FPS)

@@ -15,26 +15,24 @@ the option names.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
 import functools
 import os
 import re
-import warnings
 from typing import Callable, Union
 
 from ..batch.cache import load as load_path  # the batch worker's model cache (off outside)
-from ..errors import AnimbakeError, AnimbakeNote, AnimbakeWarning
+from ..errors import AnimbakeError
 from ..io import load_bytes
 from ..model import Model
+from .context import _CLI, collected, command_line, note, warn
+
+__all__ = ["ModelLike", "load", "inputs_of", "warn", "note", "collected", "command_line",
+           "in_python_terms", "public"]
 
 #: What every public function accepts as a model: a file path, the bytes of a
 #: .glb or .gltf (a .gltf with only data URIs or a GLB's own buffer), or a
 #: model returned by :func:`animbake.load`.
 ModelLike = Union[str, "os.PathLike[str]", bytes, Model]
-
-_CLI: contextvars.ContextVar = contextvars.ContextVar("animbake_cli", default=False)
-_BUCKETS: contextvars.ContextVar = contextvars.ContextVar("animbake_buckets", default=())
 
 #: ``-o``/``-a`` and the options whose keyword differs from the option's name
 _SHORT = {"-o": "output", "-a": "animation"}
@@ -88,45 +86,6 @@ def load(model: ModelLike) -> Model:
 def inputs_of(model: Model) -> tuple[str, ...]:
     """The files a model was read from, which no output may replace."""
     return (model.path,) if model.path and os.path.exists(model.path) else ()
-
-
-def warn(message: str, kind: str | None = None) -> None:
-    """Raise an :class:`AnimbakeWarning` (the ``warn`` callable library code takes)."""
-    _emit(AnimbakeWarning(message, kind))
-
-
-def note(message: str, kind: str | None = None) -> None:
-    """Raise an :class:`AnimbakeNote`: advice, not a problem."""
-    _emit(AnimbakeNote(message, kind))
-
-
-def _emit(w: AnimbakeWarning) -> None:
-    for bucket in _BUCKETS.get():
-        bucket.append(w)
-    warnings.warn(w, stacklevel=3)
-
-
-@contextlib.contextmanager
-def collected():
-    """Collect the warnings and notes raised inside the block into a list
-    (they still go through :mod:`warnings` as well)."""
-    bucket: list[AnimbakeWarning] = []
-    token = _BUCKETS.set(_BUCKETS.get() + (bucket,))
-    try:
-        yield bucket
-    finally:
-        _BUCKETS.reset(token)
-
-
-@contextlib.contextmanager
-def command_line():
-    """Run public functions as the command line does: error messages keep
-    the option names (``--fps 0``), as the user typed them."""
-    token = _CLI.set(True)
-    try:
-        yield
-    finally:
-        _CLI.reset(token)
 
 
 def in_python_terms(message: str) -> str:

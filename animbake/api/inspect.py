@@ -25,6 +25,16 @@ def describe(model: ModelLike) -> dict:
 
 
 @dataclass
+class InfoCommand:
+    """``animbake info``: the description of a model (:func:`describe`)."""
+
+    model: ModelLike
+
+    def run(self) -> dict:
+        return describe_model(load(self.model))
+
+
+@dataclass
 class CurvesCommand:
     """``animbake curves``: a plot of the animation curves."""
 

@@ -94,18 +94,18 @@ class RenderCommand:
         """
         from ..rendering.job import run
         job = self.job()
-        m = load(self.model)
-        if not m.instances():
-            warn(f"{m.path or 'the model'}: the default scene draws no mesh; the images "
-                 "will be empty")
-        if self.animation_note:
-            msg = animation_note(m, job.animation)
-            if msg:
-                note(msg, kind="animation-all")
-        plan = plan_times(m, job)
-        if before is not None:
-            before(m, len(plan[1]))
         with collected() as said:
+            m = load(self.model)
+            if not m.instances():
+                warn(f"{m.path or 'the model'}: the default scene draws no mesh; the images "
+                     "will be empty")
+            if self.animation_note:
+                msg = animation_note(m, job.animation)
+                if msg:
+                    note(msg, kind="animation-all")
+            plan = plan_times(m, job)
+            if before is not None:
+                before(m, len(plan[1]))
             res = run(m, job, inputs=inputs_of(m), progress=progress, plan=plan, warn=warn,
                       note=note)
         res.warnings = [str(w) for w in said]

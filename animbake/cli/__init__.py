@@ -23,12 +23,14 @@ import importlib
 import os
 import sys
 import traceback
+import warnings
 
 import click
 
 from .. import __version__
 from ..diagnostics import Diagnostics
-from ..errors import AnimbakeError, UsageError
+from ..errors import AnimbakeError, AnimbakeNote, AnimbakeWarning, UsageError
+from ..api.context import command_line
 from ..text import printable
 from . import options
 
@@ -38,9 +40,13 @@ class AnimbakeGroup(click.Group):
              **extra):
         diag = Diagnostics(sink=_say)
         token = options._CURRENT.set(diag)
+        caught = warnings.catch_warnings()
+        caught.__enter__()
         try:
-            rv = super().main(args=args, prog_name=prog_name or "animbake",
-                              complete_var=complete_var, standalone_mode=False, **extra)
+            _route_warnings(diag)
+            with command_line():
+                rv = super().main(args=args, prog_name=prog_name or "animbake",
+                                  complete_var=complete_var, standalone_mode=False, **extra)
             _flush_stdout()
             diag.flush()
             return rv
@@ -70,7 +76,24 @@ class AnimbakeGroup(click.Group):
         except Exception as e:  # a bug: say so, never a bare traceback
             _internal(diag, e)
         finally:
+            caught.__exit__(None, None, None)
             options._CURRENT.reset(token)
+
+
+def _route_warnings(diag: Diagnostics) -> None:
+    """Send the API's warnings and notes to ``diag`` (printed once per kind
+    when the command ends); any other warning goes where it went before."""
+    shown = warnings.showwarning
+    warnings.simplefilter("always", AnimbakeWarning)
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if isinstance(message, AnimbakeNote):
+            diag.note(str(message), message.kind)
+        elif isinstance(message, AnimbakeWarning):
+            diag.warn(str(message), message.kind)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    warnings.showwarning = show
 
 
 def _flush_stdout() -> None:

@@ -6,13 +6,9 @@ import time
 
 import click
 
-from ..attach.attach import AttachOptions, attach
-from ..io import load
-from ..io.writer import check_model_path, write_model
-from ..retarget.match import load_map
+from ..api.reuse import AttachCommand
 from ..text import printable
-from .options import (diagnostics, finish_report, json_opt, path_option, quiet_opt,
-                      set_quiet, warn)
+from .options import command_of, finish_report, json_opt, path_option, quiet_opt, set_quiet
 
 
 @click.command("attach")
@@ -30,24 +26,13 @@ from .options import (diagnostics, finish_report, json_opt, path_option, quiet_o
 def attach_cmd(body, parts, output, map_path, drop_unmapped, to, as_json, quiet):
     """Add PARTs' skinned meshes (with materials and textures) to BODY, rebound by joint name."""
     t0 = time.perf_counter()
-    check_model_path(output)
+    cmd = command_of(AttachCommand, click.get_current_context().params)
     set_quiet(quiet or as_json)
-    jm = load_map(map_path)
-    b = load(body)
-    diagnostics().extend(b.warnings)
-    ps = []
-    for p in parts:
-        m = load(p)
-        diagnostics().extend(m.warnings)
-        ps.append(m)
-    model, rep = attach(b, ps, AttachOptions(joint_map=jm, drop_unmapped=drop_unmapped, to=to,
-                                             warn=warn))
-    wr = write_model(model, output, {}, inputs=(body, *parts))
-    rep["output"] = output
-    rep["bytes_after"] = wr.bytes_after
+    rep = cmd.run()
     finish_report(rep, t0, as_json)
     if not (as_json or quiet):
-        lines = [f"{printable(output)}: {len(ps)} part(s) attached in {rep['seconds']:.2f}s"]
+        lines = [f"{printable(output)}: {len(rep['parts'])} part(s) attached in "
+                 f"{rep['seconds']:.2f}s"]
         for pr in rep["parts"]:
             lines.append(f"  {printable(pr['file'])}: {len(pr['meshes'])} mesh(es)")
             for j in pr["joints"]:

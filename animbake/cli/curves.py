@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ..curves import plot_curves
-from ..batch.cache import load  # the batch worker's model cache (off outside batch)
-from .options import animation_opt, model_arg, path_option, quiet_opt
+from ..api.inspect import CurvesCommand
+from .options import animation_opt, command_of, model_arg, path_option, quiet_opt
 
 
 @click.command()
@@ -19,9 +18,6 @@ from .options import animation_opt, model_arg, path_option, quiet_opt
 @quiet_opt
 def curves(model, output, animation, nodes, baked, quiet):
     """Plot MODEL's animation curves: source keys, evaluated curve, baked keys."""
-    m = load(model)
-    b = load(baked) if baked else None
-    n = plot_curves(m, output, animation, tuple(nodes), b, inputs=(model,) + ((baked,) if baked
-                                                                                else ()))
+    n = command_of(CurvesCommand, click.get_current_context().params).run()
     if not quiet:
         click.echo(f"wrote {output}: {n} channel(s)", err=True)

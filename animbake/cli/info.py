@@ -6,9 +6,9 @@ import json
 
 import click
 
-from ..describe import describe, format_text
-from ..io import load
-from .options import json_opt, model_arg
+from ..api.inspect import InfoCommand
+from ..describe import format_text
+from .options import command_of, json_opt, model_arg
 
 
 @click.command()
@@ -16,8 +16,7 @@ from .options import json_opt, model_arg
 @json_opt
 def info(model, as_json):
     """Describe MODEL: scenes, nodes, meshes, skins, animations, extensions."""
-    m = load(model)
-    d = describe(m)
+    d = command_of(InfoCommand, click.get_current_context().params).run()
     if as_json:
         from ..gl.context import choose_device, gl_info
         d["gl"] = gl_info()

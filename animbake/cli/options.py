@@ -56,6 +56,20 @@ device_opt = click.option(
          "deformer; auto = gpu on a hardware renderer, cpu on a software one (llvmpipe).")
 
 
+#: click parameters that only shape what the command prints (not part of its command object)
+PRESENTATION = ("as_json", "quiet", "verbose")
+#: click parameter -> command-object field, where the names differ
+_FIELDS = {"time_": "time", "map_path": "joint_map"}
+
+
+def command_of(cls, params: dict, **extra):
+    """The command object (:mod:`animbake.api`) of a command's parsed click
+    parameters: the one mapping from options to the API, used by each command
+    and by ``batch`` for its job lines."""
+    kw = {_FIELDS.get(k, k): v for k, v in params.items() if k not in PRESENTATION}
+    return cls(**kw, **extra)
+
+
 def diagnostics() -> Diagnostics:
     """The current command's :class:`~animbake.diagnostics.Diagnostics` (made by the group)."""
     d = _CURRENT.get()
@@ -73,6 +87,12 @@ def warn(msg: str, kind: str | None = None) -> None:
 def note(msg: str, kind: str | None = None) -> None:
     """Record a ``note:`` line (advice, not a problem)."""
     diagnostics().note(msg, kind)
+
+
+def say(text: str) -> None:
+    """Print a report line (or block) on stderr: data from a file, so never raw
+    control characters."""
+    click.echo("\n".join(printable(line) for line in text.split("\n")), err=True)
 
 
 def set_quiet(quiet: bool) -> None:

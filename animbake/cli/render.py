@@ -2,39 +2,18 @@
 
 from __future__ import annotations
 
-import re
+import json
 import sys
 
 import click
 
 from .. import defaults
-from ..errors import UsageError
-from ..batch.cache import load  # the batch worker's model cache (off outside batch)
+from ..api.render import RenderCommand
 from ..rendering.renderer import RenderOptions
-from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
-                      path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
-from .options import skinning_opt
+from .options import (animation_opt, command_of, diagnostics, end_opt, fps_opt, json_opt, model_arg,
+                      path_option, quiet_opt, set_quiet, skinning_opt, start_opt, verbose_opt)
 
 _D = RenderOptions()
-
-
-def _size(spec: str) -> tuple[int, int]:
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", spec or "")
-    if not m:
-        raise UsageError(f"--size {spec!r}: use WIDTHxHEIGHT, e.g. 512x512")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _margin(spec: str | None) -> float | None:
-    if spec is None:
-        return None
-    s = spec.strip()
-    try:
-        v = float(s[:-1]) / 100 if s.endswith("%") else float(s)
-    except ValueError:
-        raise UsageError(f"--margin {spec!r}: use a fraction of the frame (0.05) or a "
-                         "percentage (5%), in [0, 0.45]") from None
-    return v
 
 
 @click.command()
@@ -82,43 +61,30 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
            save_camera, load_camera, png_compression, encode_threads, grid, skinning,
            as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
-    from ..evaluate import animation_note
-    from ..rendering.job import RenderJob, default_output, parse_color, plan_times, run
-
-    w, h = _size(size)
-    opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
-                         yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
-                         margin=_margin(margin), turntable=turntable, camera=camera, grid=grid,
-                         skinning=skinning)
-    if output is None and contact_sheet is None:
-        output = default_output(model)
-    job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
-                    start=start, end=end, frames=frames, time=time_, options=opts,
-                    save_camera=save_camera, load_camera=load_camera,
-                    png_compression=png_compression, threads=encode_threads)
+    cmd = command_of(RenderCommand, ctx.params, animation_note=ctx.get_parameter_source(
+        "animation") == click.core.ParameterSource.DEFAULT)
+    job = cmd.job()
     set_quiet(quiet or as_json)
-    m = load(model)
-    diagnostics().extend(m.warnings)
-    if not m.instances():
-        warn(f"{model}: the default scene draws no mesh; the images will be empty")
-    if ctx.get_parameter_source("animation") == click.core.ParameterSource.DEFAULT:
-        msg = animation_note(m, animation)
-        if msg:
-            note(msg, kind="animation-all")
     if verbose:
         from ..gl.context import gl_info
         gi = gl_info()
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
-    plan = plan_times(m, job)
     if not quiet and not as_json and sys.stderr.isatty():
-        with click.progressbar(length=len(plan[1]), label="rendering", file=sys.stderr) as bar:
-            res = run(m, job, inputs=(model,), progress=bar.update, plan=plan, warn=warn,
-                      note=note)
+        bars = []
+
+        def start_bar(m, frames):
+            bars.append(click.progressbar(length=frames, label="rendering", file=sys.stderr))
+            bars[0].__enter__()
+        try:
+            res = cmd.run(progress=lambda n: bars[0].update(n), before=start_bar)
+        finally:
+            if bars:
+                bars[0].__exit__(None, None, None)
     else:
-        res = run(m, job, inputs=(model,), plan=plan, warn=warn, note=note)
+        res = cmd.run()
+    w, h = job.options.width, job.options.height
     if as_json:
-        import json
         doc = {"files": res.files, "frames": res.frames, "size": [w, h],
                "samples": res.samples, "fps": fps, "skinning": skinning,
                "camera": res.camera.to_json() if res.camera is not None else None,

@@ -6,14 +6,10 @@ import time
 
 import click
 
-from ..errors import UsageError
-from ..io import load
-from ..io.writer import check_model_path, write_model
-from ..retarget.match import load_map
-from ..retarget.retarget import RetargetOptions, retarget
+from ..api.reuse import RetargetCommand
+from ..retarget.retarget import RetargetOptions
 from ..text import printable
-from .options import (diagnostics, finish_report, json_opt, path_option, quiet_opt,
-                      set_quiet, warn)
+from .options import command_of, finish_report, json_opt, path_option, quiet_opt, set_quiet
 
 _R = RetargetOptions()
 
@@ -51,35 +47,9 @@ def retarget_cmd(source, target, output, animation, map_path, replace, scale_roo
                  quiet):
     """Retarget SOURCE's animations onto TARGET (joints matched by name)."""
     t0 = time.perf_counter()
-    check_model_path(output)
+    cmd = command_of(RetargetCommand, click.get_current_context().params)
     set_quiet(quiet or as_json)
-    feet_t = None
-    if feet is not None:
-        parts = [p.strip() for p in feet.split(",")]
-        if len(parts) != 2 or not all(parts):
-            raise UsageError(f"--feet {feet!r}: give two joint names, LEFT,RIGHT")
-        feet_t = tuple(parts)
-        foot_lock = True
-    if not (contact_speed > 0):
-        raise UsageError(f"--contact-speed {contact_speed:g}: must be positive")
-    if not (contact_height >= 0):
-        raise UsageError(f"--contact-height {contact_height:g}: must be zero or positive")
-    if not 0 <= blend_frames <= 1000:
-        raise UsageError(f"--blend-frames {blend_frames}: must be in [0, 1000]")
-    jm = load_map(map_path)
-    src = load(source)
-    dst = load(target)
-    diagnostics().extend(src.warnings)
-    diagnostics().extend(dst.warnings)
-    res = retarget(src, dst, RetargetOptions(
-        animation=animation, joint_map=jm, replace=replace, scale_root=scale_root,
-        foot_lock=foot_lock, feet=feet_t, contact_speed=contact_speed,
-        contact_height=contact_height, blend_frames=blend_frames, fps=fps,
-        tolerance=tolerance, warn=warn))
-    wr = write_model(res.model, output, res.clips, inputs=(source, target))
-    rep = res.report
-    rep["output"] = output
-    rep["bytes_after"] = wr.bytes_after
+    rep = cmd.run()
     finish_report(rep, t0, as_json)
     if not (as_json or quiet):
         click.echo(format_report(rep), err=True)
