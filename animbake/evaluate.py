@@ -1,10 +1,12 @@
-"""One evaluation: a model, the selected clips and a set of times.
-
-read -> sample -> pose -> deform, wired together for the commands::
+"""One evaluation: a model, the selected clips and a set of times, up to
+poses and world matrices (read -> sample -> pose); deforming is
+:mod:`animbake.skin`'s::
 
     ev = Evaluation.create(model, "all", frame_times(0, ev_end, 30))
+    ev.world            # (F, N, 4, 4) float64 world matrices of every node
+    ev.skin_rows(0)     # (F, J, 12) float32 skinning matrices of skin 0
     for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst)):   # deform_reference: the oracle
+        for p, d in enumerate(deform(ev, inst)):   # animbake.skin.deformer
             d.positions  # (F, V, 3) float32
 """
 
@@ -18,11 +20,11 @@ import numpy as np
 from . import defaults
 from .anim.sample import Pose, pose_clip
 from .anim.select import merge_clips, select_clips
-from .errors import AnimbakeError, UsageError
+from .errors import UsageError
 from .resources import check_memory
 from .model import Clip, Instance, Model
+from .deformed import raise_not_finite
 from .skeleton import compiled as skeleton_compiled
-from .skin import cpu
 
 
 def frame_times(start: float, end: float, fps: float) -> np.ndarray:
@@ -54,20 +56,6 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
     t = start + np.arange(n + 1, dtype=np.float64) / fps
     np.minimum(t, end, out=t)
     return t
-
-
-@dataclass
-class Deformed:
-    """Deformed vertices of one primitive.
-
-    Attributes
-    ----------
-    positions : (F, V, 3) float32, world space
-    normals : (F, V, 3) float32 unit vectors, or None
-    """
-
-    positions: np.ndarray
-    normals: np.ndarray | None
 
 
 @dataclass
@@ -154,37 +142,6 @@ class Evaluation:
         """(F, T) float64 morph weights of an instance, or None."""
         return self.pose.weights.get(inst.node)
 
-    def deform_cpu(self, inst: Instance, normals: bool = True, skinning: str = "lbs"
-                   ) -> list[Deformed]:
-        """Deformation of every primitive of an instance by the compiled CPU
-        deformer (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``:
-        dual quaternions (:mod:`animbake.skin.dqs`, issue 10)."""
-        from .skin.deformer import deform_instance, skin_function
-        return deform_instance(self, inst, normals, skin_function(skinning))
-
-    def deform_reference(self, inst: Instance, normals: bool = True) -> list[Deformed]:
-        """The numpy reference (the oracle) of every primitive of an instance."""
-        mesh = self.model.meshes[inst.mesh]
-        f = self.times.size
-        wts = self.morph_weights(inst)
-        smats = self.skin_matrices(inst.skin) if inst.skin is not None else None
-        out = []
-        for pi, prim in enumerate(mesh.primitives):
-            with np.errstate(all="ignore"):  # overflow is checked just below
-                pos = cpu.morph(prim.positions, prim.targets.positions, wts, f)
-                nrm = None
-                if normals and prim.normals is not None:
-                    nrm = cpu.morph(prim.normals, prim.targets.normals, wts, f)
-                if smats is not None and prim.joints is not None:
-                    w, _ = cpu.normalize_weights(prim.joints, prim.weights)
-                    p, n = cpu.skin(pos, nrm, prim.joints, w, smats)
-                else:
-                    p, n = cpu.rigid(pos, nrm, self.world[:, inst.node])
-            check_finite(p, self.times, f"positions of node {inst.node} primitive {pi}, vertex")
-            out.append(Deformed(p, n))
-        return out
-
-
 #: float64 values held per frame and node: TRS (10) and world matrices (16); the
 #: compiled evaluation makes no local matrices
 _VALUES_PER_NODE_FRAME = 26
@@ -194,24 +151,6 @@ def evaluation_bytes(model: Model, frames: int) -> int:
     """Bytes an evaluation of ``frames`` frames allocates (pose + world matrices)."""
     weights = sum(len(m.weights) for m in model.meshes) if model.meshes else 0
     return int(frames) * (model.rig.count * _VALUES_PER_NODE_FRAME + weights) * 8
-
-
-def check_finite(a: np.ndarray, times: np.ndarray, what: str) -> None:
-    """Raise when evaluation overflowed: (F, X, ...) array, first axis = frames."""
-    if a.size == 0:
-        return
-    flat = a.reshape(a.shape[0], a.shape[1], -1)
-    # finite, and within float32 range: the GPU and every output are 32-bit
-    ok = (np.abs(flat) <= np.finfo(np.float32).max).all(axis=2)
-    if not ok.all():
-        f, x = (int(v) for v in np.argwhere(~ok)[0])
-        raise_not_finite(times, what, f, x)
-
-
-def raise_not_finite(times: np.ndarray, what: str, frame: int, index: int) -> None:
-    """The error :func:`check_finite` raises, for item ``index`` at ``frame``."""
-    raise AnimbakeError(f"{what} {index} is not finite at t={times[frame]:g}s "
-                        "(values in the file overflow 32-bit floats)")
 
 
 def active_clip(model: Model, animation) -> tuple[Clip | None, list[str]]:
@@ -242,11 +181,6 @@ def animation_note(model: Model, animation) -> str | None:
     name = f"animation {clip.index}" + (f" ({clip.name!r})" if clip.name else "")
     return (f"{name} moves {len(moved)} of the {len(every)} nodes this file's "
             f"{len(model.clips)} animations move; --animation all plays them together")
-
-
-def primitive_name(inst: Instance, p: int) -> str:
-    """The key of primitive ``p`` of an instance in every per-primitive output."""
-    return f"node{inst.node}_prim{p}"
 
 
 def selection_times(model: Model, animation, fps: float, start: float | None = None,

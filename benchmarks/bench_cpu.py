@@ -1,5 +1,5 @@
-"""CPU path: sampling + world matrices + skinning (the compiled deformer, ev.deform_cpu;
-the numpy oracle is ev.deform_reference)."""
+"""CPU path: sampling + world matrices + skinning (the compiled deformer,
+animbake.skin.deformer.deform; the numpy oracle is animbake.skin.cpu.deform_reference)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from common import SAMPLES, best_of, header, rig
 
 from animbake.evaluate import Evaluation, clip_range, frame_times
 from animbake.io import load
+from animbake.skin.deformer import deform
 
 
 def run_model(label: str, path: str, animation: str, frames: int | None = None, fps=30.0):
@@ -29,12 +30,12 @@ def run_model(label: str, path: str, animation: str, frames: int | None = None, 
     nverts = sum(m.meshes[i.mesh].primitives[p].vertex_count
                  for i in ev.instances for p in range(len(m.meshes[i.mesh].primitives)))
 
-    def deform(normals):
+    def deform_all(normals):
         for inst in ev.instances:
-            ev.deform_cpu(inst, normals=normals)
+            deform(ev, inst, normals=normals)
 
-    t_pos = best_of(lambda: deform(False))
-    t_nrm = best_of(lambda: deform(True))
+    t_pos = best_of(lambda: deform_all(False))
+    t_nrm = best_of(lambda: deform_all(True))
     total = t_pose + t_pos
     print(f"{label:<28} {f:>5} fr {nverts:>7} v | pose {t_pose * 1e3:7.1f} ms | "
           f"skin {nverts * f / t_pos / 1e6:6.1f} Mv/s (+normals {nverts * f / t_nrm / 1e6:5.1f})"

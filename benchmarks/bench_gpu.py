@@ -12,6 +12,7 @@ from common import SAMPLES, best_of, header, rig
 from animbake.errors import GLUnavailableError
 from animbake.evaluate import Evaluation, clip_range
 from animbake.io import load
+from animbake.skin.deformer import deform
 from animbake.gl.context import gl_info
 from animbake.rendering.renderer import Renderer, RenderOptions
 from animbake.skin.gpu import deform_gpu
@@ -56,7 +57,7 @@ def main():
         cpu_fps = render_fps(m, ev, True)
         deform_gpu(ev, ev.instances[0])  # warm-up
         t_gpu = best_of(lambda: [deform_gpu(ev, i) for i in ev.instances], 2)
-        t_cpu = best_of(lambda: [ev.deform_cpu(i) for i in ev.instances], 2)
+        t_cpu = best_of(lambda: [deform(ev, i) for i in ev.instances], 2)
         print(f"{label:<24} {nverts:>7} | {gpu_fps:>11.1f} {cpu_fps:>10.1f} "
               f"{gpu_fps / cpu_fps:>7.2f}x | {nverts * FRAMES / t_gpu / 1e6:>8.1f} "
               f"{nverts * FRAMES / t_cpu / 1e6:>8.1f}")

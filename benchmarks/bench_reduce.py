@@ -34,6 +34,7 @@ from common import ROOT, SAMPLES, header, rig, timed_bake
 from animbake.baking.gltf_bake import BakeOptions, bake_gltf, parse_tolerance
 from animbake.evaluate import Evaluation
 from animbake.io import load
+from animbake.skin.deformer import deform
 
 PEERS = ROOT / "tools" / "reduce-peers" / "node_modules" / ".bin"
 ANIMBAKE = [sys.executable, "-m", "animbake"]
@@ -74,7 +75,7 @@ def _bind_keys(model):
 
 def _vertices(model, clip, t):
     ev = Evaluation.from_clip(model, clip, t)
-    parts = [d.positions for inst in ev.instances for d in ev.deform_cpu(inst, False)]
+    parts = [d.positions for inst in ev.instances for d in deform(ev, inst, False)]
     return np.concatenate(parts, 1) if parts else np.zeros((t.size, 0, 3), np.float32)
 
 

@@ -15,6 +15,7 @@ from common import best_of, header, rig
 
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
+from animbake.skin.deformer import deform
 
 EXE = os.path.join(os.path.dirname(sys.executable), "animbake")
 
@@ -56,8 +57,8 @@ def skinning():
     f = times.size
     rows = []
     for mode in ("lbs", "dqs"):
-        t = best_of(lambda: ev.deform_cpu(inst, normals=False, skinning=mode))
-        tn = best_of(lambda: ev.deform_cpu(inst, normals=True, skinning=mode))
+        t = best_of(lambda: deform(ev, inst, normals=False, skinning=mode))
+        tn = best_of(lambda: deform(ev, inst, normals=True, skinning=mode))
         rows.append((f"CPU {mode}", v * f / t / 1e6, v * f / tn / 1e6))
     try:
         from animbake.skin.gpu import deform_gpu

@@ -19,7 +19,7 @@ import numpy as np
 from common import best_of, header, rig
 
 from animbake.anim.sample import pose_clip  # noqa: E402
-from animbake.evaluate import check_finite  # noqa: E402
+from animbake.deformed import check_finite  # noqa: E402
 from animbake.io import load  # noqa: E402
 from animbake.skeleton import compiled  # noqa: E402
 from animbake.skeleton.world import local_matrices, world_matrices  # noqa: E402

@@ -16,7 +16,6 @@ command with one output, for scripts::
 from __future__ import annotations
 
 import os
-import time
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -29,6 +29,7 @@ from ..text import printable
 from .measure import vertex_subset
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
 from .resample import clip_grid
+from ..skin.deformer import deform
 
 METRICS = ("vertices", "joints")
 
@@ -82,7 +83,7 @@ def model_diagonal(model: Model) -> float:
             ev = Evaluation.from_clip(sub, clip, t[s:s + 256])
             parts = [ev.world[:, :, :3, 3]]
             for inst in ev.instances:
-                for d in ev.deform_cpu(inst, normals=False):
+                for d in deform(ev, inst, normals=False):
                     if d.positions.size:
                         parts.append(d.positions)
             for p in parts:  # (F, P, 3): the extremes of each coordinate

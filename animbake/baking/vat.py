@@ -24,7 +24,9 @@ import zlib
 import numpy as np
 
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, primitive_name
+from ..evaluate import Evaluation
+from ..skin.deformer import make_deformer
+from ..deformed import primitive_name
 from ..fsutil import atomic_paths
 
 #: Widest texture the common engines accept.
@@ -63,7 +65,6 @@ def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
     The texture is encoded whole, so the evaluation should fit in memory (a
     VAT is at most 16384 texels wide and a few thousand frames high anyway).
     """
-    from ..skin.deformer import make_deformer
     check_vat_path(path)
     positions, normals, names = [], [], []
     with make_deformer(device, ev.model, skinning, warn=warn) as dfm:

@@ -29,13 +29,17 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, active_clip, primitive_name, selection_times
+from ..evaluate import Evaluation, active_clip, selection_times
+from ..skin.deformer import make_deformer
+from .cache_writers import NpyDirStream, NpzStream
+from ..deformed import primitive_name
 from ..fsutil import atomic_path, save_npz
 from ..model import Model
 from ..resources import available_memory, disk_free, human
@@ -125,7 +129,6 @@ def bake_vertex_cache(model: Model, opts: VertexCacheOptions,
     """The whole vertex cache in memory (see module doc); for small jobs and
     tests -- :func:`write_vertex_cache` streams to disk in bounded memory.
     ``times`` (F,) float64 replaces the options' frame grid."""
-    from ..skin.deformer import make_deformer
     if times is None:
         times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
     ev = Evaluation.create(model, opts.animation, times)
@@ -148,7 +151,6 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
         needs more memory than is available (each message gives the size
         needed and what to change).
     """
-    from ..skin.deformer import make_deformer
     t0 = time.perf_counter()
     fmt = cache_format(path)
     times = selection_times(model, opts.animation, opts.fps, opts.start, opts.end)
@@ -161,7 +163,7 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
     arrays = [("times", (f,), "<f8")] + [(n, (f, v, 3), "<f4") for _, _, n, v in prims]
     need = f * frame_bytes + f * 8 + 4096 * len(arrays)
     if fmt == "usd":
-        from .usd_cache import estimate_bytes
+        from .usd_cache import estimate_bytes  # pxr (animbake[usd]) only when asked for
         need = estimate_bytes(model, prims, f)
     free, where = disk_free(path)
     if need > free:
@@ -183,16 +185,15 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
         budget = min(budget, mem // 3)
     chunk = max(1, min(f, budget // max(1, frame_bytes)))
     if fmt == "npz":
-        from .cache_writers import NpzStream as Writer
+        Writer = NpzStream
     elif fmt == "npy":
-        from .cache_writers import NpyDirStream as Writer
+        Writer = NpyDirStream
     else:
-        from .usd_cache import UsdStream as Writer
+        from .usd_cache import UsdStream as Writer  # pxr (animbake[usd]) only when asked for
     # two sets of chunk buffers: the writer thread stores chunk i (CRC, write)
     # while the deformer fills chunk i + 1 on the other cores
     bufsets = [{n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
                for _ in range(2 if f > chunk else 1)]
-    from concurrent.futures import ThreadPoolExecutor
 
     def store(a, items):
         for name, pos, nrm in items:

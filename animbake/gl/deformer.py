@@ -13,7 +13,8 @@ import numpy as np
 
 import moderngl
 
-from ..evaluate import Deformed, Evaluation, check_finite
+from ..evaluate import Evaluation
+from ..deformed import Deformed, check_finite
 from .context import check_error, get_context
 from .gpu_mesh import GpuPrimitive, JointTexture, ProgramCache, joint_texels, \
     pack_joint_texels

@@ -30,6 +30,7 @@ from . import camera as C
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
+from ..skin.deformer import deform
 
 GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
@@ -325,7 +326,7 @@ class Renderer:
         for inst, prim, gp, *_ in self.draws:
             key = id(inst)
             if key not in done:
-                done[key] = [d for d in ev.deform_cpu(inst, skinning=self.opts.skinning)
+                done[key] = [d for d in deform(ev, inst, skinning=self.opts.skinning)
                              if d.positions.shape[1]]
             d = done[key].pop(0)
             gp.buffers[0][0].write(np.ascontiguousarray(d.positions[0], np.float32).tobytes())
@@ -436,7 +437,7 @@ def fit_camera(acc: C.FitAccumulator, opts: RenderOptions, start: float,
 def add_clip_points(acc: C.FitAccumulator, ev: Evaluation) -> None:
     """Add every drawn vertex of every frame of ``ev`` (CPU deformation) to ``acc``."""
     for inst in ev.instances:
-        for d in ev.deform_cpu(inst, normals=False):
+        for d in deform(ev, inst, normals=False):
             if d.positions.shape[1]:
                 acc.add(d.positions.reshape(-1, 3))
 

@@ -39,7 +39,8 @@ from ..anim.sample import Pose
 from ..anim.select import select_clips
 from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, raise_not_finite
+from ..evaluate import Evaluation
+from ..deformed import raise_not_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import defaults
+from ..deformed import Deformed, check_finite
 from ..skeleton.transforms import normal_matrices
 from .weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
 
@@ -190,3 +191,34 @@ def rigid(positions: np.ndarray, normals: np.ndarray | None, node_world: np.ndar
 def _normalize(v: np.ndarray) -> None:
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
     np.divide(v, n, out=v, where=n > 0)
+
+
+def deform_reference(ev, inst, normals: bool = True) -> list[Deformed]:
+    """The numpy oracle of :func:`animbake.skin.deformer.deform`: every primitive
+    of an instance of the evaluation ``ev``, morphed then skinned (or moved
+    rigidly), in float64 then float32.
+
+    Returns
+    -------
+    list of Deformed
+        Per primitive: positions (F, V, 3), normals (F, V, 3) or None.
+    """
+    mesh = ev.model.meshes[inst.mesh]
+    f = ev.times.size
+    wts = ev.morph_weights(inst)
+    smats = ev.skin_matrices(inst.skin) if inst.skin is not None else None
+    out = []
+    for pi, prim in enumerate(mesh.primitives):
+        with np.errstate(all="ignore"):  # overflow is checked just below
+            pos = morph(prim.positions, prim.targets.positions, wts, f)
+            nrm = None
+            if normals and prim.normals is not None:
+                nrm = morph(prim.normals, prim.targets.normals, wts, f)
+            if smats is not None and prim.joints is not None:
+                w, _ = normalize_weights(prim.joints, prim.weights)
+                p, n = skin(pos, nrm, prim.joints, w, smats)
+            else:
+                p, n = rigid(pos, nrm, ev.world[:, inst.node])
+        check_finite(p, ev.times, f"positions of node {inst.node} primitive {pi}, vertex")
+        out.append(Deformed(p, n))
+    return out

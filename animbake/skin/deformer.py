@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..deformed import Deformed, check_finite, primitive_name
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Deformed, Evaluation, primitive_name
+from ..evaluate import Evaluation
 from . import cpu
 from .weights import primitive_weights
 
@@ -105,6 +106,22 @@ class CpuDeformer(Deformer):
         return res
 
 
+def deform(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs"
+           ) -> list[Deformed]:
+    """Every primitive of one instance deformed by the compiled CPU deformer
+    (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``: dual
+    quaternions (:mod:`animbake.skin.dqs`). The numpy oracle is
+    :func:`animbake.skin.cpu.deform_reference`.
+
+    Returns
+    -------
+    list of Deformed
+        Per primitive: positions (F, V, 3) float32 world space, and normals
+        (F, V, 3) float32 or None.
+    """
+    return deform_instance(ev, inst, normals, skin_function(skinning))
+
+
 def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
                     out_positions: list | None = None) -> list[Deformed]:
     """Deform one instance's primitives with a compiled-style ``skin_fn``.
@@ -138,7 +155,6 @@ def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
                         "32-bit floats)")
             else:
                 p, n = cpu.rigid(pos, nrm, ev.world[:, inst.node])
-                from ..evaluate import check_finite
                 check_finite(p, ev.times, f"positions of node {inst.node} primitive {pi}, vertex")
                 if buf is not None:
                     buf[...] = p

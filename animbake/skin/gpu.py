@@ -11,7 +11,8 @@ from typing import Iterator
 
 import numpy as np
 
-from ..evaluate import Deformed, Evaluation
+from ..evaluate import Evaluation
+from ..deformed import Deformed
 from ..model import Instance
 from .deformer import GpuDeformer
 

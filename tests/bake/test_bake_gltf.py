@@ -15,6 +15,7 @@ from animbake.io import load
 from animbake.skeleton.world import local_matrices, world_matrices
 from helpers import ROOT, SAMPLE_FILES, SAMPLES, assert_clean_error
 from gltfbuild import Builder, triangle_mesh
+from animbake.skin.deformer import deform
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -114,7 +115,7 @@ def test_tolerance_drops_keys_with_error_under_bound(sample, tol, run_cli, tmp_p
         a = Evaluation.create(src, str(cs.index), grid)
         b = Evaluation.create(dst, str(cd.index), grid)
         for ia, ib in zip(a.instances, b.instances):
-            for da, db in zip(a.deform_cpu(ia, False), b.deform_cpu(ib, False)):
+            for da, db in zip(deform(a, ia, False), deform(b, ib, False)):
                 e = np.linalg.norm(da.positions - db.positions, axis=-1).max()
                 assert e <= rep_v["tolerance"] * 1.001 + 1e-6, f"vertex error {e}"
 

@@ -12,6 +12,7 @@ from animbake.model import Clip
 from animbake.skin import compiled
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
+from animbake.skin.cpu import deform_reference
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -27,7 +28,7 @@ def _oracle(model, a, b, times):
     ea, eb = Evaluation.from_clip(model, a, times), Evaluation.from_clip(model, b, times)
     cols = []
     for inst in ea.instances:
-        for pa, pb in zip(ea.deform_reference(inst, False), eb.deform_reference(inst, False)):
+        for pa, pb in zip(deform_reference(ea, inst, False), deform_reference(eb, inst, False)):
             if pa.positions.shape[1]:
                 cols.append(np.linalg.norm(pa.positions.astype(np.float64)
                                            - pb.positions.astype(np.float64), axis=2))

@@ -11,6 +11,7 @@ from animbake.io import load
 from gltfbuild import Builder, triangle_mesh
 from helpers import SAMPLE_FILES, SAMPLES, assert_clean_error
 from test_bake_gltf import _issues, _validator
+from animbake.skin.deformer import deform
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -37,7 +38,7 @@ def dense_vertex_error(src_path, out_path) -> list:
         b = Evaluation.from_clip(dst, cd, t)
         e = 0.0
         for ia, ib in zip(a.instances, b.instances):
-            for da, db in zip(a.deform_cpu(ia, False), b.deform_cpu(ib, False)):
+            for da, db in zip(deform(a, ia, False), deform(b, ib, False)):
                 if da.positions.size:
                     e = max(e, float(np.linalg.norm(
                         da.positions.astype(np.float64) - db.positions, axis=-1).max()))

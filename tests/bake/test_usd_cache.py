@@ -10,6 +10,7 @@ from helpers import ROOT, SAMPLE_FILES
 
 pxr = pytest.importorskip("pxr", reason="usd-core is installed by make setup (test extra)")
 from pxr import Usd, UsdGeom  # noqa: E402
+from animbake.skin.deformer import deform
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -35,7 +36,7 @@ def test_usd_reads_back_equal_to_the_npz(path, ext, tmp_path):
     ev = Evaluation.create(m, anim, selection_times(m, anim, 12))
     normals = {}
     for inst in ev.instances:
-        for p, d in enumerate(ev.deform_cpu(inst)):
+        for p, d in enumerate(deform(ev, inst)):
             normals[f"node{inst.node}_prim{p}"] = d.normals
     for prim in meshes:
         key = prim.GetCustomDataByKey("animbake:name")

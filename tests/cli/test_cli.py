@@ -8,6 +8,7 @@ import pytest
 
 from animbake.io import load
 from helpers import SAMPLES
+from animbake.skin.deformer import deform
 
 JSON_KEYS = {"file", "asset", "extensions", "scene", "scenes", "nodes", "meshes", "skins",
              "animations", "overrides", "warnings"}
@@ -89,7 +90,7 @@ def test_vertex_cache_matches_library(run_cli, tmp_path):
     z = np.load(out)
     m = load(str(SAMPLES / "SimpleSkin.gltf"))
     ev = Evaluation.create(m, "0", z["times"])
-    np.testing.assert_array_equal(z["node0_prim0"], ev.deform_cpu(ev.instances[0])[0].positions)
+    np.testing.assert_array_equal(z["node0_prim0"], deform(ev, ev.instances[0])[0].positions)
 
 
 def test_static_model_bakes_one_frame(run_cli, tmp_path):

@@ -10,6 +10,7 @@ from animbake.errors import AnimbakeError
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from gltfbuild import Builder, triangle_mesh
+from animbake.skin.deformer import deform
 
 TRI = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
 
@@ -30,7 +31,7 @@ def test_containers_read_the_same(tmp_path, name, external):
     path = _animated_triangle().save(tmp_path / name, external=external)
     m = load(path)
     ev = Evaluation.create(m, "0", np.array([0.5]))
-    np.testing.assert_allclose(ev.deform_cpu(ev.instances[0])[0].positions[0],
+    np.testing.assert_allclose(deform(ev, ev.instances[0])[0].positions[0],
                                np.array(TRI) + [0, 0, 1.5], atol=1e-6)
 
 
@@ -64,7 +65,7 @@ def test_several_primitives_and_shared_skin(tmp_path):
     ev = Evaluation.create(m, "0", np.array([1.0]))
     insts = ev.instances
     assert [i.node for i in insts] == [1, 2]
-    a, b2 = ev.deform_cpu(insts[0]), ev.deform_cpu(insts[1])
+    a, b2 = deform(ev, insts[0]), deform(ev, insts[1])
     assert len(a) == 2
     np.testing.assert_allclose(a[0].positions[0, 1], [0, 0, -1], atol=1e-6)  # x -> -z
     np.testing.assert_allclose(a[1].positions[0, 1], [0, 0, -2], atol=1e-6)
@@ -92,14 +93,14 @@ def test_morph_targets_sparse_node_weights_and_animation(tmp_path):
     b.doc["scenes"] = [{"nodes": [0, 1]}]
     m = load(b.save(tmp_path / "m.gltf"))
     ev = Evaluation.create(m, "0", np.array([0.0]))
-    n0, n1 = (ev.deform_cpu(i)[0].positions[0] for i in ev.instances)
+    n0, n1 = (deform(ev, i)[0].positions[0] for i in ev.instances)
     np.testing.assert_allclose(n0[2], [0, 1, 1], err_msg="node weights override mesh weights")
     np.testing.assert_allclose(n1[2], [0, 1, 0.5], err_msg="mesh default weights")
     # animate node 0's weights: STEP [0,0] then [0,2]
     b.animation([(0, "weights", [0, 1], [0, 0, 0, 2], "STEP")])
     m = load(b.save(tmp_path / "m2.gltf"))
     ev = Evaluation.create(m, "0", np.array([0.0, 0.99, 1.0]))
-    p = ev.deform_cpu(ev.instances[0])[0].positions
+    p = deform(ev, ev.instances[0])[0].positions
     np.testing.assert_allclose(p[:, 0, 0], [0, 0, 2])
 
 
@@ -114,7 +115,7 @@ def test_khr_mesh_quantization(tmp_path):
     b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_mesh_quantization"]
     m = load(b.save(tmp_path / "q.glb"))
     ev = Evaluation.create(m, "0", np.array([0.0]))
-    d = ev.deform_cpu(ev.instances[0])[0]
+    d = deform(ev, ev.instances[0])[0]
     np.testing.assert_allclose(d.positions[0], [[0, 0, 0], [2, 0, 0], [0, 2, 0]], atol=1e-6)
     np.testing.assert_allclose(d.normals[0], [[0, 0, 1]] * 3, atol=1e-6)
 
@@ -186,6 +187,6 @@ def test_several_skins_and_tangent_morph_deltas(tmp_path):
     assert [list(s.joints) for s in m.skins] == [[0], [1]]
     np.testing.assert_array_equal(m.meshes[0].primitives[0].targets.tangents[0], dt)
     ev = Evaluation.create(m, "0", np.array([1.0]))
-    a, c = (ev.deform_cpu(i)[0].positions[0] for i in ev.instances)
+    a, c = (deform(ev, i)[0].positions[0] for i in ev.instances)
     np.testing.assert_allclose(a, pos + [4, 0, 0], atol=1e-6, err_msg="skin 0 follows joint A")
     np.testing.assert_allclose(c, pos, atol=1e-6, err_msg="skin 1 stays with joint B")

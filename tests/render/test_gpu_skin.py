@@ -8,6 +8,7 @@ from animbake import defaults
 from animbake.evaluate import Evaluation, clip_range, frame_times
 from animbake.io import load
 from animbake.gl.gpu_mesh import joint_texture_data, limit_influences
+from animbake.skin.deformer import deform
 from animbake.skin.gpu import deform_gpu
 from helpers import SAMPLE_FILES
 from gltfbuild import synthetic_rig
@@ -16,7 +17,7 @@ from gltfbuild import synthetic_rig
 def _compare(model, anim, times):
     ev = Evaluation.create(model, anim, times)
     for inst in ev.instances:
-        cpu = ev.deform_cpu(inst)
+        cpu = deform(ev, inst)
         gpu = deform_gpu(ev, inst)
         for p, (c, g) in enumerate(zip(cpu, gpu)):
             if c.positions.shape[1] == 0:
@@ -106,6 +107,6 @@ def test_joint_scaled_to_zero(tmp_path, gl):
     m = load(b.save(tmp_path / "z.gltf"))
     _compare(m, "0", np.array([0.0, 0.5, 1.0]))
     ev = Evaluation.create(m, "0", np.array([1.0]))
-    d = ev.deform_cpu(ev.instances[0])[0]
+    d = deform(ev, ev.instances[0])[0]
     np.testing.assert_array_equal(d.positions[0], 0.0)
     assert np.isfinite(d.normals).all()

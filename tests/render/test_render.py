@@ -12,6 +12,7 @@ from animbake.rendering.renderer import Renderer, RenderOptions
 from helpers import SAMPLE_FILES
 from gltfbuild import Builder, synthetic_rig
 from refcases import CASES, REF, render_case
+from animbake.skin.deformer import deform
 
 #: reference tolerance, in 8-bit levels: mean over all pixels, and max after
 #: a 4x4 box filter (single edge pixels may move between Mesa versions)
@@ -63,7 +64,7 @@ def _baked_twin(model, ev, frame, path):
     """A static model whose mesh holds the CPU-skinned positions of one frame."""
     b = Builder()
     inst = ev.instances[0]
-    d = ev.deform_cpu(inst)[0]
+    d = deform(ev, inst)[0]
     prim = model.meshes[inst.mesh].primitives[0]
     b.doc["meshes"] = [{"primitives": [{"attributes": {
         "POSITION": b.accessor(d.positions[frame], minmax=True),

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from animbake.skin import cpu, dqs
+from animbake.skin.deformer import deform
 from animbake.skeleton.transforms import compose_trs
 from gltfbuild import Builder
 
@@ -167,7 +168,7 @@ def test_gpu_equals_cpu(gl, tmp_path, scale):
     m = load(_cylinder_gltf(tmp_path / "c.glb", joint1_scale=scale))
     ev = Evaluation.create(m, "0", frame_times(0, 1, 24))
     inst = m.instances()[0]
-    c = ev.deform_cpu(inst, skinning="dqs")[0]
+    c = deform(ev, inst, skinning="dqs")[0]
     g = deform_gpu(ev, inst, skinning="dqs")[0]
     p = c.positions.reshape(-1, 3)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
@@ -175,7 +176,7 @@ def test_gpu_equals_cpu(gl, tmp_path, scale):
     assert err <= 1e-5, f"GPU DQS differs from CPU by {err:.3g} of the diagonal"
     assert np.abs(c.normals - g.normals).max() <= 1e-4, "normals differ"
     # and it really is DQS, not LBS
-    lb = ev.deform_cpu(inst)[0].positions
+    lb = deform(ev, inst)[0].positions
     assert np.abs(lb - c.positions).max() / diag > 1e-2
 
 
@@ -257,7 +258,7 @@ def test_deformer_interface_dqs_gpu_equals_cpu_on_a_2d_joint_texture(tmp_path, g
     for dev in ("cpu", "gpu"):
         with make_deformer(dev, m, skinning="dqs") as d:
             got[dev] = [p for _, prims in d.deform(ev, normals=True) for p in prims]
-    lbs = [p for inst in ev.instances for p in ev.deform_cpu(inst)]
+    lbs = [p for inst in ev.instances for p in deform(ev, inst)]
     c, g = got["cpu"][0], got["gpu"][0]
     diag = float(np.linalg.norm(np.ptp(c.positions.reshape(-1, 3), 0)))
     err = float(np.abs(c.positions - g.positions).max()) / diag

@@ -10,6 +10,7 @@ from animbake.io import load
 from animbake.skeleton.transforms import compose_trs
 from animbake.skeleton.world import local_matrices, world_matrices
 from gltfbuild import Builder, triangle_mesh
+from animbake.skin.deformer import deform
 
 
 def _qz(deg):
@@ -78,7 +79,7 @@ def test_rigid_mesh_follows_its_node(tmp_path):
     ev = Evaluation.create(m, "0", np.array([1.0]))
     (inst,) = ev.instances
     assert inst.node == 3
-    p = ev.deform_cpu(inst)[0].positions[0]
+    p = deform(ev, inst)[0].positions[0]
     # at t = 1: chamber origin (12, 2, 0), rotated 90 deg: local x -> world y
     np.testing.assert_allclose(p, [[12, 2, 0], [12, 3, 0], [11, 2, 0]], atol=1e-5)
 
@@ -96,7 +97,7 @@ def test_animated_mesh_node_inside_skeleton(tmp_path):
     b.animation([(1, "translation", [0, 1], [[0, 0, 0], [0, 0, 1]], "LINEAR")])
     m = load(b.save(tmp_path / "m.glb"))
     ev = Evaluation.create(m, "0", np.array([0.5]))
-    p = ev.deform_cpu(ev.instances[0])[0].positions[0]
+    p = deform(ev, ev.instances[0])[0].positions[0]
     np.testing.assert_allclose(p, [[2, 0, 1], [0, 2, 1], [0, 0, 1]], atol=1e-6)
 
 

@@ -14,7 +14,8 @@ import pytest
 from animbake import defaults
 from animbake.anim.sample import Pose, pose_clip
 from animbake.errors import AnimbakeError
-from animbake.evaluate import Evaluation, check_finite
+from animbake.evaluate import Evaluation
+from animbake.deformed import check_finite
 from animbake.io import load
 from animbake.model import Rig
 from animbake.skeleton import _world

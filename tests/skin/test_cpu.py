@@ -10,6 +10,7 @@ from animbake.io import load
 from animbake.skin import cpu
 from helpers import SAMPLES
 from gltfbuild import Builder
+from animbake.skin.deformer import deform
 
 
 def independent_skin(model, ev, inst, frame):
@@ -47,7 +48,7 @@ def test_oracle_matches_independent_loop(sample, anim):
     times = np.array([0.0, 0.37, 0.8])
     ev = Evaluation.create(m, anim, times)
     for inst in ev.instances:
-        got = ev.deform_cpu(inst)
+        got = deform(ev, inst)
         for f in range(len(times)):
             ref = independent_skin(m, ev, inst, f)
             for p, r in enumerate(ref):
@@ -73,7 +74,7 @@ def test_simple_skin_by_hand():
     np.testing.assert_allclose(m.skins[0].inverse_bind[:, :3, 3], [[-0.5, -1, 0]] * 2)
     k = 3
     ev = Evaluation.create(m, "0", np.array([0.0, ch.times[k]]))
-    pos = ev.deform_cpu(ev.instances[0])[0].positions
+    pos = deform(ev, ev.instances[0])[0].positions
     prim = m.meshes[0].primitives[0]
     q = ch.values[k] / np.linalg.norm(ch.values[k])
     ang = 2 * math.atan2(q[2], q[3])
@@ -146,7 +147,7 @@ def test_eight_influences(tmp_path):
     prim = m.meshes[0].primitives[0]
     assert prim.joints.shape == (4, 8)
     ev = Evaluation.create(m, "0", np.array([0.0, 0.5, 1.0]))
-    got = ev.deform_cpu(ev.instances[0])[0].positions
+    got = deform(ev, ev.instances[0])[0].positions
     for f in range(3):
         ref = independent_skin(m, ev, ev.instances[0], f)[0]
         np.testing.assert_allclose(got[f], ref, atol=1e-5)
@@ -167,7 +168,7 @@ def test_skinned_mesh_node_transform_is_ignored(tmp_path):
     b.doc["skins"] = [{"joints": [0]}]  # no inverseBindMatrices: identity
     m = load(b.save(tmp_path / "m.gltf"))
     ev = Evaluation.create(m, "0", np.array([0.0]))
-    np.testing.assert_allclose(ev.deform_cpu(ev.instances[0])[0].positions[0], pos)
+    np.testing.assert_allclose(deform(ev, ev.instances[0])[0].positions[0], pos)
 
 
 def test_morph_then_skin_and_normals(tmp_path):
@@ -187,7 +188,7 @@ def test_morph_then_skin_and_normals(tmp_path):
     b.doc["skins"] = [{"joints": [0]}]
     m = load(b.save(tmp_path / "m.gltf"))
     ev = Evaluation.create(m, "0", np.array([0.0]))
-    out = ev.deform_cpu(ev.instances[0])[0]
+    out = deform(ev, ev.instances[0])[0]
     # vertex 0: (1,0,0) + 0.5*(1,0,0) = (1.5,0,0), then 90 deg about z -> (0,1.5,0)
     np.testing.assert_allclose(out.positions[0, 0], [0, 1.5, 0], atol=1e-6)
     np.testing.assert_allclose(out.normals[0, 0], [0, 1, 0], atol=1e-6)

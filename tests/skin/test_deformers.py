@@ -10,6 +10,8 @@ from animbake.skin import compiled
 from animbake.skin.deformer import CpuDeformer, GpuDeformer, make_deformer
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
+from animbake.skin.cpu import deform_reference
+from animbake.skin.deformer import deform
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -22,7 +24,7 @@ def _diag(arrays):
 def _compare(ev, tol_rel, devices=("cpu",), normals=True):
     want = {}
     for inst in ev.instances:
-        for p, d in enumerate(ev.deform_reference(inst, normals)):
+        for p, d in enumerate(deform_reference(ev, inst, normals)):
             want[(inst.node, p)] = d
     diag = _diag([d.positions for d in want.values()])
     checked = 0
@@ -98,9 +100,9 @@ def test_kernel_splits_frames_over_threads_identically(monkeypatch, tmp_path):
     ev = Evaluation.create(m, "0", frame_times(0, 10, 3))
     inst = ev.instances[0]
     monkeypatch.setenv("ANIMBAKE_THREADS", "1")
-    one = ev.deform_cpu(inst)[0]
+    one = deform(ev, inst)[0]
     monkeypatch.setenv("ANIMBAKE_THREADS", "3")
-    three = ev.deform_cpu(inst)[0]
+    three = deform(ev, inst)[0]
     assert np.array_equal(one.positions, three.positions)
     assert np.array_equal(one.normals, three.normals)
 
