@@ -6,7 +6,7 @@ compare it with, and that runs in its place when it is not built:
 
 * ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
   between two skinnings (key reduction);
-* ``animbake/bake/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
+* ``animbake/baking/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
   (bake/fit.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
 * ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
@@ -23,7 +23,7 @@ extensions (MSVC) get anyway; its results are bit-equal.
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-KERNELS = ["animbake/skin/_lbs.c", "animbake/bake/_refine.c",
+KERNELS = ["animbake/skin/_lbs.c", "animbake/baking/_refine.c",
            "animbake/skeleton/_world.c", "animbake/anim/_interp.c"]
 
 #: the limited API version the C uses (3.11: Py_buffer and the buffer protocol)

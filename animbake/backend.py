@@ -36,7 +36,7 @@ KERNELS = {
     "lbs": "animbake.skin._lbs",
     "world": "animbake.skeleton._world",
     "interp": "animbake.anim._interp",
-    "refine": "animbake.bake._refine",
+    "refine": "animbake.baking._refine",
 }
 
 _choice: str | None = None                  # the validated ANIMBAKE_BACKEND, once read

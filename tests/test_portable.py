@@ -24,7 +24,7 @@ import pytest
 
 from animbake import backend
 from animbake.anim import compiled as interp_compiled
-from animbake.bake.fit import Tracks, refine_cubic, refine_linear_compiled
+from animbake.baking.fit import Tracks, refine_cubic, refine_linear_compiled
 from animbake.evaluate import Evaluation, active_clip, frame_times
 from animbake.io import load
 from animbake.oracles import interp as interp_oracle
@@ -38,7 +38,7 @@ from helpers import ROOT, SAMPLE_FILES
 
 #: kernel -> its C source in the source tree
 SOURCES = {"lbs": "animbake/skin/_lbs.c", "world": "animbake/skeleton/_world.c",
-           "interp": "animbake/anim/_interp.c", "refine": "animbake/bake/_refine.c"}
+           "interp": "animbake/anim/_interp.c", "refine": "animbake/baking/_refine.c"}
 LIMITED = ("Py_LIMITED_API", "0x030B0000")
 
 

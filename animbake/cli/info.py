@@ -7,10 +7,11 @@ import json
 import click
 
 from .. import backend
-from ..describe import describe, format_text
+from ..api.inspect import InfoCommand
+from ..describe import format_text
 from ..errors import UsageError
-from ..io import load, load_stream
-from .options import json_opt, model_arg
+from ..io import load_stream
+from .options import command_of, json_opt, model_arg, warn
 
 
 @click.command()
@@ -22,8 +23,10 @@ def info(model, as_json):
     MODEL - reads the model from standard input (relative URIs resolve
     against the current folder).
     """
-    m = _stdin_model() if model == "-" else load(model)
-    d = describe(m)
+    params = dict(click.get_current_context().params)
+    if model == "-":
+        params["model"] = _stdin_model()
+    d = command_of(InfoCommand, params).run()
     if as_json:
         d["backend"] = {"kernels": backend.in_use(), "each": backend.kernels()}
         from ..gl.context import choose_device, gl_info
@@ -36,11 +39,15 @@ def info(model, as_json):
 
 
 def _stdin_model():
+    """The model on standard input (a Model: its warnings are said here)."""
     stream = click.get_binary_stream("stdin")
     if stream.isatty():
         raise UsageError("info -: standard input is a terminal; pipe a model in "
                          "(animbake info - < model.glb)")
-    return load_stream(stream)
+    m = load_stream(stream)
+    for w in m.warnings:
+        warn(w)
+    return m
 
 
 def dumps(d: dict) -> str:

@@ -64,18 +64,14 @@ def load(path: str) -> Model:
         For any file that is not valid glTF 2.0 or that uses a required
         extension animbake does not support; the message names the place.
     """
-    where = printable(shorten(os.path.basename(path) or path))
-    data = container.read_file(path)
-    if not container.is_glb(data) and path.lower().endswith(".glb"):
-        raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
-    return load_bytes(data, path, os.path.dirname(os.path.abspath(path)))
+    return load_bytes(container.read_file(path), path)
 
 
 def load_stream(stream, name: str = "<stdin>") -> Model:
-    """Read and validate a glTF or GLB document from a binary stream (standard
-    input: ``animbake info -``); relative URIs resolve against the current
-    folder. A stream over :data:`animbake.defaults.MAX_FILE_BYTES` is refused
-    without reading the rest."""
+    """:func:`load_bytes` of a binary stream read to its end (standard input:
+    ``animbake info -``); relative URIs resolve against the current folder.
+    A stream over :data:`animbake.defaults.MAX_FILE_BYTES` is refused without
+    reading the rest."""
     chunks, size = [], 0
     try:
         while True:  # in pieces: read(limit) would allocate the whole limit at once
@@ -89,34 +85,33 @@ def load_stream(stream, name: str = "<stdin>") -> Model:
             chunks.append(chunk)
     except OSError as e:
         raise AnimbakeError(f"{name}: cannot read ({e.strerror or e})") from None
-    data = b"".join(chunks)
-    if not data:
+    if not chunks:
         raise AnimbakeError(f"{name}: empty (no glTF or GLB data)")
-    return load_bytes(data, name, os.getcwd())
+    return load_bytes(b"".join(chunks), name, os.getcwd())
 
 
-def load_bytes(data: bytes, name: str, base_dir: str) -> Model:
-    """Read and validate a glTF (JSON) or GLB document held in memory.
-
-    Parameters
-    ----------
-    data : bytes, the whole file
-    name : how messages name it (a path or ``<stdin>``)
-    base_dir : the folder relative URIs (external buffers, images) resolve against
-
-    Returns and raises as :func:`load`.
+def load_bytes(data: bytes, path: str = "", base_dir: str | None = None) -> Model:
+    """:func:`load` of a file's bytes, already read (standard input, a network
+    stream). ``path`` names it in messages (and a ``.glb`` name must hold a
+    GLB); relative buffer and image URIs resolve against ``base_dir``
+    (default: ``path``'s folder; with neither, only data URIs and the GLB's
+    own buffer can be read).
     """
-    where = printable(shorten(os.path.basename(name) or name))
+    where = printable(shorten(os.path.basename(path) or path or "<bytes>"))
     early: list[str] = []
     if container.is_glb(data):
         doc, binchunk = container.split_glb(data, where, early.append)
     else:
+        if path.lower().endswith(".glb"):
+            raise AnimbakeError(f"{where}: not a GLB file (bad magic)")
         doc, binchunk = container.parse_json(data, where), None
+    if base_dir is None:
+        base_dir = os.path.dirname(os.path.abspath(path)) if path else ""
     try:
         # Numeric edge cases (huge values, signalling NaNs) are checked
         # explicitly below; numpy's warnings about them are not the report.
         with np.errstate(all="ignore"):
-            builder = _Builder(doc, binchunk, base_dir, name)
+            builder = _Builder(doc, binchunk, base_dir, path)
             builder.warnings.extend(early)
             return builder.build()
     except AnimbakeError as e:

@@ -4,7 +4,8 @@ This numpy code is the oracle every other path (the compiled kernel of
 :mod:`animbake.skin.compiled`, the GPU vertex shader, the baked file) is
 checked against; :func:`skin` and :func:`vertex_error` have the names and
 signatures of the compiled wrappers, and run in their place on the numpy
-backend (:mod:`animbake.backend`). It follows glTF 2.0 3.7.2.2 "Morph
+backend (:mod:`animbake.backend`); :func:`deform` is the oracle of
+:func:`animbake.skin.deformer.deform`, the whole deformation of an instance. It follows glTF 2.0 3.7.2.2 "Morph
 Targets" and 3.7.3 "Skins" literally:
 
 * morph:  ``p = p0 + sum_t w_t * dp_t`` (likewise normals);
@@ -21,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import defaults
+from ..deformed import Deformed, check_finite
 from ..skeleton.transforms import normal_matrices
 from ..skin.weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
 from ._finite import first_not_finite
@@ -252,4 +254,39 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                 s = e * float(hist_scale)
                 idx = np.where(s < nb - 1, s, nb - 1).astype(np.int64)
                 hist += np.bincount(idx.reshape(-1), minlength=nb).astype(hist.dtype)
+    return out
+
+
+def deform(ev, inst, normals: bool = True, skinning: str = "lbs") -> list[Deformed]:
+    """The numpy oracle of :func:`animbake.skin.deformer.deform` (same name and
+    signature): every primitive of an instance of the evaluation ``ev``,
+    morphed then skinned (or moved rigidly), in float64 then float32. Linear
+    blend skinning only: ``skinning`` must be ``"lbs"`` (dual quaternions are
+    numpy already, :mod:`animbake.skin.dqs`).
+
+    Returns
+    -------
+    list of Deformed
+        Per primitive: positions (F, V, 3), normals (F, V, 3) or None.
+    """
+    if skinning != "lbs":
+        raise ValueError(f"the oracle deforms by linear blend skinning only, not {skinning!r}")
+    mesh = ev.model.meshes[inst.mesh]
+    f = ev.times.size
+    wts = ev.morph_weights(inst)
+    smats = ev.skin_matrices(inst.skin) if inst.skin is not None else None
+    out = []
+    for pi, prim in enumerate(mesh.primitives):
+        with np.errstate(all="ignore"):  # overflow is checked just below
+            pos = morph(prim.positions, prim.targets.positions, wts, f)
+            nrm = None
+            if normals and prim.normals is not None:
+                nrm = morph(prim.normals, prim.targets.normals, wts, f)
+            if smats is not None and prim.joints is not None:
+                w, _ = normalize_weights(prim.joints, prim.weights)
+                p, n, _ = skin(pos, nrm, prim.joints, w, smats)
+            else:
+                p, n = rigid(pos, nrm, ev.world[:, inst.node])
+        check_finite(p, ev.times, f"positions of node {inst.node} primitive {pi}, vertex")
+        out.append(Deformed(p, n))
     return out

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from animbake.anim.interp import evaluate
-from animbake.bake import _refine, fit
-from animbake.bake.fit import Tracks, refine, refine_cubic, refine_cubic_reference
-from animbake.bake.fit import rotation_angle
+from animbake.baking import _refine, fit
+from animbake.baking.fit import Tracks, refine, refine_cubic, refine_cubic_reference
+from animbake.baking.fit import rotation_angle
 
 # every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
 pytestmark = pytest.mark.usefixtures("kernels")
