@@ -46,3 +46,17 @@ def run_with_tty_stderr(argv, **kw):
         out += chunk
     os.close(master)
     return p.returncode, out.decode(errors="replace")
+
+
+def cli_env(**extra):
+    """The environment for ``python -m animbake`` in a subprocess: this
+    process's, with ``PYTHONPATH`` leading to the animbake the tests import
+    (a source tree, or the installed package), and ``extra`` variables."""
+    import os
+
+    import animbake
+    env = dict(os.environ)
+    pkg_parent = str(Path(animbake.__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([pkg_parent] + [p for p in [env.get("PYTHONPATH")] if p])
+    env.update({k: str(v) for k, v in extra.items()})
+    return env
