@@ -1,11 +1,13 @@
-# animbake: `make demo` (set up + run on a sample), `make test`, `make bench`.
+# animbake: `make demo` (set up + run on a sample), `make test`, `make bench`, `make wheel`.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
+# where `make wheel` leaves the sdist, the repaired wheel and the test log (outside the tree)
+WHEEL_OUT ?= $(or $(TMPDIR),/tmp)/animbake-dist
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize
+.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize wheel
 
 setup: $(STAMP) validator
 
@@ -38,7 +40,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard animbake/*/*.c)
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test,tools]'
 	@touch $(STAMP)
 
 demo: setup
@@ -48,6 +50,12 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# The sdist and the Linux wheel, built out of tree and repaired to a manylinux
+# tag (auditwheel), installed into a fresh venv and tested there, from a copy
+# of tests/ and samples/ (scripts/wheel.sh; WHEEL_TESTS picks a subset).
+wheel: setup
+	sh scripts/wheel.sh $(PY) $(WHEEL_OUT)
 
 bench: setup three-peer reduce-peers
 	$(PY) benchmarks/run.py

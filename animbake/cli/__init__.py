@@ -205,6 +205,8 @@ def cli():
     """Bake and render glTF 2.0 animation, headless."""
     global _NOTED
     environment.check()  # a bad ANIMBAKE_* value: exit 2 before any work
+    if backend.requested() == "compiled":
+        backend.kernels()  # ANIMBAKE_BACKEND=compiled and one is not built: exit 1 now
     note = None if _NOTED else backend.fallback_note()
     if note:
         _NOTED = True
