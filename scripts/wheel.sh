@@ -48,7 +48,9 @@ echo "   -> $(basename "$REPAIRED")"
 echo "== fresh venv $WORK/venv, installing the repaired wheel with its test extra"
 "$PY" -m venv "$WORK/venv"
 "$WORK/venv/bin/python" -m pip install -q --upgrade pip > /dev/null 2>&1 || true
-"$WORK/venv/bin/python" -m pip install -q "$REPAIRED[test]" 2>&1 | grep -v "^WARNING: Location" || true
+if ! "$WORK/venv/bin/python" -m pip install -q "$REPAIRED[test]" > "$WORK/pip.log" 2>&1; then
+  grep -v "^WARNING: Location" "$WORK/pip.log" | tail -30; exit 1
+fi
 
 echo "== the suite against the installed package"
 T="$WORK/tests"
