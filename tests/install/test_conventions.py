@@ -133,6 +133,7 @@ def test_info_stdin_empty_and_broken():
     assert_clean_error(r.returncode, r.stdout.decode(), r.stderr.decode(), contains="<stdin>")
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="no pseudo-terminals on Windows")
 def test_info_stdin_from_a_terminal_is_a_usage_error():
     import pty
     master, slave = pty.openpty()
