@@ -24,7 +24,7 @@ jobs:
         os: [ubuntu-24.04, ubuntu-24.04-arm, macos-13, macos-14, windows-2022]
     steps:
       - uses: actions/checkout@v4
-      - uses: pypa/cibuildwheel@v3.1
+      - uses: pypa/cibuildwheel@v4.3.5
         env:
           # each runner builds its own architecture
           CIBW_ARCHS_LINUX: auto
