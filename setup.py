@@ -18,7 +18,11 @@ the limited API of Python 3.11 (``Py_LIMITED_API``), so one ``cp311-abi3``
 wheel serves every Python from 3.11 on. ``CFLAGS=-DANIMBAKE_PORTABLE``
 builds the plain C99 path that compilers without GCC/Clang vector
 extensions (MSVC) get anyway; its results are bit-equal.
+``ANIMBAKE_REQUIRE_KERNELS=1`` makes a kernel that fails to build an error
+instead (wheel builds: a wheel must not ship without its kernels).
 """
+
+import os
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
@@ -28,6 +32,10 @@ KERNELS = ["animbake/skin/_lbs.c", "animbake/baking/_refine.c",
 
 #: the limited API version the C uses (3.11: Py_buffer and the buffer protocol)
 LIMITED_API = "0x030B0000"
+
+_REQUIRE = os.environ.get("ANIMBAKE_REQUIRE_KERNELS", "")
+if _REQUIRE not in ("", "0", "1"):
+    raise SystemExit(f"error: ANIMBAKE_REQUIRE_KERNELS={_REQUIRE!r}: must be 0 or 1")
 
 
 class OptionalBuildExt(build_ext):
@@ -57,6 +65,9 @@ class OptionalBuildExt(build_ext):
             self._skip(f"{ext.name}: {type(e).__name__}: {e}")
 
     def _skip(self, why: str) -> None:
+        if _REQUIRE == "1":
+            raise SystemExit(f"error: ANIMBAKE_REQUIRE_KERNELS=1 and the compiled kernels did "
+                             f"not build ({why})")
         self.warn(f"could not build the compiled kernels ({why}); animbake installs without "
                   "them and uses its numpy fallback (same results, slower)")
 

@@ -32,7 +32,7 @@ mkdir -p "$WORK/src" "$OUT"
 
 echo "== sdist, then the wheel from the sdist"
 rm -f "$OUT"/animbake-*.tar.gz "$OUT"/animbake-*.whl
-(cd "$WORK/src" && "$PY" -m build --no-isolation --outdir "$WORK/dist" .) > "$WORK/build.log" 2>&1 \
+(cd "$WORK/src" && ANIMBAKE_REQUIRE_KERNELS=1 "$PY" -m build --no-isolation --outdir "$WORK/dist" .) > "$WORK/build.log" 2>&1 \
   || { tail -40 "$WORK/build.log"; exit 1; }
 SDIST=$(ls "$WORK"/dist/animbake-*.tar.gz)
 WHEEL=$(ls "$WORK"/dist/animbake-*.whl)

@@ -54,11 +54,11 @@ def dist(tmp_path_factory):
     assert _status() == before, "the build wrote into the checkout"
     (sdist,) = (work / "out").glob("*.tar.gz")
     (wheel,) = (work / "out").glob("*.whl")
-    return sdist, wheel
+    return sdist, wheel, src
 
 
 def test_the_wheel_is_one_abi3_wheel_for_every_python_from_311(dist):
-    _, wheel = dist
+    _, wheel, _ = dist
     tag = wheel.name.split("-", 2)[2]
     assert tag.startswith("cp311-abi3-"), wheel.name
     names = zipfile.ZipFile(wheel).namelist()
@@ -69,7 +69,7 @@ def test_the_wheel_is_one_abi3_wheel_for_every_python_from_311(dist):
 
 
 def test_the_licences_travel_in_the_sdist_and_the_wheel(dist):
-    sdist, wheel = dist
+    sdist, wheel, _ = dist
     names = zipfile.ZipFile(wheel).namelist()
     info = next(n.split("/")[0] for n in names if n.endswith(".dist-info/METADATA"))
     for f in ("LICENSE", "samples/LICENSES.md"):
@@ -99,7 +99,7 @@ def _venv_without_compiler(tmp_path: Path) -> Path:
 
 
 def test_the_sdist_installs_and_runs_without_a_compiler(dist, tmp_path):
-    sdist, _ = dist
+    sdist, _, _ = dist
     venv = _venv_without_compiler(tmp_path)
     py = venv / "bin" / "python"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "ANIMBAKE_BACKEND")}
@@ -131,3 +131,21 @@ def test_the_sdist_installs_and_runs_without_a_compiler(dist, tmp_path):
     c = subprocess.run([animbake, "info", FOX], capture_output=True, text=True, cwd=run,
                        env={**env, "ANIMBAKE_BACKEND": "compiled"}, timeout=120)
     assert c.returncode == 1 and c.stderr.startswith("error: ANIMBAKE_BACKEND=compiled"), c.stderr
+
+
+def test_a_wheel_build_can_require_the_kernels(dist, tmp_path):
+    """ANIMBAKE_REQUIRE_KERNELS=1 (the wheel builds): no compiler is an error,
+    not a wheel without kernels."""
+    _, _, src = dist
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "-b", str(tmp_path / "b"),
+                        "-t", str(tmp_path / "t")], cwd=src, capture_output=True, text=True,
+                       env={**env, "CC": "/nonexistent/cc", "ANIMBAKE_REQUIRE_KERNELS": "1"},
+                       timeout=300)
+    assert r.returncode != 0, r.stdout + r.stderr
+    assert "ANIMBAKE_REQUIRE_KERNELS=1 and the compiled kernels did not build" in r.stderr
+    assert not list((tmp_path / "b").rglob("*.so")) if (tmp_path / "b").exists() else True
+    r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "-b", str(tmp_path / "c")],
+                       cwd=src, capture_output=True, text=True,
+                       env={**env, "ANIMBAKE_REQUIRE_KERNELS": "yes"}, timeout=300)
+    assert r.returncode != 0 and "ANIMBAKE_REQUIRE_KERNELS='yes': must be 0 or 1" in r.stderr
