@@ -106,6 +106,13 @@ class Evaluation:
                      f"of {model.rig.count} nodes", "lower --fps or select a shorter range")
         with np.errstate(all="ignore"):  # overflow is checked by the world pass
             pose = pose_clip(model, clip, times)
+        return cls.from_pose(model, pose, clip, overrides)
+
+    @classmethod
+    def from_pose(cls, model: Model, pose: Pose, clip: Clip | None = None,
+                  overrides: list | None = None) -> "Evaluation":
+        """The world matrices of a given pose (one sampled from a clip, or one an
+        algorithm changed afterwards, as ``retarget --foot-lock`` does)."""
         # compiled (skeleton/_world.c), checked in the same pass; the numpy oracle is
         # skeleton.world + check_finite
         world, bad = skeleton_compiled.world_matrices(model.rig, pose)

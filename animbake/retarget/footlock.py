@@ -117,7 +117,6 @@ class FootLock:
 
     def apply(self, clip, grid, pose, world):
         """Plant the feet; returns (pose, world, report)."""
-        from .retarget import pose_world
 
         rigs = self.rigs
         dst = rigs.dst
@@ -164,7 +163,7 @@ class FootLock:
                     if not pose.animated[node]:
                         pose.animated[node] = True
                     pose.rotation[act, node] = r
-                world = pose_world(dst, pose)
+                world = Evaluation.from_pose(dst, pose).world
             pafter = world[:, t, :3, 3]
             reach = np.linalg.norm(pafter[act] - target[act], axis=1)
             info.append({"foot": dst.rig.names[t], "side": side,

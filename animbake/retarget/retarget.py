@@ -37,14 +37,16 @@ import numpy as np
 from .. import defaults
 from ..anim.sample import Pose
 from ..anim.select import select_clips
+from ..bake.gltf_bake import parse_tolerance
+from ..bake.reduce import ReduceOptions, reduce_clip
 from ..bake.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, raise_not_finite
+from ..evaluate import Evaluation
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat
-from ..skeleton import compiled as skeleton_compiled
 from ..io.merge import animation_names, with_new_animations
+from .footlock import FootLock, find_feet
 from .match import JointMap, match_joints
 from .rest import ancestors, bind_world, descendants, offset_to, rest_world
 
@@ -239,14 +241,6 @@ def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
     return pose, world, sorted(roots_t)
 
 
-def pose_world(model: Model, pose: Pose) -> np.ndarray:
-    """(F, N, 4, 4) world matrices of a pose."""
-    w, bad = skeleton_compiled.world_matrices(model.rig, pose)  # numpy oracle: skeleton.world
-    if bad is not None:
-        raise_not_finite(pose.times, "world matrix of node", *bad)
-    return w
-
-
 def pose_to_clip(pose: Pose, name: str, index: int, roots: list[int],
                  extra_nodes=()) -> Clip:
     """LINEAR channels: rotation of every driven node, translation of the roots."""
@@ -271,10 +265,6 @@ def _size(mats: np.ndarray) -> float:
 
 def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
-    from ..bake.gltf_bake import parse_tolerance
-    from ..bake.reduce import ReduceOptions, reduce_clip
-    from .footlock import FootLock, find_feet
-
     t0 = time.perf_counter()
     warn = opts.warn or (lambda m, k=None: None)
     if opts.fps is not None and not (math.isfinite(opts.fps) and opts.fps > 0):
