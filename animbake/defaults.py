@@ -168,8 +168,16 @@ FOOT_MIN_FRAMES = 2
 #: its joint matches the body's within this fraction of the body's size.
 BIND_MATCH_REL_TOL = 1e-4
 
+#: attach: warn when a part's bind scale (its bone lengths, else its joints'
+#: matrix scale) differs from the body's by more than this factor either way.
+ATTACH_SCALE_WARN = 2.0
+
 #: Output frame rate of retarget when the source's key rate cannot be told.
 RETARGET_FPS = 30.0
+#: retarget --scale-root auto keeps the ground contact through the joints below
+#: the hips that are within this fraction of the hip height of the lowest one
+#: at bind (feet, toes; a quadruped's four paws).
+GROUND_JOINT_HEIGHT = 0.15
 #: bake -o: where the reduction error is measured by default ("vertices":
 #: the skinned and morphed vertices; "joints": joints and offset points).
 REDUCE_METRIC = "vertices"

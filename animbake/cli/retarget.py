@@ -27,7 +27,8 @@ _R = RetargetOptions()
               help="Source animations to retarget.")
 @path_option("--map", "map_path", help="JSON object: source joint name -> target joint name "
              "(overrides the name match).")
-@click.option("--replace", is_flag=True, help="Drop the target's own animations.")
+@click.option("--replace/--no-replace", default=None, help="Drop (or keep) the target's own "
+              "animations [default: drop them only when none of them plays anything].")
 @click.option("--scale-root", default=_R.scale_root, show_default=True, metavar="auto|none|F",
               help="Root translation scale: the hip-height ratio, 1, or F.")
 @click.option("--foot-lock", is_flag=True, help="Keep feet planted through the source's "
@@ -99,10 +100,39 @@ def format_report(r: dict) -> str:
         lines.append("  unmatched target joints (rest pose): "
                      + ", ".join(map(p, r["unmatched_target"])))
     for a in r["animations"]:
-        lines.append(f"  {p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
+        idx = f"animation {a['index']} " if "index" in a else ""
+        lines.append(f"  {idx}{p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
                      f"{a['tracks']} tracks, {a['keys']} keys")
-        for fl in a.get("foot_lock", []):
-            lines.append(f"    {p(fl['foot'])}: {fl['contacts']} contact(s), "
-                         f"{fl['contact_frames']} frames, slide {fl['slide_before']:.4g} -> "
-                         f"{fl['slide_after']:.4g}")
+        lines.extend("    " + ln for ln in foot_lock_lines(a.get("foot_lock")))
+    if r.get("replaced_why"):
+        lines.append(f"  target's own animations: {p(r['replaced_why'])}")
+    note = (r.get("playback") or {}).get("note")
+    if note:
+        lines.append(f"  note: {p(note)}")
     return "\n".join(lines)
+
+
+def foot_lock_lines(info) -> list[str]:
+    """The ``--foot-lock`` figures of one animation: one line per foot and a total.
+
+    Slide is the horizontal distance the foot travels between consecutive contact
+    frames, in the target's units, before (plain retarget) and after the lock.
+    """
+    if not info:
+        return []
+    p = printable
+    out = []
+    for fl in info:
+        if not fl["contacts"]:
+            out.append(f"foot lock {p(fl['foot'])}: no contact found (raise --contact-speed "
+                       "or --contact-height)")
+            continue
+        out.append(f"foot lock {p(fl['foot'])}: {fl['contacts']} contact(s) over "
+                   f"{fl['contact_frames']} frames, slide {fl['slide_before']:.4g} -> "
+                   f"{fl['slide_after']:.4g}, IK miss at most {fl['max_ik_miss']:.3g}")
+    before = sum(f["slide_before"] for f in info)
+    after = sum(f["slide_after"] for f in info)
+    if before > 0:
+        out.append(f"foot lock total: slide {before:.4g} -> {after:.4g} "
+                   f"({100 * (1 - after / before):.1f}% less)")
+    return out

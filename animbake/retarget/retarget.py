@@ -24,6 +24,13 @@ Method (the README's "Retarget, attach, IK, DQS" section):
    the root-motion joints (the topmost mapped joints with a translation
    track), whose world position is ``pt0 + k * (ps(f) - ps0)``, k the ratio
    of the rigs' hip heights (``--scale-root auto``), 1 (``none``) or F.
+5. With ``auto`` the hips then move vertically so that the lowest foot keeps
+   its ground contact: it is as far above its bind height as the source's
+   lowest foot is above its own, times k (:class:`Ground`); rigs whose legs
+   have other proportions bend them to other heights.
+6. The new animations are appended after the target's own (``--replace``
+   drops those; the default when the target has none that plays anything);
+   the report gives each one's index and the ``-a`` value that plays it.
 """
 
 from __future__ import annotations
@@ -59,8 +66,10 @@ class RetargetOptions:
     animation: str = "all"
     #: source joint name -> target joint name, overriding the name match.
     joint_map: dict = field(default_factory=dict)
-    #: Drop the target's own animations.
-    replace: bool = False
+    #: Drop the target's own animations; None: only when the target has no playable
+    #: animation of its own (then the new clips are animation 0 on, what render and
+    #: bake play by default).
+    replace: bool | None = None
     #: "auto" (hip-height ratio), "none" (1) or a factor.
     scale_root: str = "auto"
     #: Plant the feet through the source's contacts (two-bone IK).
@@ -189,15 +198,61 @@ def _root_motion_joints(rigs: Rigs, clip: Clip) -> list[int]:
     return out
 
 
+class Ground:
+    """The joints that touch the ground, for ``--scale-root auto``'s ground contact.
+
+    The ground joints are the mapped target joints below the target hips within
+    ``defaults.GROUND_JOINT_HEIGHT`` hip heights of the lowest of them at bind
+    (feet and toes), with their source joints. On every frame the hips move
+    vertically so that the lowest ground joint of the target is as far above its
+    bind height as the source's lowest is above its own, times the root scale:
+    ``lowT(f) - lowT0 = k * (lowS(f) - lowS0)``. Rigs of different leg
+    proportions bend their legs to different heights; without this the feet sink
+    into the ground or float.
+
+    Attributes
+    ----------
+    source, target : (G,) int64 node indices (pairs)
+    low_source, low_target : float, bind heights of the lowest ground joint
+    """
+
+    def __init__(self, rigs: "Rigs", hips: int, hip_height: float):
+        t_hips = rigs.jmap.pairs[hips]
+        inv = {t: s for s, t in rigs.jmap.pairs.items()}
+        below = [t for t in descendants(rigs.dst.rig.parents, t_hips) if t in inv]
+        self.target = np.zeros(0, np.int64)
+        self.source = np.zeros(0, np.int64)
+        self.low_source = self.low_target = 0.0
+        if not below or not hip_height > 0:
+            return
+        y = rigs.bt[below, 1, 3]
+        keep = y <= y.min() + defaults.GROUND_JOINT_HEIGHT * hip_height
+        self.target = np.array([t for t, k in zip(below, keep) if k], np.int64)
+        self.source = np.array([inv[int(t)] for t in self.target], np.int64)
+        self.low_target = float(rigs.bt[self.target, 1, 3].min())
+        self.low_source = float(rigs.bs[self.source, 1, 3].min())
+
+    def correction(self, ws: np.ndarray, wt: np.ndarray, scale: float) -> np.ndarray:
+        """(F,) float64 vertical hip offset that keeps the ground contact, from the
+        source's (F, Ns, 4, 4) and the uncorrected target's (F, Nt, 4, 4) world matrices."""
+        low_s = ws[:, self.source, 1, 3].min(1)
+        low_t = wt[:, self.target, 1, 3].min(1)
+        return self.low_target + scale * (low_s - self.low_source) - low_t
+
+
 def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
-                  ) -> tuple[Pose, np.ndarray, list[int]]:
+                  ground: Ground | None = None) -> tuple[Pose, np.ndarray, list[int], dict]:
     """Retarget one source clip onto the target rig at ``grid`` times.
+
+    ``ground``: keep the ground contact (:class:`Ground`) by moving the hips, when
+    they carry root motion.
 
     Returns
     -------
     pose : Pose of the target (F frames; ``animated`` marks the driven nodes)
     world : (F, N, 4, 4) float64 target world matrices
     roots : target nodes that carry root motion
+    ground : dict, the report of the ground correction ({} when none was made)
     """
     src, dst = rigs.src, rigs.dst
     ws = Evaluation.from_clip(src, clip, grid).world
@@ -238,7 +293,18 @@ def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
         world[:, node] = pw @ compose_trs(tr[:, node], rot[:, node], sc[:, node])
         wrot[:, node] = want
     pose = Pose(grid, tr, rot, sc, animated, {})
-    return pose, world, sorted(roots_t)
+    g_rep: dict = {}
+    hips_t = rigs.jmap.pairs.get(rigs.hips) if rigs.hips is not None else None
+    if ground is not None and ground.target.size and hips_t in roots_t:
+        dy = ground.correction(ws, world, scale)                  # (F,) world y
+        p = int(rig.parents[hips_t])
+        ip = np.linalg.inv(world[:, p]) if p >= 0 else np.broadcast_to(np.eye(4), (f, 4, 4))
+        tr[:, hips_t] += ip[:, :3, 1] * dy[:, None]               # world +y in the parent
+        world = Evaluation.from_pose(dst, pose).world
+        g_rep = {"joints": [dst.rig.names[t] for t in ground.target],
+                 "hip_offset_median": float(np.median(dy)),
+                 "hip_offset_max": float(np.abs(dy).max())}
+    return pose, world, sorted(roots_t), g_rep
 
 
 def pose_to_clip(pose: Pose, name: str, index: int, roots: list[int],
@@ -254,6 +320,55 @@ def pose_to_clip(pose: Pose, name: str, index: int, roots: list[int],
         chans.append(Channel(int(node), "translation", "LINEAR", t.copy(),
                              pose.translation[:, node].copy()))
     return Clip(name, index, chans)
+
+
+def replace_target_animations(dst: Model, replace: bool | None) -> tuple[bool, str]:
+    """Whether the output drops the target's own animations, and why (one phrase).
+
+    ``replace`` None (the default) replaces only when the target has no playable
+    animation of its own: its animations (if any) have no channel or are broken.
+    """
+    if replace is not None:
+        return bool(replace), "--replace" if replace else "kept (no --replace)"
+    doc_anims = len(animation_names(dst))
+    playable = [c for c in dst.clips if c.channels and not c.broken]
+    if playable:
+        return False, f"kept: the target has {len(playable)} animation(s) of its own"
+    if doc_anims:
+        return True, (f"the target's {doc_anims} animation(s) play nothing (no channel, or "
+                      "broken): replaced")
+    return True, "the target has no animation of its own"
+
+
+def playback_note(out: Model, entries: list[dict]) -> dict:
+    """Where the new animations sit in the output and how to play them.
+
+    ``render`` and ``bake --vertices`` play animation 0 unless given ``-a``; when
+    the target's own animations were kept, animation 0 is the target's, not a new one.
+
+    Returns
+    -------
+    dict: ``default`` (index played without ``-a``), ``default_is_new`` (bool),
+    ``select`` (the ``-a`` value of each new animation: its name when unique in
+    the output, else its index) and ``note`` (one line, or None when animation 0
+    is new).
+    """
+    names = animation_names(out)
+    new = {e["index"] for e in entries}
+    select = []
+    for e in entries:
+        n = e["name"]
+        unique = bool(n) and names.count(n) == 1 and not n.isdigit() and n != "all"
+        select.append(n if unique else str(e["index"]))
+    note = None
+    if entries and 0 not in new:
+        own = names[0] or "unnamed"
+        listed = ", ".join(f"{e['index']} ({e['name']!r})" if e["name"] else str(e["index"])
+                           for e in entries)
+        note = (f"the new animation(s) are {listed}; render and bake play animation 0 "
+                f"({own!r}, the target's own) unless given -a {select[0]}, or retarget "
+                "with --replace to keep only the new ones")
+    return {"default": 0, "default_is_new": 0 in new, "select": select, "note": note}
 
 
 def _size(mats: np.ndarray) -> float:
@@ -292,27 +407,33 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     else:
         scale = fixed_scale
     feet = find_feet(rigs, opts.feet) if opts.foot_lock else None
+    # the hip-height ratio speaks for the rigs' proportions: then the feet keep their
+    # ground contact too; a factor the user gave is applied as given
+    ground = Ground(rigs, rigs.hips, ht) if fixed_scale is None else None
     # the output document: the target's, with the new animations appended
     # (io/ writes them; animated matrix nodes become TRS there)
-    out_model, slots = with_new_animations(dst, [c.name for c in clips], opts.replace,
+    replace, why = replace_target_animations(dst, opts.replace)
+    out_model, slots = with_new_animations(dst, [c.name for c in clips], replace,
                                            sorted(jmap.pairs.values()))
-    names = set() if opts.replace else set(animation_names(dst))
+    names = set() if replace else set(animation_names(dst))
     tol, _ = parse_tolerance(str(opts.tolerance), dst)
     report = {"source": src.path, "target": dst.path, **jmap.report(src, dst),
               "root_scale": scale, "hip_height": {"source": hs, "target": ht},
-              "animations": [], "replaced": bool(opts.replace)}
+              "animations": [], "replaced": replace, "replaced_why": why}
     out_clips = {}
     for clip, idx in zip(clips, slots):
         fps = opts.fps or key_rate(clip)
         span = Clip(clip.name, clip.index, list(clip.channels), span=(clip.start, clip.end))
         grid = clip_grid(span, fps)
-        pose, world, roots = retarget_clip(rigs, clip, grid, scale)
+        pose, world, roots, g_rep = retarget_clip(rigs, clip, grid, scale, ground)
         left = [ch for ch in clip.channels if ch.node not in jmap.pairs]
         if left:
             warn(f"animation {clip.name!r}: {len(left)} channel(s) on nodes that are no mapped "
                  "joint (morph weights, unmatched joints) are not retargeted")
-        entry = {"name": clip.name, "source_index": clip.index, "fps": fps,
+        entry = {"name": clip.name, "index": idx, "source_index": clip.index, "fps": fps,
                  "frames": int(grid.size), "root_joints": [dst.rig.names[r] for r in roots]}
+        if g_rep:
+            entry["ground"] = g_rep
         if feet is not None:
             # thresholds are in hip heights; a rig without one uses its size
             unit_len = hs if hs > 0 else _size(rigs.bs[list(jmap.pairs)])
@@ -339,5 +460,6 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
         out_clips[idx] = new
         report["animations"].append(entry)
     report["tolerance"] = tol
+    report["playback"] = playback_note(out_model, report["animations"])
     report["seconds_compute"] = time.perf_counter() - t0
     return RetargetResult(out_clips, out_model, report)
