@@ -15,7 +15,11 @@ Input -> output example::
 * a weighted part joint the body lacks is an error, unless ``drop_unmapped``
   moves its weights to the nearest mapped ancestor;
 * ``to=JOINT``: the part's unskinned meshes become children of that body
-  joint, placed where they were modelled relative to its bind pose.
+  joint, placed where they were modelled relative to its bind pose;
+* a part whose skeleton is more than ``defaults.ATTACH_SCALE_WARN`` times
+  larger or smaller than the body's at bind (:func:`bind_scale_ratio`) is
+  warned about: it was modelled in other units;
+* the report lists each part joint once, with the meshes that use it.
 """
 
 from __future__ import annotations
@@ -70,6 +74,50 @@ def _weighted_joints(part: Model, mesh: int) -> set:
     return used
 
 
+def _add_joint(joints: list[dict], entry: dict, mesh: str) -> None:
+    """Add a joint's line to a part's report once: a joint several meshes of the part
+    share (with the same outcome) is listed once, with every mesh that uses it."""
+    for j in joints:
+        if all(j[k] == entry[k] for k in entry):
+            if mesh not in j["meshes"]:
+                j["meshes"].append(mesh)
+            return
+    joints.append(dict(entry, meshes=[mesh]))
+
+
+def bind_scale_ratio(part: Model, bind_p: np.ndarray, body: Model, bind_b: np.ndarray,
+                     pairs: dict) -> float | None:
+    """How many times the body's size the part's skeleton is at bind, or None.
+
+    The median ratio of bone lengths (a matched node to its nearest matched
+    ancestor, the same pair in both rigs) at bind; without such a bone (a part
+    whose only match is one joint), the median ratio of the matched joints'
+    distances from the origin (both rigs stand on it as exported). World
+    positions carry every node's scale (an armature scaled 0.01 included).
+
+    Parameters
+    ----------
+    bind_p, bind_b : (N, 4, 4) float64 bind poses of part and body
+    pairs : dict part node -> body node
+    """
+    ratios = []
+    for j, b in pairs.items():
+        a = next((x for x in ancestors(part.rig.parents, j) if x in pairs), None)
+        if a is None:
+            continue
+        lp = float(np.linalg.norm(bind_p[j, :3, 3] - bind_p[a, :3, 3]))
+        lb = float(np.linalg.norm(bind_b[b, :3, 3] - bind_b[pairs[a], :3, 3]))
+        if lp > 0 and lb > 0:
+            ratios.append(lp / lb)
+    if not ratios:
+        for j, b in pairs.items():
+            dp = float(np.linalg.norm(bind_p[j, :3, 3]))
+            db = float(np.linalg.norm(bind_b[b, :3, 3]))
+            if dp > 0 and db > 0:
+                ratios.append(dp / db)
+    return float(np.median(ratios)) if ratios else None
+
+
 def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model, dict]:
     """The body with the parts' meshes added, and a report of what was done."""
     warn = opts.warn or (lambda m, k=None: None)
@@ -97,6 +145,20 @@ def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model,
         jmap = match_joints(part, body, opts.joint_map, dst_nodes=body_joints,
                             where=f"--map ({part.path})") if skinned else None
         bind_p = bind_world(part)
+        if jmap is not None:
+            # every node of the part that names a body joint (the part's copy of the
+            # skeleton above its skin joints too) measures its size
+            whole = match_joints(part, body, opts.joint_map,
+                                 src_nodes=list(range(part.rig.count)),
+                                 dst_nodes=body_joints, where=f"--map ({part.path})")
+            ratio = bind_scale_ratio(part, bind_p, body, bind_b, whole.pairs)
+            prep["bind_scale_ratio"] = ratio
+            lim = defaults.ATTACH_SCALE_WARN
+            if ratio is not None and not (1 / lim <= ratio <= lim):
+                warn(f"{part.path}: its skeleton is {ratio:.3g}x the body's at bind (bone "
+                     f"lengths of the matched joints); the part will look {ratio:.3g}x too "
+                     f"{'large' if ratio > 1 else 'small'} where its bind differs (scale the "
+                     "part to the body's units first)", "attach-scale")
         for inst in skinned:
             skin = part.skins[inst.skin]
             pj = [int(j) for j in skin.joints]
@@ -144,9 +206,11 @@ def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model,
                     if diff <= tol:
                         how = "kept"
                         ibm[si] = skin.inverse_bind[i]
-                prep["joints"].append({"part_joint": part.rig.names[direct[0][1]] if direct
-                                       else None, "body_joint": body.rig.names[b],
-                                       "inverse_bind": how, "bind_difference": diff})
+                name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
+                _add_joint(prep["joints"], {
+                    "part_joint": part.rig.names[direct[0][1]] if direct else None,
+                    "body_joint": body.rig.names[b], "inverse_bind": how,
+                    "bind_difference": diff}, name)
             name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
             pms.append(PartMesh(inst.mesh, name, skin_joints=slots, inverse_bind=ibm,
                                 joint_remap=remap))

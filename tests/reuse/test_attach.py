@@ -27,10 +27,12 @@ def _box(center, half):
     return pos, tris
 
 
-def part_file(path, offset=(0, 0, 0), extra_joint=False, skinned=True, prefix="mixamorig:"):
+def part_file(path, offset=(0, 0, 0), extra_joint=False, skinned=True, prefix="mixamorig:",
+              scale=1.0):
     """A box skinned to its own copy of Fox's joints (renamed with a prefix), with
     a textured material. ``offset`` moves the part's skeleton (a different bind);
-    ``extra_joint`` adds a joint under the head that Fox lacks, carrying weight."""
+    ``extra_joint`` adds a joint under the head that Fox lacks, carrying weight;
+    ``scale`` builds it in other units (every length times ``scale``)."""
     fox = load(FOX)
     b = Builder()
     joints = sorted({int(j) for s in fox.skins for j in s.joints})
@@ -38,7 +40,7 @@ def part_file(path, offset=(0, 0, 0), extra_joint=False, skinned=True, prefix="m
     nodes = []
     for n in joints:
         nd = {"name": prefix + fox.rig.names[n],
-              "translation": [float(x) for x in fox.rig.translation[n]],
+              "translation": [float(x) * scale for x in fox.rig.translation[n]],
               "rotation": [float(x) for x in fox.rig.rotation[n]]}
         kids = [new[c] for c, p in enumerate(fox.rig.parents) if p == n and c in new]
         if kids:
@@ -48,17 +50,17 @@ def part_file(path, offset=(0, 0, 0), extra_joint=False, skinned=True, prefix="m
     head = new[fox.rig.names.index(HEAD)]
     bind = Evaluation.from_clip(fox, None, np.zeros(1)).world[0]
     hb = bind[fox.rig.names.index(HEAD)].copy()
-    hb[:3, 3] += offset
+    hb[:3, 3] = hb[:3, 3] * scale + offset
     skin_joints = [head]
     ibms = [np.linalg.inv(hb)]
     if extra_joint:
-        nodes.append({"name": prefix + "b_Hat_99", "translation": [0, 5, 0]})
+        nodes.append({"name": prefix + "b_Hat_99", "translation": [0, 5 * scale, 0]})
         nodes[head].setdefault("children", []).append(len(nodes) - 1)
-        hat = hb @ np.array([[1, 0, 0, 0], [0, 1, 0, 5], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+        hat = hb @ np.array([[1, 0, 0, 0], [0, 1, 0, 5 * scale], [0, 0, 1, 0], [0, 0, 0, 1.0]])
         skin_joints.append(len(nodes) - 1)
         ibms.append(np.linalg.inv(hat))
-    center = hb[:3, 3] + [0, 6, 0]
-    pos, tris = _box(center, 3.0)
+    center = hb[:3, 3] + [0, 6 * scale, 0]
+    pos, tris = _box(center, 3.0 * scale)
     uv = np.tile(np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.float32), (2, 1))
     png = io.BytesIO()
     Image.new("RGBA", (4, 4), (200, 30, 30, 255)).save(png, "PNG")
