@@ -49,7 +49,8 @@ def _margin(spec: str | None) -> float | None:
 @start_opt
 @end_opt
 @click.option("--frames", default=None, metavar="LIST",
-              help="Frame numbers (from 1): 1-100, 1-100x2, 1-3,5,7-20:2.")
+              help="Frame numbers (from 1), fileseq's grammar: 1-100, 1-100x2 (every 2nd), "
+                   "1-100y2 (the others), 1-100:3 (all, in passes), 1-3,5.")
 @click.option("--time", "time_", type=float, default=None, help="Render one still at T seconds.")
 @click.option("--size", default=f"{_D.width}x{_D.height}", show_default=True, metavar="WxH")
 @click.option("--samples", type=int, default=_D.samples, show_default=True,

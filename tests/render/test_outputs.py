@@ -6,21 +6,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from animbake.render.frames import frame_name, parse_frames
+from animbake.render.frames import frame_name
 from helpers import SAMPLES, assert_clean_error, run_with_tty_stderr
 
 FOX = SAMPLES / "Fox.glb"
 SMALL = ["--size", "64x48", "--samples", "0"]
-
-
-def test_parse_frames():
-    assert parse_frames("1-5", 10) == [1, 2, 3, 4, 5]
-    assert parse_frames("1-10x3", 10) == [1, 4, 7, 10]
-    assert parse_frames("1-3,5,7-20:2", 20) == [1, 2, 3, 5, 7, 9, 11, 13, 15, 17, 19]
-    assert parse_frames("4,2,2", 5) == [2, 4]
-    for bad in ("0-3", "1-99", "5-2", "a", "1-4x0", ""):
-        with pytest.raises(Exception):
-            parse_frames(bad, 10)
 
 
 def test_frame_name_patterns():
