@@ -16,6 +16,7 @@ from .errors import AnimbakeError
 from .evaluate import active_clip
 from .fsutil import atomic_path
 from .model import Model
+from .retarget.match import find_nodes
 
 COLORS = [(230, 80, 70), (90, 190, 90), (80, 140, 235), (220, 190, 60)]
 PANEL_W, PANEL_H, MARGIN = 560, 170, 44
@@ -37,11 +38,16 @@ def select_channels(model: Model, animation: str, nodes: tuple[str, ...]):
     if nodes:
         want = set()
         for n in nodes:
-            idx = [i for i, name in enumerate(model.rig.names) if name == n]
+            # a name as retarget matches joints (prefixes, separators, case ignored)
+            names = model.rig.names
+            idx = [i for i, name in enumerate(names) if name == n]
             if not idx and n.isdigit() and int(n) < model.rig.count:
                 idx = [int(n)]
             if not idx:
-                raise AnimbakeError(f"--node {n!r}: no node has that name or index")
+                idx = find_nodes(names, n, "--node")
+            if not idx:
+                raise AnimbakeError(f"--node {n!r}: no node has that name or index (names "
+                                    "are compared without prefixes, separators and case)")
             want.update(idx)
         chans = [c for c in chans if c.node in want]
         if not chans:

@@ -121,8 +121,29 @@ def _opt(v) -> int | None:
     return int(v) if v >= 0 else None
 
 
-def format_text(d: dict) -> str:
+#: columns of a node row besides the name: "  #", "  ", " parent", "  mesh",
+#: "  skin", "  " and room for the first children
+_NODE_FIXED = 28 + 10
+#: the name column is never cut below this width
+_MIN_NAME = 24
+
+
+def _name_width(names, width: int | None, fixed: int) -> int:
+    """Width of a table's name column: the longest name (at least 4, for the
+    header), within ``width - fixed`` when a terminal width is given."""
+    w = max([4] + [len(_name(n)) for n in names])
+    if width:
+        w = min(w, max(_MIN_NAME, width - fixed))
+    return w
+
+
+def format_text(d: dict, width: int | None = None) -> str:
     """A readable multi-section table of :func:`describe`'s output.
+
+    Name columns are as wide as the longest name; with ``width`` (the
+    terminal's columns) a name that would not fit is cut in the middle
+    (``mixamorig:L...ndMiddle1``), keeping its end, where rigs tell similar
+    joints apart. Without ``width`` (output to a pipe or file) no name is cut.
 
     Every string that comes from the file (names, generator, extension
     names, messages quoting them) goes through :func:`animbake.text.printable`:
@@ -130,6 +151,10 @@ def format_text(d: dict) -> str:
     """
     P = printable
     out = []
+    nw = _name_width([n["name"] for n in d["nodes"]], width, _NODE_FIXED)
+    sw = _name_width([s["name"] for s in d["scenes"]], width, _NODE_FIXED)
+    kw = _name_width([s["name"] for s in d["skins"]], width, _NODE_FIXED + 40)
+    aw = _name_width([c["name"] for c in d["animations"]], width, _NODE_FIXED + 10)
     a = d["asset"]
     out.append(f"{P(d['file'])}  (glTF {P(a.get('version', '?'))}"
                + (f", {P(a['generator'])}" if a.get("generator") else "") + ")")
@@ -140,12 +165,12 @@ def format_text(d: dict) -> str:
     out.append("")
     out.append(f"scenes ({len(d['scenes'])}, default {d['scene']})")
     for s in d["scenes"]:
-        out.append(f"  {s['index']:>3}  {_name(s['name']):<24} roots {s['nodes']}")
+        out.append(f"  {s['index']:>3}  {_name(s['name'], sw):<{sw}} roots {s['nodes']}")
     out.append("")
     out.append(f"nodes ({len(d['nodes'])})")
-    out.append(f"  {'#':>3}  {'name':<24} {'parent':>6}  {'mesh':>4}  {'skin':>4}  children")
+    out.append(f"  {'#':>3}  {'name':<{nw}} {'parent':>6}  {'mesh':>4}  {'skin':>4}  children")
     for n in d["nodes"]:
-        out.append(f"  {n['index']:>3}  {_name(n['name'], 24):<24} {_s(n['parent']):>6}  "
+        out.append(f"  {n['index']:>3}  {_name(n['name'], nw):<{nw}} {_s(n['parent']):>6}  "
                    f"{_s(n['mesh']):>4}  {_s(n['skin']):>4}  "
                    f"{','.join(map(str, n['children'])) or '-'}")
     out.append("")
@@ -159,19 +184,19 @@ def format_text(d: dict) -> str:
     out.append("")
     out.append(f"skins ({len(d['skins'])})")
     for s in d["skins"]:
-        out.append(f"  {s['index']:>3}  {_name(s['name']):<24} {s['joints']} joints, "
+        out.append(f"  {s['index']:>3}  {_name(s['name'], kw):<{kw}} {s['joints']} joints, "
                    f"max {s['max_influences']} influences/vertex "
                    f"({s['influence_sets']} set(s)); weights renormalised "
                    f"{s['weights_renormalized']}, all-zero {s['weights_all_zero']}")
     out.append("")
     out.append(f"animations ({len(d['animations'])})")
-    out.append(f"  {'#':>3}  {'name':<24} {'duration':>9}  {'channels':>8}  "
+    out.append(f"  {'#':>3}  {'name':<{aw}} {'duration':>9}  {'channels':>8}  "
                "interpolation / paths")
     for c in d["animations"]:
         if c.get("broken"):
-            out.append(f"  {c['index']:>3}  {_name(c['name'], 24):<24} BROKEN: {P(c['broken'])}")
+            out.append(f"  {c['index']:>3}  {_name(c['name'], aw):<{aw}} BROKEN: {P(c['broken'])}")
             continue
-        out.append(f"  {c['index']:>3}  {_name(c['name'], 24):<24} {c['duration']:>8.3f}s  "
+        out.append(f"  {c['index']:>3}  {_name(c['name'], aw):<{aw}} {c['duration']:>8.3f}s  "
                    f"{c['channels']:>8}  {','.join(c['interpolations']) or '-'} / "
                    f"{','.join(c['paths']) or '-'}")
         for s in c["skipped"]:
@@ -192,11 +217,16 @@ def format_text(d: dict) -> str:
 
 
 def _name(name, width: int | None = None) -> str:
-    """A name from the file, escaped for the terminal, cut to ``width``, '-' when empty."""
+    """A name from the file, escaped for the terminal, '-' when empty; longer than
+    ``width``: cut in the middle (its start and its end kept, ``...`` between)."""
     if not name:
         return "-"
     text = printable(name)
-    return text[:width] if width else text
+    if width and len(text) > width:
+        keep = max(width - 3, 2)
+        head = keep // 3
+        return text[:head] + "..." + text[len(text) - (keep - head):]
+    return text
 
 
 def _s(v) -> str:

@@ -32,7 +32,7 @@ from .. import defaults
 from ..errors import AnimbakeError
 from ..io.merge import PartMesh, merge_parts
 from ..model import Model
-from ..retarget.match import joint_nodes, match_joints, normalize_name
+from ..retarget.match import find_nodes, joint_nodes, match_joints
 from ..retarget.rest import ancestors, bind_world, rest_world
 
 
@@ -56,14 +56,10 @@ def _body_size(body: Model, bind: np.ndarray) -> float:
 
 
 def _find_joint(body: Model, name: str) -> int:
-    names = body.rig.names
-    if name in names:
-        return names.index(name)
-    key = normalize_name(name)
-    for i, n in enumerate(names):
-        if key and normalize_name(n) == key:
-            return i
-    raise AnimbakeError(f"--to {name!r}: the body has no node of that name")
+    found = find_nodes(body.rig.names, name, "--to")
+    if not found:
+        raise AnimbakeError(f"--to {name!r}: the body has no node of that name")
+    return found[0]
 
 
 def _weighted_joints(part: Model, mesh: int) -> set:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import sys
 
 import click
 
@@ -25,7 +28,15 @@ def info(model, as_json):
         d["device"] = {"vertex_cache": dev, "reason": why}
         click.echo(dumps(d))
     else:
-        click.echo(format_text(d))
+        click.echo(format_text(d, terminal_width()))
+
+
+def terminal_width() -> int | None:
+    """The terminal's columns when stdout is one (or COLUMNS is set), else None:
+    piped or redirected output keeps every name whole."""
+    if os.environ.get("COLUMNS") or sys.stdout.isatty():
+        return shutil.get_terminal_size().columns
+    return None
 
 
 def dumps(d: dict) -> str:

@@ -33,6 +33,40 @@ def normalize_name(name: str) -> str:
     return _SEPARATORS.sub("", s).lower()
 
 
+def find_nodes(names: list[str], query: str, option: str, nodes=None) -> list[int]:
+    """The nodes a name given on the command line means, matched as joints are.
+
+    The nodes named exactly ``query``, else the one node whose name normalises
+    to the same form (:func:`normalize_name`: ``Hips`` finds ``mixamorig:Hips``),
+    else none (``[]``).
+
+    Parameters
+    ----------
+    names : every node's name (node index -> name)
+    option : the option the name came from, for the error (``--node``, ``--to``)
+    nodes : node indices to search (default: all)
+
+    Raises
+    ------
+    AnimbakeError
+        When several nodes normalise to the name: it lists them.
+    """
+    nodes = range(len(names)) if nodes is None else nodes
+    exact = [i for i in nodes if names[i] == query]
+    if exact:
+        return exact
+    key = normalize_name(query)
+    if not key:
+        return []
+    same = [i for i in nodes if normalize_name(names[i]) == key]
+    if len(same) > 1:
+        shown = ", ".join(repr(names[i]) for i in same[:8])
+        more = f" and {len(same) - 8} more" if len(same) > 8 else ""
+        raise AnimbakeError(f"{option} {query!r}: {len(same)} nodes match ({shown}{more}); "
+                            "give the full name")
+    return same
+
+
 def joint_nodes(model: Model) -> list[int]:
     """Node indices of the model's joints: every skin's joints (file order), else all nodes."""
     out: list[int] = []
