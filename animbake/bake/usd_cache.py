@@ -10,13 +10,18 @@ Layout of the stage::
             points                time-sampled, world space (float3)
             normals               time-sampled, vertex interpolation (when NORMAL)
             primvars:st           static TEXCOORD_0 as (u, 1 - v), vertex interpolation
+            primvars:st1, st2 ..  TEXCOORD_1, TEXCOORD_2 .. the same way
+            primvars:displayColor     static COLOR_0 (RGB, linear as in glTF), vertex
+            primvars:displayOpacity   static COLOR_0 alpha, vertex (when not all 1)
             extent                time-sampled
             customData            animbake:name = node<N>_prim<P> (the .npz key),
                                   animbake:node = N, animbake:primitive = P
 
-Time codes: ``timeCodesPerSecond`` = ``framesPerSecond`` = fps, a frame at
-``t`` seconds is time code ``t * fps``; ``startTimeCode``/``endTimeCode``
-are the first and last frame. ``upAxis`` Y and ``metersPerUnit`` 1, as in
+Time codes: ``timeCodesPerSecond`` = ``framesPerSecond`` = fps; frame k of
+the grid is time code ``start * fps + k`` exactly (:func:`time_codes`), so a
+clip of 545 frames ends at 545, not at the float32 key time times fps
+(544.99998); a last frame the clip's end clamps off the grid keeps its own
+time (``t * fps``). ``startTimeCode``/``endTimeCode`` are the first and last frame. ``upAxis`` Y and ``metersPerUnit`` 1, as in
 glTF (3.4). Triangle strips and fans become triangles; points and lines
 have points and no faces.
 
@@ -34,6 +39,7 @@ import uuid
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError
 from ..fsutil import check_output_path
 from .cache_writers import CommitOnExit
@@ -49,6 +55,27 @@ def _pxr(path: str):
         raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
                             "(pip install 'animbake[usd]')") from None
     return Sdf, Tf, Usd, UsdGeom, Vt
+
+
+def time_codes(times: np.ndarray, fps: float) -> np.ndarray:
+    """(F,) float64 USD time codes of the frame grid ``times`` (seconds) at ``fps``.
+
+    Frame k is ``first + k`` (``first`` = ``times[0] * fps``, a whole number when
+    it is one within rounding): the time codes of a frame-based DCC. A frame
+    whose time is off that grid by more than the float32 rounding of key times
+    (``defaults.FRAME_COUNT_EPS`` plus 2^-22 of the span, as :func:`frame_times`
+    counts frames), such as a clip end between two frames, keeps ``t * fps``.
+    """
+    t = np.asarray(times, np.float64)
+    exact = t * fps
+    if exact.size == 0:
+        return exact
+    eps = defaults.FRAME_COUNT_EPS + max(abs(float(exact[-1] - exact[0])), 1.0) * 2.0 ** -22
+    first = float(exact[0])
+    if abs(first - round(first)) <= eps:
+        first = float(round(first))
+    grid = first + np.arange(t.size, dtype=np.float64)
+    return np.where(np.abs(exact - grid) <= eps, grid, exact)
 
 
 def triangles(prim) -> np.ndarray | None:
@@ -108,7 +135,7 @@ class UsdStream(CommitOnExit):
     def setup(self, model, prims, times: np.ndarray, fps: float) -> None:
         """Define the prims and their static data."""
         st, UsdGeom, Vt, Sdf = self.stage, self.UsdGeom, self.Vt, self.Sdf
-        self.tc = np.asarray(times, np.float64) * fps
+        self.tc = time_codes(times, fps)
         st.SetTimeCodesPerSecond(fps)
         st.SetFramesPerSecond(fps)
         st.SetStartTimeCode(float(self.tc[0]))
@@ -139,12 +166,7 @@ class UsdStream(CommitOnExit):
             mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
                 np.full(tri.shape[0], 3, np.int32)))
             mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tri.reshape(-1)))
-            if prim.texcoords:
-                uv = np.asarray(prim.texcoords[0], np.float32).copy()
-                uv[:, 1] = 1.0 - uv[:, 1]  # glTF v runs down the image, USD t up
-                pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
-                    "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
-                pv.Set(Vt.Vec2fArray.FromNumpy(uv))
+            self._primvars(mesh, prim)
             nattr = None
             if prim.normals is not None:
                 nattr = mesh.CreateNormalsAttr()
@@ -154,6 +176,27 @@ class UsdStream(CommitOnExit):
             p_.SetCustomDataByKey("animbake:node", int(inst.node))
             p_.SetCustomDataByKey("animbake:primitive", int(p))
             self.meshes[key] = (mesh.CreatePointsAttr(), nattr, mesh.CreateExtentAttr())
+
+    def _primvars(self, mesh, prim) -> None:
+        """Static per-vertex primvars: every TEXCOORD_n (``st``, ``st1``, ..) and
+        COLOR_0 (``displayColor``, ``displayOpacity``), vertex interpolation (one
+        value per point, as glTF attributes are)."""
+        UsdGeom, Vt, Sdf = self.UsdGeom, self.Vt, self.Sdf
+        api = UsdGeom.PrimvarsAPI(mesh)
+        for k, tc in enumerate(prim.texcoords):
+            uv = np.asarray(tc, np.float32).copy()
+            uv[:, 1] = 1.0 - uv[:, 1]  # glTF v runs down the image, USD t up
+            pv = api.CreatePrimvar("st" if k == 0 else f"st{k}",
+                                   Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+            pv.Set(Vt.Vec2fArray.FromNumpy(uv))
+        if prim.colors is not None:
+            c = np.ascontiguousarray(prim.colors, np.float32)
+            # glTF 3.7.2.1: COLOR_0 is linear RGB(A), as USD's displayColor
+            pv = mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex)
+            pv.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(c[:, :3])))
+            if c.shape[1] == 4 and (c[:, 3] != 1).any():
+                pv = mesh.CreateDisplayOpacityPrimvar(UsdGeom.Tokens.vertex)
+                pv.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(c[:, 3])))
 
     def write(self, name: str, frame: int, a: np.ndarray) -> None:
         """Positions (F', V, 3) float32 of frames ``frame ..`` (``times`` is the time codes)."""
