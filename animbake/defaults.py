@@ -172,6 +172,14 @@ BIND_MATCH_REL_TOL = 1e-4
 #: matrix scale) differs from the body's by more than this factor either way.
 ATTACH_SCALE_WARN = 2.0
 
+#: bake --vat: the widest texture written by default; more vertices wrap onto
+#: further rows of the same frame (Houdini's and OpenVAT's layout). 8192 is
+#: within what every common engine and GPU loads.
+VAT_MAX_WIDTH = 8192
+#: bake --vat: the largest texture side the common engines accept (a wider
+#: --vat-width is refused, a taller texture is warned about).
+VAT_TEXTURE_LIMIT = 16384
+
 #: Output frame rate of retarget when the source's key rate cannot be told.
 RETARGET_FPS = 30.0
 #: retarget --scale-root auto keeps the ground contact through the joints below

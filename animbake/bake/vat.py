@@ -2,33 +2,102 @@
 
 Layout (``OUT.png`` + ``OUT.json``, and ``OUT_normals.png`` when normals exist)::
 
-    row f (top = frame 0) ... one row per frame
-    column v ............... one texel per vertex: every primitive drawn by the
-                             default scene, concatenated in the order listed in
-                             the JSON ("primitives": name, first, count)
-    positions .............. 16-bit RGB PNG; channel c of texel (v, f) holds
+    vertices ............... every primitive drawn by the default scene,
+                             concatenated in the order listed in the JSON
+                             ("primitives": name, first, count); V in all
+    width W ................ at most ``defaults.VAT_MAX_WIDTH`` (8192) texels,
+                             or ``--vat-width``; R = ceil(V / W) rows per frame
+    texel of vertex v,       x = v % W, y = f * R + v // W (top row = y 0):
+    frame f                  a frame's vertices fill R rows left to right,
+                             then the next frame's start (Houdini's and
+                             OpenVAT's wrapped layout); the last row's
+                             unused texels are 0
+    positions .............. 16-bit RGB PNG; channel c of a texel holds
                              (p_c - bounds_min_c) / (bounds_max_c - bounds_min_c) * 65535
-    normals ................ 16-bit RGB PNG; n_c * 0.5 + 0.5, scaled by 65535
+    normals ................ 16-bit RGB PNG, same layout; n_c * 0.5 + 0.5, scaled by 65535
 
-Decode a position as ``bounds_min + texel / 65535 * (bounds_max - bounds_min)``
-(sample with point filtering, texel centres). Positions are world space.
+Decode a position as ``bounds_min + texel / 65535 * (bounds_max - bounds_min)``,
+sampling with point filtering at texel centres: ``u = (v % W + 0.5) / W``,
+``v_tex = (f * R + v // W + 0.5) / H`` with H = F * R (flip for a bottom-left
+origin). The JSON gives W (``width``), R (``rows_per_frame``) and H (``height``).
+Positions are world space. By default (W = ceil(V / ceil(V / 8192))) a mesh of
+up to 8192 vertices is one row per frame, as before wrapping existed.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 import zlib
+from dataclasses import dataclass
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, primitive_name
 from ..fsutil import atomic_paths
 
 #: Widest texture the common engines accept.
-MAX_WIDTH = 16384
+MAX_WIDTH = defaults.VAT_TEXTURE_LIMIT
+
+
+@dataclass(frozen=True)
+class VatLayout:
+    """Where each vertex of each frame sits in the texture (module doc).
+
+    Attributes
+    ----------
+    vertices, frames : int, V and F
+    width : int, W texels
+    rows_per_frame : int, R = ceil(V / W)
+    """
+
+    vertices: int
+    frames: int
+    width: int
+    rows_per_frame: int
+
+    @property
+    def height(self) -> int:
+        return self.frames * self.rows_per_frame
+
+    def pack(self, a: np.ndarray) -> np.ndarray:
+        """(F, V, C) -> (H, W, C) texels of the same dtype, unused texels 0."""
+        f, v, c = a.shape
+        pad = self.rows_per_frame * self.width - v
+        if pad:
+            a = np.concatenate([a, np.zeros((f, pad, c), a.dtype)], 1)
+        return a.reshape(self.height, self.width, c)
+
+
+@dataclass
+class VatResult:
+    """What :func:`write_vat` wrote: ``files`` (paths) and the ``layout``."""
+
+    files: list
+    layout: VatLayout
+
+    def as_dict(self) -> dict:
+        lay = self.layout
+        return {"files": list(self.files), "frames": lay.frames, "vertices": lay.vertices,
+                "width": lay.width, "height": lay.height,
+                "rows_per_frame": lay.rows_per_frame}
+
+
+def vat_layout(vertices: int, frames: int, width: int | None = None) -> VatLayout:
+    """The layout for V vertices over F frames: ``width`` texels wide when given
+    (1 .. ``defaults.VAT_TEXTURE_LIMIT``), else as few rows per frame as fit
+    ``defaults.VAT_MAX_WIDTH``, each as full as can be (the least padding)."""
+    if width is None:
+        rows = max(1, math.ceil(vertices / defaults.VAT_MAX_WIDTH))
+        width = max(1, math.ceil(vertices / rows))
+    elif not 1 <= width <= defaults.VAT_TEXTURE_LIMIT:
+        raise UsageError(f"--vat-width {width}: must be in 1..{defaults.VAT_TEXTURE_LIMIT}")
+    rows = max(1, math.ceil(vertices / width))
+    return VatLayout(int(vertices), int(frames), int(width), int(rows))
 
 
 def png16(path_tmp: str, rgb: np.ndarray) -> None:
@@ -55,13 +124,16 @@ def check_vat_path(path: str) -> None:
 
 
 def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
-              device: str = "cpu", skinning: str = "lbs") -> list[str]:
-    """Write the VAT files of every primitive the evaluation draws; returns their paths.
+              device: str = "cpu", skinning: str = "lbs",
+              width: int | None = None) -> VatResult:
+    """Write the VAT files of every primitive the evaluation draws; returns their
+    paths and the layout.
 
     The frames come from the deformer interface (``device`` ``cpu`` or ``gpu``;
-    ``skinning`` ``lbs`` or ``dqs``).
+    ``skinning`` ``lbs`` or ``dqs``). ``width``: texels per row (``--vat-width``;
+    default :func:`vat_layout`'s).
     The texture is encoded whole, so the evaluation should fit in memory (a
-    VAT is at most 16384 texels wide and a few thousand frames high anyway).
+    VAT is at most 16384 texels on a side anyway).
     """
     from ..skin.deformer import make_deformer
     check_vat_path(path)
@@ -77,23 +149,27 @@ def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
         raise AnimbakeError(f"--vat {path}: the default scene draws no mesh")
     p = np.concatenate(positions, 1).astype(np.float64)
     f, v = p.shape[:2]
-    if v > MAX_WIDTH and warn:
-        warn(f"--vat: {v} vertices make a texture {v} texels wide; many engines stop at "
-             f"{MAX_WIDTH}")
+    lay = vat_layout(v, f, width)
+    if lay.height > MAX_WIDTH and warn:
+        warn(f"--vat: {f} frames x {lay.rows_per_frame} row(s) make a texture {lay.height} "
+             f"texels high; many engines stop at {MAX_WIDTH} (lower --fps, or select a "
+             "shorter range with --start/--end)", "vat-height")
     lo, hi = p.reshape(-1, 3).min(0), p.reshape(-1, 3).max(0)
     span = np.where(hi > lo, hi - lo, 1.0)
-    q = np.round((p - lo) / span * 65535).clip(0, 65535).astype(np.uint16)
+    q = lay.pack(np.round((p - lo) / span * 65535).clip(0, 65535).astype(np.uint16))
     stem = os.path.splitext(path)[0]
     files = [path, stem + ".json"]
     have_normals = all(n is not None for n in normals)
     meta = {
-        "format": "animbake-vat-1", "frames": int(f), "vertices": int(v), "fps": fps,
+        "format": "animbake-vat-2", "frames": int(f), "vertices": int(v), "fps": fps,
+        "width": lay.width, "height": lay.height, "rows_per_frame": lay.rows_per_frame,
         "times": [float(t) for t in ev.times],
         "bounds_min": [float(x) for x in lo], "bounds_max": [float(x) for x in hi],
         "positions": os.path.basename(path),
         "normals": os.path.basename(stem + "_normals.png") if have_normals else None,
-        "layout": "row = frame (top row = frame 0), column = vertex; "
-                  "value = bounds_min + texel/65535 * (bounds_max - bounds_min)",
+        "layout": "vertex v of frame f is texel x = v % width, y = f * rows_per_frame + "
+                  "v // width (y 0 = top row); value = bounds_min + texel/65535 * "
+                  "(bounds_max - bounds_min); unused texels 0",
         "primitives": [], "space": "world",
     }
     first = 0
@@ -109,6 +185,6 @@ def write_vat(path: str, ev: Evaluation, fps: float, inputs=(), warn=None,
             json.dump(meta, fh, indent=1)
         if have_normals:
             n = np.concatenate(normals, 1).astype(np.float64)
-            nq = np.round((n * 0.5 + 0.5) * 65535).clip(0, 65535).astype(np.uint16)
+            nq = lay.pack(np.round((n * 0.5 + 0.5) * 65535).clip(0, 65535).astype(np.uint16))
             png16(tmps[2], nq)
-    return files
+    return VatResult(files, lay)

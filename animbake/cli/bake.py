@@ -70,13 +70,16 @@ def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
 @path_option("--poses",
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
 @path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
+@click.option("--vat-width", type=int, default=None, metavar="W",
+              help="--vat: texels per row; more vertices wrap onto further rows of the "
+                   "frame [default: at most 8192, as few rows as fit].")
 @device_opt
 @skinning_opt
 @json_opt
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, interpolation,
-         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, device,
-         skinning, as_json, quiet):
+         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, vat_width,
+         device, skinning, as_json, quiet):
     """Bake MODEL's animation: a reduced glTF (-o), a vertex cache, poses or a VAT.
 
     With no output option, writes ./<stem>_baked.glb (as -o).
@@ -108,8 +111,12 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
         from ..bake.poses import pose_arrays
         check_npz_path("--poses", poses)
     if vat is not None:
-        from ..bake.vat import check_vat_path, write_vat
+        from ..bake.vat import check_vat_path, vat_layout, write_vat
         check_vat_path(vat)
+        if vat_width is not None:
+            vat_layout(1, 1, vat_width)  # a bad width fails before any work
+    elif vat_width is not None:
+        raise UsageError("--vat-width applies to --vat only")
     if output is not None:
         from ..bake.gltf_bake import BakeOptions, bake_gltf, format_report
         from ..io.writer import check_model_path
@@ -166,9 +173,12 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
                 click.echo(f"wrote {poses}: {times.size} frames, {arr['nodes'].size} "
                            f"animated nodes, {len(m.skins)} skin(s)", err=True)
         if vat:
-            files = write_vat(vat, ev, fps, inputs=(model,), warn=warn,
-                              skinning=skinning)  # --skinning (issue 10)
-            report["vat"] = {"files": files, "frames": int(times.size)}
+            vr = write_vat(vat, ev, fps, inputs=(model,), warn=warn,
+                           skinning=skinning, width=vat_width)
+            report["vat"] = vr.as_dict()
             if talk:
-                click.echo(f"wrote {', '.join(files)}", err=True)
+                lay = vr.layout
+                click.echo(f"wrote {', '.join(vr.files)}: {lay.width}x{lay.height} texels "
+                           f"({lay.vertices} vertices in {lay.rows_per_frame} row(s) per frame, "
+                           f"{lay.frames} frames)", err=True)
     finish_report(report, t0, as_json)
