@@ -27,7 +27,7 @@ from ..errors import AnimbakeError
 from ..evaluate import Evaluation
 from ..ik.two_bone import apply_two_bone, two_bone_ik
 from ..skeleton.transforms import decompose
-from .match import normalize_name
+from .match import find_nodes, normalize_name
 
 
 def find_feet(rigs, given=None) -> list[tuple[str, int, int]]:
@@ -42,9 +42,10 @@ def find_feet(rigs, given=None) -> list[tuple[str, int, int]]:
     out = []
     if given is not None:
         for side, name in zip(("left", "right"), given):
-            t = next((n for n in inv if dst.rig.names[n] == name), None)
+            # names as joints match: exact, else without prefixes, separators, case
+            t = next(iter(find_nodes(dst.rig.names, name, "--feet", list(inv))), None)
             s = inv.get(t) if t is not None else next(
-                (n for n in pairs if src.rig.names[n] == name), None)
+                iter(find_nodes(src.rig.names, name, "--feet", list(pairs))), None)
             if s is None:
                 raise AnimbakeError(f"--feet: {name!r} is no mapped joint of the source or "
                                     "the target")

@@ -137,3 +137,14 @@ def test_ground_contact_kept_for_other_leg_proportions(run_cli, tmp_path):
     wt = Evaluation.from_clip(res, clip, t).world
     sunk = np.median(_lowest(wt, tp, bt) - k * _lowest(ws, paws, bs))
     assert sunk < -0.05 * rep["hip_height"]["target"], f"no test: paws only {sunk:.3g} off"
+
+
+def test_feet_found_by_name_without_prefix(run_cli, tmp_path):
+    """--feet takes names as the joint match reads them: the target's
+    mixamorig:b_LeftFoot01_017 from b_LeftFoot01_017."""
+    src, _ = fox_walking_forward(tmp_path / "walk.glb")
+    dst = fox_copy(tmp_path / "mx.glb", prefix="mixamorig:")
+    rep = _json(run_cli, src, dst, "-o", tmp_path / "o.glb", "-a", "Walk",
+                "--feet", "b_LeftFoot01_017,b_RightFoot01_021")
+    feet = [f["foot"] for f in rep["animations"][0]["foot_lock"]]
+    assert feet == ["mixamorig:b_LeftFoot01_017", "mixamorig:b_RightFoot01_021"]
