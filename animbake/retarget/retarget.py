@@ -44,9 +44,9 @@ import numpy as np
 from .. import defaults
 from ..anim.sample import Pose
 from ..anim.select import select_clips
-from ..bake.gltf_bake import parse_tolerance
-from ..bake.reduce import ReduceOptions, reduce_clip
-from ..bake.resample import clip_grid, hemisphere_continuous
+from ..baking.gltf_bake import parse_tolerance
+from ..baking.reduce import ReduceOptions, reduce_clip
+from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit

@@ -4,8 +4,8 @@ primvars, read back with pxr."""
 import numpy as np
 import pytest
 
-from animbake.bake.usd_cache import time_codes
-from animbake.bake.vertex_cache import VertexCacheOptions, write_vertex_cache
+from animbake.baking.usd_cache import time_codes
+from animbake.baking.vertex_cache import VertexCacheOptions, write_vertex_cache
 from animbake.io import load
 from gltfbuild import Builder
 

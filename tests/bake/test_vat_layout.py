@@ -7,7 +7,7 @@ import zlib
 import numpy as np
 import pytest
 
-from animbake.bake.vat import vat_layout
+from animbake.baking.vat import vat_layout
 from gltfbuild import synthetic_rig
 from helpers import SAMPLES, assert_clean_error
 

@@ -4,7 +4,7 @@ import fileseq
 import pytest
 
 from animbake.errors import UsageError
-from animbake.render.frames import frame_order, frame_ranges, parse_frames
+from animbake.rendering.frames import frame_order, frame_ranges, parse_frames
 
 #: the shorthand fileseq's README documents (https://pypi.org/project/fileseq/),
 #: with the frames the grammar gives
