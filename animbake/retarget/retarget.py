@@ -27,7 +27,8 @@ Method (the README's "Retarget, attach, IK, DQS" section):
 5. With ``auto`` the hips then move vertically so that the lowest foot keeps
    its ground contact: it is as far above its bind height as the source's
    lowest foot is above its own, times k (:class:`Ground`); rigs whose legs
-   have other proportions bend them to other heights.
+   have other proportions bend them to other heights. Hips without root
+   motion get a translation track only when that offset is not zero.
 6. The new animations are appended after the target's own (``--replace``
    drops those; the default when the target has none that plays anything);
    the report gives each one's index and the ``-a`` value that plays it.
@@ -223,6 +224,8 @@ class Ground:
         self.target = np.zeros(0, np.int64)
         self.source = np.zeros(0, np.int64)
         self.low_source = self.low_target = 0.0
+        #: hip offsets up to this (a millionth of the hip height) need no track
+        self.tolerance = 1e-6 * max(hip_height, 0.0)
         if not below or not hip_height > 0:
             return
         y = rigs.bt[below, 1, 3]
@@ -295,15 +298,21 @@ def retarget_clip(rigs: Rigs, clip: Clip, grid: np.ndarray, scale: float,
     pose = Pose(grid, tr, rot, sc, animated, {})
     g_rep: dict = {}
     hips_t = rigs.jmap.pairs.get(rigs.hips) if rigs.hips is not None else None
-    if ground is not None and ground.target.size and hips_t in roots_t:
+    if ground is not None and ground.target.size and hips_t is not None:
         dy = ground.correction(ws, world, scale)                  # (F,) world y
-        p = int(rig.parents[hips_t])
-        ip = np.linalg.inv(world[:, p]) if p >= 0 else np.broadcast_to(np.eye(4), (f, 4, 4))
-        tr[:, hips_t] += ip[:, :3, 1] * dy[:, None]               # world +y in the parent
-        world = Evaluation.from_pose(dst, pose).world
-        g_rep = {"joints": [dst.rig.names[t] for t in ground.target],
-                 "hip_offset_median": float(np.median(dy)),
-                 "hip_offset_max": float(np.abs(dy).max())}
+        # hips without root motion (an in-place clip) get a translation track only
+        # when the legs' proportions need one
+        if hips_t in roots_t or np.abs(dy).max() > ground.tolerance:
+            p = int(rig.parents[hips_t])
+            ip = np.linalg.inv(world[:, p]) if p >= 0 else \
+                np.broadcast_to(np.eye(4), (f, 4, 4))
+            tr[:, hips_t] += ip[:, :3, 1] * dy[:, None]           # world +y in the parent
+            animated[hips_t] = True
+            roots_t.setdefault(hips_t, rigs.hips)
+            world = Evaluation.from_pose(dst, pose).world
+            g_rep = {"joints": [dst.rig.names[t] for t in ground.target],
+                     "hip_offset_median": float(np.median(dy)),
+                     "hip_offset_max": float(np.abs(dy).max())}
     return pose, world, sorted(roots_t), g_rep
 
 

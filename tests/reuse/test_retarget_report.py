@@ -148,3 +148,36 @@ def test_feet_found_by_name_without_prefix(run_cli, tmp_path):
                 "--feet", "b_LeftFoot01_017,b_RightFoot01_021")
     feet = [f["foot"] for f in rep["animations"][0]["foot_lock"]]
     assert feet == ["mixamorig:b_LeftFoot01_017", "mixamorig:b_RightFoot01_021"]
+
+
+def test_ground_contact_of_an_in_place_clip(run_cli, tmp_path):
+    """A clip without root motion (the hips' translation track removed): the
+    target's hips get a translation track that keeps the paws on the ground;
+    onto a copy of the same proportions no track is added."""
+    m = load(FOX)
+    walk = m.clips[1]
+    chans = [c for c in walk.channels if c.path != "translation"]
+    assert len(chans) < len(walk.channels)
+    from animbake.model import Clip
+    src_path = tmp_path / "inplace.glb"
+    write_model(m, str(src_path), {1: Clip(walk.name, 1, chans)})
+    src = load(str(src_path))
+    dst = fox_copy(tmp_path / "shins.glb", prefix="", scale=1.6,
+                   scale_if=lambda n: "Foot01" in n or "ForeArm" in n)
+    rep = _json(run_cli, src_path, dst, "-o", tmp_path / "o.glb", "-a", "Walk")
+    a = rep["animations"][0]
+    assert a["root_joints"] == ["b_Hip_01"] and a["ground"]["hip_offset_max"] > 0.5, a
+    res = load(str(tmp_path / "o.glb"))
+    clip = res.clips[a["index"]]
+    assert any(c.path == "translation" and res.rig.names[c.node] == "b_Hip_01"
+               for c in clip.channels)
+    paws = [i for i, n in enumerate(src.rig.names) if "Foot02" in n or "Hand" in n]
+    t = clip.channels[0].times
+    ws = Evaluation.from_clip(src, src.clips[1], t).world
+    wt = Evaluation.from_clip(res, clip, t).world
+    k = rep["root_scale"]
+    err = np.abs(_lowest(wt, paws, bind_world(res)) - k * _lowest(ws, paws, bind_world(src)))
+    assert err.max() < 1e-4, f"lowest paw off the scaled source by {err.max():.3g}"
+    same = fox_copy(tmp_path / "same.glb", prefix="", scale=1.3)
+    rep = _json(run_cli, src_path, same, "-o", tmp_path / "p.glb", "-a", "Walk")
+    assert rep["animations"][0]["root_joints"] == [] and "ground" not in rep["animations"][0]
