@@ -6,7 +6,6 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import pytest
 from PIL import Image
 
 from animbake.describe import describe, format_text

@@ -134,7 +134,7 @@ class UsdStream(CommitOnExit):
 
     def setup(self, model, prims, times: np.ndarray, fps: float) -> None:
         """Define the prims and their static data."""
-        st, UsdGeom, Vt, Sdf = self.stage, self.UsdGeom, self.Vt, self.Sdf
+        st, UsdGeom, Vt = self.stage, self.UsdGeom, self.Vt
         self.tc = time_codes(times, fps)
         st.SetTimeCodesPerSecond(fps)
         st.SetFramesPerSecond(fps)
