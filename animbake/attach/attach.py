@@ -114,6 +114,92 @@ def bind_scale_ratio(part: Model, bind_p: np.ndarray, body: Model, bind_b: np.nd
     return float(np.median(ratios)) if ratios else None
 
 
+def _check_scale(part: Model, body: Model, bind_p: np.ndarray, bind_b: np.ndarray,
+                 opts: AttachOptions, body_joints: list[int], warn) -> float | None:
+    """:func:`bind_scale_ratio` of a part, warned about beyond
+    ``defaults.ATTACH_SCALE_WARN`` either way. Every node of the part that names a
+    body joint (its copy of the skeleton above its skin joints too) measures it."""
+    whole = match_joints(part, body, opts.joint_map, src_nodes=list(range(part.rig.count)),
+                         dst_nodes=body_joints, where=f"--map ({part.path})")
+    ratio = bind_scale_ratio(part, bind_p, body, bind_b, whole.pairs)
+    lim = defaults.ATTACH_SCALE_WARN
+    if ratio is not None and not (1 / lim <= ratio <= lim):
+        warn(f"{part.path}: its skeleton is {ratio:.3g}x the body's at bind (bone "
+             f"lengths of the matched joints); the part will look {ratio:.3g}x too "
+             f"{'large' if ratio > 1 else 'small'} where its bind differs (scale the "
+             "part to the body's units first)", "attach-scale")
+    return ratio
+
+
+def _targets(part: Model, body: Model, pj: list[int], used: set, jmap, body_joints,
+             opts: AttachOptions, dropped: list) -> list[tuple[int, int, int]]:
+    """(skin slot i, part joint j, body joint b) of every joint of a part's skin.
+
+    A joint without a match that no vertex follows binds where its nearest
+    mapped ancestor is; a weighted one is an error unless ``drop_unmapped``
+    (then its weights move to that ancestor, listed in ``dropped``).
+    """
+    target = []
+    for i, j in enumerate(pj):
+        b = jmap.pairs.get(j)
+        if b is None:
+            anc = next((a for a in ancestors(part.rig.parents, j) if a in jmap.pairs), None)
+            if i not in used:
+                # no vertex follows it: bind it where its ancestor is
+                b = jmap.pairs.get(anc, body_joints[0]) if anc is not None else body_joints[0]
+            elif not opts.drop_unmapped:
+                raise AnimbakeError(
+                    f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
+                    f"body (give --map, or --drop-unmapped to move its weights to "
+                    "the nearest mapped ancestor)")
+            elif anc is None:
+                raise AnimbakeError(
+                    f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
+                    "body and no mapped ancestor to take its weights")
+            else:
+                b = jmap.pairs[anc]
+                d = {"joint": part.rig.names[j], "moved_to": body.rig.names[b]}
+                if d not in dropped:  # once per part, however many meshes use it
+                    dropped.append(d)
+        target.append((i, j, b))
+    return target
+
+
+def _rebind(part: Model, body: Model, inst, jmap, bind_p: np.ndarray, bind_b: np.ndarray,
+            size: float, tol: float, body_joints, opts: AttachOptions, prep: dict) -> PartMesh:
+    """One skinned mesh of a part rebound to the body's joints (module doc)."""
+    skin = part.skins[inst.skin]
+    name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
+    target = _targets(part, body, [int(j) for j in skin.joints],
+                      _weighted_joints(part, inst.mesh), jmap, body_joints, opts,
+                      prep["dropped"])
+    slots: list[int] = []
+    for _, _, b in target:
+        if b not in slots:
+            slots.append(b)
+    remap = np.array([slots.index(b) for _, _, b in target], np.int64)
+    ibm = np.empty((len(slots), 4, 4))
+    for si, b in enumerate(slots):
+        direct = [(i, j) for i, j, bb in target if bb == b and jmap.pairs.get(j) == b]
+        how, diff = "recomputed", None
+        ibm[si] = np.linalg.inv(bind_b[b])
+        if direct:
+            i, j = direct[0]
+            bp = np.linalg.inv(skin.inverse_bind[i]) if abs(
+                np.linalg.det(skin.inverse_bind[i][:3, :3])) > 1e-300 else bind_p[j]
+            d = bp - bind_b[b]
+            diff = float(max(np.abs(d[:3, 3]).max(), np.abs(d[:3, :3]).max() * size))
+            if diff <= tol:
+                how = "kept"
+                ibm[si] = skin.inverse_bind[i]
+        _add_joint(prep["joints"], {
+            "part_joint": part.rig.names[direct[0][1]] if direct else None,
+            "body_joint": body.rig.names[b], "inverse_bind": how,
+            "bind_difference": diff}, name)
+    prep["meshes"].append({"mesh": name, "skinned": True, "joints": len(slots)})
+    return PartMesh(inst.mesh, name, skin_joints=slots, inverse_bind=ibm, joint_remap=remap)
+
+
 def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model, dict]:
     """The body with the parts' meshes added, and a report of what was done."""
     warn = opts.warn or (lambda m, k=None: None)
@@ -138,79 +224,15 @@ def attach(body: Model, parts: list[Model], opts: AttachOptions) -> tuple[Model,
             warn(f"{part.path}: {len(rigid)} unskinned mesh(es) left out (give --to JOINT "
                  "to attach them)")
             rigid = []
-        jmap = match_joints(part, body, opts.joint_map, dst_nodes=body_joints,
-                            where=f"--map ({part.path})") if skinned else None
         bind_p = bind_world(part)
-        if jmap is not None:
-            # every node of the part that names a body joint (the part's copy of the
-            # skeleton above its skin joints too) measures its size
-            whole = match_joints(part, body, opts.joint_map,
-                                 src_nodes=list(range(part.rig.count)),
-                                 dst_nodes=body_joints, where=f"--map ({part.path})")
-            ratio = bind_scale_ratio(part, bind_p, body, bind_b, whole.pairs)
-            prep["bind_scale_ratio"] = ratio
-            lim = defaults.ATTACH_SCALE_WARN
-            if ratio is not None and not (1 / lim <= ratio <= lim):
-                warn(f"{part.path}: its skeleton is {ratio:.3g}x the body's at bind (bone "
-                     f"lengths of the matched joints); the part will look {ratio:.3g}x too "
-                     f"{'large' if ratio > 1 else 'small'} where its bind differs (scale the "
-                     "part to the body's units first)", "attach-scale")
-        for inst in skinned:
-            skin = part.skins[inst.skin]
-            pj = [int(j) for j in skin.joints]
-            used = _weighted_joints(part, inst.mesh)
-            target = []
-            for i, j in enumerate(pj):
-                b = jmap.pairs.get(j)
-                if b is None:
-                    anc = next((a for a in ancestors(part.rig.parents, j) if a in jmap.pairs),
-                               None)
-                    if i not in used:
-                        # no vertex follows it: bind it where its ancestor is
-                        b = jmap.pairs.get(anc, body_joints[0]) if anc is not None \
-                            else body_joints[0]
-                    elif not opts.drop_unmapped:
-                        raise AnimbakeError(
-                            f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
-                            f"body (give --map, or --drop-unmapped to move its weights to "
-                            "the nearest mapped ancestor)")
-                    elif anc is None:
-                        raise AnimbakeError(
-                            f"{part.path}: joint {part.rig.names[j]!r} has no match in the "
-                            "body and no mapped ancestor to take its weights")
-                    else:
-                        b = jmap.pairs[anc]
-                        prep["dropped"].append({"joint": part.rig.names[j],
-                                                "moved_to": body.rig.names[b]})
-                target.append((i, j, b))
-            slots: list[int] = []
-            for _, _, b in target:
-                if b not in slots:
-                    slots.append(b)
-            remap = np.array([slots.index(b) for _, _, b in target], np.int64)
-            ibm = np.empty((len(slots), 4, 4))
-            for si, b in enumerate(slots):
-                direct = [(i, j) for i, j, bb in target if bb == b and jmap.pairs.get(j) == b]
-                how, diff = "recomputed", None
-                ibm[si] = np.linalg.inv(bind_b[b])
-                if direct:
-                    i, j = direct[0]
-                    bp = np.linalg.inv(skin.inverse_bind[i]) if abs(
-                        np.linalg.det(skin.inverse_bind[i][:3, :3])) > 1e-300 else bind_p[j]
-                    d = bp - bind_b[b]
-                    diff = float(max(np.abs(d[:3, 3]).max(), np.abs(d[:3, :3]).max() * size))
-                    if diff <= tol:
-                        how = "kept"
-                        ibm[si] = skin.inverse_bind[i]
-                name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
-                _add_joint(prep["joints"], {
-                    "part_joint": part.rig.names[direct[0][1]] if direct else None,
-                    "body_joint": body.rig.names[b], "inverse_bind": how,
-                    "bind_difference": diff}, name)
-            name = part.meshes[inst.mesh].name or part.rig.names[inst.node] or "part"
-            pms.append(PartMesh(inst.mesh, name, skin_joints=slots, inverse_bind=ibm,
-                                joint_remap=remap))
-            prep["meshes"].append({"mesh": name, "skinned": True, "joints": len(slots)})
+        if skinned:
+            jmap = match_joints(part, body, opts.joint_map, dst_nodes=body_joints,
+                                where=f"--map ({part.path})")
+            prep["bind_scale_ratio"] = _check_scale(part, body, bind_p, bind_b, opts,
+                                                    body_joints, warn)
+            for inst in skinned:
+                pms.append(_rebind(part, body, inst, jmap, bind_p, bind_b, size, tol,
+                                   body_joints, opts, prep))
         if rigid:
             rw = rest_world(part)
             for inst in rigid:

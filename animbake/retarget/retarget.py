@@ -387,6 +387,21 @@ def _size(mats: np.ndarray) -> float:
     return d if d > 0 else 1.0
 
 
+def _root_scale(rigs: Rigs, fixed: float | None, warn) -> tuple[float, float, float]:
+    """(source hip height, target hip height, root scale k): ``fixed`` when given
+    (``--scale-root none|F``), else their ratio (1, with a warning, when a hip
+    height is not positive)."""
+    hs = rigs.hip_height(rigs.src, rigs.bs, rigs.hips)
+    ht = rigs.hip_height(rigs.dst, rigs.bt, rigs.jmap.pairs[rigs.hips])
+    if fixed is not None:
+        return hs, ht, fixed
+    if hs > 0 and ht > 0 and math.isfinite(ht / hs):
+        return hs, ht, ht / hs
+    warn(f"--scale-root auto: a hip height is not positive (source {hs:g}, target {ht:g}); "
+         "root motion is not scaled")
+    return hs, ht, 1.0
+
+
 def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
     t0 = time.perf_counter()
@@ -404,17 +419,7 @@ def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
             "prefixes, separators and case; give --map SOURCE_TO_TARGET.json)")
     rigs = Rigs(src, dst, jmap)
     rigs.find_hips(clips)
-    hs = rigs.hip_height(src, rigs.bs, rigs.hips)
-    ht = rigs.hip_height(dst, rigs.bt, jmap.pairs[rigs.hips])
-    if fixed_scale is None:
-        if hs > 0 and ht > 0 and math.isfinite(ht / hs):
-            scale = ht / hs
-        else:
-            warn(f"--scale-root auto: a hip height is not positive (source {hs:g}, target {ht:g}); "
-                 "root motion is not scaled")
-            scale = 1.0
-    else:
-        scale = fixed_scale
+    hs, ht, scale = _root_scale(rigs, fixed_scale, warn)
     feet = find_feet(rigs, opts.feet) if opts.foot_lock else None
     # the hip-height ratio speaks for the rigs' proportions: then the feet keep their
     # ground contact too; a factor the user gave is applied as given
