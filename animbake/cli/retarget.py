@@ -73,6 +73,11 @@ def format_report(r: dict) -> str:
         idx = f"animation {a['index']} " if "index" in a else ""
         lines.append(f"  {idx}{p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
                      f"{a['tracks']} tracks, {a['keys']} keys")
+        g = a.get("ground")
+        if g:
+            lines.append(f"    ground contact: hips moved {g['hip_offset_median']:+.4g} "
+                         f"vertically (median), at most {g['hip_offset_max']:.4g}, through "
+                         f"{', '.join(map(p, g['joints']))}")
         lines.extend("    " + ln for ln in foot_lock_lines(a.get("foot_lock")))
     if r.get("replaced_why"):
         lines.append(f"  target's own animations: {p(r['replaced_why'])}")

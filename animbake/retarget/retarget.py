@@ -338,15 +338,15 @@ def replace_target_animations(dst: Model, replace: bool | None) -> tuple[bool, s
     animation of its own: its animations (if any) have no channel or are broken.
     """
     if replace is not None:
-        return bool(replace), "--replace" if replace else "kept (no --replace)"
+        return bool(replace), "dropped (--replace)" if replace else "kept (--no-replace)"
     doc_anims = len(animation_names(dst))
     playable = [c for c in dst.clips if c.channels and not c.broken]
     if playable:
-        return False, f"kept: the target has {len(playable)} animation(s) of its own"
+        return False, f"kept ({len(playable)}; --replace drops them)"
     if doc_anims:
-        return True, (f"the target's {doc_anims} animation(s) play nothing (no channel, or "
-                      "broken): replaced")
-    return True, "the target has no animation of its own"
+        return True, (f"dropped: its {doc_anims} animation(s) play nothing (no channel, or "
+                      "broken)")
+    return True, "none: the target has no animation of its own"
 
 
 def playback_note(out: Model, entries: list[dict]) -> dict:

@@ -127,6 +127,10 @@ def test_ground_contact_kept_for_other_leg_proportions(run_cli, tmp_path):
         err = np.abs(_lowest(wt, tp, bt) - k * _lowest(ws, paws, bs))
         assert err.max() < 1e-4, f"{a['name']}: lowest paw off the scaled source by " \
                                  f"{err.max():.3g} (hip height {rep['hip_height']['target']:.3g})"
+    code, o, err = run_cli("retarget", FOX, dst, "-o", out, "-a", "Run")
+    g = rep["animations"][2]["ground"]
+    line = [ln for ln in err.splitlines() if "ground contact: hips moved" in ln]
+    assert len(line) == 1 and f"{g['hip_offset_median']:+.4g} vertically" in line[0], err
     # the same factor given by hand moves the hips by the ratio only: the paws sink
     rep = _json(run_cli, FOX, dst, "-o", out, "-a", "Run", "--scale-root", repr(k))
     assert "ground" not in rep["animations"][0]
