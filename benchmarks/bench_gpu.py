@@ -15,7 +15,7 @@ from animbake.io import load
 from animbake.skin.deformer import deform
 from animbake.gl.context import gl_info
 from animbake.rendering.renderer import Renderer, RenderOptions
-from animbake.skin.gpu import deform_gpu
+from animbake.skin.deformer import deform_gpu
 
 FRAMES = 60
 

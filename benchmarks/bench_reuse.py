@@ -61,7 +61,7 @@ def skinning():
         tn = best_of(lambda: deform(ev, inst, normals=True, skinning=mode))
         rows.append((f"CPU {mode}", v * f / t / 1e6, v * f / tn / 1e6))
     try:
-        from animbake.skin.gpu import deform_gpu
+        from animbake.skin.deformer import deform_gpu
         from animbake.gl.context import get_context
         ctx = get_context()
         gpu = f"{ctx.info.get('GL_RENDERER', '?')}"

@@ -27,7 +27,7 @@ from ..baking.vertex_cache import (VertexCacheOptions, VertexCacheReport,
 from ..errors import UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
 from .common import ModelLike, inputs_of, load, note, public, warn
-from .values import keyword_or_positive
+from ..values import keyword_or_positive
 
 _B = BakeOptions()
 

@@ -22,7 +22,7 @@ from ..rendering.job import (RenderJob, RenderResult, default_output, parse_colo
                              plan_times)
 from ..rendering.renderer import RenderOptions
 from .common import ModelLike, collected, inputs_of, load, note, public, warn
-from .values import fraction, size as parse_size
+from ..values import fraction, size as parse_size
 
 _D = RenderOptions()
 

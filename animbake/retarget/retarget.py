@@ -40,6 +40,7 @@ from ..anim.select import select_clips
 from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
+from ..values import keyword_or_positive
 from ..deformed import raise_not_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
@@ -98,19 +99,8 @@ def key_rate(clip: Clip) -> float:
 
 
 def parse_scale_root(spec) -> float | None:
-    """None for auto, else the factor."""
-    s = str(spec).strip().lower()
-    if s == "auto":
-        return None
-    if s == "none":
-        return 1.0
-    try:
-        v = float(s)
-    except ValueError:
-        raise UsageError(f"--scale-root {spec!r}: use auto, none or a positive number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise UsageError(f"--scale-root {spec!r}: must be auto, none or a positive number")
-    return v
+    """None for auto, else the factor (``none``: 1)."""
+    return keyword_or_positive(spec, "--scale-root", {"auto": None, "none": 1.0})
 
 
 class Rigs:

@@ -43,23 +43,8 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
          weights: np.ndarray, skin_mats: np.ndarray, out_positions: np.ndarray | None = None,
          out_normals: np.ndarray | None = None
          ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | None]:
-    """Linear blend skinning of every vertex at every frame (compiled).
-
-    Parameters
-    ----------
-    positions : (F, V, 3) or (V, 3) float32, bind-pose (possibly morphed)
-    normals : (F, V, 3) or (V, 3) float32, or None
-    joints : (V, K) unsigned int, indices into the skin's joints
-    weights : (V, K) float32, already normalised (:mod:`animbake.skin.weights`)
-    skin_mats : (F, J, 4, 4) float64
-    out_positions, out_normals : (F, V, 3) float32 C-contiguous, optional
-
-    Returns
-    -------
-    positions : (F, V, 3) float32
-    normals : (F, V, 3) float32 unit vectors, or None
-    bad : (frame, vertex) of the first position that is not a finite float32
-        (lowest frame first), or None
+    """Linear blend skinning of every vertex at every frame (compiled), as
+    :class:`~animbake.skin.contract.SkinFunction` says.
     """
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape

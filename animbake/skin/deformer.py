@@ -26,20 +26,21 @@ from ..deformed import Deformed, check_finite, primitive_name
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from . import cpu
+from .contract import SkinFunction
 from .weights import primitive_weights
 
 #: Skinning methods a deformer may be asked for.
 SKINNING = ("lbs", "dqs")
 
 
-def skin_function(skinning: str):
+def skin_function(skinning: str) -> SkinFunction:
     """The CPU skinning function of a method (see module doc)."""
     if skinning not in SKINNING:
         raise UsageError(f"--skinning {skinning}: choose one of {', '.join(SKINNING)}")
     if skinning == "lbs":
         from .compiled import skin
         return skin
-    from .dqs import skin  # dual quaternions (issue 10)
+    from .dqs import skin  # dual quaternions
     return skin
 
 
@@ -122,14 +123,19 @@ def deform(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs"
     return deform_instance(ev, inst, normals, skin_function(skinning))
 
 
-def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
-                    out_positions: list | None = None) -> list[Deformed]:
-    """Deform one instance's primitives with a compiled-style ``skin_fn``.
+def deform_gpu(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs",
+               warn=None) -> list[Deformed]:
+    """:func:`deform` on the GPU: the vertex shader with transform feedback
+    (:class:`GpuDeformer`), for one instance; same returns."""
+    with GpuDeformer(ev.model, skinning, warn=warn) as d:
+        return d.deform(ev, normals, instances=[inst])[0][1]
 
-    ``skin_fn(positions, normals, joints, weights, skin_mats, out_positions)``
-    returns (positions, normals, bad) where bad is the first non-finite
-    (frame, vertex) or None; weights come from :func:`~animbake.skin.weights.primitive_weights`.
-    """
+
+def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn: SkinFunction,
+                    out_positions: list | None = None) -> list[Deformed]:
+    """Deform one instance's primitives with ``skin_fn`` (a
+    :class:`~animbake.skin.contract.SkinFunction`); weights come from
+    :func:`~animbake.skin.weights.primitive_weights`."""
     mesh = ev.model.meshes[inst.mesh]
     f = ev.times.size
     wts = ev.morph_weights(inst)

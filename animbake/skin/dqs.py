@@ -108,22 +108,7 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     per batch of frames, dense weights (J, Vg) times the joints' rows, as
     for LBS.
 
-    Parameters
-    ----------
-    positions : (F, V, 3) or (V, 3) float32
-    normals : (F, V, 3) or (V, 3) float32, or None
-    joints : (V, K) uint32, indices into the skin's joints
-    weights : (V, K) float32, already normalised
-    skin_mats : (F, J, 4, 4) float64
-    out_positions, out_normals : (F, V, 3) float32, optional
-        Caller-owned buffers to write into (every element is written).
-
-    Returns
-    -------
-    positions : (F, V, 3) float32
-    normals : (F, V, 3) float32 unit vectors, or None
-    bad : (frame, vertex) of the first position that is not a finite float32
-        (lowest frame first), or None
+    Inputs and outputs as :class:`~animbake.skin.contract.SkinFunction` says.
     """
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape

@@ -9,7 +9,7 @@ from animbake.evaluate import Evaluation, clip_range, frame_times
 from animbake.io import load
 from animbake.gl.gpu_mesh import joint_texture_data, limit_influences
 from animbake.skin.deformer import deform
-from animbake.skin.gpu import deform_gpu
+from animbake.skin.deformer import deform_gpu
 from helpers import SAMPLE_FILES
 from gltfbuild import synthetic_rig
 

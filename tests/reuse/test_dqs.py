@@ -164,7 +164,7 @@ def _cylinder_gltf(path, frames=9, joint1_scale=(1, 1, 1)):
 def test_gpu_equals_cpu(gl, tmp_path, scale):
     from animbake.evaluate import Evaluation, frame_times
     from animbake.io import load
-    from animbake.skin.gpu import deform_gpu
+    from animbake.skin.deformer import deform_gpu
     m = load(_cylinder_gltf(tmp_path / "c.glb", joint1_scale=scale))
     ev = Evaluation.create(m, "0", frame_times(0, 1, 24))
     inst = m.instances()[0]

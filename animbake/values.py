@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import re
 
-from ..errors import UsageError
+from .errors import UsageError
 
 
 def keyword_or_positive(spec, option: str, keywords: dict):
