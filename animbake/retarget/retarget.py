@@ -50,11 +50,7 @@ from ..baking.reduce import ReduceOptions, reduce_clip
 from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
-<<<<<<< HEAD
 from ..values import keyword_or_positive
-from ..deformed import raise_not_finite
-=======
->>>>>>> firsthour
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat
