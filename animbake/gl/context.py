@@ -54,14 +54,6 @@ def get_context() -> moderngl.Context:
     return _CTX
 
 
-def gl_available() -> bool:
-    try:
-        get_context()
-        return True
-    except GLUnavailableError:
-        return False
-
-
 #: GL_RENDERER substrings of software rasterisers (Mesa llvmpipe, softpipe,
 #: swrast; Microsoft's WARP-based GDI). On these the GPU vertex-cache path is
 #: slower than the compiled CPU deformer (README, "Devices").
@@ -114,11 +106,6 @@ def choose_device(choice: str, probe: bool = False) -> tuple[str, str]:
     if is_software(r):
         return "cpu", f"auto: {r} is a software renderer, the compiled CPU deformer is faster"
     return "gpu", f"auto: hardware renderer {r}"
-
-
-def resolve_device(choice: str) -> str:
-    """:func:`choose_device` without the reason."""
-    return choose_device(choice)[0]
 
 
 def gl_info() -> dict:

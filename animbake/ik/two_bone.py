@@ -111,8 +111,3 @@ def apply_two_bone(world: np.ndarray, parent_world: np.ndarray, chain: tuple[int
         we[:, :3, 3] = end_new
         out[c] = np.linalg.inv(wb) @ we
     return out
-
-
-def local_trs(local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Translation, rotation, scale of (F, 4, 4) local matrices (see decompose)."""
-    return decompose(local)
