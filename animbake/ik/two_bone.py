@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..skeleton.transforms import decompose
 from .geometry import any_perpendicular, norm, rotation_between, unit
 
 
