@@ -123,7 +123,7 @@ class Evaluation:
 
     def skin_matrices(self, skin: int) -> np.ndarray:
         """(F, J, 4, 4) float64 ``jointWorld * inverseBind`` of one skin (compiled;
-        the numpy oracle is :func:`animbake.skin.cpu.joint_matrices`)."""
+        the numpy oracle is :func:`animbake.oracles.world.joint_matrices`)."""
         m, _ = self._skin(skin, rows=False)
         return m
 

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..anim.sample import Pose
+from ..anim.pose import Pose
 from ..anim.select import select_clips
 from ..baking.gltf_bake import parse_tolerance
 from ..baking.reduce import ReduceOptions, reduce_clip
