@@ -9,7 +9,6 @@ exactly what the file stores.
 from __future__ import annotations
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
 
 from .anim.interp import evaluate
 from .errors import AnimbakeError
@@ -24,6 +23,7 @@ MAX_PANELS = 48
 
 
 def _font(size):
+    from PIL import ImageFont  # only drawing needs Pillow (see plot_curves)
     try:
         return ImageFont.load_default(size=size)
     except TypeError:
@@ -74,6 +74,9 @@ def plot_curves(model: Model, path: str, animation: str = "0", nodes: tuple = ()
     t0, t1 = clip.start, max(clip.end, clip.start + 1e-6)
     ts = np.linspace(t0, t1, PANEL_W - MARGIN - 10)
     font = _font(12)
+    # Pillow is imported here, not at the top: the public API (animbake.api.inspect)
+    # imports this module, and `animbake info` must start without it
+    from PIL import Image, ImageDraw
     img = Image.new("RGB", (PANEL_W, PANEL_H * len(chans) + (20 if truncated else 0)),
                     (250, 250, 250))
     d = ImageDraw.Draw(img)
