@@ -33,10 +33,10 @@ __version__ = "0.1.0"
 #: public name -> module of animbake.api that defines it
 _LAZY = {
     "load": "common", "vertices": "bake", "bake": "bake", "bake_vertices": "bake",
-    "bake_poses": "bake", "bake_vat": "bake", "render": "render", "retarget": "reuse",
-    "attach": "reuse", "describe": "inspect", "curves": "inspect",
-    "BakeCommand": "bake", "RenderCommand": "render", "RetargetCommand": "reuse",
-    "AttachCommand": "reuse", "CurvesCommand": "inspect", "InfoCommand": "inspect",
+    "bake_poses": "bake", "bake_vat": "bake", "render": "render", "retarget": "retarget",
+    "attach": "attach", "describe": "inspect", "curves": "inspect",
+    "BakeCommand": "bake", "RenderCommand": "render", "RetargetCommand": "retarget",
+    "AttachCommand": "attach", "CurvesCommand": "inspect", "InfoCommand": "inspect",
 }
 
 __all__ = ["__version__", "AnimbakeError", "UsageError", "AnimbakeWarning", "AnimbakeNote",
@@ -65,4 +65,5 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, eagerly
     from .api.common import load
     from .api.inspect import CurvesCommand, InfoCommand, curves, describe
     from .api.render import RenderCommand, render
-    from .api.reuse import AttachCommand, RetargetCommand, attach, retarget
+    from .api.attach import AttachCommand, attach
+    from .api.retarget import RetargetCommand, retarget

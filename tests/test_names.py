@@ -8,7 +8,7 @@ from pathlib import Path
 
 from PIL import Image
 
-from animbake.describe import describe, format_text
+from animbake.description import describe, format_text
 from animbake.io import load
 from animbake.io.writer import write_model
 from helpers import SAMPLES, assert_clean_error

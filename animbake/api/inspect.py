@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from ..curves import plot_curves
-from ..describe import describe as describe_model
+from ..plot import plot_curves
+from ..description import describe as describe_model
 from .common import ModelLike, inputs_of, load, public
 
 

@@ -6,7 +6,7 @@ import time
 
 import click
 
-from ..api.reuse import AttachCommand
+from ..api.attach import AttachCommand
 from ..text import printable
 from .options import command_of, finish_report, json_opt, path_option, quiet_opt, set_quiet
 

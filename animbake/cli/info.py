@@ -11,7 +11,7 @@ import click
 
 from .. import backend
 from ..api.inspect import InfoCommand
-from ..describe import format_text
+from ..description import format_text
 from ..errors import UsageError
 from ..io import load_stream
 from .options import command_of, json_opt, model_arg, warn

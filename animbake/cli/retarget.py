@@ -6,8 +6,8 @@ import time
 
 import click
 
-from ..api.reuse import RetargetCommand
-from ..retarget.retarget import RetargetOptions
+from ..api.retarget import RetargetCommand
+from ..retargeting.retarget import RetargetOptions
 from ..text import printable
 from .options import command_of, finish_report, json_opt, path_option, quiet_opt, set_quiet
 

@@ -201,3 +201,20 @@ def test_example_scripts_run(tmp_path, script, args, expect):
         img = Image.open(tmp_path / "out" / "still.png")
         assert img.size == (256, 256)
         assert np.asarray(img)[..., 3].max() == 255  # the fox is drawn
+
+
+def test_no_module_shadows_a_public_function():
+    """A subpackage named like a public function would replace it on import
+    (``import animbake.render.x`` sets ``animbake.render``): none may exist, and
+    importing every subpackage first leaves the functions in place."""
+    pkg = ROOT / "animbake"
+    names = {p.stem for p in pkg.glob("*.py")} | {p.name for p in pkg.iterdir() if p.is_dir()}
+    functions = [n for n in animbake.__all__ if n[0].islower() and not n.startswith("__")]
+    assert not names & set(functions), names & set(functions)
+    mods = sorted(f"animbake.{n}" for n in names if not n.startswith(("_", ".")) and
+                  n not in ("shaders", "cli", "__pycache__"))
+    code = (f"import {', '.join(mods)}; import animbake; "
+            f"print([n for n in {functions!r} if not callable(getattr(animbake, n))])")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=ROOT, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == "[]", p.stdout + p.stderr

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.describe import describe
+from animbake.description import describe
 from animbake.io import load
 from gltfbuild import Builder, triangle_mesh
 from helpers import assert_clean_error

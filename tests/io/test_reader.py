@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from animbake.describe import describe
+from animbake.description import describe
 from animbake.errors import AnimbakeError
 from animbake.evaluate import Evaluation
 from animbake.io import load

@@ -10,7 +10,7 @@ import pytest
 from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.evaluate import Evaluation
 from animbake.io import load
-from animbake.retarget.match import normalize_name
+from animbake.retargeting.match import normalize_name
 from helpers import ROOT, SAMPLES, assert_clean_error
 from rigs import FOX, fox_copy, fox_walking_forward
 
@@ -151,7 +151,7 @@ def test_foot_lock_plants_the_feet(run_cli, tmp_path):
     fl = locked["animations"][0]["foot_lock"]
     assert {f["foot"] for f in fl} == {"b_LeftFoot01_017", "b_RightFoot01_021"}
     src, a, b = load(src_path), load(str(tmp_path / "plain.glb")), load(str(tmp_path / "lock.glb"))
-    from animbake.retarget.footlock import contacts, horizontal_slide
+    from animbake.retargeting.footlock import contacts, horizontal_slide
     ca, cb = a.clips[-1], b.clips[-1]
     t = ca.channels[0].times
     fps = 1 / np.median(np.diff(t))

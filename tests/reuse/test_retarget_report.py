@@ -12,7 +12,7 @@ import pytest
 from animbake.evaluate import Evaluation
 from animbake.io import load
 from animbake.io.writer import write_model
-from animbake.retarget.rest import bind_world
+from animbake.retargeting.rest import bind_world
 from rigs import FOX, fox_copy, fox_walking_forward
 
 

@@ -105,7 +105,7 @@ def test_normalize_weights_counts_and_fixes():
 
 
 def test_cesiumman_weights_report():
-    from animbake.describe import describe
+    from animbake.description import describe
     d = describe(load(str(SAMPLES / "CesiumMan.glb")))
     assert d["skins"][0]["weights_renormalized"] == 210
     assert d["skins"][0]["weights_all_zero"] == 0

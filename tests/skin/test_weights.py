@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.describe import describe
+from animbake.description import describe
 from animbake.io import load
 from animbake.skin.weights import normalize_weights, off_sum
 from helpers import ROOT, SAMPLE_FILES

@@ -32,8 +32,8 @@ from .. import defaults
 from ..errors import AnimbakeError
 from ..io.merge import PartMesh, merge_parts
 from ..model import Model
-from ..retarget.match import find_nodes, joint_nodes, match_joints
-from ..retarget.rest import ancestors, bind_world, rest_world
+from ..retargeting.match import find_nodes, joint_nodes, match_joints
+from ..retargeting.rest import ancestors, bind_world, rest_world
 
 
 @dataclass

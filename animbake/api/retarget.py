@@ -1,22 +1,18 @@
-"""Reuse: play one character's clips on another (retarget), and dress a body
-with parts made for its skeleton (attach).
+"""Retarget: play one character's clips on another, joints matched by name.
 
     >>> rep = animbake.retarget("Fox.glb", "other_fox.glb", "out.glb", animation="Walk")
     >>> rep["animations"][0]["name"], rep["root_scale"]
     ('Walk', 1.0)
-    >>> animbake.attach("body.glb", ["helm.glb"], "dressed.glb")["parts"][0]["meshes"]
-    [0]
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from ..attach.attach import AttachOptions, attach as attach_parts
 from ..errors import UsageError
-from ..retarget.match import load_map
-from ..retarget.retarget import RetargetOptions, retarget as retarget_clips
+from ..retargeting.match import load_map
+from ..retargeting.retarget import RetargetOptions, retarget as retarget_clips
 from .common import ModelLike, inputs_of, load, public, warn
 
 _R = RetargetOptions()
@@ -86,37 +82,6 @@ class RetargetCommand:
         return rep
 
 
-@dataclass
-class AttachCommand:
-    """``animbake attach``: PARTS bound to BODY's skeleton, written to ``output``."""
-
-    body: ModelLike
-    parts: list = field(default_factory=list)
-    output: str = ""
-    #: a JSON file (the CLI's --map) or a dict of part joint name -> body joint name
-    joint_map: str | dict | None = None
-    drop_unmapped: bool = False
-    to: str | None = None
-
-    def run(self) -> dict:
-        """Attach and write; returns the report (``attach --json`` without
-        ``seconds`` and ``warnings``)."""
-        from ..io.writer import check_model_path, write_model
-        check_model_path(self.output)
-        if not self.parts:
-            raise UsageError("give at least one PART to attach")
-        jm = self.joint_map if isinstance(self.joint_map, dict) else load_map(self.joint_map)
-        body = load(self.body)
-        parts = [load(p) for p in self.parts]
-        model, rep = attach_parts(body, parts, AttachOptions(
-            joint_map=jm, drop_unmapped=self.drop_unmapped, to=self.to, warn=warn))
-        inputs = inputs_of(body) + tuple(f for p in parts for f in inputs_of(p))
-        wr = write_model(model, self.output, {}, inputs=inputs)
-        rep["output"] = self.output
-        rep["bytes_after"] = wr.bytes_after
-        return rep
-
-
 @public
 def retarget(source: ModelLike, target: ModelLike, output: str | os.PathLike, *,
              animation: str | int = "all", joint_map: str | dict | None = None,
@@ -145,21 +110,3 @@ def retarget(source: ModelLike, target: ModelLike, output: str | os.PathLike, *,
                            foot_lock=foot_lock, feet=feet, contact_speed=contact_speed,
                            contact_height=contact_height, blend_frames=blend_frames, fps=fps,
                            tolerance=tolerance).run()
-
-
-@public
-def attach(body: ModelLike, parts, output: str | os.PathLike, *,
-           joint_map: str | dict | None = None, drop_unmapped: bool = False,
-           to: str | None = None) -> dict:
-    """Add ``parts``' meshes (with materials and textures) to ``body``, rebound to
-    its joints by name, and write the result (``animbake attach``).
-
-    Returns
-    -------
-    dict
-        The report of ``attach --json``: per part its ``meshes``, ``joints``
-        (part joint -> body joint, inverse bind kept or recomputed) and
-        ``dropped`` weights, then ``output`` and ``bytes_after``.
-    """
-    return AttachCommand(body, list(parts), os.fspath(output), joint_map=joint_map,
-                         drop_unmapped=drop_unmapped, to=to).run()

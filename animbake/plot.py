@@ -15,7 +15,7 @@ from .errors import AnimbakeError
 from .evaluate import active_clip
 from .fsutil import atomic_path
 from .model import Model
-from .retarget.match import find_nodes
+from .retargeting.match import find_nodes
 
 COLORS = [(230, 80, 70), (90, 190, 90), (80, 140, 235), (220, 190, 60)]
 PANEL_W, PANEL_H, MARGIN = 560, 170, 44
