@@ -6,8 +6,9 @@ docs/architecture-oracles.md). A wrapper asks :func:`kernel` for its
 extension module on every call and runs the oracle when the answer is None:
 
 * when the extension was not built (an install without a C compiler: the
-  build makes the extensions optional), with one ``note:`` per process
-  (:func:`fallback_note`, printed by the command line);
+  build makes the extensions optional), with one
+  :class:`~animbake.errors.AnimbakeNote` per kernel and process, the first
+  time it is asked for (the command line prints it as ``note:``);
 * when ``ANIMBAKE_BACKEND=numpy`` asks for the oracles.
 
 ``ANIMBAKE_BACKEND`` (read once per process, validated):
@@ -24,6 +25,7 @@ import importlib
 import os
 from types import ModuleType
 
+from .api.context import note
 from .errors import AnimbakeError, UsageError
 
 #: the environment variable that picks the backend
@@ -44,6 +46,7 @@ _forced: str | None = None                  # set by use(): the tests run both b
 _modules: dict[str, ModuleType | None] = {}  # kernel -> module, None when not built
 _missing: dict[str, str] = {}               # kernel -> why it could not be imported
 _replaced: dict[str, ModuleType] = {}       # kernel -> another build (replace())
+_noted: set[str] = set()                    # kernels whose fallback was said (once each)
 
 
 def parse(value: str | None) -> str:
@@ -97,6 +100,11 @@ def kernel(name: str) -> ModuleType | None:
     if choice == "numpy":
         return None
     mod = _load(name)
+    if mod is None and choice == "auto" and name not in _noted:
+        _noted.add(name)
+        note(f"the compiled kernel {KERNELS[name]} is not installed ({_missing[name]}; built "
+             "without a C compiler?): using its numpy fallback, same results, slower "
+             "(docs/install.md)", kind="numpy-fallback")
     if mod is None and choice == "compiled":
         raise AnimbakeError(f"{ENV}=compiled, but the compiled kernel {KERNELS[name]} is not "
                             f"installed ({_missing[name]}); reinstall with a C compiler, or "
@@ -116,23 +124,10 @@ def in_use() -> str:
 
 
 def missing() -> list[str]:
-    """The kernels whose extension could not be imported (after :func:`kernels`)."""
+    """The kernels whose extension could not be imported (every kernel is tried)."""
     for k in KERNELS:
         _load(k)
     return sorted(k for k in KERNELS if _modules.get(k) is None and k not in _replaced)
-
-
-def fallback_note() -> str | None:
-    """The ``note:`` that says the numpy fallback runs because extensions are
-    missing (``auto`` only: who asked for numpy needs no note), or None."""
-    if requested() != "auto":
-        return None
-    gone = missing()
-    if not gone:
-        return None
-    what = ", ".join(KERNELS[k] for k in gone)
-    return (f"the compiled kernels are not installed ({what}: built without a C compiler?); "
-            "using the numpy fallback: same results, slower (docs/install.md)")
 
 
 @contextlib.contextmanager

@@ -21,7 +21,7 @@ import sys
 
 from . import backend, parallel
 from .errors import UsageError
-from .gl.platforms import choose_backend
+from .platforms import choose_backend
 
 #: the debug switch
 DEBUG = "ANIMBAKE_DEBUG"

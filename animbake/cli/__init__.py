@@ -194,21 +194,12 @@ def _version(ctx, param, value):
         ctx.exit()
 
 
-#: the fallback note is said once per process (batch runs many commands in one)
-_NOTED = False
-
-
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("-V", "--version", is_flag=True, expose_value=False, is_eager=True,
               callback=_version, help="Show the version and the kernels in use, and exit.")
 def cli():
     """Bake and render glTF 2.0 animation, headless."""
-    global _NOTED
     environment.check()  # a bad ANIMBAKE_* value: exit 2 before any work
-    note = None if _NOTED else backend.fallback_note()
-    if note:
-        _NOTED = True
-        options.diagnostics().note(note, kind="numpy-fallback")
 
 
 def main(argv=None):

@@ -1,6 +1,6 @@
 """The one OpenGL context factory.
 
-The platform's standalone context (:mod:`animbake.gl.platforms`): EGL on
+The platform's standalone context (:mod:`animbake.platforms`): EGL on
 Linux, headless (Mesa's llvmpipe where there is no GPU, the vendor's driver
 where there is one -- the same code); CGL on macOS; WGL on Windows.
 ``ANIMBAKE_GL_BACKEND`` overrides the choice (validated there).
@@ -14,7 +14,7 @@ import sys
 import moderngl
 
 from ..errors import GLUnavailableError
-from .platforms import choose_backend, how_to_get_gl
+from ..platforms import choose_backend, how_to_get_gl
 
 #: Minimum OpenGL version (3.3 core: integer attributes, texelFetch, transform feedback).
 REQUIRE = 330

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from ..errors import UsageError
+from .errors import UsageError
 
 #: the environment variable that overrides the choice
 ENV = "ANIMBAKE_GL_BACKEND"
