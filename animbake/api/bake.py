@@ -27,7 +27,7 @@ from ..baking.vertex_cache import (VertexCacheOptions, VertexCacheReport,
 from ..errors import UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
 from .common import ModelLike, inputs_of, load, note, public, warn
-from .values import keyword_or_positive
+from ..values import keyword_or_positive
 
 _B = BakeOptions()
 
@@ -56,9 +56,16 @@ class VatReport:
 
     files: list
     frames: int
+    #: the layout (docs/vertex-cache.md): V, texture width and height, rows per frame
+    vertices: int = 0
+    width: int = 0
+    height: int = 0
+    rows_per_frame: int = 1
 
     def as_dict(self) -> dict:
-        return {"files": list(self.files), "frames": self.frames}
+        return {"files": list(self.files), "frames": self.frames, "vertices": self.vertices,
+                "width": self.width, "height": self.height,
+                "rows_per_frame": self.rows_per_frame}
 
 
 @dataclass
@@ -75,6 +82,8 @@ class BakeCommand:
     vertices: str | None = None
     poses: str | None = None
     vat: str | None = None
+    #: VAT texels per row (None: at most defaults.VAT_MAX_WIDTH, as few rows as fit)
+    vat_width: int | None = None
     fps: float | str | None = None
     animation: str | int | None = None
     start: float | None = None
@@ -134,8 +143,12 @@ class BakeCommand:
             from ..baking.vertex_cache import check_npz_path
             check_npz_path("--poses", self.poses)
         if self.vat is not None:
-            from ..baking.vat import check_vat_path
+            from ..baking.vat import check_vat_path, vat_layout
             check_vat_path(self.vat)
+            if self.vat_width is not None:
+                vat_layout(1, 1, self.vat_width)  # a bad width fails before any work
+        elif self.vat_width is not None:
+            raise UsageError("--vat-width applies to --vat only")
         if self.output is not None:
             from ..io.writer import check_model_path
             check_model_path(self.output)
@@ -189,11 +202,15 @@ class BakeCommand:
                         f"nodes, {len(m.skins)} skin(s)")
             if self.vat:
                 from ..baking.vat import write_vat
-                files = write_vat(self.vat, ev, fps, inputs=inputs, warn=warn,
-                                  skinning=self.skinning)
-                report["vat"] = VatReport(files, int(times.size)).as_dict()
+                vr = write_vat(self.vat, ev, fps, inputs=inputs, warn=warn,
+                               skinning=self.skinning, width=self.vat_width)
+                lay = vr.layout
+                report["vat"] = VatReport(vr.files, lay.frames, lay.vertices, lay.width,
+                                          lay.height, lay.rows_per_frame).as_dict()
                 if say:
-                    say(f"wrote {', '.join(files)}")
+                    say(f"wrote {', '.join(vr.files)}: {lay.width}x{lay.height} texels "
+                        f"({lay.vertices} vertices in {lay.rows_per_frame} row(s) per frame, "
+                        f"{lay.frames} frames)")
         return report
 
 
@@ -291,10 +308,12 @@ def bake_poses(model: ModelLike, output: str | os.PathLike, *, animation: str | 
 @public
 def bake_vat(model: ModelLike, output: str | os.PathLike, *, animation: str | int = 0,
              fps: float = defaults.FPS, start: float | None = None, end: float | None = None,
-             skinning: str = "lbs") -> VatReport:
-    """Write a vertex animation texture (``bake --vat``): a 16-bit PNG and its JSON."""
+             skinning: str = "lbs", width: int | None = None) -> VatReport:
+    """Write a vertex animation texture (``bake --vat``): a 16-bit PNG and its JSON.
+    ``width``: texels per row (``--vat-width``; default at most 8192, vertices
+    wrapping onto further rows of each frame)."""
     c = BakeCommand(model, vat=os.fspath(output), animation=animation, fps=fps, start=start,
-                 end=end, skinning=skinning)
+                 end=end, skinning=skinning, vat_width=width)
     return VatReport(**c.run()["vat"])
 
 
