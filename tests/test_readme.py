@@ -136,3 +136,45 @@ def test_readme_python_block(tmp_path):
         assert p.stdout.split()[-1:] == ["True"], f"the block's last line prints True: {p.stdout!r}"
     assert (tmp_path / "out" / "walk.gif").is_file()
     assert (tmp_path / "out" / "fox_baked.glb").is_file()
+
+
+def docs_usage_lines() -> list[tuple[str, str]]:
+    """(page, line) for the ``animbake ...`` lines of docs/*.md's sh blocks."""
+    out = []
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        for kind, body in _BLOCK.findall(page.read_text()):
+            if kind == "sh":
+                out += [(page.name, ln.strip()) for ln in body.replace("\\\n", " ").splitlines()
+                        if ln.strip().startswith("animbake ")]
+    return out
+
+
+def test_docs_usage_lines_parse():
+    """The docs pages' examples name real commands and options with valid values: each
+    line is parsed by the command's own click parser (running them all is the README's
+    test's job; these would double its time)."""
+    import click
+
+    from animbake.cli import cli
+    lines = docs_usage_lines()
+    assert len(lines) >= 10, lines
+    bad = []
+
+    def parse(page, line, argv):
+        with click.Context(cli) as ctx:
+            cmd = cli.get_command(ctx, argv[0])
+            if cmd is None:
+                bad.append(f"{page}: `{line}`: no command {argv[0]!r}")
+                return
+            try:
+                cmd.make_context(argv[0], argv[1:], parent=ctx)
+            except click.ClickException as e:
+                bad.append(f"{page}: `{line}`: {e.format_message()}")
+
+    for page, line in lines:
+        argv = _argv(line)
+        parse(page, line, argv)
+        if argv[0] == "batch" and "--" in argv:  # the job template, with its fields filled
+            job = [re.sub(r"\{[a-z_]+\}", "x", a) for a in argv[argv.index("--") + 1:]]
+            parse(page, line, job)
+    assert not bad, "\n".join(bad)
