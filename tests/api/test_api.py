@@ -205,7 +205,7 @@ def test_example_scripts_run(tmp_path, script, args, expect):
 
 def test_no_module_shadows_a_public_function():
     """A subpackage named like a public function would replace it on import
-    (``import animbake.render.x`` sets ``animbake.render``): none may exist, and
+    (``import animbake.rendering.x`` sets ``animbake.rendering``): none may exist, and
     importing every subpackage first leaves the functions in place."""
     pkg = ROOT / "animbake"
     names = {p.stem for p in pkg.glob("*.py")} | {p.name for p in pkg.iterdir() if p.is_dir()}
