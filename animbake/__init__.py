@@ -6,7 +6,7 @@ The public API (stable; everything else is internal)::
 
     m = animbake.load("Fox.glb")                      # path, bytes or Model
     v = animbake.vertices(m, [0.0, 0.5, 1.0], animation="Walk")
-    v["node2_prim0"].shape                            # (3, 1728, 3) float32
+    v["node1_prim0"].shape                            # (3, 1728, 3) float32
     animbake.render(m, "walk.gif", animation="Walk", fps=24).files
     animbake.bake(m, "fox_baked.glb", tolerance="0.1%").max_error
     animbake.bake_vertices(m, "fox.npz", animation="Run")

@@ -2,7 +2,7 @@
 
 Every compiled kernel has a numpy oracle in :mod:`animbake.oracles`, with the
 same name and signature as the wrapper that calls the kernel (the rule is in
-docs/architecture-oracles.md). A wrapper asks :func:`kernel` for its
+docs/architecture.md, "Oracles"). A wrapper asks :func:`kernel` for its
 extension module on every call and runs the oracle when the answer is None:
 
 * when the extension was not built (an install without a C compiler: the

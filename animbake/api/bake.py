@@ -9,7 +9,7 @@ command with one output, for scripts::
     >>> r.keys_after["rotation"], r.max_error <= r.tolerance
     (1030, True)
     >>> v = animbake.vertices(m, np.linspace(0, 1, 31), animation="Walk")
-    >>> v["node2_prim0"].shape          # (frames, vertices, 3) float32
+    >>> v["node1_prim0"].shape          # (frames, vertices, 3) float32
     (31, 1728, 3)
 """
 
