@@ -7,8 +7,8 @@ extension module on every call and runs the oracle when the answer is None:
 
 * when the extension was not built (an install without a C compiler: the
   build makes the extensions optional), with one
-  :class:`~animbake.errors.AnimbakeNote` per kernel and process, the first
-  time it is asked for (the command line prints it as ``note:``);
+  :class:`~animbake.errors.AnimbakeNote` per process, when the first missing
+  kernel is asked for (the command line prints it as ``note:``);
 * when ``ANIMBAKE_BACKEND=numpy`` asks for the oracles.
 
 ``ANIMBAKE_BACKEND`` (read once per process, validated):
@@ -46,7 +46,7 @@ _forced: str | None = None                  # set by use(): the tests run both b
 _modules: dict[str, ModuleType | None] = {}  # kernel -> module, None when not built
 _missing: dict[str, str] = {}               # kernel -> why it could not be imported
 _replaced: dict[str, ModuleType] = {}       # kernel -> another build (replace())
-_noted: set[str] = set()                    # kernels whose fallback was said (once each)
+_noted: set[str] = set()                    # the kernel whose fallback was said (once)
 
 
 def parse(value: str | None) -> str:
@@ -100,10 +100,10 @@ def kernel(name: str) -> ModuleType | None:
     if choice == "numpy":
         return None
     mod = _load(name)
-    if mod is None and choice == "auto" and name not in _noted:
-        _noted.add(name)
-        note(f"the compiled kernel {KERNELS[name]} is not installed ({_missing[name]}; built "
-             "without a C compiler?): using its numpy fallback, same results, slower "
+    if mod is None and choice == "auto" and not _noted:
+        _noted.add(name)  # said once per process, by the first kernel that falls back
+        note(f"the compiled kernels are not installed ({KERNELS[name]}: {_missing[name]}; "
+             "built without a C compiler?): using the numpy fallback, same results, slower "
              "(docs/install.md)", kind="numpy-fallback")
     if mod is None and choice == "compiled":
         raise AnimbakeError(f"{ENV}=compiled, but the compiled kernel {KERNELS[name]} is not "

@@ -200,6 +200,8 @@ def _version(ctx, param, value):
 def cli():
     """Bake and render glTF 2.0 animation, headless."""
     environment.check()  # a bad ANIMBAKE_* value: exit 2 before any work
+    if backend.requested() == "compiled":
+        backend.kernels()  # ANIMBAKE_BACKEND=compiled and one is not built: exit 1 now
 
 
 def main(argv=None):
