@@ -1,6 +1,6 @@
 """The one OpenGL context factory.
 
-The platform's standalone context (:mod:`animbake.gl.platforms`): EGL on
+The platform's standalone context (:mod:`animbake.platforms`): EGL on
 Linux, headless (Mesa's llvmpipe where there is no GPU, the vendor's driver
 where there is one -- the same code); CGL on macOS; WGL on Windows.
 ``ANIMBAKE_GL_BACKEND`` overrides the choice (validated there).
@@ -14,7 +14,7 @@ import sys
 import moderngl
 
 from ..errors import GLUnavailableError
-from .platforms import choose_backend, how_to_get_gl
+from ..platforms import choose_backend, how_to_get_gl
 
 #: Minimum OpenGL version (3.3 core: integer attributes, texelFetch, transform feedback).
 REQUIRE = 330
@@ -52,14 +52,6 @@ def get_context() -> moderngl.Context:
     _CTX.extra = {"fbo": _CTX.simple_framebuffer((1, 1))}
     _CTX.extra["fbo"].use()
     return _CTX
-
-
-def gl_available() -> bool:
-    try:
-        get_context()
-        return True
-    except GLUnavailableError:
-        return False
 
 
 #: GL_RENDERER substrings of software rasterisers (Mesa llvmpipe, softpipe,
@@ -114,11 +106,6 @@ def choose_device(choice: str, probe: bool = False) -> tuple[str, str]:
     if is_software(r):
         return "cpu", f"auto: {r} is a software renderer, the compiled CPU deformer is faster"
     return "gpu", f"auto: hardware renderer {r}"
-
-
-def resolve_device(choice: str) -> str:
-    """:func:`choose_device` without the reason."""
-    return choose_device(choice)[0]
 
 
 def gl_info() -> dict:
