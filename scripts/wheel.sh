@@ -53,13 +53,20 @@ if ! "$WORK/venv/bin/python" -m pip install -q "$REPAIRED[test]" > "$WORK/pip.lo
 fi
 
 echo "== the suite against the installed package"
+# from the same snapshot the wheel was built from; the README and docs are read
+# by the tests of their usage lines; the validator's npm install is the checkout's
 T="$WORK/tests"
 mkdir -p "$T/tools"
-cp -a "$ROOT/tests" "$ROOT/samples" "$ROOT/pyproject.toml" "$T/"
-[ -d "$ROOT/examples" ] && cp -a "$ROOT/examples" "$T/"
-[ -d "$ROOT/tools/validator" ] && cp -a "$ROOT/tools/validator" "$T/tools/"
+for d in tests samples examples docs README.md; do
+  [ -e "$WORK/src/$d" ] && cp -a "$WORK/src/$d" "$T/"
+done
+if [ -d "$WORK/src/tools/validator" ]; then
+  cp -a "$WORK/src/tools/validator" "$T/tools/"
+  [ -d "$ROOT/tools/validator/node_modules" ] && \
+    ln -s "$(cd "$ROOT/tools/validator/node_modules" && pwd -P)" "$T/tools/validator/node_modules"
+fi
 # the pytest settings only: no [project] table, so nothing here looks like the source
-"$PY" - "$ROOT/pyproject.toml" "$T/pyproject.toml" <<'EOF'
+"$PY" - "$WORK/src/pyproject.toml" "$T/pyproject.toml" <<'EOF'
 import sys
 text = open(sys.argv[1]).read()
 start = text.index("[tool.pytest.ini_options]")
