@@ -48,7 +48,8 @@ def test_version_names_the_kernels(flag):
     import animbake
     assert code == 0 and err == "", err
     py = ".".join(map(str, sys.version_info[:3]))
-    assert out.decode() == f"animbake {animbake.__version__} (kernels: compiled; Python {py})\n"
+    assert out.decode().splitlines() == \
+        [f"animbake {animbake.__version__} (kernels: compiled; Python {py})"], out
     code, out, err = _run([flag], {"ANIMBAKE_BACKEND": "numpy"})
     assert code == 0 and "(kernels: numpy;" in out.decode(), (out, err)
 
