@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -207,7 +208,7 @@ def test_no_module_shadows_a_public_function():
     """A subpackage named like a public function would replace it on import
     (``import animbake.rendering.x`` sets ``animbake.rendering``): none may exist, and
     importing every subpackage first leaves the functions in place."""
-    pkg = ROOT / "animbake"
+    pkg = Path(animbake.__file__).parent  # the package under test (a tree or installed)
     names = {p.stem for p in pkg.glob("*.py")} | {p.name for p in pkg.iterdir() if p.is_dir()}
     functions = [n for n in animbake.__all__ if n[0].islower() and not n.startswith("__")]
     assert not names & set(functions), names & set(functions)

@@ -65,7 +65,10 @@ def test_the_wheel_is_one_abi3_wheel_for_every_python_from_311(dist):
     sos = sorted(n for n in names if n.endswith(".so"))
     assert sos == ["animbake/anim/_interp.abi3.so", "animbake/baking/_refine.abi3.so",
                    "animbake/skeleton/_world.abi3.so", "animbake/skin/_lbs.abi3.so"], sos
-    assert "animbake/shaders/skinning.glsl" in names and "animbake/oracles/lbs.py" in names
+    for f in ("skinning.glsl", "dqs.glsl", "deform.vert", "mesh.vert", "mesh.frag", "grid.vert",
+              "grid.frag"):
+        assert f"animbake/shaders/{f}" in names, f"the wheel lacks the shader {f}"
+    assert "animbake/oracles/lbs.py" in names
 
 
 def test_the_licences_travel_in_the_sdist_and_the_wheel(dist):

@@ -142,7 +142,9 @@ def test_no_gl_is_a_clear_error(tmp_path):
     import os
     import subprocess
     import sys
-    env = dict(os.environ, ANIMBAKE_GL_BACKEND="nonexistent-backend")
+    # the default EGL path with no loadable libEGL (glcontext's own override)
+    env = dict(os.environ, GLCONTEXT_LINUX_LIBEGL="/nonexistent/libEGL.so.1")
+    env.pop("ANIMBAKE_GL_BACKEND", None)
     r = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-o",
                         str(tmp_path / "a.gif")], capture_output=True, text=True, env=env)
     assert r.returncode == 1 and r.stderr.startswith("error: no OpenGL 3.3+ context"), r.stderr

@@ -59,18 +59,3 @@ def test_define_reaches_the_shader(shader_dir, gl):
 def test_missing_file(gl):
     with pytest.raises(shaders.ShaderError, match="missing"):
         shaders.read_source("nope.vert")
-
-
-def test_wheel_ships_the_shaders(tmp_path):
-    """Build the wheel and check the GLSL files are inside it."""
-    import subprocess
-    import sys
-    import zipfile
-    from helpers import ROOT
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                        "-q", "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
-    whl = next(tmp_path.glob("animbake-*.whl"))
-    names = zipfile.ZipFile(whl).namelist()
-    for f in ("skinning.glsl", "deform.vert", "mesh.vert", "mesh.frag"):
-        assert f"animbake/shaders/{f}" in names, names
