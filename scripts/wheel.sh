@@ -62,8 +62,9 @@ for d in tests samples examples docs README.md; do
 done
 if [ -d "$WORK/src/tools/validator" ]; then
   cp -a "$WORK/src/tools/validator" "$T/tools/"
-  [ -d "$ROOT/tools/validator/node_modules" ] && \
+  if [ -d "$ROOT/tools/validator/node_modules" ] && [ ! -e "$T/tools/validator/node_modules" ]; then
     ln -s "$(cd "$ROOT/tools/validator/node_modules" && pwd -P)" "$T/tools/validator/node_modules"
+  fi
 fi
 # the pytest settings only: no [project] table, so nothing here looks like the source
 "$PY" - "$WORK/src/pyproject.toml" "$T/pyproject.toml" <<'EOF'
