@@ -93,6 +93,11 @@ MAX_MORPH_BYTES = 2 << 30
 #: together (MAX_ZERO_ACCESSOR_BYTES bounds each one).
 MAX_ZERO_FILL_BYTES = 256 << 20
 
+#: Most bytes the compressed data of one file (meshopt bufferViews, Draco
+#: primitives) may decode to, all together: checked against the declared
+#: sizes before anything is decoded.
+MAX_DECODED_BYTES = 2 << 30
+
 #: Most vertices of a primitive whose POSITION has no bufferView (zeros,
 #: maybe sparse), and most indices of one whose indices have none: such a
 #: count costs nothing in the file, so without this bound every later step

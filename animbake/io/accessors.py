@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
+from . import draco, meshopt
 from . import schema as S
 
 #: componentType -> little-endian numpy dtype (3.6.2.2 "Accessor Data Types").
@@ -86,6 +87,17 @@ class AccessorReader:
         #: bytes decoded so far from accessors without a bufferView
         self.zero_fill_bytes = 0
         self._headers: dict[int, dict] = {}
+        #: buffers only compressed bufferViews reference (meshopt "Fallback
+        #: buffers"): never read, their bytes may be absent
+        self.fallbacks = meshopt.fallback_buffers(doc)
+        #: accessors whose data a Draco stream holds -> (mesh, primitive)
+        self.draco = draco.accessor_map(doc)
+        self._draco_done: dict[tuple[int, int], dict[int, np.ndarray]] = {}
+        self._views_decoded: dict[int, np.ndarray] = {}
+        #: bytes decoded so far from compressed data (MAX_DECODED_BYTES)
+        self.decoded_bytes = 0
+        self.component_dtype = COMPONENT_DTYPE
+        meshopt.check_fallbacks(doc, self.fallbacks)
 
     # -- public -----------------------------------------------------------
     def info(self, i: int, where: str) -> dict:
@@ -124,7 +136,9 @@ class AccessorReader:
         count = h["count"]
         view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
         offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
-        if view_index is None:
+        if i in self.draco:
+            pass  # its data is in a Draco stream: checked when decoded
+        elif view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, cols * rows * _decoded(h["componentType"]), w, account=False)
@@ -201,7 +215,9 @@ class AccessorReader:
         ncomp = cols * rows
         view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
         offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
-        if view_index is None:
+        if i in self.draco:
+            out = self._draco_accessor(i).copy()
+        elif view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, ncomp * _decoded(ctype), w)
@@ -239,6 +255,29 @@ class AccessorReader:
             return f
         return arr.astype(np.float32)
 
+    def compressed(self, i: int) -> bool:
+        """Whether accessor ``i`` is decoded from a Draco stream (it has no
+        bufferView, yet its data is in the file)."""
+        return i in self.draco
+
+    def spend_decoded(self, nbytes: int, where: str) -> None:
+        """Count ``nbytes`` of decoded data against MAX_DECODED_BYTES, before decoding."""
+        total = self.decoded_bytes + nbytes
+        if total > defaults.MAX_DECODED_BYTES:
+            raise AnimbakeError(f"{where}: compressed data would decode to {total} bytes, "
+                                f"over the {defaults.MAX_DECODED_BYTES}-byte limit "
+                                "(MAX_DECODED_BYTES)")
+        self.decoded_bytes = total
+
+    def _draco_accessor(self, i: int) -> np.ndarray:
+        key = self.draco[i]
+        if key not in self._draco_done:
+            self._draco_done[key] = draco.decode_primitive(self.doc, self, *key)
+        got = self._draco_done[key]
+        if i not in got:  # mapped through another primitive that shares the accessor
+            raise AnimbakeError(f"accessors[{i}]: its Draco primitive does not decode it")
+        return got[i]
+
     # -- internals --------------------------------------------------------
     def view(self, v: int, where: str) -> tuple[memoryview, int | None]:
         bv = self.views[v]
@@ -247,10 +286,23 @@ class AccessorReader:
         off = S.integer(bv, "byteOffset", w, default=0, minimum=0)
         length = S.integer(bv, "byteLength", w, required=True, minimum=1)
         stride = S.integer(bv, "byteStride", w, minimum=1)
-        if off + length > len(self.buffers[b]):
+        compressed = meshopt.view_extension(bv, w)
+        # a fallback buffer's bytes are not loaded: its byteLength bounds the views
+        size = S.integer(self.doc["buffers"][b], "byteLength", f"buffers[{b}]") \
+            if b in self.fallbacks else len(self.buffers[b])
+        if off + length > size:
             raise AnimbakeError(
                 f"{w}: bytes {off}..{off + length} reach past buffers[{b}] "
-                f"({len(self.buffers[b])} bytes)")
+                f"({size} bytes)")
+        if compressed is not None:
+            if v not in self._views_decoded:
+                raw = meshopt.decode_view(self.doc, self.buffers, v, self.decoded_bytes)
+                self.decoded_bytes += raw.size
+                self._views_decoded[v] = raw
+            return memoryview(self._views_decoded[v]), stride
+        if b in self.fallbacks:
+            raise AnimbakeError(f"{w}: reads buffers[{b}], a meshopt fallback buffer, "
+                                "without a compressed stream")
         return memoryview(self.buffers[b])[off:off + length], stride
 
     def _apply_sparse(self, out, sparse, count, ncomp, ctype, atype, w):

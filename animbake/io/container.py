@@ -19,6 +19,7 @@ import urllib.parse
 from .. import defaults
 from ..errors import AnimbakeError
 from ..text import printable, shorten
+from .meshopt import fallback_buffers
 
 GLB_MAGIC = 0x46546C67  # b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -312,6 +313,9 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
     if not isinstance(buffers, list):
         raise AnimbakeError(f"{where}: 'buffers' must be an array")
     out: list[bytes] = []
+    # meshopt fallback buffers are never read (their bytes may not exist):
+    # they stand as empty, and the compressed bufferViews decode instead
+    skip = fallback_buffers(doc)
     for i, b in enumerate(buffers):
         w = f"{where}: buffers[{i}]"
         if not isinstance(b, dict):
@@ -322,6 +326,11 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
         if n > defaults.MAX_FILE_BYTES:
             raise AnimbakeError(f"{w}.byteLength {n} is over the {defaults.MAX_FILE_BYTES}-byte "
                                 "limit")
+        if i in skip:
+            if b.get("uri") is not None and not isinstance(b.get("uri"), str):
+                raise AnimbakeError(f"{w}.uri must be a string")
+            out.append(b"")
+            continue
         uri = b.get("uri")
         if uri is None:
             if i != 0 or binchunk is None:

@@ -20,7 +20,7 @@ from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
-from . import container
+from . import container, draco, meshopt
 from . import schema as S
 from .accessors import AccessorReader
 
@@ -32,6 +32,8 @@ SUPPORTED_REQUIRED = {
     "KHR_materials_unlit",    # rendered without lighting
     "KHR_texture_transform",  # base-colour UV transform in the renderer
 }
+#: compressed geometry and animation data, decoded on read (draco.py, meshopt.py)
+SUPPORTED_REQUIRED |= {draco.EXT, *meshopt.EXTENSIONS}
 
 #: Python types of JSON numbers (bool is not one: ``type(True) is bool``).
 _NUMBER_TYPES = (int, float)
@@ -432,6 +434,7 @@ class _Builder:
         """Refuse an accessor with no bufferView (glTF 2.0 3.6.2: all zeros) whose count is
         over defaults.MAX_ZERO_POSITION_VERTICES: it costs memory, not file bytes."""
         if "bufferView" not in self.acc.accessors[index] and \
+                not self.acc.compressed(index) and \
                 h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
             raise AnimbakeError(
                 f"{where}: accessor {index} declares {h['count']} {what} with no bufferView "

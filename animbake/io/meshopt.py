@@ -1,0 +1,690 @@
+"""The meshopt codec: ``EXT_meshopt_compression`` and ``KHR_meshopt_compression``.
+
+Both extensions compress whole bufferViews (KHR_meshopt_compression,
+Appendix A "Bitstream" and Appendix B "Filters"; EXT_meshopt_compression is
+its version-0 subset). This module decodes all three modes (ATTRIBUTES
+version 0 and 1, TRIANGLES, INDICES) and the four filters (OCTAHEDRAL,
+QUATERNION, EXPONENTIAL, COLOR), and encodes ATTRIBUTES version 0 and
+INDICES with the OCTAHEDRAL-free subset of filters animbake writes
+(QUATERNION, EXPONENTIAL).
+
+Everything is plain Python and numpy: the group headers of an attribute
+stream are walked in Python (the sizes are sequential), the bytes of all
+groups are then unpacked at once with numpy. A stream that ends early, has
+bytes left over before its tail, or breaks a rule of the spec raises
+:class:`~animbake.errors.AnimbakeError` naming the bufferView; the decoded
+size is the parent bufferView's ``byteLength``, checked before anything is
+allocated.
+
+Example
+-------
+>>> import numpy as np
+>>> raw = np.arange(64, dtype=np.uint8).reshape(16, 4)
+>>> enc = encode_attributes(raw)
+>>> bytes(decode_attributes(enc, 16, 4, "bufferViews[0]")) == raw.tobytes()
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import defaults
+from ..errors import AnimbakeError
+from . import schema as S
+
+EXT = "EXT_meshopt_compression"
+KHR = "KHR_meshopt_compression"
+EXTENSIONS = (EXT, KHR)
+MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
+FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR")
+
+_BLOCK_BYTES = 8192      # Appendix A, mode 0: maxBlockElements
+_BLOCK_MAX = 256
+_BITS_V0 = (0, 2, 4, 8)  # header bits -> delta width (version 0)
+_BITS_V1 = ((0, 1, 2, 4), (1, 2, 4, 8))  # control modes 0 and 1 (version 1)
+
+
+def _unpack_table(bits: int) -> np.ndarray:
+    """(256, 8 // bits) uint8: the deltas one packed byte holds.
+
+    2- and 4-bit deltas are stored most significant first, 1-bit deltas
+    least significant first (Appendix A, mode 0)."""
+    per = 8 // bits
+    b = np.arange(256, dtype=np.uint16)[:, None]
+    if bits == 1:
+        shifts = np.arange(per)[None, :]
+    else:
+        shifts = (np.arange(per)[::-1] * bits)[None, :]
+    return ((b >> shifts) & ((1 << bits) - 1)).astype(np.uint8)
+
+
+_UNPACK = {b: _unpack_table(b) for b in (1, 2, 4)}
+#: sentinels per packed byte, by width: how many extra bytes a byte calls for
+_SENTINELS = {b: bytes(int((t == (1 << b) - 1).sum()) for t in _UNPACK[b])
+              for b in (1, 2, 4)}
+
+
+def block_elements(stride: int) -> int:
+    """Elements per attribute block: min((8192 / byteStride) & ~15, 256)."""
+    return min((_BLOCK_BYTES // stride) & ~15, _BLOCK_MAX)
+
+
+# ---------------------------------------------------------------------------
+# decoding
+class _Stream:
+    """A read position in a compressed stream, with the error place."""
+
+    def __init__(self, data: bytes, where: str, limit: int):
+        self.data = data
+        self.pos = 0
+        self.limit = limit  # end of the encoded body (the tail starts here)
+        self.where = where
+
+    def fail(self, what: str):
+        raise AnimbakeError(f"{self.where}: {what}")
+
+    def need(self, n: int):
+        if self.pos + n > self.limit:
+            self.fail(f"the stream ends early (byte {self.pos} of {self.limit} needs {n} more)")
+
+
+def _groups(st: _Stream, ngroups: int, widths) -> np.ndarray:
+    """Decode ``ngroups`` groups of 16 byte deltas (header bits, then the
+    groups' bytes). Returns (ngroups, 16) uint8."""
+    data = st.data
+    hsize = (ngroups + 3) // 4
+    st.need(hsize)
+    header = data[st.pos:st.pos + hsize]
+    st.pos += hsize
+    pos = st.pos
+    limit = st.limit
+    starts = np.empty(ngroups, np.int64)
+    bits = np.empty(ngroups, np.int8)
+    for g in range(ngroups):
+        b = widths[(header[g >> 2] >> ((g & 3) << 1)) & 3]
+        starts[g] = pos
+        bits[g] = b
+        if b == 0:
+            continue
+        if b == 8:
+            pos += 16
+        else:
+            n = 2 * b
+            if pos + n > limit:
+                st.pos = pos
+                st.need(n)
+            pos += n + sum(data[pos:pos + n].translate(_SENTINELS[b]))
+        if pos > limit:
+            st.pos = pos
+            st.fail(f"the stream ends early (group {g} reaches byte {pos} of {limit})")
+    st.pos = pos
+    out = np.zeros((ngroups, 16), np.uint8)
+    buf = np.frombuffer(data, np.uint8)
+    for b in (1, 2, 4, 8):
+        sel = np.flatnonzero(bits == b)
+        if not sel.size:
+            continue
+        s = starts[sel]
+        if b == 8:
+            out[sel] = buf[s[:, None] + np.arange(16)]
+            continue
+        n = 2 * b
+        packed = buf[s[:, None] + np.arange(n)]           # (G, n)
+        vals = _UNPACK[b][packed].reshape(len(sel), 16)   # (G, 16)
+        sent = vals == (1 << b) - 1
+        extra = s[:, None] + n + np.cumsum(sent, axis=1) - 1
+        vals[sent] = buf[extra[sent]]
+        out[sel] = vals
+    return out
+
+
+def _unzigzag(v: np.ndarray) -> np.ndarray:
+    return (v >> 1) ^ (0 - (v & 1)).astype(v.dtype)
+
+
+def decode_attributes(data: bytes, count: int, stride: int, where: str) -> np.ndarray:
+    """Mode 0 (ATTRIBUTES), version 0 or 1.
+
+    Returns
+    -------
+    (count, stride) uint8
+    """
+    data = bytes(data)
+    if not data or data[0] & 0xF0 != 0xA0:
+        raise AnimbakeError(f"{where}: not an attribute stream (header byte "
+                            f"{data[0] if data else 'missing'}, expected 0xa0 or 0xa1)")
+    version = data[0] & 0x0F
+    if version > 1:
+        raise AnimbakeError(f"{where}: attribute stream version {version} (0 and 1 are known)")
+    tail = stride + (stride // 4 if version == 1 else 0)
+    tail_pad = max(tail, 32 if version == 0 else 24)
+    if len(data) < 1 + tail_pad:
+        raise AnimbakeError(f"{where}: {len(data)} bytes, too short for a {stride}-byte "
+                            "attribute stream")
+    st = _Stream(data, where, len(data) - tail_pad)
+    st.pos = 1
+    last = np.frombuffer(data, np.uint8, stride, len(data) - tail)
+    channels = data[len(data) - tail + stride:] if version == 1 else b"\0" * (stride // 4)
+    for c in channels:
+        if (c & 3) == 3 or ((c & 3) != 2 and c >> 4):
+            st.fail(f"channel mode {c:#04x} is not valid")
+    out = np.empty((count, stride), np.uint8)
+    per = block_elements(stride)
+    for b0 in range(0, count, per):
+        n = min(per, count - b0)
+        ng = (n + 15) // 16
+        if version == 1:
+            st.need(stride // 4)
+            control = data[st.pos:st.pos + stride // 4]
+            st.pos += stride // 4
+        deltas = np.zeros((stride, ng * 16), np.uint8)
+        for k in range(stride):
+            if version == 0:
+                deltas[k] = _groups(st, ng, _BITS_V0).reshape(-1)
+                continue
+            ctrl = (control[k >> 2] >> ((k & 3) << 1)) & 3
+            if ctrl == 3:  # literal bytes
+                st.need(n)  # the block's own count, not rounded up to groups
+                deltas[k, :n] = np.frombuffer(data, np.uint8, n, st.pos)
+                st.pos += n
+            elif ctrl < 2:
+                deltas[k] = _groups(st, ng, _BITS_V1[ctrl]).reshape(-1)
+        deltas = deltas[:, :n]
+        blk = out[b0:b0 + n]
+        for c in range(stride // 4):
+            mode, d = channels[c] & 3, deltas[4 * c:4 * c + 4]
+            base = last[4 * c:4 * c + 4]
+            if mode == 0:   # byte deltas, zigzag
+                v = np.cumsum(_unzigzag(d), axis=1, dtype=np.uint8) + base[:, None]
+                blk[:, 4 * c:4 * c + 4] = v.T
+            else:
+                words = d.T.copy().view("<u2" if mode == 1 else "<u4")  # (n, 2|1)
+                p = base.copy().view("<u2" if mode == 1 else "<u4")
+                if mode == 1:  # 16-bit deltas, zigzag
+                    v = np.cumsum(_unzigzag(words), axis=0, dtype=np.uint16) + p
+                else:          # 32-bit xor of a rotated value
+                    r = (32 - (channels[c] >> 4)) & 31
+                    w = words.astype(np.uint64)
+                    w = ((w << r) | (w >> ((32 - r) & 31))) & 0xFFFFFFFF
+                    v = np.bitwise_xor.accumulate(w.astype(np.uint32), axis=0) ^ p
+                blk[:, 4 * c:4 * c + 4] = v.astype(v.dtype.newbyteorder("<")).view(np.uint8)
+        last = blk[-1].copy()
+    if st.pos != st.limit:
+        st.fail(f"{st.limit - st.pos} bytes left over before the tail")
+    return out
+
+
+def _varint(data: bytes, pos: int, limit: int, where: str) -> tuple[int, int]:
+    v = 0
+    for k in range(5):
+        if pos >= limit:
+            raise AnimbakeError(f"{where}: the stream ends inside a varint (byte {pos})")
+        b = data[pos]
+        pos += 1
+        v |= (b & 0x7F) << (7 * k)
+        if not b & 0x80:
+            return v & 0xFFFFFFFF, pos
+    raise AnimbakeError(f"{where}: a varint longer than 5 bytes at byte {pos - 5}")
+
+
+def decode_triangles(data: bytes, count: int, stride: int, where: str) -> np.ndarray:
+    """Mode 1 (TRIANGLES): ``count`` indices (a multiple of 3) as uint16 or uint32 bytes."""
+    data = bytes(data)
+    ntri = count // 3
+    if len(data) < 1 + ntri + 16 or data[0] != 0xE1:
+        raise AnimbakeError(f"{where}: not a triangle stream (header or size)")
+    codeaux = data[-16:]
+    if codeaux[14] or codeaux[15] or any((b >> 4) == 15 or (b & 15) == 15 for b in codeaux):
+        raise AnimbakeError(f"{where}: invalid triangle lookup table")
+    limit = len(data) - 16
+    dp = 1 + ntri
+    out = [0] * (ntri * 3)
+    ef = [(0, 0)] * 16  # edge fifo
+    vf = [0] * 16       # vertex fifo
+    ef_n = vf_n = 0     # entries written so far (reading past them is invalid)
+    ep = vp = 0
+    nxt = last = 0
+    M = 0xFFFFFFFF
+
+    def edge(x):
+        if x >= ef_n:
+            raise AnimbakeError(f"{where}: triangle {t} reads an edge never written")
+        return ef[(ep - 1 - x) & 15]
+
+    def vert(x):
+        if x >= vf_n:
+            raise AnimbakeError(f"{where}: triangle {t} reads a vertex never written")
+        return vf[(vp - 1 - x) & 15]
+
+    for t in range(ntri):
+        code = data[1 + t]
+        hi, lo = code >> 4, code & 15
+        if hi < 15:
+            a, b = edge(hi)
+            if lo == 0:
+                c = nxt
+                nxt = (nxt + 1) & M
+                push_v = True
+            elif lo < 13:
+                c = vert(lo)
+                push_v = False
+            elif lo < 15:
+                c = last = (last + (-1 if lo == 13 else 1)) & M
+                push_v = True
+            else:
+                v, dp = _varint(data, dp, limit, where)
+                last = (last + ((~(v >> 1)) if v & 1 else (v >> 1))) & M
+                c = last
+                push_v = True
+            ef[ep & 15] = (c, b)
+            ef[(ep + 1) & 15] = (a, c)
+            ep += 2
+            ef_n += 2
+            if push_v:
+                vf[vp & 15] = c
+                vp += 1
+                vf_n += 1
+        else:
+            table = lo < 14
+            if table:
+                zw = codeaux[lo]
+                explicit = False
+            else:
+                if dp >= limit:
+                    raise AnimbakeError(f"{where}: the stream ends early at triangle {t}")
+                zw = data[dp]
+                dp += 1
+                if zw == 0:
+                    nxt = 0
+                explicit = lo == 15
+            z, w = zw >> 4, zw & 15
+            if explicit:
+                v, dp = _varint(data, dp, limit, where)
+                last = (last + ((~(v >> 1)) if v & 1 else (v >> 1))) & M
+                a = last
+            else:
+                a = nxt
+                nxt = (nxt + 1) & M
+            got = []
+            for q in (z, w):
+                if q == 0:
+                    got.append(nxt)
+                    nxt = (nxt + 1) & M
+                elif q < 15:
+                    got.append(vert(q - 1))
+                else:
+                    if table:
+                        raise AnimbakeError(f"{where}: triangle {t}: bad lookup entry")
+                    v, dp = _varint(data, dp, limit, where)
+                    last = (last + ((~(v >> 1)) if v & 1 else (v >> 1))) & M
+                    got.append(last)
+            b, c = got
+            ef[ep & 15] = (b, a)
+            ef[(ep + 1) & 15] = (c, b)
+            ef[(ep + 2) & 15] = (a, c)
+            ep += 3
+            ef_n += 3
+            vf[vp & 15] = a
+            vp += 1
+            vf_n += 1
+            if z == 0 or z == 15:
+                vf[vp & 15] = b
+                vp += 1
+                vf_n += 1
+            if w == 0 or w == 15:
+                vf[vp & 15] = c
+                vp += 1
+                vf_n += 1
+        out[3 * t:3 * t + 3] = (a, b, c)
+    if dp != limit:
+        raise AnimbakeError(f"{where}: {limit - dp} bytes left over after the triangles")
+    arr = np.array(out, np.uint64) & M
+    return _index_bytes(arr, stride)
+
+
+def _index_bytes(arr: np.ndarray, stride: int) -> np.ndarray:
+    dt = "<u2" if stride == 2 else "<u4"
+    return (arr & (0xFFFF if stride == 2 else 0xFFFFFFFF)).astype(dt).view(np.uint8) \
+        .reshape(-1, stride)
+
+
+def decode_indices(data: bytes, count: int, stride: int, where: str) -> np.ndarray:
+    """Mode 2 (INDICES): ``count`` indices as uint16 or uint32 bytes."""
+    data = bytes(data)
+    if len(data) < 1 + count + 4 or data[0] != 0xD1:
+        raise AnimbakeError(f"{where}: not an index stream (header or size)")
+    limit = len(data) - 4
+    pos = 1
+    base = [0, 0]
+    out = [0] * count
+    for i in range(count):
+        v, pos = _varint(data, pos, limit, where)
+        k = v & 1
+        d = (~(v >> 2)) if v & 2 else (v >> 2)
+        base[k] = (base[k] + d) & 0xFFFFFFFF
+        out[i] = base[k]
+    if pos != limit:
+        raise AnimbakeError(f"{where}: {limit - pos} bytes left over after the indices")
+    return _index_bytes(np.array(out, np.uint64), stride)
+
+
+# -- filters (Appendix B) ----------------------------------------------------
+def _round(x: np.ndarray) -> np.ndarray:
+    """Round half away from zero."""
+    return np.sign(x) * np.floor(np.abs(x) + 0.5)
+
+
+def filter_octahedral(raw: np.ndarray, stride: int) -> np.ndarray:
+    dt = np.dtype("<i1") if stride == 4 else np.dtype("<i2")
+    v = raw.reshape(-1).view(dt).reshape(-1, 4)
+    one = v[:, 2].astype(np.float32)
+    one[one == 0] = 1  # unspecified input: any result, no division by zero
+    x = v[:, 0] / one
+    y = v[:, 1] / one
+    z = 1.0 - np.abs(x) - np.abs(y)
+    t = np.minimum(z, 0.0)
+    x = x - np.copysign(t, x)
+    y = y - np.copysign(t, y)
+    n = np.sqrt(x * x + y * y + z * z)
+    n[n == 0] = 1
+    m = 127.0 if stride == 4 else 32767.0
+    out = v.copy()
+    for k, c in enumerate((x, y, z)):
+        out[:, k] = np.clip(_round(c / n * m), -m, m)
+    return out.view(np.uint8).reshape(-1, stride)
+
+
+def filter_quaternion(raw: np.ndarray) -> np.ndarray:
+    v = raw.reshape(-1).view("<i2").reshape(-1, 4)
+    one = (v[:, 3] | 3).astype(np.float32)
+    s = np.float32(1.0 / np.sqrt(2.0))
+    xyz = v[:, :3].astype(np.float32) / one[:, None] * s
+    w = np.sqrt(np.maximum(0.0, 1.0 - (xyz * xyz).sum(1)))
+    mc = (v[:, 3] & 3).astype(np.int64)
+    out = np.empty_like(v)
+    rows = np.arange(len(v))
+    for k in range(3):
+        out[rows, (mc + 1 + k) % 4] = np.clip(_round(xyz[:, k] * 32767.0), -32767, 32767)
+    out[rows, mc] = np.clip(_round(w * 32767.0), -32767, 32767)
+    return out.view(np.uint8).reshape(-1, 8)
+
+
+def filter_exponential(raw: np.ndarray) -> np.ndarray:
+    v = raw.reshape(-1).view("<i4")
+    e = np.clip(v >> 24, -100, 100)
+    m = (v << 8) >> 8
+    with np.errstate(all="ignore"):
+        f = np.ldexp(m.astype(np.float64), e).astype("<f4")
+    return f.view(np.uint8).reshape(raw.shape)
+
+
+def filter_color(raw: np.ndarray, stride: int) -> np.ndarray:
+    dt, udt, m = (("<i1", "<u1", 255.0) if stride == 4 else ("<i2", "<u2", 65535.0))
+    s = raw.reshape(-1).view(dt).reshape(-1, 4).astype(np.int64)
+    u = raw.reshape(-1).view(udt).reshape(-1, 4).astype(np.int64)
+    a_in = u[:, 3]
+    msb = np.zeros(len(u), np.int64)
+    nz = a_in > 0
+    msb[nz] = np.floor(np.log2(a_in[nz])).astype(np.int64)
+    asc = (1 << (msb + 1)) - 1
+    y, co, cg = u[:, 0], s[:, 1], s[:, 2]
+    r, g, b = y + co - cg, y + cg, y - co - cg
+    a = a_in & (asc >> 1)
+    a = (a << 1) | (a & 1)
+    ss = m / np.maximum(asc, 1).astype(np.float64)
+    out = np.stack([_round(c * ss) for c in (r, g, b, a)], 1)
+    return np.clip(out, 0, m).astype(udt).view(np.uint8).reshape(-1, stride)
+
+
+# -- bufferViews -------------------------------------------------------------
+def view_extension(bv: dict, where: str):
+    """(name, extension object) of a compressed bufferView, or None."""
+    ext = S.obj(bv, "extensions", where)
+    found = [k for k in EXTENSIONS if k in ext]
+    if not found:
+        return None
+    if len(found) > 1:
+        raise AnimbakeError(f"{where}: uses both {EXT} and {KHR} (KHR_meshopt_compression "
+                            "\"Exclusions\")")
+    return found[0], S.obj(ext, found[0], f"{where}.extensions")
+
+
+def fallback_buffers(doc: dict) -> set[int]:
+    """Buffers no reader needs to load: those marked ``fallback``, and
+    those without a uri that only compressed bufferViews reference
+    ("Fallback buffers"). A GLB's buffer 0 is never one unless marked."""
+    buffers = doc.get("buffers")
+    views = doc.get("bufferViews")
+    if not isinstance(buffers, list) or not isinstance(views, list):
+        return set()
+    out = set()
+    plain = set()
+    compressed = set()
+    for bv in views:
+        if not isinstance(bv, dict):
+            continue
+        ext = bv.get("extensions")
+        has = isinstance(ext, dict) and any(k in ext for k in EXTENSIONS)
+        b = bv.get("buffer")
+        (compressed if has else plain).add(b)
+    for i, b in enumerate(buffers):
+        if not isinstance(b, dict):
+            continue
+        ext = b.get("extensions")
+        marked = isinstance(ext, dict) and any(
+            isinstance(ext.get(k), dict) and ext[k].get("fallback") is True for k in EXTENSIONS)
+        if marked or ("uri" not in b and i > 0 and i in compressed and i not in plain):
+            out.add(i)
+    return out
+
+
+def check_fallbacks(doc: dict, fallbacks: set[int]) -> None:
+    """"Fallback buffers": a buffer marked fallback is referenced only by
+    compressed bufferViews, and never as the source of compressed data."""
+    for v, bv in enumerate(S.objects(doc, "bufferViews", "gltf")):
+        w = f"bufferViews[{v}]"
+        found = view_extension(bv, w)
+        if found is None and bv.get("buffer") in fallbacks:
+            raise AnimbakeError(f"{w}: reads buffers[{bv['buffer']}], a meshopt fallback "
+                                "buffer, without a compressed stream")
+        if found is not None and found[1].get("buffer") in fallbacks:
+            raise AnimbakeError(f"{w}.extensions.{found[0]}.buffer: buffers"
+                                f"[{found[1]['buffer']}] is a fallback buffer (\"Fallback buffers\")")
+
+
+def decode_view(doc: dict, buffers: list, v: int, decoded_so_far: int) -> np.ndarray:
+    """The decoded bytes of compressed bufferView ``v``: (byteLength,) uint8.
+
+    Every size is checked before decoding: the parent's ``byteLength`` is
+    ``count * byteStride`` ("JSON schema updates"), the compressed range lies
+    in its buffer, and all decoded views together stay under
+    :data:`animbake.defaults.MAX_DECODED_BYTES`.
+    """
+    bv = doc["bufferViews"][v]
+    w = f"bufferViews[{v}]"
+    name, ext = view_extension(bv, w)
+    we = f"{w}: {name}"
+    we_json = f"{w}.extensions.{name}"
+    b = S.index(ext, "buffer", len(buffers), we_json, "buffers", required=True)
+    off = S.integer(ext, "byteOffset", we_json, default=0, minimum=0)
+    length = S.integer(ext, "byteLength", we_json, required=True, minimum=1)
+    stride = S.integer(ext, "byteStride", we_json, required=True, minimum=1)
+    count = S.integer(ext, "count", we_json, required=True, minimum=1)
+    mode = S.string(ext, "mode", we_json, required=True)
+    filt = S.string(ext, "filter", we_json, default="NONE")
+    if mode not in MODES:
+        raise AnimbakeError(f"{we_json}.mode '{mode[:40]}' is not one of {', '.join(MODES)}")
+    allowed = FILTERS if name == KHR else FILTERS[:4]
+    if filt not in allowed:
+        raise AnimbakeError(f"{we_json}.filter '{filt[:40]}' is not one of "
+                            f"{', '.join(allowed)}")
+    parent = S.integer(bv, "byteLength", w, required=True, minimum=1)
+    if parent != count * stride:
+        raise AnimbakeError(f"{we}: byteLength {parent} is not count {count} x byteStride "
+                            f"{stride}")
+    rules = []
+    if mode == "ATTRIBUTES" and (stride % 4 or not 4 <= stride <= 256):
+        rules.append("ATTRIBUTES needs a byteStride divisible by 4, from 4 to 256")
+    if mode == "TRIANGLES" and count % 3:
+        rules.append("TRIANGLES needs a count divisible by 3")
+    if mode != "ATTRIBUTES" and stride not in (2, 4):
+        rules.append(f"{mode} needs a byteStride of 2 or 4")
+    if mode != "ATTRIBUTES" and filt != "NONE":
+        rules.append(f"{mode} allows no filter")
+    if filt in ("OCTAHEDRAL", "COLOR") and stride not in (4, 8):
+        rules.append(f"{filt} needs a byteStride of 4 or 8")
+    if filt == "QUATERNION" and stride != 8:
+        rules.append("QUATERNION needs a byteStride of 8")
+    if filt == "EXPONENTIAL" and stride % 4:
+        rules.append("EXPONENTIAL needs a byteStride divisible by 4")
+    if rules:
+        raise AnimbakeError(f"{we}: {'; '.join(rules)} (mode {mode}, filter {filt}, "
+                            f"byteStride {stride}, count {count})")
+    if off + length > len(buffers[b]):
+        raise AnimbakeError(f"{we}: compressed bytes {off}..{off + length} reach past "
+                            f"buffers[{b}] ({len(buffers[b])} bytes)")
+    total = decoded_so_far + parent
+    if total > defaults.MAX_DECODED_BYTES:
+        raise AnimbakeError(f"{we}: compressed bufferViews would decode to {total} bytes, "
+                            f"over the {defaults.MAX_DECODED_BYTES}-byte limit "
+                            "(MAX_DECODED_BYTES)")
+    src = bytes(memoryview(buffers[b])[off:off + length])
+    if mode == "ATTRIBUTES":
+        if name == EXT and src[:1] == b"\xa1":
+            raise AnimbakeError(f"{we}: attribute stream version 1 needs {KHR}")
+        raw = decode_attributes(src, count, stride, we)
+        if filt == "OCTAHEDRAL":
+            raw = filter_octahedral(raw, stride)
+        elif filt == "QUATERNION":
+            raw = filter_quaternion(raw)
+        elif filt == "EXPONENTIAL":
+            raw = filter_exponential(raw)
+        elif filt == "COLOR":
+            raw = filter_color(raw, stride)
+    elif mode == "TRIANGLES":
+        raw = decode_triangles(src, count, stride, we)
+    else:
+        raw = decode_indices(src, count, stride, we)
+    return np.ascontiguousarray(raw).reshape(-1)
+
+
+# ---------------------------------------------------------------------------
+# encoding
+def _zigzag8(d: np.ndarray) -> np.ndarray:
+    d = d.astype(np.uint8)
+    return ((d << 1) ^ (0 - (d >> 7)).astype(np.uint8)).astype(np.uint8)
+
+
+def _encode_groups(vals: np.ndarray, out: bytearray) -> None:
+    """Append the header and groups of one byte stream: vals (G, 16) uint8 zigzag deltas."""
+    g = len(vals)
+    mx = vals.max(1)
+    sizes = np.stack([np.where(mx == 0, 0, 1 << 30),
+                      4 + (vals >= 3).sum(1),
+                      8 + (vals >= 15).sum(1),
+                      np.full(g, 16)], 1)
+    choice = np.argmin(sizes, 1)  # ties: the narrower width
+    header = np.zeros((g + 3) // 4 * 4, np.uint8)
+    header[:g] = choice
+    header = header.reshape(-1, 4)
+    out += (header[:, 0] | (header[:, 1] << 2) | (header[:, 2] << 4)
+            | (header[:, 3] << 6)).astype(np.uint8).tobytes()
+    for i in range(g):
+        c = choice[i]
+        if c == 0:
+            continue
+        v = vals[i]
+        if c == 3:
+            out += v.tobytes()
+            continue
+        bits = _BITS_V0[c]
+        s = (1 << bits) - 1
+        q = np.minimum(v, s).reshape(-1, 8 // bits)
+        shifts = np.arange(8 // bits)[::-1] * bits
+        out += (q.astype(np.uint16) << shifts).sum(1).astype(np.uint8).tobytes()
+        out += v[v >= s].tobytes()
+
+
+def encode_attributes(raw: np.ndarray) -> bytes:
+    """Mode 0 (ATTRIBUTES), version 0 (the EXT_meshopt_compression bitstream).
+
+    Parameters
+    ----------
+    raw : (count, stride) uint8
+        The elements; ``stride`` divisible by 4, at most 256.
+    """
+    raw = np.ascontiguousarray(raw, np.uint8)
+    count, stride = raw.shape
+    out = bytearray(b"\xa0")
+    prev = np.concatenate([raw[:1], raw[:-1]])
+    deltas = _zigzag8(raw.astype(np.int16) - prev.astype(np.int16))  # (count, stride)
+    per = block_elements(stride)
+    for b0 in range(0, count, per):
+        n = min(per, count - b0)
+        ng = (n + 15) // 16
+        blk = np.zeros((ng * 16, stride), np.uint8)
+        blk[:n] = deltas[b0:b0 + n]
+        for k in range(stride):
+            _encode_groups(blk[:, k].reshape(ng, 16), out)
+    out += b"\0" * max(0, 32 - stride)
+    out += raw[0].tobytes()
+    return bytes(out)
+
+
+def encode_indices(idx: np.ndarray) -> bytes:
+    """Mode 2 (INDICES): plain deltas on baseline 0."""
+    out = bytearray(b"\xd1")
+    prev = 0
+    for x in np.asarray(idx, np.int64).tolist():
+        d = x - prev
+        prev = x
+        v = ((d << 1) ^ (d >> 63)) & 0x7FFFFFFF  # zigzag, 31 bits
+        v <<= 2  # baseline 0
+        while v >= 0x80:
+            out.append((v & 0x7F) | 0x80)
+            v >>= 7
+        out.append(v)
+    out += b"\0\0\0\0"
+    return bytes(out)
+
+
+def encode_filter_quaternion(q: np.ndarray, bits: int) -> np.ndarray:
+    """QUATERNION filter input for unit quaternions q (N, 4) at ``bits`` (4..16).
+
+    Returns (N, 8) uint8 (four int16). Decoding gives int16 normalised
+    quaternions within one step of ``bits``."""
+    q = np.asarray(q, np.float64)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    mc = np.argmax(np.abs(q), 1)
+    rows = np.arange(len(q))
+    sign = np.where(q[rows, mc] < 0, -1.0, 1.0)
+    q = q * sign[:, None]
+    scale = (1 << (bits - 1)) - 1
+    out = np.empty((len(q), 4), np.int64)
+    for k in range(3):
+        c = q[rows, (mc + 1 + k) % 4] * np.sqrt(2.0)
+        out[:, k] = np.clip(_round(c * scale), -scale, scale)
+    out[:, 3] = (scale & ~3) | mc
+    return out.astype("<i2").view(np.uint8).reshape(-1, 8)
+
+
+def encode_filter_exponential(v: np.ndarray, bits: int) -> np.ndarray:
+    """EXPONENTIAL filter input for float32 values (N, C) with ``bits`` of
+    mantissa (1..23), one exponent per component of each element
+    shared across the column's values of the same element ("separate")."""
+    v = np.asarray(v, np.float64)
+    with np.errstate(all="ignore"):
+        m, e = np.frexp(v)  # v = m * 2^e, 0.5 <= |m| < 1
+    e = e - bits
+    e = np.where(v == 0, 0, e)
+    e = np.clip(e, -100, 100)
+    mant = _round(np.ldexp(v, -e)).astype(np.int64)
+    lim = (1 << 23) - 1
+    over = np.abs(mant) > lim
+    if over.any():  # rounding up reached 2^bits: one more exponent step
+        e = np.where(over, e + 1, e)
+        mant = _round(np.ldexp(v, -e)).astype(np.int64)
+    mant = np.clip(mant, -lim, lim)
+    word = ((e.astype(np.int64) & 0xFF) << 24) | (mant & 0xFFFFFF)
+    return word.astype(np.uint32).astype("<u4").view(np.uint8).reshape(len(v), -1)
