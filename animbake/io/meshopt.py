@@ -640,7 +640,7 @@ def encode_indices(idx: np.ndarray) -> bytes:
         d = x - prev
         prev = x
         v = ((d << 1) ^ (d >> 63)) & 0x7FFFFFFF  # zigzag, 31 bits
-        v <<= 2  # baseline 0
+        v <<= 1  # bit 0: baseline 0
         while v >= 0x80:
             out.append((v & 0x7F) | 0x80)
             v >>= 7

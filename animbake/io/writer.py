@@ -27,13 +27,14 @@ from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
 from ..skin.weights import normalize_weights
 from ..text import shorten
-from . import container
+from . import container, draco, meshopt
 from . import schema as S
-from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader
+from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader, element_layout
 
 CTYPE = {np.dtype("<i1"): 5120, np.dtype("<u1"): 5121, np.dtype("<i2"): 5122,
          np.dtype("<u2"): 5123, np.dtype("<u4"): 5125, np.dtype("<f4"): 5126}
 ARRAY_BUFFER = 34962  # bufferView.target of vertex attributes (3.6.1)
+ELEMENT_ARRAY_BUFFER = 34963  # ... and of indices
 TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 
 
@@ -232,7 +233,9 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         if not doc["animations"]:
             doc.pop("animations")
 
-    # 3. compaction: keep the accessors still referenced, renumber them
+    # 3. compaction: keep the accessors still referenced, renumber them.
+    # Compressed data is written decoded (draco.py, meshopt.py decode it).
+    draco_targets = _strip_draco(doc)
     n_old = len(src.get("accessors", []))
     all_acc = [copy.deepcopy(a) for a in src.get("accessors", [])] + \
         [a for a, _, _ in new_accessors]
@@ -247,16 +250,45 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
     def keep_view(v: int) -> int:
         if v not in view_map:
             data, _ = reader.view(v, f"bufferViews[{v}]")
-            view_map[v] = packer.add(bytes(data), src_views[v])
+            view_map[v] = packer.add(bytes(data), decoded_view(src_views[v]))
         return view_map[v]
+
+    # bufferViews some dropped accessor shared: only the bytes still read are kept
+    partial = _partial_views(src, used, reader)
+    compacted: dict[int, dict[int, tuple[int, int]]] = {}
+
+    # new animation data shares one bufferView (a view per accessor costs JSON)
+    shared: dict[int, int] = {}
+    blob = bytearray()
+    for old in used:
+        if old >= n_old and not new_accessors[old - n_old][2]:
+            blob += b"\0" * (-len(blob) % 4)
+            shared[old] = len(blob)
+            blob += new_accessors[old - n_old][1]
+    shared_view = packer.add(bytes(blob)) if shared else None
 
     accessors = []
     for old in used:
         a = all_acc[old]
-        if old >= n_old:  # new data
+        if old in shared:
+            a = dict(a)
+            a["bufferView"] = shared_view
+            if shared[old]:
+                a["byteOffset"] = shared[old]
+        elif old >= n_old:  # new data
             a = dict(a)
             _, raw, target = new_accessors[old - n_old]
             a["bufferView"] = packer.add(raw, {"target": target} if target else None)
+        elif reader.compressed(old):  # Draco: written as the plain data it decodes to
+            a.pop("byteOffset", None)
+            a["bufferView"] = _add_elements(packer, reader, old, draco_targets.get(old))
+        elif a.get("bufferView") in partial:
+            v = a["bufferView"]
+            if v not in compacted:
+                compacted[v] = _compact_view(packer, reader, src, v, partial[v])
+            a["bufferView"], a["byteOffset"] = compacted[v][old]
+            if not a["byteOffset"]:
+                a.pop("byteOffset")
         else:
             if "bufferView" in a:
                 a["bufferView"] = keep_view(a["bufferView"])
@@ -284,8 +316,6 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
                 im.pop("uri")
                 im["bufferView"] = packer.add(data)
                 im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
-    for c, k in _draco_view_refs(doc):
-        c[k] = keep_view(c[k])
     doc["bufferViews"] = packer.views
     if not packer.views:
         doc.pop("bufferViews", None)
@@ -299,12 +329,17 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         for k in ("name", "extras", "extensions"):
             if k in old_buf:
                 buf[k] = copy.deepcopy(old_buf[k])
+        for name in meshopt.EXTENSIONS:  # the one buffer is nobody's fallback
+            buf.get("extensions", {}).pop(name, None)
+        if buf.get("extensions") == {}:
+            buf.pop("extensions")
         if ext == ".gltf":
             buf["uri"] = urllib.parse.quote(os.path.splitext(os.path.basename(path))[0] + ".bin")
         doc["buffers"] = [buf]
     else:
         doc.pop("buffers", None)
 
+    _drop_codec_extensions(doc)
     js = _json_bytes(doc, separators=(",", ":"))
     if ext == ".glb":
         js += b" " * ((-len(js)) % 4)
@@ -328,6 +363,169 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         rep.files = [path, binpath] if packer.data else [path]
         rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath) if packer.data else 0)
     return rep
+
+
+def decoded_view(view: dict) -> dict:
+    """A bufferView's JSON once its data is written decoded: no meshopt extension."""
+    ext = view.get("extensions")
+    if not isinstance(ext, dict) or not any(k in ext for k in meshopt.EXTENSIONS):
+        return view
+    v = dict(view)
+    v["extensions"] = {k: x for k, x in ext.items() if k not in meshopt.EXTENSIONS}
+    if not v["extensions"]:
+        v.pop("extensions")
+    return v
+
+
+def _strip_draco(doc: dict) -> dict[int, int]:
+    """Remove KHR_draco_mesh_compression from every primitive (its accessors are
+    written decoded); returns accessor -> bufferView target for them."""
+    targets: dict[int, int] = {}
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            ext = p.get("extensions", {})
+            if draco.EXT not in ext:
+                continue
+            ext.pop(draco.EXT)
+            if not ext:
+                p.pop("extensions")
+            for a in p.get("attributes", {}).values():
+                targets[a] = ARRAY_BUFFER
+            if "indices" in p:
+                targets[p["indices"]] = ELEMENT_ARRAY_BUFFER
+    return targets
+
+
+def _drop_codec_extensions(doc: dict) -> None:
+    """Decoded output needs no decoder: drop the codec names nothing uses any more."""
+    still = set()
+    for bv in doc.get("bufferViews", []):
+        still |= set(bv.get("extensions", {})) & set(meshopt.EXTENSIONS)
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            if draco.EXT in p.get("extensions", {}):
+                still.add(draco.EXT)
+    gone = {draco.EXT, *meshopt.EXTENSIONS} - still
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if key in doc:
+            doc[key] = [e for e in doc[key] if e not in gone]
+            if not doc[key]:
+                doc.pop(key)
+
+
+def _add_elements(packer: "_Packer", reader: AccessorReader, i: int, target) -> int:
+    """A new bufferView holding accessor ``i`` as decoded, each element padded
+    to 4 bytes where it is a vertex attribute (3.6.2.4 "Data Alignment")."""
+    arr = reader.raw(i, f"accessors[{i}]")
+    raw = np.ascontiguousarray(arr).view(np.uint8).reshape(len(arr), -1)
+    tmpl = {"target": target} if target else {}
+    if target == ARRAY_BUFFER and raw.shape[1] % 4:
+        pad = np.zeros((len(raw), -raw.shape[1] % 4), np.uint8)
+        raw = np.concatenate([raw, pad], 1)
+        tmpl["byteStride"] = raw.shape[1]
+    return packer.add(raw.tobytes(), tmpl or None)
+
+
+def _partial_views(src: dict, used: list[int], reader: AccessorReader) -> dict[int, list[int]]:
+    """bufferView -> kept accessors, for views that dropped accessors also read
+    and that nothing but plain accessors reads (images and sparse parts keep
+    the whole view): their unread bytes are left out of the output."""
+    n_old = len(src.get("accessors", []))
+    keep = set(u for u in used if u < n_old)
+    readers: dict[int, list[int]] = {}
+    whole = set()
+    for i, a in enumerate(src.get("accessors", [])):
+        if "bufferView" in a:
+            readers.setdefault(a["bufferView"], []).append(i)
+        sp = a.get("sparse")
+        if sp:
+            whole.add(sp["indices"]["bufferView"])
+            whole.add(sp["values"]["bufferView"])
+    for im in src.get("images", []):
+        if "bufferView" in im:
+            whole.add(im["bufferView"])
+    for c, k in _draco_view_refs(src):
+        whole.add(c[k])
+    out = {}
+    for v, accs in readers.items():
+        kept = [i for i in accs if i in keep and not reader.compressed(i)]
+        if kept and len(kept) < len(accs) and v not in whole:
+            out[v] = kept
+    return out
+
+
+def _compact_view(packer: "_Packer", reader: AccessorReader, src: dict, v: int,
+                  kept: list[int]) -> dict[int, tuple[int, int]]:
+    """Write the bytes of view ``v`` that accessors ``kept`` read; returns
+    accessor -> (new bufferView, new byteOffset).
+
+    An interleaved view (byteStride) keeps the columns read, with a narrower
+    stride; a tightly packed one keeps the byte ranges read, each at its old
+    offset modulo 4 so every accessor stays aligned (3.6.2.4)."""
+    view = decoded_view(src["bufferViews"][v])
+    data, stride = reader.view(v, f"bufferViews[{v}]")
+    data = np.frombuffer(bytes(data), np.uint8)
+    spans = []
+    for i in kept:
+        h = reader.info(i, f"accessors[{i}]")
+        size = element_layout(h["componentType"], h["type"])[0]
+        off = src["accessors"][i].get("byteOffset", 0)
+        spans.append((i, off, size, h["count"]))
+    if stride and all(off + size <= stride for _, off, size, _ in spans):
+        cols = sorted({(off, size) for _, off, size, _ in spans})
+        # merge overlapping columns
+        merged: list[list[int]] = []
+        for off, size in cols:
+            if merged and off < merged[-1][0] + merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], off + size - merged[-1][0])
+            else:
+                merged.append([off, size])
+        rows = -(-len(data) // stride)
+        full = np.zeros(rows * stride, np.uint8)
+        full[:len(data)] = data
+        full = full.reshape(rows, stride)
+        parts, new_off, at = [], {}, 0
+        for off, size in merged:
+            at = -(-at // 4) * 4  # vertex attribute columns start 4-aligned
+            new_off[off] = at
+            parts.append((at, full[:, off:off + size]))
+            at += size
+        new_stride = -(-at // 4) * 4
+        out = np.zeros((rows, new_stride), np.uint8)
+        for at, col in parts:
+            out[:, at:at + col.shape[1]] = col
+        tmpl = dict(view, byteStride=new_stride)
+        nv = packer.add(out.tobytes(), tmpl)
+        res = {}
+        for i, off, size, _ in spans:
+            base = max(o for o in new_off if o <= off)
+            res[i] = (nv, new_off[base] + off - base)
+        return res
+    # tightly packed (or strided past the stride): the byte ranges read
+    ranges = []
+    for i, off, size, count in spans:
+        step = stride or size
+        ranges.append((off, off + step * (count - 1) + size))
+    ranges.sort()
+    merged = []
+    for a, b in ranges:
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    buf = bytearray()
+    starts = []
+    for a, b in merged:
+        while len(buf) % 4 != a % 4:
+            buf.append(0)
+        starts.append((a, len(buf)))
+        buf += data[a:b].tobytes()
+    nv = packer.add(bytes(buf), view)
+    res = {}
+    for i, off, size, count in spans:
+        a, na = max(((a, na) for a, na in starts if a <= off))
+        res[i] = (nv, na + off - a)
+    return res
 
 
 def _json_bytes(doc: dict, **kw) -> bytes:

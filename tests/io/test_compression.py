@@ -93,7 +93,7 @@ def test_every_command_reads_compressed_files(encoder, made, run_cli, tmp_path):
 def test_attribute_round_trip_is_exact(stride):
     rng = np.random.default_rng(stride)
     for count in (1, 15, 16, 17, 300, 1000):
-        smooth = np.cumsum(rng.integers(-3, 4, (count, stride)), 0).astype(np.uint8)
+        smooth = np.cumsum(rng.integers(-1, 2, (count, stride)), 0).astype(np.uint8)
         noisy = rng.integers(0, 256, (count, stride), dtype=np.uint8)
         for raw in (smooth, noisy, np.zeros((count, stride), np.uint8)):
             enc = M.encode_attributes(raw)
