@@ -5,7 +5,7 @@ own round trips are exact; corrupt streams end in one clean error."""
 import numpy as np
 import pytest
 
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.errors import AnimbakeError
 from animbake.io import load
 from animbake.io import meshopt as M

@@ -5,7 +5,7 @@ import subprocess
 
 import numpy as np
 
-from animbake.bake.vertex_cache import VertexCacheOptions, bake_vertex_cache
+from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.io import load
 from compressed import BIN, peers_or_skip, split_glb, validator_errors
 from helpers import SAMPLES
