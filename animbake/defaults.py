@@ -98,6 +98,13 @@ MAX_ZERO_FILL_BYTES = 256 << 20
 #: sizes before anything is decoded.
 MAX_DECODED_BYTES = 2 << 30
 
+#: bake -o --compress meshopt: the share of the tolerance the key reduction
+#: may spend; the rest is left to the filters' quantisation (the error of the
+#: decoded output is measured and kept within the whole tolerance)
+COMPRESS_REDUCE_SHARE = 0.7
+#: a precision is accepted when its decoded error is within tolerance x this
+COMPRESS_TOLERANCE_SLACK = 1.0
+
 #: Most vertices of a primitive whose POSITION has no bufferView (zeros,
 #: maybe sparse), and most indices of one whose indices have none: such a
 #: count costs nothing in the file, so without this bound every later step

@@ -36,7 +36,7 @@ _B = BakeOptions()
 _GLTF_ONLY = {"tolerance": "--tolerance", "error_metric": "--error-metric",
               "interpolation": "--interpolation", "quantize": "--quantize",
               "rotation_only": "--rotation-only", "step_as_linear": "--step-as-linear",
-              "keep_weights": "--keep-weights"}
+              "keep_weights": "--keep-weights", "compress": "--compress"}
 
 
 @dataclass
@@ -87,6 +87,7 @@ class BakeCommand:
     rotation_only: bool = False
     step_as_linear: bool = False
     keep_weights: bool = False
+    compress: str | None = None
     device: str = "auto"
     skinning: str = "lbs"
     #: filled by :meth:`check`: (fps of output: None = source keys, fps of the others)
@@ -119,6 +120,8 @@ class BakeCommand:
                 if getattr(self, name) not in (None, False):
                     raise UsageError(f"{flag} applies to -o (the baked glTF) only")
         else:
+            if self.compress not in (None, "meshopt"):
+                raise UsageError(f"--compress {self.compress!r}: use meshopt")
             if self.step_as_linear and self._fps[0] is None:
                 raise UsageError("--step-as-linear needs --fps N (a grid to resample STEP "
                                  "channels onto); with the source's key times STEP keys stay "
@@ -206,7 +209,7 @@ def _bake_gltf(m, c: BakeCommand, inputs) -> BakeReport:
         error_metric=c.error_metric or _B.error_metric,
         interpolation=c.interpolation or _B.interpolation, quantize=c.quantize,
         rotation_only=c.rotation_only, step_as_linear=c.step_as_linear,
-        keep_weights=c.keep_weights, warn=warn)
+        keep_weights=c.keep_weights, compress=c.compress, warn=warn)
     return bake_gltf(m, opts, c.output, inputs=inputs)
 
 

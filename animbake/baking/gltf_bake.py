@@ -26,6 +26,7 @@ from ..io.writer import write_model
 from ..model import Model
 from ..resources import check_memory
 from ..text import printable
+from .compress import write_meshopt
 from .measure import vertex_subset
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
 from .resample import clip_grid
@@ -57,6 +58,9 @@ class BakeOptions:
     step_as_linear: bool = False
     #: Keep skin weights as they are instead of renormalising them on write.
     keep_weights: bool = False
+    #: "meshopt": write EXT_meshopt_compression, its quantisation within the
+    #: tolerance (baking/compress.py); None writes plain buffers.
+    compress: str | None = None
     #: warn(message, kind) for warnings.
     warn: Callable | None = None
 
@@ -187,7 +191,8 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             check_grid_memory(clip, clip_grid(clip, opts.fps).size)
         # values that overflow raise a clean error from the reduction's own evaluations
         red = reduce_clip(model, clip, ReduceOptions(
-            tolerance=tol, metric=opts.error_metric, fps=opts.fps,
+            tolerance=tol * (defaults.COMPRESS_REDUCE_SHARE if opts.compress else 1.0),
+            metric=opts.error_metric, fps=opts.fps,
             interpolation=opts.interpolation, quantize=opts.quantize,
             rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
             warn=opts.warn))
@@ -219,8 +224,14 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             "rotation_only_tracks": red.rotation_only_tracks,
             "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
             "rounds": red.rounds})
-    wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
-                     quantized=quant)
+    if opts.compress == "meshopt":  # the measured error is the decoded output's
+        wr, mx = write_meshopt(model, output, replaced, inputs, tol,
+                               renormalize_weights=not opts.keep_weights, quantized=quant)
+    elif opts.compress is not None:
+        raise UsageError(f"--compress {opts.compress!r}: use meshopt")
+    else:
+        wr = write_model(model, output, replaced, inputs,
+                         renormalize_weights=not opts.keep_weights, quantized=quant)
     rep.keys_before, rep.keys_after = before, after
     rep.max_error = mx
     # the largest per-animation 99th percentile (an upper bound of the pooled one)

@@ -42,6 +42,9 @@ from .options import (animation_option, command_of, device_opt, end_opt, finish_
               help="-o with --fps N: resample STEP channels onto the grid.")
 @click.option("--keep-weights", is_flag=True,
               help="-o: keep skin weights as they are (default: renormalise them to sum to 1).")
+@click.option("--compress", type=click.Choice(["meshopt"]), default=None,
+              help="-o: write EXT_meshopt_compression (quantised within the tolerance; "
+                   "the error is measured on the decoded file).")
 @click.option("--vertices", type=click.Path(), default=None,
               help="Write a vertex cache, streamed: OUT.npz, DIR/ (one .npy per array) or "
                    "OUT.usdc|.usda|.usd (USD point cache); world-space positions per frame.")
@@ -53,7 +56,7 @@ from .options import (animation_option, command_of, device_opt, end_opt, finish_
 @json_opt
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, interpolation,
-         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, device,
+         quantize, rotation_only, step_as_linear, keep_weights, compress, vertices, poses, vat, device,
          skinning, as_json, quiet):
     """Bake MODEL's animation: a reduced glTF (-o), a vertex cache, poses or a VAT.
 

@@ -669,16 +669,31 @@ def encode_filter_quaternion(q: np.ndarray, bits: int) -> np.ndarray:
     return out.astype("<i2").view(np.uint8).reshape(-1, 8)
 
 
-def encode_filter_exponential(v: np.ndarray, bits: int) -> np.ndarray:
+def shared_exponents(v: np.ndarray, bits: int) -> np.ndarray:
+    """(C,) int64: one exponent per column of v (N, C) so that its largest
+    value keeps ``bits`` bits of mantissa; the values of a column are then
+    fixed-point multiples of 2^e (KHR_meshopt_compression, "Compressing
+    geometry data": the same exponent for all values of a component)."""
+    mx = np.abs(np.asarray(v, np.float64)).max(0) if len(v) else np.zeros(v.shape[1])
+    _, e = np.frexp(mx)
+    return np.clip(np.where(mx == 0, 0, e - bits), -100, 100).astype(np.int64)
+
+
+def encode_filter_exponential(v: np.ndarray, bits: int,
+                              exponents: np.ndarray | None = None) -> np.ndarray:
     """EXPONENTIAL filter input for float32 values (N, C) with ``bits`` of
     mantissa (1..23), one exponent per component of each element
-    shared across the column's values of the same element ("separate")."""
+    shared across the column's values of the same element ("separate"), or
+    ``exponents`` (C,) given for every value of each column (fixed point)."""
     v = np.asarray(v, np.float64)
-    with np.errstate(all="ignore"):
-        m, e = np.frexp(v)  # v = m * 2^e, 0.5 <= |m| < 1
-    e = e - bits
-    e = np.where(v == 0, 0, e)
-    e = np.clip(e, -100, 100)
+    if exponents is not None:
+        e = np.broadcast_to(np.asarray(exponents, np.int64), v.shape)
+    else:
+        with np.errstate(all="ignore"):
+            m, e = np.frexp(v)  # v = m * 2^e, 0.5 <= |m| < 1
+        e = e - bits
+        e = np.where(v == 0, 0, e)
+        e = np.clip(e, -100, 100)
     mant = _round(np.ldexp(v, -e)).astype(np.int64)
     lim = (1 << 23) - 1
     over = np.abs(mant) > lim

@@ -27,9 +27,10 @@ from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
 from ..skin.weights import normalize_weights
 from ..text import shorten
-from . import container, draco, meshopt
+from . import container, draco, meshopt, meshopt_write
 from . import schema as S
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader, element_layout
+from .meshopt_write import MeshoptOptions
 
 CTYPE = {np.dtype("<i1"): 5120, np.dtype("<u1"): 5121, np.dtype("<i2"): 5122,
          np.dtype("<u2"): 5123, np.dtype("<u4"): 5125, np.dtype("<f4"): 5126}
@@ -121,7 +122,8 @@ def check_model_path(path: str) -> None:
 
 
 def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
-                renormalize_weights: bool = True, quantized: dict | None = None) -> WriteReport:
+                renormalize_weights: bool = True, quantized: dict | None = None,
+                compress: MeshoptOptions | None = None) -> WriteReport:
     """Write ``model`` to ``path`` (.glb or .gltf) with animations replaced.
 
     Parameters
@@ -136,6 +138,10 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         None or "int16"/"uint16"/"uint8"/"int8": store that channel's outputs as normalised
         integers (3.11 allows them for rotation and weights outputs). Values
         are rounded to the nearest step.
+    compress : MeshoptOptions, optional
+        Write every bufferView but images as EXT_meshopt_compression
+        (:mod:`animbake.io.meshopt_write`), with a fallback buffer that
+        holds no bytes.
     """
     check_model_path(path)
     ext = os.path.splitext(path)[1].lower()
@@ -340,6 +346,9 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         doc.pop("buffers", None)
 
     _drop_codec_extensions(doc)
+    if compress is not None and packer.data:
+        doc, data = meshopt_write.compress(doc, bytes(packer.data), compress)
+        packer.data = bytearray(data)
     js = _json_bytes(doc, separators=(",", ":"))
     if ext == ".glb":
         js += b" " * ((-len(js)) % 4)

@@ -1,0 +1,83 @@
+"""``bake -o --compress meshopt``: write EXT_meshopt_compression within the bound.
+
+Input -> output example::
+
+    Fox.glb, reduced clips, tolerance 0.011 (model units)
+    -> tries precisions from coarse to fine (rotations 12 -> 16 bits,
+       positions 14 -> 18 bits, ...), writes each, decodes it as any reader
+       would, and keeps the first whose error against the source -- measured
+       on every vertex at 60 fps and at every key -- is within the tolerance;
+       the last rung is exact geometry and 16-bit rotations, then everything
+       exact.
+
+The error is always measured on what a decoder reads back, so the
+quantisation of the filters is inside the reported figure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import defaults
+from ..evaluate import Evaluation, frame_times
+from ..io import load
+from ..io.meshopt_write import MeshoptOptions
+from ..io.writer import WriteReport, write_model
+from ..model import Model
+from ..skin.deformer import make_deformer
+
+#: (rotation bits, float mantissa bits, position bits, texcoord bits, weight bits),
+#: coarse to fine; None is exact
+LADDER = [(12, 16, 14, 12, 8), (14, 18, 14, 12, 10), (16, 20, 16, 14, 12),
+          (16, 23, 18, 16, 14), (16, 23, None, None, None), (None, 23, None, None, None)]
+
+#: frames per second of the check (on top of every key of source and output)
+CHECK_FPS = 60.0
+
+
+def decoded_error(source: Model, out: Model, indices: list[int], out_indices: list[int],
+                  chunk: int = 128) -> float:
+    """Largest distance of any drawn vertex between ``source`` and the decoded
+    output ``out``, over the 60 fps grid and the key times of each clip.
+
+    Both models have the same drawn primitives with vertices in the same
+    order (the writer never reorders them)."""
+    worst = 0.0
+    with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
+        for i, j in zip(indices, out_indices):
+            src, dec = source.clips[i], out.clips[j]
+            parts = [frame_times(src.start, src.end, CHECK_FPS)]
+            parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
+            t = np.unique(np.concatenate(parts))
+            t = t[(t >= src.start) & (t <= src.end)]
+            for s in range(0, t.size, chunk):
+                tt = t[s:s + chunk]
+                a = [p.positions for _, prims in ds.deform(Evaluation.from_clip(source, src, tt),
+                                                             normals=False) for p in prims]
+                b = [p.positions for _, prims in do.deform(Evaluation.from_clip(out, dec, tt),
+                                                             normals=False) for p in prims]
+                for x, y in zip(a, b):
+                    if x.size:
+                        d = np.linalg.norm(x.astype(np.float64) - y, axis=-1).max()
+                        worst = max(worst, float(d))
+    return worst
+
+
+def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: float,
+                  renormalize_weights: bool, quantized: dict) -> tuple[WriteReport, float]:
+    """Write ``output`` compressed at the coarsest precision of :data:`LADDER`
+    whose decoded error is within ``tolerance``; returns the write report and
+    that measured error (of the finest rung when none is within it)."""
+    live = [c.index for c in model.clips if not c.broken]
+    rungs = LADDER if tolerance > 0 else LADDER[-1:]
+    for k, (rb, fb, pb, tb, wb) in enumerate(rungs):
+        opts = MeshoptOptions(rotation_bits=rb, float_bits=fb, position_bits=pb,
+                              texcoord_bits=tb, weight_bits=wb)
+        rep = write_model(model, output, clips, inputs, renormalize_weights=renormalize_weights,
+                          quantized=quantized, compress=opts)
+        out = load(output)
+        alive = [c.index for c in out.clips if not c.broken]
+        err = decoded_error(model, out, live, alive) if len(alive) == len(live) else 0.0
+        if err <= tolerance * defaults.COMPRESS_TOLERANCE_SLACK or k == len(rungs) - 1:
+            return rep, err
+    raise AssertionError("unreachable")

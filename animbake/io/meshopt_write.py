@@ -1,0 +1,332 @@
+"""Write a document's buffer as ``EXT_meshopt_compression`` bufferViews.
+
+Input -> output example::
+
+    a baked Fox: 71 accessors in one 146 KB buffer
+    -> buffer 0: the compressed streams (and any image, uncompressed);
+       buffer 1: {"byteLength": N, "extensions": {"EXT_meshopt_compression":
+       {"fallback": true}}}, no uri (the spec's "Fallback buffers": it holds
+       no bytes, so the extension is required);
+       one compressed bufferView per geometry accessor (ATTRIBUTES, or INDICES
+       for indices), and one per kind of animation data: key times
+       (ATTRIBUTES, no filter: exact), rotations (QUATERNION filter, int16
+       normalised), translations and scales (EXPONENTIAL filter), morph
+       weights (EXPONENTIAL or the stored normalised integers).
+
+The filters are the ones gltfpack uses for animation data. What a decoder
+reads back is what :func:`compress` returns (the quaternion and exponential
+filters round): the caller measures its error on that.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from . import meshopt as M
+from .accessors import AccessorReader, element_layout
+
+ARRAY_BUFFER = 34962
+ELEMENT_ARRAY_BUFFER = 34963
+
+
+@dataclass
+class MeshoptOptions:
+    """Precision of the lossy filters (the rest is exact)."""
+
+    #: QUATERNION filter bits of LINEAR/STEP rotations (4..16); None keeps
+    #: them as they are (float rotations then use the exponential filter, exact)
+    rotation_bits: int | None = 16
+    #: EXPONENTIAL filter mantissa bits of translations, scales and float
+    #: morph weights (1..23; 23 keeps every float32 within half an ulp)
+    float_bits: int = 23
+    #: fixed-point bits of float vertex positions and morph position deltas
+    #: (one exponent per component over the accessor); None: exact
+    position_bits: int | None = None
+    #: ... of float texture coordinates; None: exact
+    texcoord_bits: int | None = None
+    #: ... of float skin weights (rounded so each vertex still sums to 1); None: exact
+    weight_bits: int | None = None
+
+
+def _usage(doc: dict) -> dict[int, tuple]:
+    """accessor -> (kind, interpolation): 'input', 'translation', ..., 'indices',
+    and for vertex data 'POSITION', 'TEXCOORD', 'WEIGHTS' (None for the rest)."""
+    use: dict[int, tuple] = {}
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            for name, a in p.get("attributes", {}).items():
+                base = name.split("_")[0] if name[:1] != "_" else name
+                use.setdefault(a, (base, None))
+            for t in p.get("targets", []):
+                for name, a in t.items():
+                    use.setdefault(a, ("target_" + name, None))
+    for an in doc.get("animations", []):
+        paths: dict[int, str] = {}
+        for ch in an.get("channels", []):
+            paths.setdefault(ch["sampler"], ch.get("target", {}).get("path", ""))
+        for si, s in enumerate(an.get("samplers", [])):
+            use.setdefault(s["input"], ("input", None))
+            use.setdefault(s["output"], (paths.get(si, "other"),
+                                         s.get("interpolation", "LINEAR")))
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            if "indices" in p:
+                use[p["indices"]] = ("indices", None)
+    return use
+
+
+class _Streams:
+    """Accessor data gathered into streams, one compressed bufferView each."""
+
+    def __init__(self):
+        self.streams: dict[tuple, dict] = {}
+
+    def add(self, key: tuple, raw: np.ndarray, accessors: list[tuple[int, int]],
+            template: dict | None = None) -> None:
+        """Append elements ``raw`` (n, stride) uint8 to stream ``key``;
+        ``accessors`` are (accessor, byte offset within raw)."""
+        s = self.streams.setdefault(key, {"parts": [], "size": 0, "accessors": [],
+                                          "template": template or {}})
+        for a, off in accessors:
+            s["accessors"].append((a, s["size"] + off))
+        s["parts"].append(raw)
+        s["size"] += raw.size
+
+
+def compress(doc: dict, data: bytes, opts: MeshoptOptions) -> tuple[dict, bytes]:
+    """Rewrite ``doc`` (one buffer, ``data``) with every bufferView that only
+    accessors read compressed (images and sparse parts stay as they are).
+
+    Returns the new document and the new buffer 0.
+    """
+    doc = copy.deepcopy(doc)
+    buffers = [bytes(data)]
+    reader = AccessorReader(doc, buffers)
+    views = doc.get("bufferViews", [])
+    accessors = doc.get("accessors", [])
+    keep_plain = set()
+    for a in accessors:
+        sp = a.get("sparse")
+        if sp:
+            keep_plain.add(sp["indices"]["bufferView"])
+            keep_plain.add(sp["values"]["bufferView"])
+    for im in doc.get("images", []):
+        if "bufferView" in im:
+            keep_plain.add(im["bufferView"])
+    by_view: dict[int, list[int]] = {}
+    for i, a in enumerate(accessors):
+        if "bufferView" in a:
+            by_view.setdefault(a["bufferView"], []).append(i)
+    use = _usage(doc)
+    st = _Streams()
+    for v, accs in sorted(by_view.items()):
+        if v in keep_plain:
+            continue
+        view = views[v]
+        stride = view.get("byteStride")
+        if stride and all(element_layout(reader.info(i, "")["componentType"],
+                                         reader.info(i, "")["type"])[0] == stride
+                          for i in accs):
+            stride = None  # each accessor tightly packed (one after another)
+        if stride:  # interleaved: the whole view, as one stream with its stride
+            raw, _ = reader.view(v, f"bufferViews[{v}]")
+            raw = np.frombuffer(bytes(raw), np.uint8)
+            if stride % 4 or stride > 256:
+                keep_plain.add(v)
+                continue
+            rows = -(-raw.size // stride)
+            full = np.zeros(rows * stride, np.uint8)
+            full[:raw.size] = raw
+            st.add(("view", v), full.reshape(rows, stride),
+                   [(i, accessors[i].get("byteOffset", 0)) for i in accs],
+                   {"byteStride": stride, **({"target": view["target"]}
+                                              if "target" in view else {})})
+            continue
+        for i in accs:
+            _add_accessor(st, reader, doc, i, use.get(i, ("vertex", None)), view, opts)
+    return _assemble(doc, buffers[0], st, keep_plain)
+
+
+def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: tuple,
+                  view: dict, opts: MeshoptOptions) -> None:
+    a = doc["accessors"][i]
+    h = reader.info(i, f"accessors[{i}]")
+    kind, interp = use
+    arr = reader.raw(i, f"accessors[{i}]")  # (count, comps), component dtype
+    ctype = h["componentType"]
+    if kind == "indices":
+        if ctype == 5121:  # a 1-byte stride cannot be compressed: widen to uint16
+            arr = arr.astype("<u2")
+            a["componentType"] = 5123
+        stride = arr.dtype.itemsize
+        st.add(("indices", i), np.ascontiguousarray(arr).view(np.uint8).reshape(-1, stride),
+               [(i, 0)], {"target": ELEMENT_ARRAY_BUFFER})
+        a.pop("byteOffset", None)
+        return
+    if kind == "rotation" and interp != "CUBICSPLINE" and opts.rotation_bits and \
+            h["type"] == "VEC4":
+        q = reader.floats(i, f"accessors[{i}]").astype(np.float64)
+        raw = M.encode_filter_quaternion(q, opts.rotation_bits)
+        a["componentType"] = 5122
+        a["normalized"] = True
+        a.pop("min", None)
+        a.pop("max", None)
+        st.add(("quat", opts.rotation_bits), raw, [(i, 0)])
+        return
+    if ctype == 5126 and kind in ("translation", "scale", "rotation", "weights"):
+        f = arr.astype(np.float32)
+        raw = M.encode_filter_exponential(f, opts.float_bits)
+        st.add(("exp", raw.shape[1], opts.float_bits), raw, [(i, 0)])
+        return
+    bits = {"POSITION": opts.position_bits, "target_POSITION": opts.position_bits,
+            "TEXCOORD": opts.texcoord_bits, "WEIGHTS": opts.weight_bits}.get(kind)
+    if ctype == 5126 and bits and h["type"] in ("VEC2", "VEC3", "VEC4"):
+        f = arr.astype(np.float64)
+        if kind == "WEIGHTS":
+            f = _weights_fixed(f, bits)
+        e = M.shared_exponents(f, bits)
+        raw = M.encode_filter_exponential(f, bits, e)
+        dec = M.filter_exponential(raw).view("<f4").reshape(f.shape)
+        if "min" in a or kind == "POSITION":  # bounds of what a decoder reads
+            a["min"] = [float(x) for x in dec.min(0)]
+            a["max"] = [float(x) for x in dec.max(0)]
+        st.add(("exp-acc", i), raw, [(i, 0)], {"target": ARRAY_BUFFER})
+        a.pop("byteOffset", None)
+        return
+    size = element_layout(ctype, h["type"])[0]
+    raw = np.ascontiguousarray(_stored(reader, i, arr, h)).reshape(-1)
+    if kind == "input" or kind in ("translation", "scale", "rotation", "weights", "other"):
+        # animation data without a filter: packed into one stream per element size
+        pad = -raw.size % 4
+        raw = np.concatenate([raw, np.zeros(pad, np.uint8)]) if pad else raw
+        st.add(("anim", 4), raw.reshape(-1, 4), [(i, 0)])
+        return
+    if size % 4:  # a vertex attribute element padded to 4 bytes (3.6.2.4)
+        k = -(-size // 4) * 4
+        el = raw.reshape(h["count"], size)
+        raw = np.concatenate([el, np.zeros((h["count"], k - size), np.uint8)], 1)
+        st.add(("acc", i), raw, [(i, 0)], {"byteStride": k, "target": ARRAY_BUFFER})
+    else:
+        tmpl = {"target": view["target"]} if "target" in view else {}
+        st.add(("acc", i), raw.reshape(h["count"], size), [(i, 0)], tmpl)
+    a.pop("byteOffset", None)
+
+
+def _weights_fixed(w: np.ndarray, bits: int) -> np.ndarray:
+    """Skin weights (V, 4) rounded to multiples of 2^-(bits-1) that still sum
+    to 1 exactly (largest remainder): a fixed-point grid the exponential
+    filter stores without further rounding."""
+    total = 1 << (bits - 1)
+    x = np.clip(w, 0, None) * total
+    fl = np.floor(x).astype(np.int64)
+    sums = w.sum(1)
+    ok = np.abs(sums - 1.0) < 1e-3  # rows that sum to 1 (the writer renormalised them)
+    short = total - fl.sum(1)
+    order = np.argsort(-(x - fl), axis=1, kind="stable")
+    ranks = np.argsort(order, axis=1)
+    fixed = fl + (ranks < short[:, None])
+    out = np.where(ok[:, None], fixed, np.round(x)).astype(np.float64) / total
+    return out
+
+
+def _stored(reader: AccessorReader, i: int, arr: np.ndarray, h: dict) -> np.ndarray:
+    """Accessor ``i``'s elements as stored bytes (matrix columns padded as 3.6.2.4 says)."""
+    size, cols, rows, col_stride = element_layout(h["componentType"], h["type"])
+    if cols == 1:
+        return np.ascontiguousarray(arr).view(np.uint8).reshape(h["count"], size)
+    out = np.zeros((h["count"], cols, col_stride), np.uint8)
+    b = np.ascontiguousarray(arr).view(np.uint8).reshape(h["count"], cols, -1)
+    out[:, :, :b.shape[2]] = b
+    return out.reshape(h["count"], size)
+
+
+def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[dict, bytes]:
+    """The new buffers and bufferViews: compressed streams in buffer 0, their
+    uncompressed layout in fallback buffer 1 (no uri, no bytes)."""
+    old_views = doc.get("bufferViews", [])
+    out = bytearray()
+    views: list[dict] = []
+    remap: dict[int, int] = {}
+    for v in sorted(keep_plain):
+        if v >= len(old_views):
+            continue
+        src = old_views[v]
+        off = src.get("byteOffset", 0)
+        while len(out) % 4:
+            out.append(0)
+        nv = {k: x for k, x in src.items() if k != "byteOffset"}
+        nv["byteOffset"] = len(out)
+        out += data[off:off + src["byteLength"]]
+        remap[v] = len(views)
+        views.append(nv)
+    fallback_size = 0
+    new_index: dict[int, tuple[int, int]] = {}
+    for key, s in st.streams.items():
+        raw = np.concatenate(s["parts"], 0)
+        stride = raw.shape[1]
+        count = raw.shape[0]
+        mode, filt = "ATTRIBUTES", "NONE"
+        if key[0] == "indices":
+            mode = "INDICES"
+            idx = raw.reshape(-1).view("<u2" if stride == 2 else "<u4")
+            enc = M.encode_indices(idx)
+        else:
+            if key[0] == "quat":
+                filt = "QUATERNION"
+            elif key[0] in ("exp", "exp-acc"):
+                filt = "EXPONENTIAL"
+            enc = M.encode_attributes(raw)
+        while len(out) % 4:
+            out.append(0)
+        ext = {"buffer": 0, "byteOffset": len(out), "byteLength": len(enc),
+               "byteStride": stride, "count": count, "mode": mode}
+        if filt != "NONE":
+            ext["filter"] = filt
+        out += enc
+        fallback_size = -(-fallback_size // 4) * 4
+        view = {"buffer": 1, "byteOffset": fallback_size, "byteLength": count * stride,
+                **s["template"], "extensions": {M.EXT: ext}}
+        if mode != "ATTRIBUTES":
+            view.pop("byteStride", None)
+        fallback_size += count * stride
+        vi = len(views)
+        views.append(view)
+        for a, off in s["accessors"]:
+            new_index[a] = (vi, off)
+    for i, a in enumerate(doc.get("accessors", [])):
+        if i in new_index:
+            a["bufferView"], off = new_index[i]
+            if off:
+                a["byteOffset"] = off
+            else:
+                a.pop("byteOffset", None)
+        elif "bufferView" in a:
+            a["bufferView"] = remap[a["bufferView"]]
+        sp = a.get("sparse")
+        if sp:
+            for part in ("indices", "values"):
+                sp[part]["bufferView"] = remap[sp[part]["bufferView"]]
+    for im in doc.get("images", []):
+        if "bufferView" in im:
+            im["bufferView"] = remap[im["bufferView"]]
+    while len(out) % 4:
+        out.append(0)
+    doc["bufferViews"] = views
+    buf0 = dict(doc["buffers"][0]) if doc.get("buffers") else {}
+    buf0["byteLength"] = len(out)
+    bufs = [buf0]
+    if fallback_size:
+        bufs.append({"byteLength": max(4, -(-fallback_size // 4) * 4),
+                     "extensions": {M.EXT: {"fallback": True}}})
+        for key in ("extensionsUsed", "extensionsRequired"):
+            lst = doc.setdefault(key, [])
+            if M.EXT not in lst:
+                lst.append(M.EXT)
+    doc["buffers"] = bufs
+    if not out:
+        raise AnimbakeError("meshopt: nothing to write")
+    return doc, bytes(out)
