@@ -83,9 +83,9 @@ CASES = {
         lambda d, b: d["animations"][0]["samplers"][0].update(interpolation="BEZIER")), "BEZIER"),
     "unknown path type": (mutate_doc(lambda d, b: d["nodes"][0].update(translation="x")),
                           "translation"),
-    "required draco": (mutate_doc(lambda d, b: d.update(
-        extensionsUsed=["KHR_draco_mesh_compression"],
-        extensionsRequired=["KHR_draco_mesh_compression"])), "KHR_draco_mesh_compression"),
+    "required basisu": (mutate_doc(lambda d, b: d.update(
+        extensionsUsed=["KHR_texture_basisu"],
+        extensionsRequired=["KHR_texture_basisu"])), "KHR_texture_basisu"),
     "uri escapes folder": (mutate_doc(lambda d, b: None), "outside"),
     "absolute uri": (None, "absolute"),
     "http uri": (None, "scheme"),

@@ -67,6 +67,55 @@ def element_layout(ctype: int, atype: str) -> tuple[int, int, int, int]:
     return cols * col_stride, cols, rows, col_stride
 
 
+def last_element_size(ctype: int, atype: str) -> int:
+    """Bytes the last element needs: a matrix's last column is not padded
+    (3.6.2.4 "Data Alignment" pads columns so that the *next* one starts on a
+    4-byte boundary; two MAT2 BYTE elements take 4 + 2 + 2... = 14 bytes)."""
+    size, cols, rows, col_stride = element_layout(ctype, atype)
+    if cols == 1:
+        return size
+    return (cols - 1) * col_stride + rows * COMPONENT_DTYPE[ctype].itemsize
+
+
+def referenced(doc: dict) -> set[int]:
+    """Every accessor index something in the document reads (meshes, skins,
+    animations, instancing), well-formed or not."""
+    out: set = set()
+
+    def add(v):
+        if type(v) is int:
+            out.add(v)
+
+    def items(d):
+        return d.values() if isinstance(d, dict) else ()
+
+    for m in doc.get("meshes") or []:
+        for p in (m.get("primitives") or []) if isinstance(m, dict) else []:
+            if not isinstance(p, dict):
+                continue
+            for v in items(p.get("attributes")):
+                add(v)
+            add(p.get("indices"))
+            for t in p.get("targets") or [] if isinstance(p.get("targets"), list) else []:
+                for v in items(t):
+                    add(v)
+    for sk in doc.get("skins") or []:
+        if isinstance(sk, dict):
+            add(sk.get("inverseBindMatrices"))
+    for an in doc.get("animations") or []:
+        for smp in (an.get("samplers") or []) if isinstance(an, dict) else []:
+            if isinstance(smp, dict):
+                add(smp.get("input"))
+                add(smp.get("output"))
+    for nd in doc.get("nodes") or []:
+        ext = nd.get("extensions") if isinstance(nd, dict) else None
+        inst = ext.get("EXT_mesh_gpu_instancing") if isinstance(ext, dict) else None
+        if isinstance(inst, dict):
+            for v in items(inst.get("attributes")):
+                add(v)
+    return out
+
+
 class AccessorReader:
     """Decodes accessors of one document, with a cache.
 
@@ -133,6 +182,7 @@ class AccessorReader:
         a = self.accessors[i]
         w = f"accessors[{i}]"
         size, cols, rows, _ = element_layout(h["componentType"], h["type"])
+        last = last_element_size(h["componentType"], h["type"])
         count = h["count"]
         view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
         offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
@@ -143,7 +193,7 @@ class AccessorReader:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, cols * rows * _decoded(h["componentType"]), w, account=False)
         else:
-            self._elements(view_index, offset, count, size, w)
+            self._elements(view_index, offset, count, size, w, last)
         sparse = a.get("sparse")
         if sparse is not None:
             ws = f"{w}.sparse"
@@ -151,6 +201,7 @@ class AccessorReader:
                 raise AnimbakeError(f"{ws} must be an object")
             n = S.integer(sparse, "count", ws, required=True, minimum=1, maximum=count)
             for part, isize in (("indices", None), ("values", size)):
+                tail = last - size if part == "values" else 0
                 wp = f"{ws}.{part}"
                 o = S.obj(sparse, part, ws, required=True)
                 v = S.index(o, "bufferView", len(self.views), wp, "bufferViews", required=True)
@@ -161,7 +212,7 @@ class AccessorReader:
                         raise AnimbakeError(f"{wp}.componentType must be 5121, 5123 or 5125")
                     isize = COMPONENT_DTYPE[ct].itemsize
                 data, _ = self.view(v, f"{wp}.bufferView")
-                if off + n * isize > len(data):
+                if off + n * isize + tail > len(data):
                     raise AnimbakeError(f"{wp}: {n} {part} reach past bufferViews[{v}]")
 
     def _zero_size(self, count: int, elem: int, w: str, account: bool = True) -> None:
@@ -183,16 +234,19 @@ class AccessorReader:
         if account:
             self.zero_fill_bytes = total
 
-    def _elements(self, view_index: int, offset: int, count: int, size: int, w: str):
+    def _elements(self, view_index: int, offset: int, count: int, size: int, w: str,
+                  last: int | None = None):
         """(bufferView bytes, stride) once ``count`` elements of ``size`` bytes at
-        ``offset`` are known to fit in the view (3.6.2.4 byteStride, 3.6.2.5 bounds)."""
+        ``offset`` are known to fit in the view (3.6.2.4 byteStride, 3.6.2.5
+        bounds); ``last`` is the last element's size (a matrix's last column
+        unpadded), ``size`` by default."""
         data, view_stride = self.view(view_index, f"{w}.bufferView")
         stride = view_stride or size
         if stride < size:
             raise AnimbakeError(
                 f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
                 f"the element size {size}")
-        need = offset + stride * (count - 1) + size
+        need = offset + stride * (count - 1) + (size if last is None else last)
         if need > len(data):
             raise AnimbakeError(
                 f"{w}: {count} elements at offset {offset} with stride {stride} need "
@@ -223,7 +277,8 @@ class AccessorReader:
             self._zero_size(count, ncomp * _decoded(ctype), w)
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
-            data, stride = self._elements(view_index, offset, count, size, w)
+            data, stride = self._elements(view_index, offset, count, size, w,
+                                          last_element_size(ctype, atype))
             if cols == 1:
                 arr = np.ndarray((count, rows), dtype, buffer=data, offset=offset,
                                  strides=(stride, dtype.itemsize))
@@ -254,6 +309,11 @@ class AccessorReader:
                 np.maximum(f, -1.0, out=f)
             return f
         return arr.astype(np.float32)
+
+    def unknown_type(self, i: int) -> bool:
+        """Whether accessor ``i``'s ``type`` is a string outside the glTF list."""
+        t = self.accessors[i].get("type")
+        return isinstance(t, str) and t not in TYPE_SHAPE
 
     def compressed(self, i: int) -> bool:
         """Whether accessor ``i`` is decoded from a Draco stream (it has no
@@ -328,7 +388,7 @@ class AccessorReader:
         vdata, _ = self.view(vv, f"{wv}.bufferView")
         if ioff + n * idtype.itemsize > len(idata):
             raise AnimbakeError(f"{wi}: {n} indices reach past bufferViews[{iv}]")
-        if voff + n * size > len(vdata):
+        if voff + (n - 1) * size + last_element_size(ctype, atype) > len(vdata):
             raise AnimbakeError(f"{wv}: {n} values reach past bufferViews[{vv}]")
         idx = np.frombuffer(idata, idtype, n, ioff).astype(np.int64)
         if n > 1 and np.any(np.diff(idx) <= 0):
@@ -338,6 +398,7 @@ class AccessorReader:
         if cols == 1:
             vals = np.frombuffer(vdata, vdtype, n * ncomp, voff).reshape(n, ncomp)
         else:
-            vals = np.ndarray((n, cols, rows), vdtype, buffer=vdata, offset=voff,
-                              strides=(size, col_stride, vdtype.itemsize)).reshape(n, ncomp)
+            vals = np.ascontiguousarray(np.ndarray(
+                (n, cols, rows), vdtype, buffer=vdata, offset=voff,
+                strides=(size, col_stride, vdtype.itemsize))).reshape(n, ncomp)
         out[idx] = vals

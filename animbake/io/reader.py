@@ -22,7 +22,7 @@ from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
 from . import container, draco, meshopt
 from . import schema as S
-from .accessors import AccessorReader
+from .accessors import AccessorReader, referenced
 
 #: Extensions animbake implements. A file that *requires* any other fails
 #: with an error naming it (glTF 2.0 3.12 "Extensions"); optional unknown
@@ -127,7 +127,13 @@ class _Builder:
             self.acc.view(v, f"bufferViews[{v}]")
         # Every accessor too, without decoding: the writer carries unused and
         # unknown ones (custom attributes) through, so they must be sound.
+        read = referenced(self.doc)
         for a in range(len(self.acc.accessors)):
+            if a not in read and self.acc.unknown_type(a):
+                # the validator only warns (VALUE_NOT_IN_LIST): refused only when used
+                self.warn(f"accessors[{a}].type is not a glTF accessor type; nothing uses "
+                          "the accessor, so it is ignored (bake -o leaves it out)")
+                continue
             self.acc.check(a, f"accessors[{a}]")
         self._check_passthrough()
 

@@ -121,11 +121,12 @@ def test_khr_mesh_quantization(tmp_path):
 
 def test_unsupported_required_extension_is_named(tmp_path):
     b = _animated_triangle()
-    b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-    with pytest.raises(AnimbakeError, match="KHR_draco_mesh_compression"):
+    # (Draco and meshopt are read: tests/io/test_compression.py)
+    b.doc["extensionsUsed"] = b.doc["extensionsRequired"] = ["KHR_texture_basisu"]
+    with pytest.raises(AnimbakeError, match="KHR_texture_basisu"):
         load(b.save(tmp_path / "m.gltf"))
-    b.doc["extensionsRequired"] = ["EXT_meshopt_compression"]
-    with pytest.raises(AnimbakeError, match="EXT_meshopt_compression"):
+    b.doc["extensionsRequired"] = ["VENDOR_needed"]
+    with pytest.raises(AnimbakeError, match="VENDOR_needed"):
         load(b.save(tmp_path / "m.gltf"))
 
 
