@@ -69,6 +69,29 @@ def load(path: str) -> Model:
     return load_bytes(container.read_file(path), path)
 
 
+def load_stream(stream, name: str = "<stdin>") -> Model:
+    """:func:`load_bytes` of a binary stream read to its end (standard input:
+    ``animbake info -``); relative URIs resolve against the current folder.
+    A stream over :data:`animbake.defaults.MAX_FILE_BYTES` is refused without
+    reading the rest."""
+    chunks, size = [], 0
+    try:
+        while True:  # in pieces: read(limit) would allocate the whole limit at once
+            chunk = stream.read(1 << 20)
+            if not chunk:
+                break
+            size += len(chunk)
+            if size > defaults.MAX_FILE_BYTES:
+                raise AnimbakeError(f"{name}: over the {defaults.MAX_FILE_BYTES}-byte file "
+                                    "limit")
+            chunks.append(chunk)
+    except OSError as e:
+        raise AnimbakeError(f"{name}: cannot read ({e.strerror or e})") from None
+    if not chunks:
+        raise AnimbakeError(f"{name}: empty (no glTF or GLB data)")
+    return load_bytes(b"".join(chunks), name, os.getcwd())
+
+
 def load_bytes(data: bytes, path: str = "", base_dir: str | None = None) -> Model:
     """:func:`load` of a file's bytes, already read (standard input, a network
     stream). ``path`` names it in messages (and a ``.glb`` name must hold a
