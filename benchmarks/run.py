@@ -23,6 +23,7 @@ SUITES = {
     "reuse": "bench_reuse",
     "world": "bench_world",
     "interp": "bench_interp",
+    "compress": "bench_compress",
 }
 
 ap = argparse.ArgumentParser()

@@ -83,6 +83,18 @@ def nearest(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def nearest_index(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a),) index of the point of b (Q, 3) nearest to each point of a (P, 3)."""
+    a = a.astype(np.float64)
+    b = b.astype(np.float64)
+    bb = (b * b).sum(1)
+    out = np.empty(len(a), np.int64)
+    for s in range(0, len(a), 1024):
+        x = a[s:s + 1024]
+        out[s:s + 1024] = np.argmin(bb[None, :] - 2.0 * x @ b.T, axis=1)
+    return out
+
+
 def point_set_distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Per frame, the symmetric nearest-neighbour (Hausdorff) distance between
     point sets p (F, P, 3) and q (F, Q, 3): (F,) float64."""

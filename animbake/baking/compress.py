@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import defaults
+from ..errors import AnimbakeError
 from ..evaluate import Evaluation, frame_times
 from ..io import load
 from ..io.meshopt_write import MeshoptOptions
@@ -26,23 +27,26 @@ from ..io.writer import WriteReport, write_model
 from ..model import Model
 from ..skin.deformer import make_deformer
 
-#: (rotation bits, float mantissa bits, position bits, texcoord bits, weight bits),
+#: (rotation bits, float mantissa bits, position, texcoord, weight, normal bits),
 #: coarse to fine; None is exact
-LADDER = [(12, 16, 14, 12, 8), (14, 18, 14, 12, 10), (16, 20, 16, 14, 12),
-          (16, 23, 18, 16, 14), (16, 23, None, None, None), (None, 23, None, None, None)]
+LADDER = [(12, 16, 14, 12, 8, 10), (14, 18, 14, 12, 10, 12), (16, 20, 16, 14, 12, 14),
+          (16, 23, 18, 16, 14, 16), (16, 23, None, None, None, None),
+          (None, 23, None, None, None, None)]
 
 #: frames per second of the check (on top of every key of source and output)
 CHECK_FPS = 60.0
 
 
 def decoded_error(source: Model, out: Model, indices: list[int], out_indices: list[int],
-                  chunk: int = 128) -> float:
+                  remap: dict | None = None, chunk: int = 128) -> float:
     """Largest distance of any drawn vertex between ``source`` and the decoded
     output ``out``, over the 60 fps grid and the key times of each clip.
 
-    Both models have the same drawn primitives with vertices in the same
-    order (the writer never reorders them)."""
+    Both models have the same drawn primitives; ``remap`` gives, for a
+    primitive whose vertices the writer merged or reordered, the output
+    vertex of each source vertex (:attr:`WriteReport.vertex_remap`)."""
     worst = 0.0
+    maps = _vertex_maps(source, out, remap or {})
     with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
         for i, j in zip(indices, out_indices):
             src, dec = source.clips[i], out.clips[j]
@@ -56,11 +60,29 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                                                              normals=False) for p in prims]
                 b = [p.positions for _, prims in do.deform(Evaluation.from_clip(out, dec, tt),
                                                              normals=False) for p in prims]
-                for x, y in zip(a, b):
+                for x, y, mp in zip(a, b, maps):
+                    if mp is not None:
+                        x, y = x[:, mp[0]], y[:, mp[1]]
                     if x.size:
                         d = np.linalg.norm(x.astype(np.float64) - y, axis=-1).max()
                         worst = max(worst, float(d))
     return worst
+
+
+def _vertex_maps(source: Model, out: Model, remap: dict) -> list:
+    """Per drawn primitive: None (same vertices), or (source vertices, output vertices)."""
+    maps = []
+    for inst_s, inst_o in zip(source.instances(), out.instances()):
+        for p, (ps, po) in enumerate(zip(source.meshes[inst_s.mesh].primitives,
+                                         out.meshes[inst_o.mesh].primitives)):
+            r = remap.get((inst_s.mesh, p))
+            if r is None:
+                if ps.vertex_count != po.vertex_count:
+                    raise AnimbakeError("compressed output: a primitive's vertices changed")
+                maps.append(None)
+            else:
+                maps.append((np.arange(len(r)), np.asarray(r, np.int64)))
+    return maps
 
 
 def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: float,
@@ -70,14 +92,15 @@ def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: flo
     that measured error (of the finest rung when none is within it)."""
     live = [c.index for c in model.clips if not c.broken]
     rungs = LADDER if tolerance > 0 else LADDER[-1:]
-    for k, (rb, fb, pb, tb, wb) in enumerate(rungs):
+    for k, (rb, fb, pb, tb, wb, nb) in enumerate(rungs):
         opts = MeshoptOptions(rotation_bits=rb, float_bits=fb, position_bits=pb,
-                              texcoord_bits=tb, weight_bits=wb)
+                              texcoord_bits=tb, weight_bits=wb, normal_bits=nb)
         rep = write_model(model, output, clips, inputs, renormalize_weights=renormalize_weights,
                           quantized=quantized, compress=opts)
         out = load(output)
         alive = [c.index for c in out.clips if not c.broken]
-        err = decoded_error(model, out, live, alive) if len(alive) == len(live) else 0.0
+        err = decoded_error(model, out, live, alive, rep.vertex_remap) \
+            if len(alive) == len(live) else 0.0
         if err <= tolerance * defaults.COMPRESS_TOLERANCE_SLACK or k == len(rungs) - 1:
             return rep, err
     raise AssertionError("unreachable")

@@ -632,6 +632,128 @@ def encode_attributes(raw: np.ndarray) -> bytes:
     return bytes(out)
 
 
+#: the lookup table the encoder writes (Appendix A, mode 1: codeaux)
+_CODEAUX = bytes([0x00, 0x76, 0x87, 0x56, 0x67, 0x78, 0xa9, 0x86, 0x65, 0x89, 0x68, 0x98,
+                  0x01, 0x69, 0, 0])
+_ORDER = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
+
+
+def _varint_out(out: bytearray, v: int) -> None:
+    v &= 0xFFFFFFFF
+    while v >= 0x80:
+        out.append((v & 0x7F) | 0x80)
+        v >>= 7
+    out.append(v)
+
+
+def encode_triangles(idx: np.ndarray) -> bytes:
+    """Mode 1 (TRIANGLES) of a triangle list (3T,) of vertex indices: one code
+    byte per triangle where it shares an edge with a recent one, the
+    explicit forms otherwise (the edge and vertex FIFOs of Appendix A)."""
+    tri = np.asarray(idx, np.int64).reshape(-1, 3).tolist()
+    codes = bytearray()
+    data = bytearray()
+    ef = [None] * 16
+    vf = [None] * 16
+    ep = vp = 0
+    nxt = last = 0
+    aux = {b: k for k, b in enumerate(_CODEAUX[:14])}
+
+    def zz(d):
+        return ((d << 1) ^ (d >> 63)) & 0xFFFFFFFF
+
+    def vfind(v):
+        for k in range(16):
+            if vf[(vp - 1 - k) & 15] == v:
+                return k
+        return -1
+
+    for t in tri:
+        fer = -1
+        for k in range(15):  # index 15 would read as a 0xfY code
+            e = ef[(ep - 1 - k) & 15]
+            if e is None:
+                continue
+            if e == (t[0], t[1]):
+                fer = k << 2
+            elif e == (t[1], t[2]):
+                fer = (k << 2) | 1
+            elif e == (t[2], t[0]):
+                fer = (k << 2) | 2
+            else:
+                continue
+            break
+        if fer >= 0:
+            o = _ORDER[fer & 3]
+            a, b, c = t[o[0]], t[o[1]], t[o[2]]
+            fc = vfind(c)
+            if 1 <= fc < 13:
+                fec = fc
+            elif c == nxt:
+                fec = 0
+                nxt += 1
+            else:
+                fec = 15
+                if c + 1 == last:
+                    fec, last = 13, c
+                elif c == last + 1:
+                    fec, last = 14, c
+            codes.append(((fer >> 2) << 4) | fec)
+            if fec == 15:
+                _varint_out(data, zz(c - last))
+                last = c
+            if fec == 0 or fec >= 13:
+                vf[vp & 15] = c
+                vp += 1
+            ef[ep & 15] = (c, b)
+            ef[(ep + 1) & 15] = (a, c)
+            ep += 2
+            continue
+        rot = 1 if t[1] == nxt else 2 if t[2] == nxt else 0
+        o = _ORDER[rot]
+        a, b, c = t[o[0]], t[o[1]], t[o[2]]
+        fb, fc = vfind(b), vfind(c)
+        if a == nxt:
+            fea = 0
+            nxt += 1
+        else:
+            fea = 15
+        if 0 <= fb < 14:
+            feb = fb + 1
+        elif b == nxt:
+            feb = 0
+            nxt += 1
+        else:
+            feb = 15
+        if 0 <= fc < 14:
+            fec = fc + 1
+        elif c == nxt:
+            fec = 0
+            nxt += 1
+        else:
+            fec = 15
+        zw = (feb << 4) | fec
+        k = aux.get(zw, -1)
+        if fea == 0 and k >= 0:
+            codes.append(0xF0 | k)
+        else:
+            codes.append(0xF0 | 14 | (1 if fea == 15 else 0))
+            data.append(zw)
+        for v, f in ((a, fea), (b, feb), (c, fec)):
+            if f == 15:
+                _varint_out(data, zz(v - last))
+                last = v
+        for v, f in ((a, fea), (b, feb), (c, fec)):
+            if f == 0 or f == 15:
+                vf[vp & 15] = v
+                vp += 1
+        ef[ep & 15] = (b, a)
+        ef[(ep + 1) & 15] = (c, b)
+        ef[(ep + 2) & 15] = (a, c)
+        ep += 3
+    return b"\xe1" + bytes(codes) + bytes(data) + _CODEAUX
+
+
 def encode_indices(idx: np.ndarray) -> bytes:
     """Mode 2 (INDICES): plain deltas on baseline 0."""
     out = bytearray(b"\xd1")

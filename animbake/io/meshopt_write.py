@@ -50,6 +50,12 @@ class MeshoptOptions:
     texcoord_bits: int | None = None
     #: ... of float skin weights (rounded so each vertex still sums to 1); None: exact
     weight_bits: int | None = None
+    #: ... of float normals and tangents; None: exact
+    normal_bits: int | None = None
+    #: merge a triangle primitive's identical vertices (every attribute and
+    #: morph target equal) and index them, as gltfpack does; the triangles
+    #: and their order stay as they are
+    weld: bool = True
 
 
 def _usage(doc: dict) -> dict[int, tuple]:
@@ -101,9 +107,14 @@ def compress(doc: dict, data: bytes, opts: MeshoptOptions) -> tuple[dict, bytes]
     """Rewrite ``doc`` (one buffer, ``data``) with every bufferView that only
     accessors read compressed (images and sparse parts stay as they are).
 
-    Returns the new document and the new buffer 0.
+    Returns the new document, the new buffer 0, and per welded primitive
+    (mesh, primitive) the new index of each of its old vertices.
     """
     doc = copy.deepcopy(doc)
+    for an in doc.get("animations", []):  # LINEAR is the default (3.11): fewer JSON bytes
+        for smp in an.get("samplers", []):
+            if smp.get("interpolation") == "LINEAR":
+                smp.pop("interpolation")
     buffers = [bytes(data)]
     reader = AccessorReader(doc, buffers)
     views = doc.get("bufferViews", [])
@@ -121,8 +132,17 @@ def compress(doc: dict, data: bytes, opts: MeshoptOptions) -> tuple[dict, bytes]
     for i, a in enumerate(accessors):
         if "bufferView" in a:
             by_view.setdefault(a["bufferView"], []).append(i)
+    interleaved = {v for v, accs in by_view.items() if views[v].get("byteStride") and not all(
+        element_layout(reader.info(i, "")["componentType"], reader.info(i, "")["type"])[0]
+        == views[v]["byteStride"] for i in accs)}
+    remaps: dict[tuple[int, int], np.ndarray] = {}
+    over: dict[int, np.ndarray] = _weld(doc, reader, interleaved, opts, remaps) \
+        if opts.weld else {}
     use = _usage(doc)
     st = _Streams()
+    for i in sorted(over):  # new index accessors (no bufferView yet)
+        if "bufferView" not in doc["accessors"][i]:
+            _add_accessor(st, reader, doc, i, use.get(i, ("indices", None)), {}, opts, over)
     for v, accs in sorted(by_view.items()):
         if v in keep_plain:
             continue
@@ -147,23 +167,30 @@ def compress(doc: dict, data: bytes, opts: MeshoptOptions) -> tuple[dict, bytes]
                                               if "target" in view else {})})
             continue
         for i in accs:
-            _add_accessor(st, reader, doc, i, use.get(i, ("vertex", None)), view, opts)
-    return _assemble(doc, buffers[0], st, keep_plain)
+            _add_accessor(st, reader, doc, i, use.get(i, ("vertex", None)), view, opts, over)
+    doc, data = _assemble(doc, buffers[0], st, keep_plain)
+    return doc, data, remaps
 
 
 def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: tuple,
-                  view: dict, opts: MeshoptOptions) -> None:
+                  view: dict, opts: MeshoptOptions, over: dict) -> None:
     a = doc["accessors"][i]
-    h = reader.info(i, f"accessors[{i}]")
     kind, interp = use
-    arr = reader.raw(i, f"accessors[{i}]")  # (count, comps), component dtype
+    if i in over:  # welded: new data, new count
+        arr = over[i]
+        h = {"componentType": a["componentType"], "type": a["type"], "count": a["count"],
+             "normalized": a.get("normalized", False)}
+    else:
+        h = reader.info(i, f"accessors[{i}]")
+        arr = reader.raw(i, f"accessors[{i}]")  # (count, comps), component dtype
     ctype = h["componentType"]
     if kind == "indices":
         if ctype == 5121:  # a 1-byte stride cannot be compressed: widen to uint16
             arr = arr.astype("<u2")
             a["componentType"] = 5123
         stride = arr.dtype.itemsize
-        st.add(("indices", i), np.ascontiguousarray(arr).view(np.uint8).reshape(-1, stride),
+        mode = "triangles" if i in _triangle_indices(doc) and h["count"] % 3 == 0 else "indices"
+        st.add((mode, i), np.ascontiguousarray(arr).view(np.uint8).reshape(-1, stride),
                [(i, 0)], {"target": ELEMENT_ARRAY_BUFFER})
         a.pop("byteOffset", None)
         return
@@ -182,13 +209,9 @@ def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: 
         raw = M.encode_filter_exponential(f, opts.float_bits)
         st.add(("exp", raw.shape[1], opts.float_bits), raw, [(i, 0)])
         return
-    bits = {"POSITION": opts.position_bits, "target_POSITION": opts.position_bits,
-            "TEXCOORD": opts.texcoord_bits, "WEIGHTS": opts.weight_bits}.get(kind)
+    bits = _fixed_bits(kind, opts)
     if ctype == 5126 and bits and h["type"] in ("VEC2", "VEC3", "VEC4"):
-        f = arr.astype(np.float64)
-        if kind == "WEIGHTS":
-            f = _weights_fixed(f, bits)
-        e = M.shared_exponents(f, bits)
+        f, e = _fixed(arr, kind, bits)
         raw = M.encode_filter_exponential(f, bits, e)
         dec = M.filter_exponential(raw).view("<f4").reshape(f.shape)
         if "min" in a or kind == "POSITION":  # bounds of what a decoder reads
@@ -197,8 +220,12 @@ def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: 
         st.add(("exp-acc", i), raw, [(i, 0)], {"target": ARRAY_BUFFER})
         a.pop("byteOffset", None)
         return
+    if kind == "JOINTS" and ctype == 5123 and (not arr.size or int(arr.max()) < 256):
+        arr = arr.astype(np.uint8)  # the same joints in one byte each (3.7.3.3 allows it)
+        ctype = a["componentType"] = 5121
+        h = dict(h, componentType=5121)
     size = element_layout(ctype, h["type"])[0]
-    raw = np.ascontiguousarray(_stored(reader, i, arr, h)).reshape(-1)
+    raw = np.ascontiguousarray(_stored(arr, h)).reshape(-1)
     if kind == "input" or kind in ("translation", "scale", "rotation", "weights", "other"):
         # animation data without a filter: packed into one stream per element size
         pad = -raw.size % 4
@@ -214,6 +241,183 @@ def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: 
         tmpl = {"target": view["target"]} if "target" in view else {}
         st.add(("acc", i), raw.reshape(h["count"], size), [(i, 0)], tmpl)
     a.pop("byteOffset", None)
+
+
+def _weld(doc: dict, reader: AccessorReader, interleaved: set, opts: MeshoptOptions,
+          remaps: dict) -> dict[int, np.ndarray]:
+    """Merge identical vertices of triangle primitives; returns accessor ->
+    new data, and updates the accessors' counts and the primitives' indices.
+
+    Only primitives whose attribute, target and index accessors nothing else
+    reads, stored plainly (no sparse, no interleaving), are welded. Vertices
+    keep the order of their first appearance; every triangle keeps its
+    corners, in order."""
+    accessors = doc.get("accessors", [])
+    kinds = {a: k for a, (k, _) in _usage(doc).items()}
+    refs: dict[int, int] = {}
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            for a in _prim_accessors(p):
+                refs[a] = refs.get(a, 0) + 1
+    for sk in doc.get("skins", []):
+        if "inverseBindMatrices" in sk:
+            refs[sk["inverseBindMatrices"]] = 2
+    for an in doc.get("animations", []):
+        for smp in an.get("samplers", []):
+            refs[smp["input"]] = refs[smp["output"]] = 2
+    over: dict[int, np.ndarray] = {}
+    for mi, m in enumerate(doc.get("meshes", [])):
+        for pi, p in enumerate(m.get("primitives", [])):
+            if p.get("mode", 4) != 4 or "extensions" in p:
+                continue
+            accs = _prim_accessors(p)
+            if any(refs.get(a, 0) != 1 or "sparse" in accessors[a] or "bufferView" not in
+                   accessors[a] or accessors[a]["bufferView"] in interleaved for a in accs):
+                continue
+            attrs = [a for a in accs if a != p.get("indices")]
+            data = []
+            for a in attrs:  # vertices equal once quantised are merged too
+                d = np.ascontiguousarray(reader.raw(a, ""))
+                bits = _fixed_bits(kinds.get(a, ""), opts)
+                if bits and accessors[a]["componentType"] == 5126 and d.ndim == 2 \
+                        and 2 <= d.shape[1] <= 4:
+                    d = _fixed(d, kinds[a], bits)[0].astype(np.float32)
+                data.append(d)
+            n = len(data[0])
+            if any(len(d) != n for d in data) or n < 3:
+                continue
+            rows = np.concatenate([d.view(np.uint8).reshape(n, -1) for d in data], 1)
+            rows = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.shape[1]))).ravel()
+            _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
+            weld = inv.reshape(-1)                        # old vertex -> its class
+            if "indices" in p:
+                old = reader.raw(p["indices"], "").reshape(-1).astype(np.int64)
+            else:
+                old = np.arange(n)
+            if old.size % 3 or not old.size:
+                continue
+            # vertices in the order the triangles first use them (then the
+            # unused ones): most new vertices are the codec's "next" index
+            cls = tipsify(weld[old], len(first))  # triangles in vertex-cache order
+            seen = np.full(len(first), -1, np.int64)
+            _, pos = np.unique(cls, return_index=True)
+            seen[cls[np.sort(pos)]] = np.arange(pos.size)
+            unused = np.flatnonzero(seen < 0)
+            seen[unused] = np.arange(pos.size, pos.size + unused.size)
+            keep = np.empty(len(first), np.int64)
+            keep[seen] = first                            # new vertex -> an old one
+            idx = seen[cls]
+            remaps[(mi, pi)] = seen[weld]
+            for a, d in zip(attrs, data):
+                over[a] = d[keep]
+                accessors[a]["count"] = int(len(keep))
+            if "indices" in p:
+                ia = p["indices"]
+            else:
+                ia = len(accessors)
+                accessors.append({"componentType": 5125, "count": int(len(idx)),
+                                  "type": "SCALAR"})
+                p["indices"] = ia
+            ct = 5123 if len(keep) <= 65535 else 5125
+            accessors[ia]["componentType"] = ct
+            accessors[ia].pop("min", None)
+            accessors[ia].pop("max", None)
+            over[ia] = idx.astype("<u2" if ct == 5123 else "<u4").reshape(-1, 1)
+    return over
+
+
+def tipsify(idx: np.ndarray, nverts: int, cache: int = 16) -> np.ndarray:
+    """Triangle order for a vertex cache of ``cache`` entries (Sander, Nehab and
+    Barczak, "Fast triangle reordering for vertex locality", 2007): fans
+    around the vertex whose neighbours are freshest. Every triangle keeps its
+    corners in order. idx (3T,) -> (3T,) int64."""
+    tri = np.asarray(idx, np.int64).reshape(-1, 3)
+    nt = len(tri)
+    if nt == 0:
+        return tri.reshape(-1)
+    flat = tri.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    starts = np.searchsorted(flat[order], np.arange(nverts + 1))
+    adj = (order // 3).tolist()
+    starts = starts.tolist()
+    live = np.bincount(flat, minlength=nverts).tolist()
+    stamp = [0] * nverts
+    emitted = [False] * nt
+    tl = tri.tolist()
+    out = []
+    dead: list = []
+    s, cursor, f = cache + 1, 0, int(flat[0])
+    while f >= 0:
+        cand = []
+        for t in adj[starts[f]:starts[f + 1]]:
+            if emitted[t]:
+                continue
+            emitted[t] = True
+            out.append(t)
+            for v in tl[t]:
+                dead.append(v)
+                cand.append(v)
+                live[v] -= 1
+                if s - stamp[v] > cache:
+                    stamp[v] = s
+                    s += 1
+        best, bp = -1, -1
+        for v in cand:
+            if live[v] > 0:
+                p = s - stamp[v] if s - stamp[v] + 2 * live[v] <= cache else 0
+                if p > bp:
+                    bp, best = p, v
+        if best < 0:
+            while dead and best < 0:
+                d = dead.pop()
+                if live[d] > 0:
+                    best = d
+            while best < 0 and cursor < nverts:
+                if live[cursor] > 0:
+                    best = cursor
+                cursor += 1
+        f = best
+    return tri[np.array(out, np.int64)].reshape(-1)
+
+
+def _triangle_indices(doc: dict) -> set[int]:
+    """Index accessors only triangle-list primitives read (mode 1 can hold them)."""
+    tri, other = set(), set()
+    for m in doc.get("meshes", []):
+        for p in m.get("primitives", []):
+            if "indices" in p:
+                (tri if p.get("mode", 4) == 4 else other).add(p["indices"])
+    return tri - other
+
+
+def _prim_accessors(p: dict) -> list[int]:
+    out = list(p.get("attributes", {}).values())
+    for t in p.get("targets", []):
+        out += list(t.values())
+    if "indices" in p:
+        out.append(p["indices"])
+    return out
+
+
+def _fixed_bits(kind: str, opts: MeshoptOptions):
+    """Fixed-point bits of a kind of vertex data (None: stored exactly)."""
+    return {"POSITION": opts.position_bits, "target_POSITION": opts.position_bits,
+            "TEXCOORD": opts.texcoord_bits, "WEIGHTS": opts.weight_bits,
+            "NORMAL": opts.normal_bits, "target_NORMAL": opts.normal_bits,
+            "TANGENT": opts.normal_bits, "target_TANGENT": opts.normal_bits}.get(kind)
+
+
+def _fixed(arr: np.ndarray, kind: str, bits: int) -> tuple[np.ndarray, np.ndarray]:
+    """(values on the fixed-point grid, float64; the column exponents).
+
+    Rounding values already on the grid leaves them as they are, so data
+    welded after quantising encodes to the same grid."""
+    f = np.asarray(arr, np.float64)
+    if kind == "WEIGHTS":
+        f = _weights_fixed(f, bits)
+    e = M.shared_exponents(f, bits)
+    q = M.filter_exponential(M.encode_filter_exponential(f, bits, e))
+    return q.view("<f4").reshape(f.shape).astype(np.float64), e
 
 
 def _weights_fixed(w: np.ndarray, bits: int) -> np.ndarray:
@@ -233,8 +437,8 @@ def _weights_fixed(w: np.ndarray, bits: int) -> np.ndarray:
     return out
 
 
-def _stored(reader: AccessorReader, i: int, arr: np.ndarray, h: dict) -> np.ndarray:
-    """Accessor ``i``'s elements as stored bytes (matrix columns padded as 3.6.2.4 says)."""
+def _stored(arr: np.ndarray, h: dict) -> np.ndarray:
+    """An accessor's elements as stored bytes (matrix columns padded as 3.6.2.4 says)."""
     size, cols, rows, col_stride = element_layout(h["componentType"], h["type"])
     if cols == 1:
         return np.ascontiguousarray(arr).view(np.uint8).reshape(h["count"], size)
@@ -270,10 +474,10 @@ def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[di
         stride = raw.shape[1]
         count = raw.shape[0]
         mode, filt = "ATTRIBUTES", "NONE"
-        if key[0] == "indices":
-            mode = "INDICES"
+        if key[0] in ("indices", "triangles"):
+            mode = key[0].upper()
             idx = raw.reshape(-1).view("<u2" if stride == 2 else "<u4")
-            enc = M.encode_indices(idx)
+            enc = M.encode_triangles(idx) if mode == "TRIANGLES" else M.encode_indices(idx)
         else:
             if key[0] == "quat":
                 filt = "QUATERNION"

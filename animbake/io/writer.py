@@ -45,6 +45,9 @@ class WriteReport:
     bytes_after: int = 0
     weights_renormalized: int = 0
     files: list = field(default_factory=list)
+    #: (mesh, primitive) -> (V,) new index of each vertex, where the output
+    #: merged or reordered a primitive's vertices (--compress)
+    vertex_remap: dict = field(default_factory=dict)
 
 
 class _Packer:
@@ -347,7 +350,7 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
 
     _drop_codec_extensions(doc)
     if compress is not None and packer.data:
-        doc, data = meshopt_write.compress(doc, bytes(packer.data), compress)
+        doc, data, rep.vertex_remap = meshopt_write.compress(doc, bytes(packer.data), compress)
         packer.data = bytearray(data)
     js = _json_bytes(doc, separators=(",", ":"))
     if ext == ".glb":

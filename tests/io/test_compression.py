@@ -233,3 +233,41 @@ def test_decoded_size_is_checked_before_decoding(made, monkeypatch):
         load(made("gltfpack-c", "Fox.glb"))
     with pytest.raises(AnimbakeError, match="MAX_DECODED_BYTES"):
         load(made("gltf-transform-draco", "Fox.glb"))
+
+
+def _canon(t):
+    """Triangles (T, 3) rotated to start at their smallest index (winding kept)."""
+    r = np.argmin(t, 1)
+    return np.stack([np.roll(x, -k) for x, k in zip(t, r)]) if len(t) else t
+
+
+def test_triangle_round_trip_keeps_every_triangle_and_winding():
+    """Shared edges, recent vertices, far jumps: the codec may rotate a
+    triangle's corners (Appendix A, mode 1), never change them."""
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        t = []
+        for _ in range(int(rng.integers(1, 80))):
+            c = rng.integers(0, 4)
+            if c == 0 or not t:
+                t.append(list(rng.choice(int(rng.integers(3, 70000)), 3, replace=False)))
+            else:
+                a, b, cc = t[int(rng.integers(max(0, len(t) - 20), len(t)))]
+                t.append([b, a, int(rng.integers(0, 40))] if c == 1 else
+                         [a, cc, int(rng.integers(0, 40))] if c == 2 else [cc, b, a + 1])
+        t = np.array([x for x in t if len(set(x)) == 3], np.int64)
+        enc = M.encode_triangles(t.reshape(-1))
+        dec = M.decode_triangles(enc, t.size, 4, "t").view("<u4").reshape(-1, 3)
+        assert np.array_equal(_canon(t), _canon(dec.astype(np.int64))), f"trial {trial}"
+
+
+def test_tipsify_keeps_the_triangles():
+    from animbake.io.meshopt_write import tipsify
+    m = load(str(SAMPLES / "CesiumMan.glb"))
+    idx = m.meshes[0].primitives[0].indices
+    out = tipsify(idx, m.meshes[0].primitives[0].vertex_count)
+    a = {tuple(x) for x in _canon(idx.reshape(-1, 3).astype(np.int64))}
+    b = {tuple(x) for x in _canon(out.reshape(-1, 3))}
+    assert a == b and len(out) == len(idx)
+    # and the reordered list compresses better than the original order
+    assert len(M.encode_triangles(out)) < len(M.encode_triangles(idx))

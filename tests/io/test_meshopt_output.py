@@ -10,7 +10,7 @@ import pytest
 
 from animbake.baking.vertex_cache import VertexCacheOptions, bake_vertex_cache
 from animbake.io import load
-from compressed import BIN, peers_or_skip, split_glb, validator_errors
+from compressed import BIN, nearest_index, peers_or_skip, split_glb, validator_errors
 from helpers import SAMPLES, assert_clean_error
 
 
@@ -21,10 +21,23 @@ def _bake(run_cli, src, out, *extra):
 
 
 def _vertex_error(a, b, fps=60):
+    """Max distance of every vertex of ``a`` from its counterpart in ``b`` over
+    every frame at ``fps``; ``b`` may have merged and reordered vertices, so
+    each vertex is matched once to b's vertex of the nearest trajectory
+    (positions in 8 frames spread over the clip, as one point)."""
     ca = bake_vertex_cache(a, VertexCacheOptions(fps=fps, animation="all", device="cpu"))
     cb = bake_vertex_cache(b, VertexCacheOptions(fps=fps, animation="all", device="cpu"))
-    return max(float(np.linalg.norm(ca[k].astype(np.float64) - cb[k], axis=-1).max())
-               for k in ca if k != "times")
+    worst = 0.0
+    for k in ca:
+        if k == "times":
+            continue
+        x, y = ca[k], cb[k]
+        # the writer reorders vertices (vertex-cache order) even when none merge
+        f = np.linspace(0, len(x) - 1, 8).astype(int)
+        y = y[:, nearest_index(x[f].transpose(1, 0, 2).reshape(x.shape[1], -1),
+                               y[f].transpose(1, 0, 2).reshape(y.shape[1], -1))]
+        worst = max(worst, float(np.linalg.norm(x.astype(np.float64) - y, axis=-1).max()))
+    return worst
 
 
 @pytest.fixture(scope="module")
