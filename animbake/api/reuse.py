@@ -32,7 +32,8 @@ class RetargetCommand:
     animation: str | int = "all"
     #: a JSON file (the CLI's --map) or a dict of source joint name -> target joint name
     joint_map: str | dict | None = None
-    replace: bool = False
+    #: drop the target's own animations; None: only when none of them plays anything
+    replace: bool | None = None
     scale_root: str | float = _R.scale_root
     foot_lock: bool = False
     #: "LEFT,RIGHT" or a (left, right) pair of foot joint names (implies foot_lock)
@@ -119,7 +120,7 @@ class AttachCommand:
 @public
 def retarget(source: ModelLike, target: ModelLike, output: str | os.PathLike, *,
              animation: str | int = "all", joint_map: str | dict | None = None,
-             replace: bool = False, scale_root: str | float = _R.scale_root,
+             replace: bool | None = None, scale_root: str | float = _R.scale_root,
              foot_lock: bool = False, feet: tuple | None = None,
              contact_speed: float = _R.contact_speed,
              contact_height: float = _R.contact_height, blend_frames: int = _R.blend_frames,
@@ -132,8 +133,12 @@ def retarget(source: ModelLike, target: ModelLike, output: str | os.PathLike, *,
     dict
         The report of ``retarget --json``: ``mapping`` (source -> target joints
         and how each was matched), ``unmatched_source``/``unmatched_target``,
-        ``root_scale``, ``animations`` (frames, tracks, keys, foot-lock figures),
-        ``output`` and ``bytes_after``.
+        ``root_scale``, ``animations`` (each one's ``index`` in the output, frames,
+        tracks, keys, foot-lock and ground figures), ``replaced`` and
+        ``replaced_why``, ``playback`` (the ``-a`` value that plays each new
+        animation, and a note when animation 0 is the target's own),
+        ``output`` and ``bytes_after``. ``replace`` None (the default) drops the
+        target's own animations only when none of them plays anything.
     """
     return RetargetCommand(source, target, os.fspath(output), animation=animation,
                            joint_map=joint_map, replace=replace, scale_root=scale_root,
