@@ -463,3 +463,83 @@ def test_fuzz_every_command(name, tmp_path):
     finally:
         signal.signal(signal.SIGALRM, old)
     assert outcomes[0] and outcomes[1], f"{name}: both outcomes should occur: {outcomes}"
+
+
+# -- compressed streams (meshopt and Draco) ----------------------------------
+def _meshopt_source(tmp_path):
+    """SimpleSkin-sized meshopt file written by our own encoder (no Node.js needed)."""
+    out = tmp_path / "meshopt.glb"
+    r = CliRunner().invoke(cli, ["bake", str(SAMPLES / "CesiumMan.glb"), "-o", str(out),
+                                 "--compress", "meshopt", "--tolerance", "0.5%", "-a", "0"],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.stderr
+    return out
+
+
+def _stream_mutant(rng: random.Random, doc, rest: bytes):
+    """Corrupt one compressed stream: its bytes, its declared sizes, its mode,
+    filter or stride, or the fallback buffer's rules."""
+    d = copy.deepcopy(doc)
+    views = [bv for bv in d["bufferViews"] if "EXT_meshopt_compression" in bv.get("extensions",
+                                                                                   {})]
+    bv = rng.choice(views)
+    ext = bv["extensions"]["EXT_meshopt_compression"]
+    b = bytearray(rest)
+    k = rng.random()
+    if k < 0.4:  # bytes inside the stream (past the 8-byte chunk header)
+        for _ in range(rng.randint(1, 12)):
+            b[8 + ext.get("byteOffset", 0) + rng.randrange(ext["byteLength"])] = rng.randrange(256)
+    elif k < 0.55:
+        ext["byteLength"] = max(0, ext["byteLength"] + rng.choice([-40, -3, -1, 1, 5, 10**9]))
+    elif k < 0.7:
+        key = rng.choice(["count", "byteStride", "byteOffset", "buffer"])
+        ext[key] = rng.choice([0, 1, 2, 3, 6, 7, 257, -1, 2**31, ext.get(key, 0) + 1, "x"])
+    elif k < 0.8:
+        ext["mode"] = rng.choice(["ATTRIBUTES", "TRIANGLES", "INDICES", "NONE", 1])
+    elif k < 0.9:
+        ext["filter"] = rng.choice(["NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR",
+                                    "x"])
+    else:  # a plain view reading the fallback buffer, or the parent's size
+        if rng.random() < 0.5:
+            bv.pop("extensions")
+        else:
+            bv["byteLength"] += rng.choice([-4, 4, 10**10])
+    return _join(d, bytes(b))
+
+
+def test_fuzz_compressed_streams(tmp_path):
+    rng = random.Random(4321)
+    src = _meshopt_source(tmp_path)
+    doc, rest = _split(src.read_bytes())
+    runner = CliRunner()
+    outcomes = {0: 0, 1: 0}
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        for case in range(max(20, CASES // 40)):
+            target = tmp_path / "m.glb"
+            target.write_bytes(_stream_mutant(rng, doc, rest))
+            out = tmp_path / ("v.npz" if case % 2 else "b.glb")
+            cmd = (["bake", str(target), "--fps", "4", "--vertices", str(out)] if case % 2 else
+                   ["bake", str(target), "-o", str(out)])
+            signal.alarm(CASE_TIMEOUT)
+            try:
+                r = runner.invoke(cli, cmd, catch_exceptions=False)
+            except _Hang:
+                pytest.fail(f"compressed case {case}: no answer in {CASE_TIMEOUT} s")
+            finally:
+                signal.alarm(0)
+            err = r.stderr
+            assert r.exit_code in (0, 1), f"case {case}: exit {r.exit_code}: {err}"
+            assert "Traceback" not in err and "internal error" not in err, f"case {case}: {err}"
+            if r.exit_code == 1:
+                lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+                assert len(lines) == 1, f"case {case}: {err}"
+                assert not out.exists(), f"case {case}: output left on failure"
+            elif out.suffix == ".glb":
+                load(str(out))
+            outcomes[r.exit_code] += 1
+            if out.exists():
+                out.unlink()
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    assert outcomes[1] > outcomes[0] // 4, f"corrupt streams should mostly fail: {outcomes}"
