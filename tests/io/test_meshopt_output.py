@@ -133,3 +133,16 @@ def test_round_trip_of_our_own_output(fox_out, run_cli, tmp_path):
     m = load(str(again))
     assert "EXT_meshopt_compression" not in m.extensions_required
     assert _vertex_error(load(str(out)), m, fps=10) < 1e-6 * 182.8  # float rounding
+
+
+@pytest.mark.parametrize("name", ["MorphStressTest.gltf", "SimpleSkin.gltf",
+                                  "blender-io/01_cs_morph/01_cs_morph.gltf",
+                                  "blender-io/03_skinned_cylinder/03_skinned_cylinder.gltf"])
+def test_every_kind_of_sample_compresses_validly(name, run_cli, tmp_path):
+    """Morph targets, a rigid node animation, skins: within the bound, validator-clean."""
+    out = tmp_path / "o.glb"
+    rep = _bake(run_cli, SAMPLES / name, out, "--tolerance", "0.1%")
+    assert rep["max_error"] <= rep["tolerance"], rep
+    m = load(str(out))
+    assert "EXT_meshopt_compression" in m.extensions_required
+    assert not validator_errors(out)
