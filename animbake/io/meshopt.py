@@ -824,4 +824,4 @@ def encode_filter_exponential(v: np.ndarray, bits: int,
         mant = _round(np.ldexp(v, -e)).astype(np.int64)
     mant = np.clip(mant, -lim, lim)
     word = ((e.astype(np.int64) & 0xFF) << 24) | (mant & 0xFFFFFF)
-    return word.astype(np.uint32).astype("<u4").view(np.uint8).reshape(len(v), -1)
+    return np.ascontiguousarray(word.astype("<u4")).view(np.uint8).reshape(len(v), -1)
