@@ -62,15 +62,16 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                                                              normals=False) for p in prims]
                 for x, y, mp in zip(a, b, maps):
                     if mp is not None:
-                        x, y = x[:, mp[0]], y[:, mp[1]]
+                        y = np.take(y, mp, axis=1)
                     if x.size:
-                        d = np.linalg.norm(x.astype(np.float64) - y, axis=-1).max()
-                        worst = max(worst, float(d))
+                        d = np.subtract(x, y, dtype=np.float64)
+                        worst = max(worst, float(np.sqrt(np.einsum("fvc,fvc->fv", d, d).max())))
     return worst
 
 
 def _vertex_maps(source: Model, out: Model, remap: dict) -> list:
-    """Per drawn primitive: None (same vertices), or (source vertices, output vertices)."""
+    """Per drawn primitive: None (same vertices), or (V,) the output vertex of each
+    source vertex."""
     maps = []
     for inst_s, inst_o in zip(source.instances(), out.instances()):
         for p, (ps, po) in enumerate(zip(source.meshes[inst_s.mesh].primitives,
@@ -81,7 +82,7 @@ def _vertex_maps(source: Model, out: Model, remap: dict) -> list:
                     raise AnimbakeError("compressed output: a primitive's vertices changed")
                 maps.append(None)
             else:
-                maps.append((np.arange(len(r)), np.asarray(r, np.int64)))
+                maps.append(np.asarray(r, np.int64))  # source vertex k -> output r[k]
     return maps
 
 
