@@ -38,13 +38,16 @@ CHECK_FPS = 60.0
 
 
 def decoded_error(source: Model, out: Model, indices: list[int], out_indices: list[int],
-                  remap: dict | None = None, chunk: int = 128) -> float:
+                  remap: dict | None = None, chunk: int = 128,
+                  stop_above: float = float("inf")) -> float:
     """Largest distance of any drawn vertex between ``source`` and the decoded
     output ``out``, over the 60 fps grid and the key times of each clip.
 
     Both models have the same drawn primitives; ``remap`` gives, for a
     primitive whose vertices the writer merged or reordered, the output
-    vertex of each source vertex (:attr:`WriteReport.vertex_remap`)."""
+    vertex of each source vertex (:attr:`WriteReport.vertex_remap`). The
+    measurement stops once the error is over ``stop_above`` (a precision
+    that fails needs no exact figure)."""
     worst = 0.0
     maps = _vertex_maps(source, out, remap or {})
     with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
@@ -66,6 +69,8 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                     if x.size:
                         d = np.subtract(x, y, dtype=np.float64)
                         worst = max(worst, float(np.sqrt(np.einsum("fvc,fvc->fv", d, d).max())))
+                if worst > stop_above:
+                    return worst
     return worst
 
 
@@ -100,8 +105,10 @@ def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: flo
                           quantized=quantized, compress=opts)
         out = load(output)
         alive = [c.index for c in out.clips if not c.broken]
-        err = decoded_error(model, out, live, alive, rep.vertex_remap) \
+        last = k == len(rungs) - 1
+        limit = float("inf") if last else tolerance * defaults.COMPRESS_TOLERANCE_SLACK
+        err = decoded_error(model, out, live, alive, rep.vertex_remap, stop_above=limit) \
             if len(alive) == len(live) else 0.0
-        if err <= tolerance * defaults.COMPRESS_TOLERANCE_SLACK or k == len(rungs) - 1:
+        if err <= tolerance * defaults.COMPRESS_TOLERANCE_SLACK or last:
             return rep, err
     raise AssertionError("unreachable")

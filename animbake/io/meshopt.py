@@ -577,12 +577,14 @@ def _zigzag8(d: np.ndarray) -> np.ndarray:
 
 
 def _encode_groups(vals: np.ndarray, out: bytearray) -> None:
-    """Append the header and groups of one byte stream: vals (G, 16) uint8 zigzag deltas."""
+    """Append the header and groups of one byte stream: vals (G, 16) uint8 zigzag deltas.
+
+    Each group takes the narrowest width that is smallest (0, 2, 4 or 8 bits
+    with sentinels, version 0); all groups are packed at once."""
     g = len(vals)
-    mx = vals.max(1)
-    sizes = np.stack([np.where(mx == 0, 0, 1 << 30),
-                      4 + (vals >= 3).sum(1),
-                      8 + (vals >= 15).sum(1),
+    s2, s4 = vals >= 3, vals >= 15
+    n2, n4 = s2.sum(1), s4.sum(1)
+    sizes = np.stack([np.where(vals.max(1) == 0, 0, 1 << 30), 4 + n2, 8 + n4,
                       np.full(g, 16)], 1)
     choice = np.argmin(sizes, 1)  # ties: the narrower width
     header = np.zeros((g + 3) // 4 * 4, np.uint8)
@@ -590,20 +592,29 @@ def _encode_groups(vals: np.ndarray, out: bytearray) -> None:
     header = header.reshape(-1, 4)
     out += (header[:, 0] | (header[:, 1] << 2) | (header[:, 2] << 4)
             | (header[:, 3] << 6)).astype(np.uint8).tobytes()
-    for i in range(g):
-        c = choice[i]
-        if c == 0:
+    size = sizes[np.arange(g), choice]
+    offs = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
+    buf = np.zeros(int(size.sum()), np.uint8)
+    sel = choice == 3
+    if sel.any():
+        buf[offs[sel][:, None] + np.arange(16)] = vals[sel]
+    for c, bits, sent in ((1, 2, s2), (2, 4, s4)):
+        sel = choice == c
+        if not sel.any():
             continue
-        v = vals[i]
-        if c == 3:
-            out += v.tobytes()
-            continue
-        bits = _BITS_V0[c]
-        s = (1 << bits) - 1
-        q = np.minimum(v, s).reshape(-1, 8 // bits)
-        shifts = np.arange(8 // bits)[::-1] * bits
-        out += (q.astype(np.uint16) << shifts).sum(1).astype(np.uint8).tobytes()
-        out += v[v >= s].tobytes()
+        v = vals[sel]
+        top = (1 << bits) - 1
+        q = np.minimum(v, top).astype(np.uint8).reshape(len(v), 2 * bits, 8 // bits)
+        packed = np.zeros(q.shape[:2], np.uint8)
+        for k in range(8 // bits):  # most significant first
+            packed |= q[:, :, k] << (bits * (8 // bits - 1 - k))
+        n = 2 * bits
+        o = offs[sel]
+        buf[o[:, None] + np.arange(n)] = packed
+        m = sent[sel]
+        pos = o[:, None] + n + np.cumsum(m, axis=1) - 1
+        buf[pos[m]] = v[m]
+    out += buf.tobytes()
 
 
 def encode_attributes(raw: np.ndarray) -> bytes:
