@@ -89,25 +89,29 @@ def referenced(doc: dict) -> set[int]:
     def items(d):
         return d.values() if isinstance(d, dict) else ()
 
-    for m in doc.get("meshes") or []:
-        for p in (m.get("primitives") or []) if isinstance(m, dict) else []:
+    def lst(d, key):
+        v = d.get(key) if isinstance(d, dict) else None
+        return v if isinstance(v, list) else []
+
+    for m in lst(doc, "meshes"):
+        for p in lst(m, "primitives"):
             if not isinstance(p, dict):
                 continue
             for v in items(p.get("attributes")):
                 add(v)
             add(p.get("indices"))
-            for t in p.get("targets") or [] if isinstance(p.get("targets"), list) else []:
+            for t in lst(p, "targets"):
                 for v in items(t):
                     add(v)
-    for sk in doc.get("skins") or []:
+    for sk in lst(doc, "skins"):
         if isinstance(sk, dict):
             add(sk.get("inverseBindMatrices"))
-    for an in doc.get("animations") or []:
-        for smp in (an.get("samplers") or []) if isinstance(an, dict) else []:
+    for an in lst(doc, "animations"):
+        for smp in lst(an, "samplers"):
             if isinstance(smp, dict):
                 add(smp.get("input"))
                 add(smp.get("output"))
-    for nd in doc.get("nodes") or []:
+    for nd in lst(doc, "nodes"):
         ext = nd.get("extensions") if isinstance(nd, dict) else None
         inst = ext.get("EXT_mesh_gpu_instancing") if isinstance(ext, dict) else None
         if isinstance(inst, dict):

@@ -48,7 +48,7 @@ def accessor_map(doc: dict) -> dict[int, tuple[int, int]]:
             dattrs = d.get("attributes")
             if isinstance(attrs, dict) and isinstance(dattrs, dict):
                 for name in dattrs:
-                    a = attrs.get(name)
+                    a = attrs.get(name) if isinstance(name, str) else None
                     if type(a) is int:
                         out[a] = (mi, pi)
             ind = p.get("indices")

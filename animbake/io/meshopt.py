@@ -467,7 +467,8 @@ def fallback_buffers(doc: dict) -> set[int]:
         ext = bv.get("extensions")
         has = isinstance(ext, dict) and any(k in ext for k in EXTENSIONS)
         b = bv.get("buffer")
-        (compressed if has else plain).add(b)
+        if type(b) is int:
+            (compressed if has else plain).add(b)
     for i, b in enumerate(buffers):
         if not isinstance(b, dict):
             continue
@@ -485,10 +486,12 @@ def check_fallbacks(doc: dict, fallbacks: set[int]) -> None:
     for v, bv in enumerate(S.objects(doc, "bufferViews", "gltf")):
         w = f"bufferViews[{v}]"
         found = view_extension(bv, w)
-        if found is None and bv.get("buffer") in fallbacks:
-            raise AnimbakeError(f"{w}: reads buffers[{bv['buffer']}], a meshopt fallback "
+        b = bv.get("buffer")
+        if found is None and type(b) is int and b in fallbacks:
+            raise AnimbakeError(f"{w}: reads buffers[{b}], a meshopt fallback "
                                 "buffer, without a compressed stream")
-        if found is not None and found[1].get("buffer") in fallbacks:
+        cb = found[1].get("buffer") if found is not None else None
+        if type(cb) is int and cb in fallbacks:
             raise AnimbakeError(f"{w}.extensions.{found[0]}.buffer: buffers"
                                 f"[{found[1]['buffer']}] is a fallback buffer (\"Fallback buffers\")")
 

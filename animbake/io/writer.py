@@ -447,12 +447,18 @@ def _partial_views(src: dict, used: list[int], reader: AccessorReader) -> dict[i
     readers: dict[int, list[int]] = {}
     whole = set()
     for i, a in enumerate(src.get("accessors", [])):
+        if i not in keep:
+            continue  # an unused accessor may be unsound (an unknown type is not checked)
         if "bufferView" in a:
             readers.setdefault(a["bufferView"], []).append(i)
         sp = a.get("sparse")
         if sp:
             whole.add(sp["indices"]["bufferView"])
             whole.add(sp["values"]["bufferView"])
+    for i, a in enumerate(src.get("accessors", [])):  # dropped readers of kept views
+        v = a.get("bufferView") if isinstance(a, dict) else None
+        if i not in keep and type(v) is int and v in readers:
+            readers[v].append(i)
     for im in src.get("images", []):
         if "bufferView" in im:
             whole.add(im["bufferView"])
