@@ -142,11 +142,14 @@ def test_no_gl_is_a_clear_error(tmp_path):
     import os
     import subprocess
     import sys
-    env = dict(os.environ, ANIMBAKE_GL_BACKEND="nonexistent-backend")
+    # a backend that cannot make a context here: X11 with no display
+    env = dict(os.environ, ANIMBAKE_GL_BACKEND="x11")
+    env.pop("DISPLAY", None)
     r = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-o",
                         str(tmp_path / "a.gif")], capture_output=True, text=True, env=env)
     assert r.returncode == 1 and r.stderr.startswith("error: no OpenGL 3.3+ context"), r.stderr
-    assert "libegl" in r.stderr and r.stderr.count("\n") == 1
+    assert "needs a display" in r.stderr and r.stderr.count("\n") == 1
+    assert not (tmp_path / "a.gif").exists()
     r = subprocess.run([sys.executable, "-m", "animbake", "info", "--json", str(FOX)],
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0 and json.loads(r.stdout)["gl"]["available"] is False
