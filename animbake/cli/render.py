@@ -10,7 +10,7 @@ import click
 from .. import defaults
 from ..errors import UsageError
 from ..batch.cache import load  # the batch worker's model cache (off outside batch)
-from ..render.renderer import RenderOptions
+from ..render.options import RenderOptions  # no OpenGL until frames are drawn
 from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
 from .options import skinning_opt

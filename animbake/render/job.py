@@ -30,9 +30,10 @@ from ..evaluate import Evaluation, clip_range, frame_times
 from ..model import Model
 from .camera import ShotCamera
 from .frames import is_pattern, parse_frames
+from .muxers import check_gif_fps
+from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera
 from .output import (AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
                      gif_delay_note, output_kind, write_bytes, encode_png)
-from .renderer import (Renderer, RenderOptions, add_clip_points, fit_accumulator, fit_camera)
 
 NAMED_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "gray": (0.5, 0.5, 0.5),
                 "grey": (0.5, 0.5, 0.5), "dark": (0.16, 0.17, 0.19),
@@ -318,10 +319,11 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
     if kind == "video" and (o.width % 2 or o.height % 2):
         raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
     if kind == "animated" and job.output.lower().endswith(".gif"):
-        from .output import check_gif_fps
         check_gif_fps(job.fps)
     cam, bounds = shot if shot is not None else shot_camera(model, job, warn)
     ev = Evaluation.create(model, job.animation, times)
+    # OpenGL only when drawing: planning, checking and the camera fit stay GL-free
+    from .renderer import Renderer
     renderer = Renderer(model, ev, o, bounds=bounds, shot=cam, warn=warn)
     sheet_nums = set(nums) if job.frames is not None or job.output is None else \
         set(sheet_pick(nums))

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,6 +29,7 @@ from . import camera as C
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
+from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera  # noqa: F401
 
 GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
@@ -37,40 +37,6 @@ GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 GL_SRGB8_ALPHA8 = 0x8C43
 GL_FRAMEBUFFER_SRGB = 0x8DB9
-
-
-@dataclass
-class RenderOptions:
-    """Options of :class:`Renderer` (the CLI reuses these defaults)."""
-
-    #: Image width and height in pixels.
-    width: int = 512
-    height: int = 512
-    #: MSAA samples: 0 or 1 = off, else a power of two (above what the GL
-    #: offers: its most, with a warning).
-    samples: int = 4
-    #: Background as sRGB RGBA in [0, 1]; alpha 0 = transparent.
-    background: tuple = (0.16, 0.17, 0.19, 1.0)
-    #: Orbit angles in degrees (None = the defaults, ``camera.YAW``/``PITCH``)
-    #: and distance/zoom (None = fitted to the clip's projected vertices).
-    yaw: float | None = None
-    pitch: float | None = None
-    distance: float | None = None
-    zoom: float | None = None
-    #: Fraction of the frame left free on each side by the automatic framing
-    #: (None = ``defaults.CAMERA_MARGIN``).
-    margin: float | None = None
-    #: One full orbit over the frames rendered.
-    turntable: bool = False
-    #: glTF camera by name or index (None = orbit camera).
-    camera: str | None = None
-    #: Draw a ground grid under the model (makes root motion visible).
-    grid: bool = False
-    #: Deform on the CPU and upload vertices every frame instead of skinning
-    #: in the vertex shader (for comparison; slower).
-    cpu_skinning: bool = False
-    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
-    skinning: str = "lbs"
 
 
 class Renderer:
@@ -416,29 +382,6 @@ def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
                          f"samples (width x height x samples) fit; use a smaller --size "
                          "or --samples")
     return used
-
-
-def fit_accumulator(opts: RenderOptions) -> C.FitAccumulator:
-    """An empty :class:`camera.FitAccumulator` for the orbit options of ``opts``."""
-    return C.FitAccumulator(opts.width / opts.height,
-                            C.YAW if opts.yaw is None else opts.yaw,
-                            C.PITCH if opts.pitch is None else opts.pitch,
-                            defaults.CAMERA_MARGIN if opts.margin is None else opts.margin,
-                            turntable=opts.turntable)
-
-
-def fit_camera(acc: C.FitAccumulator, opts: RenderOptions, start: float,
-               period: float) -> C.ShotCamera:
-    return acc.camera((opts.width, opts.height), 1.0 if opts.zoom is None else opts.zoom,
-                      opts.distance, start, period)
-
-
-def add_clip_points(acc: C.FitAccumulator, ev: Evaluation) -> None:
-    """Add every drawn vertex of every frame of ``ev`` (CPU deformation) to ``acc``."""
-    for inst in ev.instances:
-        for d in ev.deform_cpu(inst, normals=False):
-            if d.positions.shape[1]:
-                acc.add(d.positions.reshape(-1, 3))
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
