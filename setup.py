@@ -8,13 +8,15 @@ Each kernel has a numpy oracle that the tests compare it with:
 * ``animbake/bake/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
   (bake/fit.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
-* ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
+* ``animbake/anim/_interp.c``: keyframe sampling of many channels at once;
+* ``animbake/render/_resolve.c``: the box filter of a supersampled render.
 """
 
 from setuptools import Extension, setup
 
 KERNELS = ["animbake/skin/_lbs.c", "animbake/bake/_refine.c",
-           "animbake/skeleton/_world.c", "animbake/anim/_interp.c"]
+           "animbake/skeleton/_world.c", "animbake/anim/_interp.c",
+           "animbake/render/_resolve.c"]
 
 setup(ext_modules=[Extension(
     src[:-2].replace("/", "."), [src],

@@ -12,6 +12,7 @@ uniform vec4 u_base_color;        // linear RGBA factor
 uniform bool u_has_texture;
 uniform int u_texcoord;           // which TEXCOORD_n the texture uses
 uniform sampler2D u_texture;      // sRGB-encoded RGBA8 (decoded here)
+uniform float u_lod_bias;         // log2 of the supersampling factor: the image's mip level
 uniform mat3 u_uv_transform;      // KHR_texture_transform (identity without it)
 uniform bvec2 u_mirror;           // MIRRORED_REPEAT per axis (3.8.4), on a repeating texture
 uniform int u_alpha_mode;         // 0 OPAQUE, 1 MASK, 2 BLEND
@@ -34,7 +35,7 @@ void main() {
         vec2 uv = (u_uv_transform * vec3(u_texcoord == 1 ? v_uv1 : v_uv0, 1.0)).xy;
         vec2 m = 1.0 - abs(fract(uv * 0.5) * 2.0 - 1.0);
         uv = vec2(u_mirror.x ? m.x : uv.x, u_mirror.y ? m.y : uv.y);
-        vec4 t = texture(u_texture, uv);
+        vec4 t = texture(u_texture, uv, u_lod_bias);
         base *= vec4(srgb_to_linear(t.rgb), t.a);
     }
     if (u_alpha_mode == 1 && base.a < u_alpha_cutoff) discard;

@@ -54,6 +54,10 @@ def _margin(spec: str | None) -> float | None:
 @click.option("--size", default=f"{_D.width}x{_D.height}", show_default=True, metavar="WxH")
 @click.option("--samples", type=int, default=_D.samples, show_default=True,
               help="MSAA samples: 0 = off, or a power of two.")
+@click.option("--antialias", type=click.Choice(["auto", "msaa", "supersample"]),
+              default=_D.antialias, show_default=True,
+              help="How --samples are taken: auto = msaa on a GPU, supersample (drawn "
+                   "larger, box-filtered) on a software OpenGL such as llvmpipe.")
 @click.option("--background", default="dark", show_default=True,
               metavar="COLOR|transparent", help="Name, #rrggbb, r,g,b or transparent.")
 @click.option("--yaw", type=float, default=None, help="Orbit yaw, degrees [default: 30].")
@@ -63,6 +67,9 @@ def _margin(spec: str | None) -> float | None:
 @click.option("--margin", default=None, metavar="F|P%",
               help="Frame left free on each side by the fit [default: 5%].")
 @click.option("--turntable", is_flag=True, help="One full orbit over the clip.")
+@click.option("--fit", type=click.Choice(["clip", "frame"]), default="clip", show_default=True,
+              help="Frame the whole clip (every chunk gets one camera) or only the frames "
+                   "rendered (thumbnails, posters).")
 @click.option("--camera", default=None, metavar="NAME|INDEX", help="Use a glTF camera.")
 @path_option("--save-camera", help="Write the camera used as JSON.")
 @path_option("--load-camera", help="Use a camera written by --save-camera, as is.")
@@ -78,7 +85,8 @@ def _margin(spec: str | None) -> float | None:
 @verbose_opt
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
-           samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
+           samples, antialias, background, yaw, pitch, distance, zoom, margin, turntable, fit,
+           camera,
            save_camera, load_camera, png_compression, encode_threads, grid, skinning,
            as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
@@ -86,7 +94,8 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     from ..render.job import RenderJob, default_output, parse_color, plan_times, run
 
     w, h = _size(size)
-    opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
+    opts = RenderOptions(width=w, height=h, samples=samples, antialias=antialias,
+                         background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
                          margin=_margin(margin), turntable=turntable, camera=camera, grid=grid,
                          skinning=skinning)
@@ -95,7 +104,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
                     start=start, end=end, frames=frames, time=time_, options=opts,
                     save_camera=save_camera, load_camera=load_camera,
-                    png_compression=png_compression, threads=encode_threads)
+                    png_compression=png_compression, threads=encode_threads, fit=fit)
     set_quiet(quiet or as_json)
     m = load(model)
     diagnostics().extend(m.warnings)
@@ -120,7 +129,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     if as_json:
         import json
         doc = {"files": res.files, "frames": res.frames, "size": [w, h],
-               "samples": res.samples, "fps": fps, "skinning": skinning,
+               "samples": res.samples, "antialias": res.antialias, "fps": fps, "skinning": skinning,
                "camera": res.camera.to_json() if res.camera is not None else None,
                "warnings": diagnostics().as_list()}
         click.echo(json.dumps(doc, indent=2))
@@ -131,4 +140,6 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
         parts += [f for f in res.files if not seq or f in (contact_sheet, save_camera)]
         what = ", ".join(parts)
         ms = f", {res.samples}x MSAA" if res.samples > 1 else ""
+        if res.antialias == "supersample":
+            ms = f", {res.samples}x supersampled"
         click.echo(f"wrote {what}: {res.frames} frame(s) {w}x{h}{ms}", err=True)

@@ -43,6 +43,10 @@ class RenderOptions:
     #: Deform on the CPU and upload vertices every frame instead of skinning
     #: in the vertex shader (for comparison; slower).
     cpu_skinning: bool = False
+    #: Anti-aliasing method at ``samples`` per pixel: "auto" (MSAA on a GPU, the
+    #: software path on a software rasteriser), "msaa", "shader-resolve" or
+    #: "supersample" (see :mod:`animbake.render.antialias`).
+    antialias: str = "auto"
     #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
     skinning: str = "lbs"
 

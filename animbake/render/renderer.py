@@ -25,6 +25,7 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..io import materials as M
 from ..model import Model, MorphTargets
+from . import antialias as AA
 from . import camera as C
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
@@ -35,8 +36,7 @@ GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
             6: moderngl.TRIANGLE_FAN}
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
-GL_SRGB8_ALPHA8 = 0x8C43
-GL_FRAMEBUFFER_SRGB = 0x8DB9
+GL_FRAMEBUFFER_SRGB = AA.GL_FRAMEBUFFER_SRGB
 
 
 class Renderer:
@@ -88,29 +88,10 @@ class Renderer:
     # -- set-up -----------------------------------------------------------
 
     def _setup_framebuffers(self):
-        # sRGB colour buffers: shaders write linear light, blending, MSAA
-        # resolve and the final encoding happen in the right space.
-        ctx, w, h = self.ctx, self.opts.width, self.opts.height
-        # (moderngl ignores internal_format for renderbuffers: use textures)
-        self.resolve_rb = ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
-        self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
-        self.ms_rb = None
-        try:
-            if self.samples > 1:
-                self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
-                                         internal_format=GL_SRGB8_ALPHA8)
-                self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
-                self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
-                                           depth_attachment=self.ms_depth)
-            else:
-                self.ms_depth = ctx.depth_renderbuffer((w, h))
-                self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
-                                           depth_attachment=self.ms_depth)
-        except moderngl.Error as e:  # limits were checked: the driver ran out of memory
-            ctx.error  # clear the flag
-            raise AnimbakeError(f"--size {w}x{h} --samples {self.samples}: the OpenGL "
-                                f"driver cannot make this framebuffer ({e}); use a smaller "
-                                "--size or --samples") from None
+        # sRGB colour buffers: shaders write linear light, blending, the
+        # anti-aliasing filter and the final encoding happen in the right space.
+        self.target = AA.make_target(self.ctx, self.opts, self.samples)
+        self.fbo = self.target.fbo
 
     def _texture(self, image: int, sampler: M.Sampler) -> moderngl.Texture:
         key = (image, sampler.min_filter, sampler.mag_filter, sampler.wrap_s, sampler.wrap_t)
@@ -227,13 +208,15 @@ class Renderer:
         cam = self.camera(k)
         vp = cam.view_proj.T.astype(np.float32).tobytes()
         self.fbo.use()
-        ctx.viewport = (0, 0, o.width, o.height)
+        ctx.viewport = self.target.viewport
         transparent = o.background[3] < 1.0
         # with GL_FRAMEBUFFER_SRGB on, the clear colour is linear and gets encoded
         bg = (0.0, 0.0, 0.0, 0.0) if transparent else \
             tuple(float(x) for x in srgb_to_linear(np.asarray(o.background[:3]))) + (1.0,)
         ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         self.fbo.clear(*bg, depth=1.0)
+        # lines and points keep their width in image pixels on a supersampled target
+        ctx.line_width = ctx.point_size = float(self.target.factor)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
@@ -274,12 +257,8 @@ class Renderer:
             vao.render(moderngl.LINES)
             ctx.depth_mask = True
             ctx.disable(moderngl.BLEND)
-        if self.fbo is not self.resolve:
-            ctx.copy_framebuffer(self.resolve, self.fbo)
-        ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
-        data = self.resolve.read(components=4, alignment=1)
+        img = self.target.finish()  # filtered to the image size, top row first
         check_error(ctx, "render")
-        img = np.frombuffer(data, np.uint8).reshape(o.height, o.width, 4)[::-1].copy()
         if transparent:
             img = _unpremultiply(img, o.background)
         return img
@@ -319,6 +298,8 @@ class Renderer:
             tex.use(2)
             set_uniform(prog, "u_texture", 2)
             set_uniform(prog, "u_texcoord", int(mat.texcoord))
+            # a supersampled target picks the mip level of the final image's pixels
+            set_uniform(prog, "u_lod_bias", math.log2(self.target.factor))
             if "u_uv_transform" in prog:
                 prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
             set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
@@ -343,10 +324,8 @@ class Renderer:
         if self._grid is not None:
             self._grid[1].release()
             self._grid[2].release()
-        for x in (self.fbo, self.resolve, self.resolve_rb, self.ms_depth):
-            x.release()
-        if self.ms_rb is not None:
-            self.ms_rb.release()
+        self.target.release()
+        self.ctx.line_width = self.ctx.point_size = 1.0
         self.ctx.extra["fbo"].use()
 
 

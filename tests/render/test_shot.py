@@ -263,7 +263,7 @@ def test_samples_above_the_context_limit_warns_with_the_count_used(run_cli, tmp_
     assert code == 0, err
     assert f"warning: --samples {most * 4}: this OpenGL supports at most {most}; using " \
         f"{most}" in err
-    assert f"{most}x MSAA" in err
+    assert f"{most}x MSAA" in err or f"{most}x supersampled" in err, err
 
 
 def test_json_report_carries_the_warnings(run_cli, tmp_path, gl):
