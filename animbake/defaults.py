@@ -119,6 +119,13 @@ CAMERA_MAX_SAMPLES = 600
 CAMERA_MAX_POINTS = 20_000_000
 CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
 
+#: The fit finds its points in two passes (render/fit.py): every vertex at
+#: a few of those times (at most this many positions), then only the
+#: vertices highest along each of the fit's directions (this many per
+#: direction and primitive) at every time.
+CAMERA_COARSE_POINTS = 1_000_000
+CAMERA_CANDIDATES = 64
+
 #: Largest width x height x MSAA samples a render may ask for (2 GiB of
 #: colour + depth at 8 bytes per sample).
 RENDER_MAX_PIXEL_SAMPLES = 1 << 28

@@ -305,6 +305,9 @@ class FitAccumulator:
         self._keys = np.concatenate([sx + self.tx * dz, -sx + self.tx * dz, uy + self.ty * dz,
                                      -uy + self.ty * dz, dz, -dz]).T
         self._keys32 = self._keys.astype(np.float32)
+        if not turntable:
+            self._k12 = np.ascontiguousarray(self.support_keys().T, np.float32)  # (12, 3)
+            self._fit_l1 = float(np.abs(self.support_keys()[:, :6]).sum(axis=0).max())
         self.lo = np.full(3, np.inf)
         self.hi = np.full(3, -np.inf)
         self._blocks: list[np.ndarray] = []  # turntable: kept per block reductions
@@ -312,12 +315,28 @@ class FitAccumulator:
         self._zr = np.array([np.inf, -np.inf])
 
     def add(self, pts: np.ndarray) -> None:
-        """Add (N, 3) world-space points (any float dtype)."""
+        """Add (N, 3) world-space points (any float dtype).
+
+        float32 points are screened in float32 (one (N, 3) x (3, 6) product):
+        only those within the product's rounding bound of a maximum are
+        taken to float64, where the fit's maxima are computed exactly as
+        over every point.
+        """
         if pts.size == 0:
             return
-        pts = np.asarray(pts, np.float64).reshape(-1, 3)
-        self.lo = np.minimum(self.lo, pts.min(0))
-        self.hi = np.maximum(self.hi, pts.max(0))
+        pts = pts.reshape(-1, 3)
+        screen = pts.dtype == np.float32 and pts.shape[0] > 64 and not self.turntable
+        if screen:
+            # one (12, 3) x (3, N) float32 product: the 6 fit directions and the 6
+            # axis directions (exact: a dot with a unit axis does not round)
+            s = self._k12 @ pts.T
+            mx = s.max(axis=1)
+            lo, hi = -mx[9:12].astype(np.float64), mx[6:9].astype(np.float64)
+        else:
+            pts = np.asarray(pts, np.float64)
+            lo, hi = pts.min(0), pts.max(0)
+        self.lo = np.minimum(self.lo, lo)
+        self.hi = np.maximum(self.hi, hi)
         if self.turntable:
             # Only the points extreme in x' +- tx z' or y' +- ty z' at some
             # angle can limit the fit (the target only shifts them all): keep
@@ -331,12 +350,32 @@ class FitAccumulator:
                 kept = np.concatenate(self._blocks)
                 self._blocks = [kept[np.unique((kept @ self._keys).argmax(axis=0))]]
             return
+        if screen:
+            # only points within the float32 rounding bound (3 eps |k|_1 max|p|,
+            # widened) of a fit maximum go on, in float64
+            tol = 1e-6 * self._fit_l1 * float(max(np.abs(lo).max(), np.abs(hi).max()))
+            pts = pts[(s[:6] >= (mx[:6] - tol)[:, None]).any(axis=0)].astype(np.float64)
         q = pts @ self.bases[0].T
         x, y, z = q[:, 0], q[:, 1], q[:, 2]
         abcd = np.array([(x + self.tx * z).max(), (-x + self.tx * z).max(),
                          (y + self.ty * z).max(), (-y + self.ty * z).max()])
         self._abcd = np.maximum(self._abcd, abcd)
         self._zr = np.array([min(self._zr[0], z.min()), max(self._zr[1], z.max())])
+
+    def support_keys(self) -> np.ndarray:
+        """(3, K) float64 directions whose maxima over the points decide the fit.
+
+        Points that are highest along none of these change neither the
+        camera nor :meth:`bounds` (``animbake.render.fit`` keeps only the
+        highest few along each).
+        """
+        axes = np.concatenate([np.eye(3), -np.eye(3)], axis=1)
+        if self.turntable:
+            return np.concatenate([self._keys, axes], axis=1)
+        s, u, d = self.bases[0]
+        fit = np.stack([s + self.tx * d, -s + self.tx * d, u + self.ty * d, -u + self.ty * d,
+                        d, -d], axis=1)
+        return np.concatenate([fit, axes], axis=1)
 
     @property
     def empty(self) -> bool:

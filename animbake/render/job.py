@@ -30,8 +30,9 @@ from ..evaluate import Evaluation, clip_range, frame_times
 from ..model import Model
 from .camera import ShotCamera
 from .frames import is_pattern, parse_frames
+from .fit import add_clip_vertices
 from .muxers import check_gif_fps
-from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera
+from .options import RenderOptions, fit_accumulator, fit_camera
 from .output import (AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
                      gif_delay_note, output_kind, write_bytes, encode_png)
 
@@ -41,6 +42,9 @@ NAMED_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "gray": (0.5, 0.5, 0.5),
 
 #: Frames a contact sheet shows when no --frames are given.
 SHEET_FRAMES = 12
+
+#: ``--fit`` choices (the first is the default).
+FITS = ("clip", "frame")
 
 
 def parse_color(spec: str) -> tuple[float, float, float, float]:
@@ -90,6 +94,10 @@ class RenderJob:
     png_compression: int = defaults.PNG_COMPRESSION
     #: writer threads encoding frames while the next ones render (0: inline)
     threads: int = defaults.ENCODE_THREADS
+    #: what the automatic camera frames: "clip" (the whole selected clip, so
+    #: every chunk of a shot gets the same camera) or "frame" (only the
+    #: frames rendered: thumbnails, posters)
+    fit: str = "clip"
 
 
 @dataclass
@@ -100,6 +108,8 @@ class RenderResult:
     samples: int = 0
     #: the camera of the shot (None with --camera: the file's camera)
     camera: ShotCamera | None = None
+    #: how the samples were taken: "msaa", "supersample" or "none"
+    antialias: str = "none"
 
 
 def default_output(model_path: str) -> str:
@@ -145,6 +155,12 @@ def check_job(job: RenderJob) -> None:
     _finite("--margin", o.margin, 0, 0.45, what="a fraction of the frame")
     if not (isinstance(job.png_compression, int) and 0 <= job.png_compression <= 9):
         raise UsageError(f"--png-compression {job.png_compression}: must be an integer 0-9")
+    if job.fit not in FITS:
+        raise UsageError(f"--fit {job.fit}: choose {' or '.join(FITS)}")
+    if job.fit == "frame" and (o.camera is not None or job.load_camera is not None):
+        given = "--camera" if o.camera is not None else "--load-camera"
+        raise UsageError(f"--fit frame fits the automatic camera: {given} cannot be combined "
+                         "with it")
     if job.time is not None and job.frames is not None:
         raise UsageError("--time and --frames cannot be combined")
     if job.time is not None and (job.start is not None or job.end is not None):
@@ -233,21 +249,27 @@ def sheet_pick(nums: list[int]) -> list[int]:
 
 
 def camera_times(model: Model, job: RenderJob) -> np.ndarray:
-    """(S,) float64 times the automatic camera is fitted at: the whole clip at 60 Hz.
+    """(S,) float64 times the automatic camera is fitted at.
 
-    Never depends on --fps, --frames, --time or --start/--end.
-    Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and ``CAMERA_MAX_POINTS``
-    vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE`` for a turntable),
-    evenly spread, for long clips or big meshes.
+    ``--fit clip`` (the default): the whole clip at 60 Hz, never depending on
+    --fps, --frames, --time or --start/--end. ``--fit frame``: the times of
+    the frames rendered. Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and
+    ``CAMERA_MAX_POINTS`` vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE``
+    for a turntable), evenly spread, for long clips or big meshes.
     """
-    s, e = shot_range(model, job)
-    grid = frame_times(s, e, defaults.CAMERA_SAMPLE_FPS)
+    if job.fit == "frame":
+        grid = np.unique(plan_times(model, job)[0])
+        s, e = float(grid[0]), float(grid[-1])
+    else:
+        s, e = shot_range(model, job)
+        grid = frame_times(s, e, defaults.CAMERA_SAMPLE_FPS)
     nverts = sum(p.vertex_count for i in model.instances() for p in model.meshes[i.mesh].primitives)
     budget = defaults.CAMERA_MAX_POINTS_TURNTABLE if job.options.turntable else \
         defaults.CAMERA_MAX_POINTS
     cap = min(defaults.CAMERA_MAX_SAMPLES, max(2, budget // max(nverts, 1)))
     if grid.size > cap:
-        grid = np.linspace(s, e, cap)
+        grid = grid[np.unique(np.round(np.linspace(0, grid.size - 1, cap)).astype(int))] \
+            if job.fit == "frame" else np.linspace(s, e, cap)
     return grid
 
 
@@ -257,16 +279,15 @@ def shot_camera(model: Model, job: RenderJob, warn=None
 
     Computed from the model and the whole selected clip (never from the
     frames asked for), or read from ``--load-camera``. The camera is None
-    with ``--camera`` (the file's camera, placed per frame).
+    with ``--camera`` (the file's camera, placed per frame). ``--fit frame``
+    fits the frames asked for instead (:func:`camera_times`).
     """
     o = job.options
     need_fit = o.camera is None and job.load_camera is None
     acc = fit_accumulator(o)
     if need_fit or o.grid:
-        times = camera_times(model, job)
-        for i in range(0, times.size, 64):
-            ev = Evaluation.create(model, job.animation, times[i:i + 64])
-            add_clip_points(acc, ev)
+        add_clip_vertices(acc, lambda t: Evaluation.create(model, job.animation, t),
+                          camera_times(model, job))
     bounds = acc.bounds()
     if o.camera is not None:
         return None, bounds
@@ -370,4 +391,4 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
     finally:
         pool.close()
         renderer.release()
-    return RenderResult(files, len(nums), renderer.samples, cam)
+    return RenderResult(files, len(nums), renderer.samples, cam, renderer.target.method)
