@@ -6,14 +6,10 @@ import time
 
 import click
 
-from ..errors import UsageError
-from ..io import load
-from ..io.writer import check_model_path, write_model
-from ..retarget.match import load_map
-from ..retarget.retarget import RetargetOptions, retarget
+from ..api.reuse import RetargetCommand
+from ..retarget.retarget import RetargetOptions
 from ..text import printable
-from .options import (diagnostics, finish_report, json_opt, path_option, quiet_opt,
-                      set_quiet, warn)
+from .options import command_of, finish_report, json_opt, path_option, quiet_opt, set_quiet
 
 _R = RetargetOptions()
 
@@ -27,7 +23,8 @@ _R = RetargetOptions()
               help="Source animations to retarget.")
 @path_option("--map", "map_path", help="JSON object: source joint name -> target joint name "
              "(overrides the name match).")
-@click.option("--replace", is_flag=True, help="Drop the target's own animations.")
+@click.option("--replace/--no-replace", default=None, help="Drop (or keep) the target's own "
+              "animations [default: drop them only when none of them plays anything].")
 @click.option("--scale-root", default=_R.scale_root, show_default=True, metavar="auto|none|F",
               help="Root translation scale: the hip-height ratio, 1, or F.")
 @click.option("--foot-lock", is_flag=True, help="Keep feet planted through the source's "
@@ -51,35 +48,9 @@ def retarget_cmd(source, target, output, animation, map_path, replace, scale_roo
                  quiet):
     """Retarget SOURCE's animations onto TARGET (joints matched by name)."""
     t0 = time.perf_counter()
-    check_model_path(output)
+    cmd = command_of(RetargetCommand, click.get_current_context().params)
     set_quiet(quiet or as_json)
-    feet_t = None
-    if feet is not None:
-        parts = [p.strip() for p in feet.split(",")]
-        if len(parts) != 2 or not all(parts):
-            raise UsageError(f"--feet {feet!r}: give two joint names, LEFT,RIGHT")
-        feet_t = tuple(parts)
-        foot_lock = True
-    if not (contact_speed > 0):
-        raise UsageError(f"--contact-speed {contact_speed:g}: must be positive")
-    if not (contact_height >= 0):
-        raise UsageError(f"--contact-height {contact_height:g}: must be zero or positive")
-    if not 0 <= blend_frames <= 1000:
-        raise UsageError(f"--blend-frames {blend_frames}: must be in [0, 1000]")
-    jm = load_map(map_path)
-    src = load(source)
-    dst = load(target)
-    diagnostics().extend(src.warnings)
-    diagnostics().extend(dst.warnings)
-    res = retarget(src, dst, RetargetOptions(
-        animation=animation, joint_map=jm, replace=replace, scale_root=scale_root,
-        foot_lock=foot_lock, feet=feet_t, contact_speed=contact_speed,
-        contact_height=contact_height, blend_frames=blend_frames, fps=fps,
-        tolerance=tolerance, warn=warn))
-    wr = write_model(res.model, output, res.clips, inputs=(source, target))
-    rep = res.report
-    rep["output"] = output
-    rep["bytes_after"] = wr.bytes_after
+    rep = cmd.run()
     finish_report(rep, t0, as_json)
     if not (as_json or quiet):
         click.echo(format_report(rep), err=True)
@@ -99,10 +70,44 @@ def format_report(r: dict) -> str:
         lines.append("  unmatched target joints (rest pose): "
                      + ", ".join(map(p, r["unmatched_target"])))
     for a in r["animations"]:
-        lines.append(f"  {p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
+        idx = f"animation {a['index']} " if "index" in a else ""
+        lines.append(f"  {idx}{p(a['name']) or '-'}: {a['frames']} frames at {a['fps']:g} fps, "
                      f"{a['tracks']} tracks, {a['keys']} keys")
-        for fl in a.get("foot_lock", []):
-            lines.append(f"    {p(fl['foot'])}: {fl['contacts']} contact(s), "
-                         f"{fl['contact_frames']} frames, slide {fl['slide_before']:.4g} -> "
-                         f"{fl['slide_after']:.4g}")
+        g = a.get("ground")
+        if g:
+            lines.append(f"    ground contact: hips moved {g['hip_offset_median']:+.4g} "
+                         f"vertically (median), at most {g['hip_offset_max']:.4g}, through "
+                         f"{', '.join(map(p, g['joints']))}")
+        lines.extend("    " + ln for ln in foot_lock_lines(a.get("foot_lock")))
+    if r.get("replaced_why"):
+        lines.append(f"  target's own animations: {p(r['replaced_why'])}")
+    note = (r.get("playback") or {}).get("note")
+    if note:
+        lines.append(f"  note: {p(note)}")
     return "\n".join(lines)
+
+
+def foot_lock_lines(info) -> list[str]:
+    """The ``--foot-lock`` figures of one animation: one line per foot and a total.
+
+    Slide is the horizontal distance the foot travels between consecutive contact
+    frames, in the target's units, before (plain retarget) and after the lock.
+    """
+    if not info:
+        return []
+    p = printable
+    out = []
+    for fl in info:
+        if not fl["contacts"]:
+            out.append(f"foot lock {p(fl['foot'])}: no contact found (raise --contact-speed "
+                       "or --contact-height)")
+            continue
+        out.append(f"foot lock {p(fl['foot'])}: {fl['contacts']} contact(s) over "
+                   f"{fl['contact_frames']} frames, slide {fl['slide_before']:.4g} -> "
+                   f"{fl['slide_after']:.4g}, IK miss at most {fl['max_ik_miss']:.3g}")
+    before = sum(f["slide_before"] for f in info)
+    after = sum(f["slide_after"] for f in info)
+    if before > 0:
+        out.append(f"foot lock total: slide {before:.4g} -> {after:.4g} "
+                   f"({100 * (1 - after / before):.1f}% less)")
+    return out

@@ -5,8 +5,11 @@ import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.bake import _refine, fit
-from animbake.bake.fit import Tracks, refine, refine_linear_compiled, refine_reference
+from animbake.baking import _refine, fit
+from animbake.baking.fit import Tracks, refine, refine_linear_compiled, refine_reference
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 
 def _quat_walk(rng, n, step):
@@ -126,6 +129,7 @@ def test_antipodal_flips(tol):
     _same(tr)
 
 
+@pytest.mark.compiled_only
 def test_threads_split_tracks(monkeypatch):
     """Several track ranges on the thread pool give the one-thread result."""
     rng = np.random.default_rng(3)
@@ -172,6 +176,7 @@ def _args(n=10, c=4, rotation=1):
     (14, 2, "track range"),
     (13, -1, "track range"),
 ])
+@pytest.mark.compiled_only
 def test_bad_buffers_raise_value_error(k, bad, msg):
     args = _args()
     args[k] = bad
@@ -179,6 +184,7 @@ def test_bad_buffers_raise_value_error(k, bad, msg):
         _refine.refine(*args)
 
 
+@pytest.mark.compiled_only
 def test_good_call_and_readonly_keep():
     args = _args()
     args[2][:, 3] = 1.0
@@ -201,7 +207,7 @@ def test_last_bit_ties_of_symmetric_motion(tmp_path):
     from animbake.io import load
     m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=256, joints=65, keys=433,
                            duration=18.0))
-    from animbake.bake.reduce import ReduceOptions, _candidates
+    from animbake.baking.reduce import ReduceOptions, _candidates
     cands = [c for c in _candidates(m.clips[0], ReduceOptions())[0] if c.src.path == "rotation"]
     tr = Tracks.build([c.times for c in cands], [c.values for c in cands],
                       [5.7e-4] * len(cands), True)

@@ -10,11 +10,12 @@ import pytest
 from animbake.evaluate import Evaluation
 from animbake.gl.context import is_software
 from animbake.io import load
-from animbake.render import _resolve
-from animbake.render.antialias import (MsaaTarget, PlainTarget, SupersampleTarget,
-                                       box_srgb_reference, make_target)
-from animbake.render.job import RenderJob, plan_times, shot_camera
-from animbake.render.renderer import Renderer, RenderOptions
+from animbake.oracles import resolve as oracle
+from animbake.rendering import _resolve
+from animbake.rendering.antialias import (MsaaTarget, PlainTarget, SupersampleTarget,
+                                          make_target)
+from animbake.rendering.job import RenderJob, plan_times, shot_camera
+from animbake.rendering.renderer import Renderer, RenderOptions
 from helpers import SAMPLES
 
 
@@ -31,13 +32,15 @@ def test_box_filter_kernel_equals_its_oracle(factor, h, w):
     src[-factor:, -factor:] = 0
     out = np.empty((h, w, 4), np.uint8)
     _resolve.box_srgb(src, out, h, w, factor)
-    ref = box_srgb_reference(src, factor)
+    ref = np.empty_like(out)
+    oracle.box_srgb(src, ref, h, w, factor)
     assert np.array_equal(out, ref), f"factor {factor}: {np.argwhere(out != ref)[:5]}"
     # flat blocks come back unchanged (the tables round-trip every sRGB byte), top row first
     flat = np.repeat(np.repeat(np.arange(h * w * 4, dtype=np.uint8).reshape(h, w, 4), factor,
                                0), factor, 1)
-    _resolve.box_srgb(flat, out, h, w, factor)
-    assert np.array_equal(out, flat[::factor, ::factor][::-1]), "sRGB round trip"
+    for fn in (_resolve.box_srgb, oracle.box_srgb):
+        fn(flat, out, h, w, factor)
+        assert np.array_equal(out, flat[::factor, ::factor][::-1]), f"{fn}: sRGB round trip"
 
 
 def test_box_filter_averages_linear_light():
@@ -45,16 +48,17 @@ def test_box_filter_averages_linear_light():
     src = np.zeros((2, 2, 4), np.uint8)
     src[:, 1] = 255
     out = np.empty((1, 1, 4), np.uint8)
-    _resolve.box_srgb(src, out, 1, 1, 2)
-    assert out[0, 0].tolist() == [188, 188, 188, 128], out
+    for fn in (_resolve.box_srgb, oracle.box_srgb):
+        fn(src, out, 1, 1, 2)
+        assert out[0, 0].tolist() == [188, 188, 188, 128], (fn, out)
 
 
-def test_box_filter_refuses_wrong_shapes():
+@pytest.mark.parametrize("fn", [_resolve.box_srgb, oracle.box_srgb], ids=["c", "numpy"])
+def test_box_filter_refuses_wrong_shapes(fn):
     with pytest.raises(ValueError):
-        _resolve.box_srgb(np.zeros((4, 4, 4), np.uint8), np.zeros((1, 1, 4), np.uint8), 1, 1, 2)
+        fn(np.zeros((4, 4, 4), np.uint8), np.zeros((1, 1, 4), np.uint8), 1, 1, 2)
     with pytest.raises(TypeError):
-        _resolve.box_srgb(np.zeros((2, 2, 4), np.float32), np.zeros((1, 1, 4), np.uint8), 1, 1,
-                          2)
+        fn(np.zeros((2, 2, 4), np.float32), np.zeros((1, 1, 4), np.uint8), 1, 1, 2)
 
 
 def test_auto_picks_by_the_renderer_string(gl):

@@ -9,9 +9,9 @@ from PIL import Image
 
 from animbake import defaults
 from animbake.io import load
-from animbake.render.camera import FitAccumulator
-from animbake.render.job import RenderJob, camera_times, shot_camera
-from animbake.render.options import RenderOptions
+from animbake.rendering.camera import FitAccumulator
+from animbake.rendering.job import RenderJob, camera_times, shot_camera
+from animbake.rendering.options import RenderOptions
 from gltfbuild import Builder, synthetic_rig
 from helpers import SAMPLES, assert_clean_error
 

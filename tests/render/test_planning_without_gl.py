@@ -19,10 +19,10 @@ from animbake.batch.jobs import Job
 from animbake.batch.plan import plan
 from animbake.cli.batch import parse_job
 from animbake.io import load
-from animbake.render.job import (RenderJob, default_output, parse_color, plan_times,
+from animbake.rendering.job import (RenderJob, default_output, parse_color, plan_times,
                                  shot_camera)
-from animbake.render.options import RenderOptions
-from animbake.render.output import output_kind
+from animbake.rendering.options import RenderOptions
+from animbake.rendering.output import output_kind
 
 fox, out = sys.argv[1], sys.argv[2]
 m = load(fox)
@@ -38,8 +38,9 @@ print(json.dumps({
     "color": parse_color("#ff8000"), "camera": cam.to_json()["size"],
     "bounds_ok": bool((bounds[1] > bounds[0]).all()),
     "tasks": [t.argv[-1] for t in tasks if "--frames" in t.argv],
-    "gl_loaded": [k for k in sys.modules if k.startswith(("glcontext", "animbake.gl",
-                                                          "animbake.render.renderer"))],
+    "gl_loaded": [k for k in sys.modules if k.startswith((
+        "glcontext", "animbake.gl.context", "animbake.gl.deformer", "animbake.gl.gpu_mesh",
+        "animbake.rendering.renderer", "animbake.rendering.antialias"))],
 }))
 """
 
