@@ -126,6 +126,11 @@ CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
 CAMERA_COARSE_POINTS = 1_000_000
 CAMERA_CANDIDATES = 64
 
+#: A looping GIF/WebP/APNG leaves out its last frame when the clip's end pose
+#: equals its start within this (world matrices: relative to the scene's
+#: size; morph weights: absolute).
+LOOP_POSE_TOLERANCE = 1e-6
+
 #: Largest width x height x MSAA samples a render may ask for (2 GiB of
 #: colour + depth at 8 bytes per sample).
 RENDER_MAX_PIXEL_SAMPLES = 1 << 28

@@ -57,7 +57,7 @@ device_opt = click.option(
 
 
 #: click parameters that only shape what the command prints (not part of its command object)
-PRESENTATION = ("as_json", "quiet", "verbose")
+PRESENTATION = ("as_json", "quiet", "verbose", "progress")
 #: click parameter -> command-object field, where the names differ
 _FIELDS = {"time_": "time", "map_path": "joint_map"}
 

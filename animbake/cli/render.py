@@ -59,6 +59,10 @@ _D = RenderOptions()
               show_default=True,
               help="Threads encoding frames while the next render (0: in the render loop).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
+@click.option("--progress", type=click.Choice(["auto", "bar", "lines", "none"]), default="auto",
+              show_default=True,
+              help="auto: a bar on a terminal, nothing otherwise; lines: 'progress: N/M "
+                   "frames' on stderr at most once a second (for farm managers' logs).")
 @skinning_opt
 @json_opt
 @quiet_opt
@@ -67,8 +71,8 @@ _D = RenderOptions()
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, antialias, background, yaw, pitch, distance, zoom, margin, turntable, fit,
            camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, skinning,
-           as_json, quiet, verbose):
+           save_camera, load_camera, png_compression, encode_threads, grid, progress,
+           skinning, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     cmd = command_of(RenderCommand, ctx.params, animation_note=ctx.get_parameter_source(
         "animation") == click.core.ParameterSource.DEFAULT)
@@ -79,7 +83,14 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
         gi = gl_info()
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
-    if not quiet and not as_json and sys.stderr.isatty():
+    if progress == "auto":
+        progress = "bar" if not quiet and not as_json and sys.stderr.isatty() else "none"
+    if progress == "lines":
+        from ..rendering.progress import ProgressLines
+        lines = []
+        res = cmd.run(progress=lambda n: lines[0].update(n),
+                      before=lambda m, frames: lines.append(ProgressLines(frames)))
+    elif progress == "bar":
         bars = []
 
         def start_bar(m, frames):

@@ -33,7 +33,7 @@ from .frames import is_pattern, parse_frames
 from .fit import add_clip_vertices
 from .muxers import check_gif_fps
 from .options import RenderOptions, fit_accumulator, fit_camera
-from .output import (AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
+from .output import (ANIMATED, AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
                      gif_delay_note, output_kind, write_bytes, encode_png)
 
 NAMED_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "gray": (0.5, 0.5, 0.5),
@@ -225,21 +225,64 @@ def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
         if animated and not (s0 - slack <= job.time <= e0 + slack):
             raise UsageError(f"--time {job.time:g}: outside the clip ({what})")
         return np.array([job.time], np.float64), [1]
-    start = s0 if job.start is None else job.start
-    end = e0 if job.end is None else job.end
-    if animated:
-        if not (s0 - slack <= start <= e0 + slack):
-            raise UsageError(f"--start {start:g}: outside the clip ({what})")
-        if end > e0 + slack:
-            raise UsageError(f"--end {end:g}: past the clip's end ({what})")
-    grid = frame_times(start, end, job.fps)
+    grid = _grid(model, job)
     if job.frames is not None:
         nums = parse_frames(job.frames, grid.size)
     elif job.output is None and job.contact_sheet is not None:
         nums = sheet_pick(list(range(1, grid.size + 1)))
     else:
         nums = list(range(1, grid.size + 1))
+        if loop_repeats_first_frame(model, job, grid):
+            nums = nums[:-1]
     return grid[np.asarray(nums) - 1], nums
+
+
+def _grid(model: Model, job: RenderJob) -> np.ndarray:
+    """(F,) float64 frame grid of --start..--end (checked against the clip) at --fps."""
+    s0, e0 = clip_range(model, job.animation)
+    slack = defaults.CLIP_END_SLACK
+    what = f"the selected animation runs {s0:g}-{e0:g} s"
+    start = s0 if job.start is None else job.start
+    end = e0 if job.end is None else job.end
+    if e0 > s0:
+        if not (s0 - slack <= start <= e0 + slack):
+            raise UsageError(f"--start {start:g}: outside the clip ({what})")
+        if end > e0 + slack:
+            raise UsageError(f"--end {end:g}: past the clip's end ({what})")
+    return frame_times(start, end, job.fps)
+
+
+def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> bool:
+    """True when a looping output's last frame would repeat its first.
+
+    GIF, WebP and APNG play in a loop: when the frames run over the whole
+    clip (no --frames, --time or --turntable) and the pose at the clip's end
+    equals the pose at its start (every world matrix and morph weight within
+    ``defaults.LOOP_POSE_TOLERANCE``, relative to the scene's size), the last
+    frame is the first one again, shown twice in a row at every loop; the
+    plan leaves it out. ``grid`` is the (F,) float64 frame grid.
+    """
+    if job.frames is not None or job.time is not None or job.options.turntable or \
+            job.output is None or os.path.splitext(job.output)[1].lower() not in ANIMATED:
+        return False
+    s0, e0 = clip_range(model, job.animation)
+    slack = defaults.CLIP_END_SLACK
+    if grid.size < 3 or not (e0 > s0 and abs(grid[0] - s0) <= slack and
+                             abs(grid[-1] - e0) <= slack):
+        return False
+    ev = Evaluation.create(model, job.animation, np.array([grid[0], grid[-1]]))
+    w = ev.world
+    tol = defaults.LOOP_POSE_TOLERANCE * max(1.0, float(np.abs(w[..., :3, 3]).max()))
+    if not np.allclose(w[0], w[1], rtol=0, atol=tol):
+        return False
+    return all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
+               for wt in ev.pose.weights.values())
+
+
+def loop_note(job: RenderJob, frames: int) -> str:
+    """What the report says when :func:`loop_repeats_first_frame` left a frame out."""
+    return (f"-o {job.output}: the clip ends in the pose it starts with, so its last frame "
+            f"(the first again) is left out and the loop plays seamlessly: {frames} frames")
 
 
 def sheet_pick(nums: list[int]) -> list[int]:
@@ -338,6 +381,9 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
         raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
+    if kind == "animated" and note is not None and job.frames is None and job.time is None \
+            and loop_repeats_first_frame(model, job, _grid(model, job)):
+        note(loop_note(job, len(nums)), kind="loop-frame")
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
         raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
@@ -393,4 +439,5 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
     finally:
         pool.close()
         renderer.release()
-    return RenderResult(files, len(nums), renderer.samples, cam, renderer.target.method)
+    return RenderResult(files, len(nums), renderer.samples, cam,
+                        antialias=renderer.target.method)

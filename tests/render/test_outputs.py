@@ -42,7 +42,7 @@ def test_animated_images(ext, run_cli, tmp_path):
     code, _, err = run_cli("render", FOX, "-a", "Walk", "--fps", "12", "-o", out, *SMALL)
     assert code == 0, err
     im = Image.open(out)
-    frames = 10  # ceil(0.70833 * 12) + 1
+    frames = 9  # ceil(0.70833 * 12) + 1 on the grid; Walk loops: the last (= first) dropped
     assert im.n_frames == frames and im.size == (64, 48)
     total = 0
     for k in range(im.n_frames):

@@ -205,7 +205,8 @@ def test_contact_sheet_with_output_tiles_12_frames(run_cli, tmp_path, gl):
     code, _, err = run_cli("render", FOX, "-a", "Survey", "--fps", "10", "--size", "32x32",
                            "--samples", "0", "-o", tmp_path / "s.gif", "--contact-sheet", sheet)
     assert code == 0, err
-    assert Image.open(tmp_path / "s.gif").n_frames == 36
+    # 36 frames on the grid; Survey ends in its first pose: the looping GIF drops the 36th
+    assert Image.open(tmp_path / "s.gif").n_frames == 35
     label = 14
     assert Image.open(sheet).size == (4 * 32, 3 * (32 + label)), "12 tiles, 4 x 3"
     code, _, err = run_cli("render", FOX, "-a", "Survey", "--fps", "10", "--size", "32x32",
@@ -273,12 +274,14 @@ def test_json_report_carries_the_warnings(run_cli, tmp_path, gl):
                              "-o", tmp_path / "a.gif", *SMALL)
     assert code == 0 and err == "", err
     doc = json.loads(out)
-    assert doc["files"] == [str(tmp_path / "a.gif")] and doc["frames"] == 9
+    # 9 frames on the grid, the last left out: the clip loops (a looping GIF)
+    assert doc["files"] == [str(tmp_path / "a.gif")] and doc["frames"] == 8
     assert doc["camera"]["version"] == 1 and doc["size"] == [64, 48]
     levels = [(w["level"], w["kind"], w["count"]) for w in doc["warnings"]]
     assert ("warning", "samples-clamped", 1) in levels
     assert ("note", "animation-all", 1) in levels
     assert ("note", "gif-delays", 1) not in levels  # 4 fps = 250 ms: whole 10 ms units
+    assert ("note", "loop-frame", 1) in levels
 
 
 # -- GIF delays ---------------------------------------------------------------------------
@@ -298,7 +301,7 @@ def test_gif_delays_keep_the_total_time(fps, expect, run_cli, tmp_path, gl):
     assert delays[:len(expect)] == expect, delays[:6]
     assert abs(sum(delays) - n * 1000 / fps) <= 5, f"total {sum(delays)} ms for {n} frames"
     if fps == 50:
-        assert "note:" not in err
+        assert "note: GIF stores delays" not in err
     else:
         assert f"note: GIF stores delays in 10 ms units: {fps} fps" in err, err
 
@@ -433,7 +436,7 @@ def test_streamed_animations_keep_transparency_and_read_back(ext, run_cli, tmp_p
                            "--background", "transparent", "-o", out)
     assert code == 0, err
     im = Image.open(out)
-    assert im.n_frames == 6 and im.size == (64, 48)
+    assert im.n_frames == 5 and im.size == (64, 48)  # 6 on the grid, the loop's last dropped
     for k in range(im.n_frames):
         im.seek(k)
         a = np.asarray(im.convert("RGBA"))[..., 3]
@@ -441,7 +444,7 @@ def test_streamed_animations_keep_transparency_and_read_back(ext, run_cli, tmp_p
     if ext != "webp":  # an independent decoder (ffmpeg has no animated-WebP demuxer)
         import imageio_ffmpeg
         n, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
-        assert n == 6, f"ffmpeg decodes {n} frames of {out.name}"
+        assert n == 5, f"ffmpeg decodes {n} frames of {out.name}"
 
 
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=lambda p: p.split("samples/")[-1])
