@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUTDIR ?= out
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize
+.PHONY: setup system-deps validator three-peer reduce-peers f3d-peer demo test bench clean device-prep sanitize
 
 setup: $(STAMP) validator
 
@@ -49,8 +49,17 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
-bench: setup three-peer reduce-peers
+bench: setup three-peer reduce-peers f3d-peer
 	$(PY) benchmarks/run.py
+
+# f3d 4.0 (PyPI, pinned in tools/f3d-peer/requirements.txt), the render benchmark's peer, in
+# its own venv since it bundles its own VTK; the benchmark says so when it is missing.
+F3D_VENV := tools/f3d-peer/.venv
+f3d-peer:
+	@[ -x $(F3D_VENV)/bin/python ] && $(F3D_VENV)/bin/python -c "import f3d" 2>/dev/null || \
+	  { $(PYTHON) -m venv $(F3D_VENV) && \
+	    $(F3D_VENV)/bin/pip install -q -r tools/f3d-peer/requirements.txt; } || \
+	  echo "warning: could not install f3d; the render benchmark runs animbake only"
 
 # Peer key reducers for the reduction benchmark (gltf-transform, gltfpack), pinned
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.
