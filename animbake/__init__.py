@@ -6,7 +6,7 @@ The public API (stable; everything else is internal)::
 
     m = animbake.load("Fox.glb")                      # path, bytes or Model
     v = animbake.vertices(m, [0.0, 0.5, 1.0], animation="Walk")
-    v["node2_prim0"].shape                            # (3, 1728, 3) float32
+    v["node1_prim0"].shape                            # (3, 1728, 3) float32
     animbake.render(m, "walk.gif", animation="Walk", fps=24).files
     animbake.bake(m, "fox_baked.glb", tolerance="0.1%").max_error
     animbake.bake_vertices(m, "fox.npz", animation="Run")
@@ -33,10 +33,10 @@ __version__ = "0.1.0"
 #: public name -> module of animbake.api that defines it
 _LAZY = {
     "load": "common", "vertices": "bake", "bake": "bake", "bake_vertices": "bake",
-    "bake_poses": "bake", "bake_vat": "bake", "render": "render", "retarget": "reuse",
-    "attach": "reuse", "describe": "inspect", "curves": "inspect",
-    "BakeCommand": "bake", "RenderCommand": "render", "RetargetCommand": "reuse",
-    "AttachCommand": "reuse", "CurvesCommand": "inspect", "InfoCommand": "inspect",
+    "bake_poses": "bake", "bake_vat": "bake", "render": "render", "retarget": "retarget",
+    "attach": "attach", "describe": "inspect", "curves": "inspect",
+    "BakeCommand": "bake", "RenderCommand": "render", "RetargetCommand": "retarget",
+    "AttachCommand": "attach", "CurvesCommand": "inspect", "InfoCommand": "inspect",
 }
 
 __all__ = ["__version__", "AnimbakeError", "UsageError", "AnimbakeWarning", "AnimbakeNote",
@@ -65,4 +65,5 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, eagerly
     from .api.common import load
     from .api.inspect import CurvesCommand, InfoCommand, curves, describe
     from .api.render import RenderCommand, render
-    from .api.reuse import AttachCommand, RetargetCommand, attach, retarget
+    from .api.attach import AttachCommand, attach
+    from .api.retarget import RetargetCommand, retarget

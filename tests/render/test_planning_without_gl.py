@@ -55,7 +55,7 @@ def test_render_and_batch_planning_import_no_moderngl(tmp_path):
     assert got["kind"] == "sequence" and got["default"] == "Fox_frames/Fox_####.png", got
     assert got["color"] == [1.0, 128 / 255, 0.0, 1.0], got
     assert got["camera"] == [64, 48] and got["bounds_ok"], got
-    # Walk at 12 fps is 10 frames: chunks of 4
-    assert got["tasks"] == ["1-4", "5-8", "9-10"], got
+    # Walk at 12 fps is 10 frames, and loops: the GIF takes 9 (the 10th is the 1st), chunks of 4
+    assert got["tasks"] == ["1-4", "5-8", "9"], got
     assert got["gl_loaded"] == [], f"GL modules imported while planning: {got['gl_loaded']}"
     assert not list(tmp_path.iterdir()), "planning wrote files"
