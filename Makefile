@@ -7,7 +7,7 @@ OUTDIR ?= out
 # where `make wheel` leaves the sdist, the repaired wheel and the test log (outside the tree)
 WHEEL_OUT ?= $(or $(TMPDIR),/tmp)/animbake-dist
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize wheel
+.PHONY: setup system-deps validator three-peer reduce-peers f3d-peer demo test bench clean device-prep sanitize wheel
 
 setup: $(STAMP) validator
 
@@ -57,8 +57,17 @@ test: setup
 wheel: setup
 	sh scripts/wheel.sh $(PY) $(WHEEL_OUT)
 
-bench: setup three-peer reduce-peers
+bench: setup three-peer reduce-peers f3d-peer
 	$(PY) benchmarks/run.py
+
+# f3d 4.0 (PyPI, pinned in tools/f3d-peer/requirements.txt), the render benchmark's peer, in
+# its own venv since it bundles its own VTK; the benchmark says so when it is missing.
+F3D_VENV := tools/f3d-peer/.venv
+f3d-peer:
+	@[ -x $(F3D_VENV)/bin/python ] && $(F3D_VENV)/bin/python -c "import f3d" 2>/dev/null || \
+	  { $(PYTHON) -m venv $(F3D_VENV) && \
+	    $(F3D_VENV)/bin/pip install -q -r tools/f3d-peer/requirements.txt; } || \
+	  echo "warning: could not install f3d; the render benchmark runs animbake only"
 
 # Peer key reducers for the reduction benchmark (gltf-transform, gltfpack), pinned
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.

@@ -20,7 +20,7 @@ from ..errors import UsageError
 from ..evaluate import animation_note
 from ..rendering.job import (RenderJob, RenderResult, default_output, parse_color,
                              plan_times)
-from ..rendering.renderer import RenderOptions
+from ..rendering.options import RenderOptions  # no OpenGL until frames are drawn
 from .common import ModelLike, collected, inputs_of, load, note, public, warn
 from ..values import fraction, size as parse_size
 
@@ -42,6 +42,7 @@ class RenderCommand:
     time: float | None = None
     size: str | tuple = (_D.width, _D.height)
     samples: int = _D.samples
+    antialias: str = _D.antialias
     background: str = "dark"
     yaw: float | None = None
     pitch: float | None = None
@@ -49,6 +50,7 @@ class RenderCommand:
     zoom: float | None = None
     margin: str | float | None = None
     turntable: bool = False
+    fit: str = "clip"
     camera: str | None = None
     save_camera: str | None = None
     load_camera: str | None = None
@@ -62,7 +64,7 @@ class RenderCommand:
     def job(self) -> RenderJob:
         """The render job, every value checked that needs no model."""
         w, h = parse_size(self.size)
-        opts = RenderOptions(width=w, height=h, samples=self.samples,
+        opts = RenderOptions(width=w, height=h, samples=self.samples, antialias=self.antialias,
                              background=parse_color(self.background), yaw=self.yaw,
                              pitch=self.pitch, distance=self.distance, zoom=self.zoom,
                              margin=fraction(self.margin, "--margin"),
@@ -79,7 +81,8 @@ class RenderCommand:
                          animation=str(self.animation), start=self.start, end=self.end,
                          frames=self.frames, time=self.time, options=opts,
                          save_camera=self.save_camera, load_camera=self.load_camera,
-                         png_compression=self.png_compression, threads=self.encode_threads)
+                         png_compression=self.png_compression, threads=self.encode_threads,
+                         fit=self.fit)
 
     def check(self) -> "RenderCommand":
         from ..rendering.job import check_job
@@ -124,7 +127,8 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
            margin: float | str | None = None, turntable: bool = False,
            save_camera: str | None = None, load_camera: str | None = None,
            grid: bool = False, skinning: str = "lbs",
-           png_compression: int = defaults.PNG_COMPRESSION) -> RenderResult:
+           png_compression: int = defaults.PNG_COMPRESSION, fit: str = "clip",
+           antialias: str = _D.antialias) -> RenderResult:
     """Render ``model``'s animation (``animbake render``).
 
     Parameters
@@ -140,6 +144,12 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
     size : (width, height)
     camera : NAME or INDEX, optional
         A camera of the file instead of the fitted orbit.
+    fit : ``"clip"`` or ``"frame"``
+        What the fitted camera frames: the whole clip (every chunk of a shot
+        gets one camera) or only the frames rendered (thumbnails, posters).
+    antialias : ``"auto"``, ``"msaa"`` or ``"supersample"``
+        How the samples are taken (auto: MSAA on a GPU, supersampled on a
+        software OpenGL such as llvmpipe).
 
     Returns
     -------
@@ -154,6 +164,6 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
                       background=background, yaw=yaw, pitch=pitch, distance=distance,
                       zoom=zoom, margin=margin, turntable=turntable, camera=camera,
                       save_camera=save_camera, load_camera=load_camera, grid=grid,
-                      skinning=skinning, png_compression=png_compression,
-                      animation_note=False)
+                      skinning=skinning, png_compression=png_compression, fit=fit,
+                      antialias=antialias, animation_note=False)
     return c.run()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,52 +25,19 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..io import materials as M
 from ..model import Model, MorphTargets
+from . import antialias as AA
 from . import camera as C
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
 from ..skin.deformer import deform
+from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera  # noqa: F401
 
 GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
             6: moderngl.TRIANGLE_FAN}
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
-GL_SRGB8_ALPHA8 = 0x8C43
-GL_FRAMEBUFFER_SRGB = 0x8DB9
-
-
-@dataclass
-class RenderOptions:
-    """Options of :class:`Renderer` (the CLI reuses these defaults)."""
-
-    #: Image width and height in pixels.
-    width: int = 512
-    height: int = 512
-    #: MSAA samples: 0 or 1 = off, else a power of two (above what the GL
-    #: offers: its most, with a warning).
-    samples: int = 4
-    #: Background as sRGB RGBA in [0, 1]; alpha 0 = transparent.
-    background: tuple = (0.16, 0.17, 0.19, 1.0)
-    #: Orbit angles in degrees (None = the defaults, ``camera.YAW``/``PITCH``)
-    #: and distance/zoom (None = fitted to the clip's projected vertices).
-    yaw: float | None = None
-    pitch: float | None = None
-    distance: float | None = None
-    zoom: float | None = None
-    #: Fraction of the frame left free on each side by the automatic framing
-    #: (None = ``defaults.CAMERA_MARGIN``).
-    margin: float | None = None
-    #: One full orbit over the frames rendered.
-    turntable: bool = False
-    #: glTF camera by name or index (None = orbit camera).
-    camera: str | None = None
-    #: Draw a ground grid under the model (makes root motion visible).
-    grid: bool = False
-    #: Deform on the CPU and upload vertices every frame instead of skinning
-    #: in the vertex shader (for comparison; slower).
-    cpu_skinning: bool = False
-    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
-    skinning: str = "lbs"
+GL_FRAMEBUFFER_SRGB = AA.GL_FRAMEBUFFER_SRGB
 
 
 class Renderer:
@@ -123,29 +89,10 @@ class Renderer:
     # -- set-up -----------------------------------------------------------
 
     def _setup_framebuffers(self):
-        # sRGB colour buffers: shaders write linear light, blending, MSAA
-        # resolve and the final encoding happen in the right space.
-        ctx, w, h = self.ctx, self.opts.width, self.opts.height
-        # (moderngl ignores internal_format for renderbuffers: use textures)
-        self.resolve_rb = ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
-        self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
-        self.ms_rb = None
-        try:
-            if self.samples > 1:
-                self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
-                                         internal_format=GL_SRGB8_ALPHA8)
-                self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
-                self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
-                                           depth_attachment=self.ms_depth)
-            else:
-                self.ms_depth = ctx.depth_renderbuffer((w, h))
-                self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
-                                           depth_attachment=self.ms_depth)
-        except moderngl.Error as e:  # limits were checked: the driver ran out of memory
-            ctx.error  # clear the flag
-            raise AnimbakeError(f"--size {w}x{h} --samples {self.samples}: the OpenGL "
-                                f"driver cannot make this framebuffer ({e}); use a smaller "
-                                "--size or --samples") from None
+        # sRGB colour buffers: shaders write linear light, blending, the
+        # anti-aliasing filter and the final encoding happen in the right space.
+        self.target = AA.make_target(self.ctx, self.opts, self.samples)
+        self.fbo = self.target.fbo
 
     def _texture(self, image: int, sampler: M.Sampler) -> moderngl.Texture:
         key = (image, sampler.min_filter, sampler.mag_filter, sampler.wrap_s, sampler.wrap_t)
@@ -262,13 +209,15 @@ class Renderer:
         cam = self.camera(k)
         vp = cam.view_proj.T.astype(np.float32).tobytes()
         self.fbo.use()
-        ctx.viewport = (0, 0, o.width, o.height)
+        ctx.viewport = self.target.viewport
         transparent = o.background[3] < 1.0
         # with GL_FRAMEBUFFER_SRGB on, the clear colour is linear and gets encoded
         bg = (0.0, 0.0, 0.0, 0.0) if transparent else \
             tuple(float(x) for x in srgb_to_linear(np.asarray(o.background[:3]))) + (1.0,)
         ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         self.fbo.clear(*bg, depth=1.0)
+        # lines and points keep their width in image pixels on a supersampled target
+        ctx.line_width = ctx.point_size = float(self.target.factor)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
@@ -309,12 +258,8 @@ class Renderer:
             vao.render(moderngl.LINES)
             ctx.depth_mask = True
             ctx.disable(moderngl.BLEND)
-        if self.fbo is not self.resolve:
-            ctx.copy_framebuffer(self.resolve, self.fbo)
-        ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
-        data = self.resolve.read(components=4, alignment=1)
+        img = self.target.finish()  # filtered to the image size, top row first
         check_error(ctx, "render")
-        img = np.frombuffer(data, np.uint8).reshape(o.height, o.width, 4)[::-1].copy()
         if transparent:
             img = _unpremultiply(img, o.background)
         return img
@@ -354,6 +299,8 @@ class Renderer:
             tex.use(2)
             set_uniform(prog, "u_texture", 2)
             set_uniform(prog, "u_texcoord", int(mat.texcoord))
+            # a supersampled target picks the mip level of the final image's pixels
+            set_uniform(prog, "u_lod_bias", math.log2(self.target.factor))
             if "u_uv_transform" in prog:
                 prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
             set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
@@ -378,10 +325,8 @@ class Renderer:
         if self._grid is not None:
             self._grid[1].release()
             self._grid[2].release()
-        for x in (self.fbo, self.resolve, self.resolve_rb, self.ms_depth):
-            x.release()
-        if self.ms_rb is not None:
-            self.ms_rb.release()
+        self.target.release()
+        self.ctx.line_width = self.ctx.point_size = 1.0
         self.ctx.extra["fbo"].use()
 
 
@@ -417,29 +362,6 @@ def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
                          f"samples (width x height x samples) fit; use a smaller --size "
                          "or --samples")
     return used
-
-
-def fit_accumulator(opts: RenderOptions) -> C.FitAccumulator:
-    """An empty :class:`camera.FitAccumulator` for the orbit options of ``opts``."""
-    return C.FitAccumulator(opts.width / opts.height,
-                            C.YAW if opts.yaw is None else opts.yaw,
-                            C.PITCH if opts.pitch is None else opts.pitch,
-                            defaults.CAMERA_MARGIN if opts.margin is None else opts.margin,
-                            turntable=opts.turntable)
-
-
-def fit_camera(acc: C.FitAccumulator, opts: RenderOptions, start: float,
-               period: float) -> C.ShotCamera:
-    return acc.camera((opts.width, opts.height), 1.0 if opts.zoom is None else opts.zoom,
-                      opts.distance, start, period)
-
-
-def add_clip_points(acc: C.FitAccumulator, ev: Evaluation) -> None:
-    """Add every drawn vertex of every frame of ``ev`` (CPU deformation) to ``acc``."""
-    for inst in ev.instances:
-        for d in deform(ev, inst, normals=False):
-            if d.positions.shape[1]:
-                acc.add(d.positions.reshape(-1, 3))
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
