@@ -216,6 +216,50 @@ class Channel:
     times: np.ndarray
     values: np.ndarray
     sampler: int = 0
+    #: The KHR_animation_pointer JSON pointer this channel was read from
+    #: (``/nodes/N/rotation``, ``/meshes/M/weights``, ...), None for a plain
+    #: channel. It is evaluated exactly as a plain channel; ``bake -o``
+    #: writes it back as a pointer.
+    pointer: str | None = None
+
+
+@dataclass
+class PropertyTrack:
+    """A KHR_animation_pointer channel on a property other than node TRS and weights.
+
+    Attributes
+    ----------
+    pointer : str
+        The JSON pointer as the file wrote it, e.g.
+        ``/materials/0/pbrMetallicRoughness/baseColorFactor``.
+    kind : str
+        "material", "camera" or "light" (what :attr:`index` counts).
+    index : int
+        Material, camera or ``KHR_lights_punctual`` light index.
+    prop : str
+        The property below the object, with the pointer's ``/`` kept, e.g.
+        ``pbrMetallicRoughness/baseColorFactor``, ``perspective/yfov``,
+        ``spot/outerConeAngle``.
+    times : (K,) float64
+        Strictly increasing key times in seconds.
+    values : (K, C) float64, or (K, 3, C) for CUBICSPLINE
+        C = the property's component count (1 for a float).
+    """
+
+    pointer: str
+    kind: str
+    index: int
+    prop: str
+    interpolation: str
+    times: np.ndarray
+    values: np.ndarray
+    sampler: int = 0
+    #: index of the channel in the file's animation
+    channel: int = 0
+
+    @property
+    def comps(self) -> int:
+        return int(self.values.shape[-1])
 
 
 @dataclass
@@ -233,24 +277,31 @@ class Clip:
     #: (start, end) of the clips this one was merged from, overriding the
     #: channels' own range (overridden channels still count for the span).
     span: tuple[float, float] | None = None
+    #: KHR_animation_pointer tracks of materials, cameras and lights
+    #: (node and weight pointers are in ``channels``).
+    properties: list[PropertyTrack] = field(default_factory=list)
+    #: unsupported pointers: pointer pattern (indices as ``{}``) -> channel count
+    unsupported: dict = field(default_factory=dict)
 
     @property
     def start(self) -> float:
-        """Smallest key time over all channels (seconds)."""
+        """Smallest key time over all channels and property tracks (seconds)."""
         if self.span is not None:
             return self.span[0]
-        if not self.channels:
+        tracks = [*self.channels, *self.properties]
+        if not tracks:
             return 0.0
-        return float(min(c.times[0] for c in self.channels))
+        return float(min(c.times[0] for c in tracks))
 
     @property
     def end(self) -> float:
-        """Largest key time over all channels (seconds)."""
+        """Largest key time over all channels and property tracks (seconds)."""
         if self.span is not None:
             return self.span[1]
-        if not self.channels:
+        tracks = [*self.channels, *self.properties]
+        if not tracks:
             return 0.0
-        return float(max(c.times[-1] for c in self.channels))
+        return float(max(c.times[-1] for c in tracks))
 
 
 @dataclass

@@ -22,6 +22,7 @@ from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
 from . import container
 from . import schema as S
+from . import pointer
 from .accessors import AccessorReader
 
 #: Extensions animbake implements. A file that *requires* any other fails
@@ -31,6 +32,7 @@ SUPPORTED_REQUIRED = {
     "KHR_mesh_quantization",  # any attribute component type: our decoder is generic
     "KHR_materials_unlit",    # rendered without lighting
     "KHR_texture_transform",  # base-colour UV transform in the renderer
+    "KHR_animation_pointer",  # io/pointer.py; unsupported pointers are skipped with a warning
 }
 
 #: Python types of JSON numbers (bool is not one: ``type(True) is bool``).
@@ -169,6 +171,7 @@ class _Builder:
                 else:
                     node_weights[n] = np.asarray(nw, np.float64)
 
+        self.node_weights = node_weights
         clips = self._animations(rig, meshes, node_mesh)
         model = Model(
             path=self.path, rig=rig, meshes=meshes, skins=skins, clips=clips,
@@ -653,6 +656,7 @@ class _Builder:
                         else "bake -o leaves it out (its references are broken)")
                 self.warn(f"{w} ('{name}') is broken and cannot be played: {reason}; {kept}")
                 clips.append(Clip(name=name, index=ai, channels=[], broken=reason))
+        self.warnings.extend(pointer.unsupported_warnings(pointer.unsupported_counts(clips)))
         return clips
 
     def _animation(self, an: dict, ai: int, name: str, rig: Rig, meshes: list[Mesh],
@@ -669,6 +673,13 @@ class _Builder:
             target = S.obj(ch, "target", wc, required=True)
             path = S.string(target, "path", f"{wc}.target", required=True)
             node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
+            ptr = None
+            if path == "pointer":  # KHR_animation_pointer: io/pointer.py
+                got = self._pointer(clip, target, w, ci, samplers, si, node_mesh)
+                if got is None:
+                    continue
+                ptr, users = got
+                node, path = users[0]
             if path not in PATHS:
                 msg = f"{wc}: target path '{path}' is not supported; channel skipped"
                 clip.skipped.append(msg)
@@ -700,18 +711,57 @@ class _Builder:
                 self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
                           "allowed by 3.5.2); its matrix is decomposed into TRS")
             key = (node, path)
+            if ptr is not None and ptr.startswith("/meshes/"):
+                # mesh weights: every user of the mesh, sharing the arrays; a
+                # node-level weights channel of this clip wins over them
+                clip.channels.extend(Channel(node=n, path=path, interpolation=interp,
+                                             times=times, values=values, sampler=si,
+                                             pointer=ptr) for n, _ in users)
+                continue
             if key in seen:
                 self.warn(f"{wc}: node {node} {path} is already animated by channel "
                           f"{seen[key]} of the same animation; the later one wins")
             seen[key] = ci
             clip.channels.append(Channel(node=node, path=path, interpolation=interp,
-                                         times=times, values=values, sampler=si))
+                                         times=times, values=values, sampler=si,
+                                         pointer=ptr))
+        pointer.settle_mesh_weights(clip)
         # samplers no channel uses (or only skipped ones) are still written back
         for si, smp in enumerate(samplers):
             for key in ("input", "output"):
                 self._check_ref(smp.get(key), len(self.acc.accessors),
                                 f"{w}.samplers[{si}].{key}")
         return clip
+
+    def _pointer(self, clip: Clip, target: dict, w: str, ci: int, samplers: list, si: int,
+                 node_mesh):
+        """A KHR_animation_pointer channel (io/pointer.py): (pointer, [(node, path)])
+        for a node or mesh-weights pointer (every node a mesh pointer animates),
+        else None (a property track added to the clip, or skipped)."""
+        wc = f"{w}.channels[{ci}]"
+        ptr = pointer.pointer_of(target, f"{wc}.target")
+        res = pointer.resolve(self.doc, ptr, node_mesh, self.node_weights)
+        if res.unsupported is not None:
+            clip.skipped.append(f"{wc}: pointer {ptr} is not supported; channel skipped")
+            clip.unsupported[res.unsupported] = clip.unsupported.get(res.unsupported, 0) + 1
+            return None
+        if res.invalid is not None:
+            msg = f"{wc}: pointer {ptr} does not resolve ({res.invalid}); channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
+        if res.track is not None:
+            dec = pointer.decode_track(self.acc, samplers[si], f"{w}.samplers[{si}]",
+                                       res.track[3])
+            clip.properties.append(pointer.property_track(ptr, res.track, dec, si, ci))
+            return None
+        if not res.nodes:
+            msg = f"{wc}: pointer {ptr}: no node without its own weights uses the mesh; " \
+                  "channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
+        return ptr, res.nodes
 
     def _sampler(self, smp: dict, w: str, path: str, ntargets):
         interp = S.string(smp, "interpolation", w, default="LINEAR")

@@ -1,0 +1,292 @@
+"""KHR_animation_pointer: resolve a channel's JSON pointer to what it animates.
+
+The extension (glTF 2.0 extension KHR_animation_pointer, "Extension Usage")
+targets a channel at ``target.extensions.KHR_animation_pointer.pointer``
+with ``target.path`` = ``"pointer"`` and no ``target.node``. The pointer is
+an RFC 6901 JSON pointer to a mutable property of the glTF 2.0 Asset Object
+Model ("Core Pointers", "Extension Pointers"):
+
+* ``/nodes/{}/translation|rotation|scale|weights`` are node channels, read
+  into :class:`~animbake.model.Channel` exactly as plain channels are;
+* ``/meshes/{}/weights`` animates the mesh's default weights, so every node
+  that instantiates the mesh *without* its own
+  ``weights`` (glTF 2.0 3.7.2.2: node weights override mesh weights) gets
+  one channel, all sharing the sampler's arrays;
+* material factors, ``KHR_texture_transform`` on the material's textures,
+  camera projections and ``KHR_lights_punctual`` lights become
+  :class:`~animbake.model.PropertyTrack` objects of the clip;
+* every other valid pointer (``KHR_materials_ior``, single morph weights
+  ``/nodes/{}/weights/{}``, ``extras``, ...) is *unsupported*: skipped, and
+  counted per pointer pattern (indices replaced by ``{}``).
+
+A pointer that does not resolve to a property of the asset (an index out of
+range, an object the file does not define) is skipped with a warning: the
+extension ("Operation") requires pointers to defined properties.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AnimbakeError
+from ..model import INTERPOLATIONS, PropertyTrack
+from . import schema as S
+
+EXTENSION = "KHR_animation_pointer"
+
+#: Node paths the pointer can name, as plain channel paths (Object Model "Core Pointers").
+NODE_PATHS = ("translation", "rotation", "scale", "weights")
+
+#: Texture infos of a material that ``KHR_texture_transform`` can animate
+#: (Object Model "KHR_texture_transform").
+TEXTURES = ("pbrMetallicRoughness/baseColorTexture",
+            "pbrMetallicRoughness/metallicRoughnessTexture",
+            "normalTexture", "occlusionTexture", "emissiveTexture")
+
+#: Material properties animbake evaluates -> component count (Object Model
+#: "Core Pointers", "KHR_materials_emissive_strength", "KHR_texture_transform").
+MATERIAL_PROPS = {
+    "pbrMetallicRoughness/baseColorFactor": 4,
+    "pbrMetallicRoughness/metallicFactor": 1,
+    "pbrMetallicRoughness/roughnessFactor": 1,
+    "emissiveFactor": 3,
+    "alphaCutoff": 1,
+    "normalTexture/scale": 1,
+    "occlusionTexture/strength": 1,
+    "extensions/KHR_materials_emissive_strength/emissiveStrength": 1,
+    **{f"{t}/extensions/KHR_texture_transform/{p}": c
+       for t in TEXTURES for p, c in (("offset", 2), ("rotation", 1), ("scale", 2))},
+}
+
+#: Camera properties -> component count (Object Model "Core Pointers").
+CAMERA_PROPS = {f"{kind}/{p}": 1 for kind, props in (
+    ("perspective", ("yfov", "znear", "zfar", "aspectRatio")),
+    ("orthographic", ("xmag", "ymag", "znear", "zfar"))) for p in props}
+
+#: KHR_lights_punctual properties -> component count (Object Model "KHR_lights_punctual").
+LIGHT_PROPS = {"color": 3, "intensity": 1, "range": 1,
+               "spot/innerConeAngle": 1, "spot/outerConeAngle": 1}
+
+#: Schema defaults of the properties above, for pointers to a property the
+#: file leaves out (the extension, "Operation": defined when its enclosing
+#: object is present and it has a default). None: no default (must be present).
+DEFAULTS = {
+    "pbrMetallicRoughness/baseColorFactor": (1.0, 1.0, 1.0, 1.0),
+    "pbrMetallicRoughness/metallicFactor": (1.0,),
+    "pbrMetallicRoughness/roughnessFactor": (1.0,),
+    "emissiveFactor": (0.0, 0.0, 0.0),
+    "alphaCutoff": (0.5,),
+    "normalTexture/scale": (1.0,),
+    "occlusionTexture/strength": (1.0,),
+    "extensions/KHR_materials_emissive_strength/emissiveStrength": (1.0,),
+    "offset": (0.0, 0.0), "rotation": (0.0,), "scale": (1.0, 1.0),
+    "color": (1.0, 1.0, 1.0), "intensity": (1.0,), "range": None,
+    "spot/innerConeAngle": (0.0,), "spot/outerConeAngle": (np.pi / 4,),
+    "perspective/yfov": None, "perspective/znear": None, "perspective/zfar": None,
+    "perspective/aspectRatio": None, "orthographic/xmag": None, "orthographic/ymag": None,
+    "orthographic/znear": None, "orthographic/zfar": None,
+}
+
+_INDEX = re.compile(r"/\d+(?=/|$)")
+_OUTPUT_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+
+
+def pattern(pointer: str) -> str:
+    """The pointer with its array indices as ``{}`` (the Object Model's templates).
+
+    >>> pattern("/materials/3/pbrMetallicRoughness/baseColorFactor")
+    '/materials/{}/pbrMetallicRoughness/baseColorFactor'
+    """
+    return _INDEX.sub("/{}", pointer)
+
+
+def unescape(token: str) -> str:
+    """One RFC 6901 reference token: ``~1`` is ``/``, ``~0`` is ``~`` (RFC 6901 section 4)."""
+    return token.replace("~1", "/").replace("~0", "~")
+
+
+def pointer_of(target: dict, where: str) -> str:
+    """The pointer string of a channel target whose path is ``"pointer"``."""
+    ext = S.obj(S.obj(target, "extensions", where), EXTENSION, f"{where}.extensions")
+    if not ext:
+        raise AnimbakeError(f"{where}: path 'pointer' without the {EXTENSION} extension object")
+    p = S.string(ext, "pointer", f"{where}.extensions.{EXTENSION}", required=True)
+    if not p.startswith("/"):
+        raise AnimbakeError(f"{where}.extensions.{EXTENSION}.pointer '{p}' is not a JSON "
+                            "pointer (RFC 6901: it starts with '/')")
+    return p
+
+
+@dataclass
+class Resolved:
+    """What one pointer animates.
+
+    Exactly one of ``nodes``, ``track`` (kind, index, prop, comps),
+    ``unsupported`` or ``invalid`` is set.
+    """
+
+    nodes: list | None = None        # [(node, path)], weights: node list of the mesh
+    track: tuple | None = None       # (kind, index, prop, comps)
+    unsupported: str | None = None   # pattern
+    invalid: str | None = None       # why it does not resolve
+
+
+def _get(obj, tokens: list[str]):
+    """Follow ``tokens`` through JSON objects; None where a key is missing."""
+    for t in tokens:
+        if not isinstance(obj, dict) or t not in obj:
+            return None
+        obj = obj[t]
+    return obj
+
+
+def resolve(doc: dict, pointer: str, node_mesh: np.ndarray, node_weights: dict) -> Resolved:
+    """Resolve ``pointer`` against the document.
+
+    Parameters
+    ----------
+    node_mesh : (N,) int32, -1 where the node has no mesh
+    node_weights : dict node -> node ``weights`` (nodes that override their mesh's)
+    """
+    tokens = [unescape(t) for t in pointer[1:].split("/")]
+    head = tokens[0]
+    if head in ("nodes", "meshes", "materials", "cameras") and len(tokens) >= 2:
+        arr = doc.get(head) if isinstance(doc.get(head), list) else []
+        if not tokens[1].isdigit():
+            return Resolved(invalid=f"'{tokens[1]}' is not an index of {head}")
+        i = int(tokens[1])
+        if i >= len(arr) or not isinstance(arr[i], dict):
+            return Resolved(invalid=f"{head}[{i}] does not exist ({len(arr)} {head})")
+        rest = tokens[2:]
+        prop = "/".join(rest)
+        obj = arr[i]
+        if head == "nodes" and len(rest) == 1 and rest[0] in NODE_PATHS:
+            if rest[0] == "weights" and node_mesh[i] < 0:
+                return Resolved(invalid=f"node {i} has no mesh, so no morph weights")
+            return Resolved(nodes=[(i, rest[0])])
+        if head == "meshes" and rest == ["weights"]:
+            users = [int(n) for n in np.flatnonzero(np.asarray(node_mesh) == i)
+                     if int(n) not in node_weights]
+            return Resolved(nodes=[(n, "weights") for n in users])
+        if head == "materials" and prop in MATERIAL_PROPS:
+            return _defined(obj, rest, prop, "material", i, MATERIAL_PROPS[prop])
+        if head == "cameras" and prop in CAMERA_PROPS:
+            if obj.get("type") != rest[0]:
+                return Resolved(invalid=f"cameras[{i}] is not {rest[0]}")
+            return _defined(obj, rest, prop, "camera", i, 1)
+        return Resolved(unsupported=pattern(pointer))
+    if tokens[:3] == ["extensions", "KHR_lights_punctual", "lights"] and len(tokens) >= 5:
+        lights = _get(doc, ["extensions", "KHR_lights_punctual", "lights"])
+        lights = lights if isinstance(lights, list) else []
+        if not tokens[3].isdigit():
+            return Resolved(invalid=f"'{tokens[3]}' is not an index of the lights")
+        i = int(tokens[3])
+        prop = "/".join(tokens[4:])
+        if prop not in LIGHT_PROPS:
+            return Resolved(unsupported=pattern(pointer))
+        if i >= len(lights) or not isinstance(lights[i], dict):
+            return Resolved(invalid=f"KHR_lights_punctual light {i} does not exist "
+                                    f"({len(lights)} lights)")
+        if prop.startswith("spot/") and lights[i].get("type") != "spot":
+            return Resolved(invalid=f"KHR_lights_punctual light {i} is not a spot light")
+        return _defined(lights[i], tokens[4:], prop, "light", i, LIGHT_PROPS[prop])
+    return Resolved(unsupported=pattern(pointer))
+
+
+def _defined(obj: dict, rest: list[str], prop: str, kind: str, index: int,
+             comps: int) -> Resolved:
+    """The track when the property is defined: present, or defaulted inside a present object."""
+    if _get(obj, rest) is not None:
+        return Resolved(track=(kind, index, prop, comps))
+    leaf = rest[-1] if "KHR_texture_transform" in rest else prop
+    if DEFAULTS.get(leaf) is not None and isinstance(_get(obj, rest[:-1]), dict):
+        return Resolved(track=(kind, index, prop, comps))
+    return Resolved(invalid=f"the file does not define {'/'.join(rest)} "
+                            f"of {kind} {index} (and it has no default there)")
+
+
+def decode_track(acc, smp: dict, where: str, comps: int) -> tuple[str, np.ndarray, np.ndarray]:
+    """Decode a sampler for a ``float``/``floatN`` property (extension, "Output Accessor
+    Component Types"): float as is, normalized integers by the 3.11 equations, other
+    integers as equal floats.
+
+    Returns
+    -------
+    (interpolation, times (K,) float64, values (K, C) or (K, 3, C) float64)
+    """
+    interp = S.string(smp, "interpolation", where, default="LINEAR")
+    if interp not in INTERPOLATIONS:
+        raise AnimbakeError(f"{where}.interpolation '{interp}' is not STEP, LINEAR or "
+                            "CUBICSPLINE")
+    ii = S.integer(smp, "input", where, required=True)
+    oi = S.integer(smp, "output", where, required=True)
+    hi = acc.info(ii, f"{where}.input")
+    if hi["type"] != "SCALAR" or hi["componentType"] != 5126:
+        raise AnimbakeError(f"{where}.input: accessor {ii} must be float SCALAR (3.11)")
+    times = acc.raw(ii, f"{where}.input").reshape(-1).astype(np.float64)
+    if not np.isfinite(times).all():
+        raise AnimbakeError(f"{where}.input: accessor {ii} has NaN or infinite key times")
+    if times.size > 1 and np.any(np.diff(times) <= 0):
+        k = int(np.argmax(np.diff(times) <= 0))
+        raise AnimbakeError(f"{where}.input: key times must be strictly increasing "
+                            f"(key {k + 1}: {times[k + 1]:g} after {times[k]:g})")
+    ho = acc.info(oi, f"{where}.output")
+    want = _OUTPUT_TYPES[comps]
+    if ho["type"] != want:
+        raise AnimbakeError(f"{where}.output: accessor {oi} is {ho['type']}, the pointed "
+                            f"property needs {want} ({EXTENSION})")
+    per = 3 if interp == "CUBICSPLINE" else 1
+    k = times.size
+    if ho["count"] != k * per:
+        raise AnimbakeError(f"{where}: output accessor {oi} has {ho['count']} elements, "
+                            f"input has {k} keys" + (" x 3 (CUBICSPLINE)" if per == 3 else ""))
+    vals = acc.floats(oi, f"{where}.output").astype(np.float64)
+    if not np.isfinite(vals).all():
+        raise AnimbakeError(f"{where}.output: accessor {oi} has NaN or infinite values")
+    vals = vals.reshape(k, per, comps) if per == 3 else vals.reshape(k, comps)
+    return interp, times, vals
+
+
+def property_track(pointer: str, track: tuple, decoded: tuple, sampler: int,
+                   channel: int) -> PropertyTrack:
+    kind, index, prop, _ = track
+    interp, times, values = decoded
+    return PropertyTrack(pointer=pointer, kind=kind, index=index, prop=prop,
+                         interpolation=interp, times=times, values=values,
+                         sampler=sampler, channel=channel)
+
+
+def settle_mesh_weights(clip) -> None:
+    """Drop the ``/meshes/{}/weights`` channels of nodes whose own weights the clip
+    animates (a node's weights override its mesh's, glTF 2.0 3.7.2.2)."""
+    own = {ch.node for ch in clip.channels
+           if ch.path == "weights" and not (ch.pointer or "").startswith("/meshes/")}
+    if own:
+        clip.channels = [ch for ch in clip.channels if ch.node not in own or ch.path != "weights"
+                         or not (ch.pointer or "").startswith("/meshes/")]
+
+
+def unsupported_counts(clips) -> dict:
+    """pattern -> (channels, animation indices) over ``clips``, in first-seen order."""
+    out: dict[str, tuple[int, list]] = {}
+    for c in clips:
+        for pat, n in c.unsupported.items():
+            k, anims = out.get(pat, (0, []))
+            out[pat] = (k + n, anims + [c.index])
+    return out
+
+
+def unsupported_warnings(counts: dict) -> list[str]:
+    """One warning per unsupported pointer pattern, with its channel count.
+
+    ``counts`` maps pattern -> (channels, sorted animation indices).
+    """
+    out = []
+    for pat, (n, anims) in counts.items():
+        which = ", ".join(str(a) for a in anims)
+        out.append(f"{EXTENSION}: {n} channel(s) animate {pat}, which animbake does not "
+                   f"evaluate; skipped (animation(s) {which}; bake -o keeps them as they are)")
+    return out
