@@ -228,3 +228,22 @@ INTERP_THREAD_SAMPLES = 1 << 15
 #: same key whichever libm or SIMD rounded them (numpy oracle and C kernel).
 REFINE_TIE_REL = 1e-12
 REFINE_TIE_TOL = 1e-9
+
+#: ``bake -o`` with a tolerance above 0: KHR_animation_pointer material,
+#: camera and light tracks (LINEAR) keep the fewest keys whose linear
+#: interpolation stays within these of the source at every source key
+#: (docs/animation-pointer.md). Colours (baseColorFactor, emissiveFactor,
+#: light colour), linear: half an 8-bit step.
+POINTER_TOL_COLOR = 0.5 / 255
+#: Angles in radians (texture rotation, yfov, spot cone angles): 0.01 degree.
+POINTER_TOL_ANGLE = 0.01 * 3.141592653589793 / 180
+#: Unit factors (metallic, roughness, alpha cutoff, occlusion strength,
+#: normal scale).
+POINTER_TOL_FACTOR = 1e-3
+#: Texture coordinates (KHR_texture_transform offset and scale): a tenth of
+#: a texel of a 4096-texel texture.
+POINTER_TOL_UV = 0.1 / 4096
+#: Lengths and unbounded magnitudes (znear, zfar, xmag, ymag, light range,
+#: intensity, emissive strength, aspect ratio): relative to the largest
+#: magnitude of the track.
+POINTER_TOL_RELATIVE = 1e-4

@@ -27,6 +27,7 @@ from ..model import Model
 from ..resources import check_memory
 from ..text import printable
 from .measure import vertex_subset
+from .pointer_tracks import reduce_tracks
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
 from .resample import clip_grid
 
@@ -192,6 +193,8 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
             warn=opts.warn))
         replaced[clip.index] = red.clip
+        # KHR_animation_pointer material/camera/light tracks: their own tolerances
+        red.clip.properties, pointer_report = reduce_tracks(clip.properties, tol > 0)
         quant[clip.index] = red.quantized
         for p in before:
             before[p] += red.keys_before[p]
@@ -218,7 +221,7 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
             "rotation_only_tracks": red.rotation_only_tracks,
             "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
-            "rounds": red.rounds})
+            "rounds": red.rounds, "pointer_tracks": pointer_report})
     wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
                      quantized=quant)
     rep.keys_before, rep.keys_after = before, after
@@ -229,6 +232,17 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     rep.weights_renormalized = wr.weights_renormalized
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _pointer_lines(r: BakeReport) -> list[str]:
+    """The report's line on KHR_animation_pointer material/camera/light tracks."""
+    tracks = [t for a in r.animations for t in a.get("pointer_tracks", {}).values()]
+    if not tracks:
+        return []
+    before = sum(t["keys_before"] for t in tracks)
+    after = sum(t["keys_after"] for t in tracks)
+    return [f"  pointer tracks (materials, cameras, lights): {len(tracks)}, keys {before} -> "
+            f"{after} (each within its property's tolerance)"]
 
 
 def format_report(r: BakeReport) -> str:
@@ -247,6 +261,7 @@ def format_report(r: BakeReport) -> str:
                  + (f" (--rotation-only saved {r.rotation_only_bytes_saved})"
                     if r.rotation_only_bytes_saved else ""))
     lines.append(f"  file bytes: {r.bytes_before} -> {r.bytes_after}")
+    lines += _pointer_lines(r)
     if r.weights_renormalized:
         lines.append(f"  skin weights renormalised: {r.weights_renormalized} vertices")
     for a in r.animations:

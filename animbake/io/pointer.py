@@ -290,3 +290,76 @@ def unsupported_warnings(counts: dict) -> list[str]:
         out.append(f"{EXTENSION}: {n} channel(s) animate {pat}, which animbake does not "
                    f"evaluate; skipped (animation(s) {which}; bake -o keeps them as they are)")
     return out
+
+
+# -- writing (bake -o): pointer channels stay pointers -------------------------
+
+def source_pointers(clip) -> tuple[dict, set]:
+    """What ``clip`` read from pointers.
+
+    Returns
+    -------
+    (by_target, evaluated) : ``(node, path) -> pointer`` of its node and weight
+    channels, and every pointer string it evaluates (channels and property
+    tracks); ``bake -o`` rewrites those and carries every other channel as is.
+    """
+    by_target = {(int(ch.node), ch.path): ch.pointer for ch in clip.channels if ch.pointer}
+    evaluated = set(by_target.values()) | {t.pointer for t in clip.properties}
+    return by_target, evaluated
+
+
+def target(pointer: str) -> dict:
+    """A channel ``target`` object for ``pointer`` (the extension, "Extension Usage")."""
+    return {"path": "pointer", "extensions": {EXTENSION: {"pointer": pointer}}}
+
+
+def channel_targets(channels, by_target: dict, quantized) -> list[dict | None]:
+    """The glTF ``target`` of each output channel; None where nothing is written.
+
+    A channel read from a pointer is written as that pointer. The channels a
+    ``/meshes/{}/weights`` pointer was expanded to are written as the one mesh
+    pointer when they are still equal (same interpolation, key times, values
+    and quantisation), else each as ``/nodes/{}/weights`` (the same animation:
+    the node's weights override the mesh's).
+    """
+    groups: dict[str, list[int]] = {}
+    for i, ch in enumerate(channels):
+        p = by_target.get((int(ch.node), ch.path))
+        if p is not None and p.startswith("/meshes/") and ch.path == "weights":
+            groups.setdefault(p, []).append(i)
+
+    def sig(i):
+        ch = channels[i]
+        return (ch.interpolation, np.asarray(ch.times).tobytes(),
+                np.asarray(ch.values).tobytes(), quantized[i])
+
+    out: list[dict | None] = []
+    for i, ch in enumerate(channels):
+        p = by_target.get((int(ch.node), ch.path))
+        if p is None:
+            out.append({"node": int(ch.node), "path": ch.path})
+        elif p in groups and len({sig(j) for j in groups[p]}) > 1:
+            out.append(target(f"/nodes/{int(ch.node)}/weights"))
+        elif p in groups and groups[p][0] != i:
+            out.append(None)
+        else:
+            out.append(target(p))
+    return out
+
+
+def carried(channel: dict, evaluated: set) -> bool:
+    """Whether ``bake -o`` copies a source channel as it is (not evaluated by animbake)."""
+    tgt = channel.get("target", {}) if isinstance(channel, dict) else {}
+    if tgt.get("path") in NODE_PATHS and "node" in tgt:
+        return False
+    if tgt.get("path") == "pointer":
+        p = ((tgt.get("extensions") or {}).get(EXTENSION) or {}).get("pointer")
+        return p not in evaluated
+    return True
+
+
+def track_arrays(track: PropertyTrack) -> tuple[np.ndarray, np.ndarray, str]:
+    """(key times (K,) float32, output (K or 3K, C) float32, accessor type) of a track."""
+    v = np.asarray(track.values, np.float32)
+    c = track.comps
+    return (np.asarray(track.times, np.float32), v.reshape(-1, c), _OUTPUT_TYPES[c])

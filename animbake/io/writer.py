@@ -27,7 +27,7 @@ from ..fsutil import atomic_path, check_output_path
 from ..model import Clip, Model
 from ..skin.weights import normalize_weights
 from ..text import shorten
-from . import container
+from . import container, pointer
 from . import schema as S
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader
 
@@ -198,7 +198,13 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         samplers, channels = [], []
         qs = (quantized or {}).get(ai) or [None] * len(clip.channels)
         inputs_seen: dict[bytes, int] = {}  # channels with equal key times share an input
-        for ch, q in zip(clip.channels, qs):
+        # KHR_animation_pointer channels are written back as pointers (io/pointer.py)
+        source = _source_clip(model, ai)
+        by_target, evaluated = pointer.source_pointers(source)
+        targets = pointer.channel_targets(clip.channels, by_target, qs)
+        for ch, q, tgt in zip(clip.channels, qs, targets):
+            if tgt is None:
+                continue
             t = ch.times.astype(np.float32)
             if t.tobytes() not in inputs_seen:
                 inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
@@ -214,12 +220,12 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
                                "SCALAR" if ch.path == "weights" else None,
                                normalized=q is not None)
             samplers.append({"input": inp, "output": out, "interpolation": ch.interpolation})
-            channels.append({"sampler": len(samplers) - 1,
-                             "target": {"node": int(ch.node), "path": ch.path}})
+            channels.append({"sampler": len(samplers) - 1, "target": tgt})
+        # a clip without tracks of its own (retarget) keeps the source's, exact
+        _write_property_tracks(clip.properties or source.properties, add_accessor,
+                               inputs_seen, samplers, channels)
         for oc in an.get("channels", []):
-            tgt = oc.get("target", {})
-            if tgt.get("path") in ("translation", "rotation", "scale", "weights") and \
-                    "node" in tgt:
+            if not pointer.carried(oc, evaluated):
                 continue  # evaluated by animbake: replaced above
             samplers.append(copy.deepcopy(old_samplers[oc["sampler"]]))
             c = copy.deepcopy(oc)
@@ -328,6 +334,26 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         rep.files = [path, binpath] if packer.data else [path]
         rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath) if packer.data else 0)
     return rep
+
+
+def _source_clip(model: Model, index: int) -> Clip:
+    """The model's clip of animation ``index`` (what the reader made of it)."""
+    for c in model.clips:
+        if c.index == index:
+            return c
+    return Clip("", index, [])
+
+
+def _write_property_tracks(tracks: list, add_accessor, inputs_seen: dict, samplers: list,
+                           channels: list) -> None:
+    """KHR_animation_pointer material, camera and light tracks, as pointer channels."""
+    for tr in tracks:
+        t, v, atype = pointer.track_arrays(tr)
+        if t.tobytes() not in inputs_seen:
+            inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
+        samplers.append({"input": inputs_seen[t.tobytes()], "output": add_accessor(v, atype),
+                         "interpolation": tr.interpolation})
+        channels.append({"sampler": len(samplers) - 1, "target": pointer.target(tr.pointer)})
 
 
 def _json_bytes(doc: dict, **kw) -> bytes:
