@@ -247,3 +247,10 @@ POINTER_TOL_UV = 0.1 / 4096
 #: intensity, emissive strength, aspect ratio): relative to the largest
 #: magnitude of the track.
 POINTER_TOL_RELATIVE = 1e-4
+
+#: ``render --lights file``: the most KHR_lights_punctual lights drawn (the
+#: first ones in scene order; more is a warning), and the ambient term kept
+#: under them, as a fraction of the base colour (a review render of a scene
+#: lit by one spot should not be black outside its cone).
+RENDER_MAX_LIGHTS = 8
+RENDER_FILE_LIGHTS_AMBIENT = 0.05

@@ -79,10 +79,18 @@ def merge_clips(clips: list[Clip]) -> tuple[Clip, list[str]]:
                     f"node {ch.node} {ch.path}: animation {winner[key][0]} is overridden by "
                     f"animation {clip.index}")
             winner[key] = (clip.index, ch)
+    props: dict[str, object] = {}  # KHR_animation_pointer tracks: the later clip wins too
+    unsupported: dict[str, int] = {}
+    for clip in clips:
+        for tr in clip.properties:
+            props[tr.pointer] = tr
+        for pat, n in clip.unsupported.items():
+            unsupported[pat] = unsupported.get(pat, 0) + n
     name = clips[0].name if len(clips) == 1 else "+".join(
         c.name or str(c.index) for c in clips)
     merged = Clip(name=name, index=clips[0].index if len(clips) == 1 else -1,
                   channels=[v[1] for v in winner.values()],
                   skipped=[s for c in clips for s in c.skipped],
+                  properties=list(props.values()), unsupported=unsupported,
                   span=(min(c.start for c in clips), max(c.end for c in clips)))
     return merged, overrides

@@ -1,8 +1,12 @@
 """Materials and base-colour textures (glTF 2.0 3.9 "Materials", 3.8 "Textures").
 
 Only what a motion-review renderer needs: base colour factor and texture
-(with its sampler), alpha mode and cutoff, double-sidedness and
-KHR_materials_unlit. Images are decoded lazily, on first use.
+(with its sampler), emissive factor and texture (with
+KHR_materials_emissive_strength), alpha mode and cutoff, double-sidedness,
+KHR_materials_unlit and KHR_texture_transform. The other factors that
+KHR_animation_pointer can animate (metallic, roughness, occlusion strength,
+normal scale) are read too, so an animated value always has its rest value.
+Images are decoded lazily, on first use.
 """
 
 from __future__ import annotations
@@ -62,6 +66,32 @@ class Material:
     alpha_cutoff: float = 0.5
     double_sided: bool = False
     unlit: bool = False
+    #: KHR_texture_transform of the base colour texture as offset (2,),
+    #: rotation (radians), scale (2,): ``uv_transform`` is built from them
+    uv_offset: tuple = (0.0, 0.0)
+    uv_rotation: float = 0.0
+    uv_scale: tuple = (1.0, 1.0)
+    #: (3,) float32 linear emissive factor (3.9.3) and its
+    #: KHR_materials_emissive_strength multiplier
+    emissive: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
+    emissive_strength: float = 1.0
+    emissive_image: int | None = None
+    emissive_sampler: Sampler = field(default_factory=Sampler)
+    emissive_texcoord: int = 0
+    emissive_uv_offset: tuple = (0.0, 0.0)
+    emissive_uv_rotation: float = 0.0
+    emissive_uv_scale: tuple = (1.0, 1.0)
+    #: factors the review shading does not use (kept for animation pointers)
+    metallic: float = 1.0
+    roughness: float = 1.0
+    occlusion_strength: float = 1.0
+    normal_scale: float = 1.0
+
+    @property
+    def emissive_uv_transform(self) -> np.ndarray:
+        """(3, 3) float32 KHR_texture_transform of the emissive texture."""
+        return uv_matrix(self.emissive_uv_offset, self.emissive_uv_rotation,
+                         self.emissive_uv_scale)
 
 
 DEFAULT_MATERIAL = Material(name="default")
@@ -82,27 +112,33 @@ def materials(model: Model) -> list[Material]:
         if not all(0.0 <= x <= 1.0 for x in bc):  # 3.9.2: each component in [0, 1]
             raise AnimbakeError(f"{w}.pbrMetallicRoughness.baseColorFactor must be in [0, 1]")
         mat.base_color = np.asarray(bc, np.float32)
-        ti = S.obj(pbr, "baseColorTexture", f"{w}.pbrMetallicRoughness")
+        wp = f"{w}.pbrMetallicRoughness"
+        mat.metallic = S.number(pbr, "metallicFactor", wp, default=1.0)
+        mat.roughness = S.number(pbr, "roughnessFactor", wp, default=1.0)
+        ti = S.obj(pbr, "baseColorTexture", wp)
         if ti:
-            wt = f"{w}.pbrMetallicRoughness.baseColorTexture"
-            t = S.index(ti, "index", len(textures), wt, "textures", required=True)
-            mat.texcoord = S.integer(ti, "texCoord", wt, default=0, minimum=0)
-            tt = S.obj(S.obj(ti, "extensions", wt), "KHR_texture_transform", f"{wt}.extensions")
-            if tt:
-                mat.uv_transform, tc = uv_transform(tt, f"{wt}.extensions.KHR_texture_transform")
-                if tc is not None:
-                    mat.texcoord = tc
-            tex = textures[t]
-            mat.image = S.index(tex, "source", len(images), f"textures[{t}]", "images")
-            si = S.index(tex, "sampler", len(samplers), f"textures[{t}]", "samplers")
-            if si is not None:
-                sm = samplers[si]
-                ws = f"samplers[{si}]"
-                mat.sampler = Sampler(
-                    S.integer(sm, "magFilter", ws, default=LINEAR),
-                    S.integer(sm, "minFilter", ws, default=LINEAR_MIPMAP_LINEAR),
-                    S.integer(sm, "wrapS", ws, default=REPEAT),
-                    S.integer(sm, "wrapT", ws, default=REPEAT))
+            (mat.image, mat.sampler, mat.texcoord, (mat.uv_offset, mat.uv_rotation, mat.uv_scale)
+             ) = _texture_info(ti, f"{wp}.baseColorTexture", textures, images, samplers)
+            mat.uv_transform = uv_matrix(mat.uv_offset, mat.uv_rotation, mat.uv_scale)
+        em = S.numbers(m, "emissiveFactor", w, 3, [0, 0, 0])
+        if not all(0.0 <= x <= 1.0 for x in em):  # 3.9.3: each component in [0, 1]
+            raise AnimbakeError(f"{w}.emissiveFactor must be in [0, 1]")
+        mat.emissive = np.asarray(em, np.float32)
+        es = S.obj(S.obj(m, "extensions", w), "KHR_materials_emissive_strength",
+                   f"{w}.extensions")
+        mat.emissive_strength = S.number(es, "emissiveStrength", f"{w}.extensions."
+                                         "KHR_materials_emissive_strength", default=1.0)
+        if mat.emissive_strength < 0:
+            raise AnimbakeError(f"{w}: emissiveStrength must be >= 0")
+        ti = S.obj(m, "emissiveTexture", w)
+        if ti:
+            (mat.emissive_image, mat.emissive_sampler, mat.emissive_texcoord,
+             (mat.emissive_uv_offset, mat.emissive_uv_rotation, mat.emissive_uv_scale)
+             ) = _texture_info(ti, f"{w}.emissiveTexture", textures, images, samplers)
+        mat.occlusion_strength = S.number(S.obj(m, "occlusionTexture", w), "strength",
+                                          f"{w}.occlusionTexture", default=1.0)
+        mat.normal_scale = S.number(S.obj(m, "normalTexture", w), "scale",
+                                    f"{w}.normalTexture", default=1.0)
         mat.alpha_mode = S.string(m, "alphaMode", w, default="OPAQUE")
         if mat.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             raise AnimbakeError(f"{w}.alphaMode '{mat.alpha_mode}' is not OPAQUE, MASK or BLEND")
@@ -118,6 +154,55 @@ def materials(model: Model) -> list[Material]:
     return out
 
 
+def _texture_info(ti: dict, wt: str, textures: list, images: list, samplers: list):
+    """(image, Sampler, texcoord, (offset, rotation, scale)) of a textureInfo (3.9.1)."""
+    t = S.index(ti, "index", len(textures), wt, "textures", required=True)
+    texcoord = S.integer(ti, "texCoord", wt, default=0, minimum=0)
+    trs = ((0.0, 0.0), 0.0, (1.0, 1.0))
+    tt = S.obj(S.obj(ti, "extensions", wt), "KHR_texture_transform", f"{wt}.extensions")
+    if tt:
+        *trs, tc = uv_trs(tt, f"{wt}.extensions.KHR_texture_transform")
+        if tc is not None:
+            texcoord = tc
+    tex = textures[t]
+    image = S.index(tex, "source", len(images), f"textures[{t}]", "images")
+    si = S.index(tex, "sampler", len(samplers), f"textures[{t}]", "samplers")
+    sampler = Sampler()
+    if si is not None:
+        sm = samplers[si]
+        ws = f"samplers[{si}]"
+        sampler = Sampler(
+            S.integer(sm, "magFilter", ws, default=LINEAR),
+            S.integer(sm, "minFilter", ws, default=LINEAR_MIPMAP_LINEAR),
+            S.integer(sm, "wrapS", ws, default=REPEAT),
+            S.integer(sm, "wrapT", ws, default=REPEAT))
+    return image, sampler, texcoord, tuple(trs)
+
+
+def uv_trs(tt: dict, where: str) -> tuple[tuple, float, tuple, int | None]:
+    """(offset, rotation, scale, texCoord) of a KHR_texture_transform object."""
+    off = S.numbers(tt, "offset", where, 2, [0.0, 0.0])
+    rot = S.number(tt, "rotation", where, default=0.0)
+    sc = S.numbers(tt, "scale", where, 2, [1.0, 1.0])
+    tc = S.integer(tt, "texCoord", where, minimum=0)
+    return (float(off[0]), float(off[1])), float(rot), (float(sc[0]), float(sc[1])), tc
+
+
+def uv_matrix(offset, rotation: float, scale) -> np.ndarray:
+    """KHR_texture_transform as a (3, 3) float32 matrix acting on (u, v, 1).
+
+    ``uv' = T(offset) * R(rotation) * S(scale) * uv`` with the rotation
+    turning UVs counter-clockwise: u' = cos r u + sin r v, v' = -sin r u + cos r v
+    (the convention the extension's example -- offset [0, 1], rotation pi/2,
+    scale 0.5 selects the lower-left quadrant -- requires).
+    """
+    c, s = np.cos(rotation), np.sin(rotation)
+    t = np.array([[1, 0, offset[0]], [0, 1, offset[1]], [0, 0, 1]])
+    r = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    k = np.diag([scale[0], scale[1], 1.0])
+    return (t @ r @ k).astype(np.float32)
+
+
 def uv_transform(tt: dict, where: str) -> tuple[np.ndarray, int | None]:
     """KHR_texture_transform as a 3x3 matrix acting on (u, v, 1), and its texCoord.
 
@@ -126,15 +211,8 @@ def uv_transform(tt: dict, where: str) -> tuple[np.ndarray, int | None]:
     (the convention the extension's example -- offset [0, 1], rotation pi/2,
     scale 0.5 selects the lower-left quadrant -- requires).
     """
-    off = S.numbers(tt, "offset", where, 2, [0.0, 0.0])
-    rot = S.number(tt, "rotation", where, default=0.0)
-    sc = S.numbers(tt, "scale", where, 2, [1.0, 1.0])
-    tc = S.integer(tt, "texCoord", where, minimum=0)
-    c, s = np.cos(rot), np.sin(rot)
-    t = np.array([[1, 0, off[0]], [0, 1, off[1]], [0, 0, 1]])
-    r = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
-    k = np.diag([sc[0], sc[1], 1.0])
-    return (t @ r @ k).astype(np.float32), tc
+    off, rot, sc, tc = uv_trs(tt, where)
+    return uv_matrix(off, rot, sc), tc
 
 
 def decode_image(model: Model, index: int) -> np.ndarray:

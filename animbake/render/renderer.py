@@ -24,9 +24,11 @@ import moderngl
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
+from ..io import lights as L
 from ..io import materials as M
 from ..model import Model, MorphTargets
 from . import camera as C
+from .animated import FrameValues
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
@@ -71,6 +73,9 @@ class RenderOptions:
     cpu_skinning: bool = False
     #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
     skinning: str = "lbs"
+    #: "file": the scene's KHR_lights_punctual lights; "default": the review
+    #: lights; None: "file" when the scene places lights, else "default".
+    lights: str | None = None
 
 
 class Renderer:
@@ -95,7 +100,11 @@ class Renderer:
         self.samples = check_limits(ctx, opts, warn)
         self.cache = program_cache()
         self.mats = M.materials(model)
+        # KHR_animation_pointer: materials, cameras and lights per frame
+        self.frame_values = FrameValues(ev)
+        self.lights, self.light_nodes = file_lights(model, opts.lights, warn)
         self._textures: dict[int, moderngl.Texture] = {}
+        self._emissive_tex: dict[int, moderngl.Texture] = {}
         self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
         if shot is None and self._cam_node is None:
             acc = fit_accumulator(opts)
@@ -199,6 +208,9 @@ class Renderer:
                 mat = self.mats[prim.material] if prim.material is not None else \
                     M.DEFAULT_MATERIAL
                 tex = self._texture(mat.image, mat.sampler) if mat.image is not None else None
+                if mat.emissive_image is not None and prim.material not in self._emissive_tex:
+                    self._emissive_tex[prim.material] = self._texture(mat.emissive_image,
+                                                                      mat.emissive_sampler)
                 self.draws.append((inst, prim, gp, prog, vao, mat, tex))
 
     def _make_grid(self):
@@ -251,8 +263,8 @@ class Renderer:
         aspect = o.width / o.height
         if self._cam_node is not None:
             ci = int(self.model.node_camera[self._cam_node])
-            return C.gltf_camera(self.model.cameras[ci], self.ev.world[k, self._cam_node],
-                                 aspect, f"cameras[{ci}]")
+            cam = self.frame_values.camera(ci, self.model.cameras[ci], k)
+            return C.gltf_camera(cam, self.ev.world[k, self._cam_node], aspect, f"cameras[{ci}]")
         return self.shot.at(float(self.ev.times[k]), aspect)
 
     def render(self, k: int) -> np.ndarray:
@@ -280,6 +292,7 @@ class Renderer:
         fill = inv_view[:3, :3] @ np.array([-0.7, -0.1, -0.7])
         key /= np.linalg.norm(key)
         fill /= np.linalg.norm(fill)
+        self._frame_lights = light_uniforms(self, k)
         opaque = [d for d in self.draws if d[5].alpha_mode != "BLEND"]
         blend = [d for d in self.draws if d[5].alpha_mode == "BLEND"]
         if blend:  # back to front by distance of the primitive's frame centre
@@ -295,6 +308,7 @@ class Renderer:
                 ctx.disable(moderngl.BLEND)
                 ctx.depth_mask = True
             for inst, prim, gp, prog, vao, mat, tex in group:
+                mat = self.frame_values.material(prim.material, mat, k)
                 self._draw(k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill)
         ctx.depth_mask = True
         if self._grid is not None:
@@ -357,6 +371,8 @@ class Renderer:
                 prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
             set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
                                            mat.sampler.wrap_t == M.MIRRORED_REPEAT))
+        set_material_extras(prog, mat, self._emissive_tex.get(prim.material), gp.texcoords,
+                            self._frame_lights)
         if mat.double_sided:
             ctx.disable(moderngl.CULL_FACE)
         else:
@@ -382,6 +398,74 @@ class Renderer:
         if self.ms_rb is not None:
             self.ms_rb.release()
         self.ctx.extra["fbo"].use()
+
+
+def file_lights(model: Model, mode: str | None, warn=None) -> tuple[list, list]:
+    """(lights, [(node, light)]) the render uses: the file's with ``--lights file``
+    (the default when the scene places lights), none with ``--lights default``."""
+    if mode not in (None, "file", "default"):
+        raise UsageError(f"--lights {mode}: choose file or default")
+    lights = L.lights(model)
+    nodes = L.light_nodes(model, len(lights))
+    if mode == "default" or (mode is None and not nodes):
+        return lights, []
+    if not nodes:
+        raise AnimbakeError("--lights file: the scene places no KHR_lights_punctual light")
+    if len(nodes) > defaults.RENDER_MAX_LIGHTS:
+        if warn is not None:
+            warn(f"the scene places {len(nodes)} lights; the first "
+                 f"{defaults.RENDER_MAX_LIGHTS} are used", kind="lights-clamped")
+        nodes = nodes[:defaults.RENDER_MAX_LIGHTS]
+    return lights, nodes
+
+
+def light_uniforms(r: "Renderer", k: int) -> dict:
+    """The KHR_lights_punctual uniforms of frame ``k`` (``u_light_count`` 0: review lights)."""
+    n = defaults.RENDER_MAX_LIGHTS
+    out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
+           "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
+           "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
+           "count": len(r.light_nodes)}
+    for j, (node, li) in enumerate(r.light_nodes):
+        light = r.frame_values.light(li, r.lights[li], k)
+        world = r.ev.world[k, node]
+        out["type"][j] = L.TYPES.index(light.type)
+        out["color"][j] = light.color * light.intensity
+        out["pos"][j] = world[:3, 3]
+        d = world[:3, :3] @ np.array([0.0, 0.0, -1.0])  # lights shine along local -Z
+        out["dir"][j] = d / max(np.linalg.norm(d), 1e-30)
+        out["range"][j] = light.range or 0.0
+        # "Spot": smooth falloff between the cone angles
+        cos_o, cos_i = math.cos(light.outer_cone), math.cos(light.inner_cone)
+        scale = 1.0 / max(1e-3, cos_i - cos_o)
+        out["cone"][j] = (scale, -cos_o * scale)
+    return out
+
+
+def set_material_extras(prog, mat: M.Material, emissive_tex, texcoords: int,
+                        lights: dict) -> None:
+    """Emissive (factor x strength x texture) and the frame's punctual lights."""
+    set_uniform(prog, "u_emissive", tuple(float(x) * float(mat.emissive_strength)
+                                          for x in mat.emissive))
+    use = emissive_tex is not None and mat.emissive_texcoord < texcoords
+    set_uniform(prog, "u_has_emissive_texture", bool(use))
+    if use:
+        emissive_tex.use(3)
+        set_uniform(prog, "u_emissive_texture", 3)
+        set_uniform(prog, "u_emissive_texcoord", int(mat.emissive_texcoord))
+        if "u_emissive_uv_transform" in prog:
+            prog["u_emissive_uv_transform"].write(
+                mat.emissive_uv_transform.T.astype(np.float32).tobytes())
+        set_uniform(prog, "u_emissive_mirror",
+                    (mat.emissive_sampler.wrap_s == M.MIRRORED_REPEAT,
+                     mat.emissive_sampler.wrap_t == M.MIRRORED_REPEAT))
+    set_uniform(prog, "u_light_count", int(lights["count"]))
+    if lights["count"]:
+        set_uniform(prog, "u_light_ambient", float(defaults.RENDER_FILE_LIGHTS_AMBIENT))
+        for name in ("type", "color", "pos", "dir", "range", "cone"):
+            u = f"u_light_{name}"
+            if u in prog:
+                prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
 
 
 def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
