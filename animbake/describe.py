@@ -84,12 +84,16 @@ def describe(model: Model) -> dict:
         anims.append({
             "index": c.index, "name": c.name,
             "start": c.start, "end": c.end, "duration": c.end - c.start,
-            "channels": len(c.channels) + len(c.skipped),
+            # the file's channels (a mesh-weights pointer is one, however many nodes
+            # it animates); evaluated_channels counts node properties
+            "channels": _file_channels(doc, c),
             "evaluated_channels": len(c.channels),
             "interpolations": [x for x in INTERP_ORDER if x in interps],
             "paths": [x for x in PATH_ORDER if x in paths],
             "keys": int(sum(ch.times.size for ch in c.channels)),
             "skipped": list(c.skipped),
+            # KHR_animation_pointer: what was evaluated, and the unsupported ones
+            "pointers": _pointers(c),
             # why the animation cannot be played (None when it can): issue 7
             "broken": c.broken,
         })
@@ -109,6 +113,39 @@ def describe(model: Model) -> dict:
         # once per kind, with a count (the same list every --json output carries)
         "warnings": _grouped(model.warnings),
     }
+
+
+def _file_channels(doc: dict, c) -> int:
+    an = doc.get("animations", [])
+    if c.broken or not 0 <= c.index < len(an) or not isinstance(an[c.index], dict):
+        return len(c.channels) + len(c.skipped)
+    chans = an[c.index].get("channels", [])
+    return len(chans) if isinstance(chans, list) else 0
+
+
+def _pointers(c) -> dict:
+    """KHR_animation_pointer channels of a clip: node/weight pointers (evaluated as
+    channels), material/camera/light tracks, and unsupported pointer patterns."""
+    return {
+        "node_channels": sorted({ch.pointer for ch in c.channels if ch.pointer}),
+        "property_tracks": [{"pointer": t.pointer, "interpolation": t.interpolation,
+                             "keys": int(t.times.size)} for t in c.properties],
+        "unsupported": [{"pattern": k, "channels": n} for k, n in c.unsupported.items()],
+    }
+
+
+def _pointer_lines(p: dict) -> list[str]:
+    P = printable
+    out = []
+    if p["node_channels"]:
+        out.append(f"       pointers (nodes, weights): {len(p['node_channels'])}")
+    for t in p["property_tracks"]:
+        out.append(f"       pointer track: {P(t['pointer'])} ({t['interpolation']}, "
+                   f"{t['keys']} keys)")
+    for u in p["unsupported"]:
+        out.append(f"       unsupported pointer: {P(u['pattern'])} ({u['channels']} "
+                   "channel(s), skipped)")
+    return out
 
 
 def _grouped(messages) -> list[dict]:
@@ -174,6 +211,7 @@ def format_text(d: dict) -> str:
         out.append(f"  {c['index']:>3}  {_name(c['name'], 24):<24} {c['duration']:>8.3f}s  "
                    f"{c['channels']:>8}  {','.join(c['interpolations']) or '-'} / "
                    f"{','.join(c['paths']) or '-'}")
+        out.extend(_pointer_lines(c["pointers"]))
         for s in c["skipped"]:
             out.append(f"       skipped: {P(s)}")
     if d["overrides"]:

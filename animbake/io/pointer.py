@@ -108,16 +108,19 @@ def unescape(token: str) -> str:
     return token.replace("~1", "/").replace("~0", "~")
 
 
-def pointer_of(target: dict, where: str) -> str:
-    """The pointer string of a channel target whose path is ``"pointer"``."""
-    ext = S.obj(S.obj(target, "extensions", where), EXTENSION, f"{where}.extensions")
-    if not ext:
-        raise AnimbakeError(f"{where}: path 'pointer' without the {EXTENSION} extension object")
-    p = S.string(ext, "pointer", f"{where}.extensions.{EXTENSION}", required=True)
-    if not p.startswith("/"):
-        raise AnimbakeError(f"{where}.extensions.{EXTENSION}.pointer '{p}' is not a JSON "
-                            "pointer (RFC 6901: it starts with '/')")
-    return p
+def pointer_of(target: dict, where: str) -> tuple[str | None, str | None]:
+    """(pointer, None) of a channel target whose path is ``"pointer"``, or
+    (None, why) when it has none: such a channel is skipped, as the base
+    specification skips channels without a node (3.11)."""
+    ext = (target.get("extensions") or {}).get(EXTENSION) \
+        if isinstance(target.get("extensions"), dict) else None
+    if not isinstance(ext, dict):
+        return None, f"path 'pointer' without the {EXTENSION} extension object"
+    p = ext.get("pointer")
+    if not isinstance(p, str) or not p.startswith("/"):
+        return None, (f"extensions.{EXTENSION}.pointer {p!r} is not a JSON pointer "
+                      "(RFC 6901: a string that starts with '/')")
+    return p, None
 
 
 @dataclass
@@ -202,7 +205,10 @@ def _defined(obj: dict, rest: list[str], prop: str, kind: str, index: int,
     if _get(obj, rest) is not None:
         return Resolved(track=(kind, index, prop, comps))
     leaf = rest[-1] if "KHR_texture_transform" in rest else prop
-    if DEFAULTS.get(leaf) is not None and isinstance(_get(obj, rest[:-1]), dict):
+    # 3.9.2: an undefined pbrMetallicRoughness has all its defaults
+    enclosing = {} if kind == "material" and rest[:-1] == ["pbrMetallicRoughness"] \
+        else _get(obj, rest[:-1])
+    if DEFAULTS.get(leaf) is not None and isinstance(enclosing, dict):
         return Resolved(track=(kind, index, prop, comps))
     return Resolved(invalid=f"the file does not define {'/'.join(rest)} "
                             f"of {kind} {index} (and it has no default there)")

@@ -739,7 +739,12 @@ class _Builder:
         for a node or mesh-weights pointer (every node a mesh pointer animates),
         else None (a property track added to the clip, or skipped)."""
         wc = f"{w}.channels[{ci}]"
-        ptr = pointer.pointer_of(target, f"{wc}.target")
+        ptr, why = pointer.pointer_of(target, f"{wc}.target")
+        if ptr is None:
+            msg = f"{wc}: {why}; channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
         res = pointer.resolve(self.doc, ptr, node_mesh, self.node_weights)
         if res.unsupported is not None:
             clip.skipped.append(f"{wc}: pointer {ptr} is not supported; channel skipped")
