@@ -72,6 +72,9 @@ def _margin(spec: str | None) -> float | None:
               show_default=True,
               help="Threads encoding frames while the next render (0: in the render loop).")
 @click.option("--grid", is_flag=True, help="Draw a ground grid (shows root motion).")
+@click.option("--lights", type=click.Choice(["file", "default"]), default=None,
+              help="file: the scene's KHR_lights_punctual lights; default: the review "
+                   "lights [default: file when the scene has lights].")
 @skinning_opt
 @json_opt
 @quiet_opt
@@ -79,7 +82,7 @@ def _margin(spec: str | None) -> float | None:
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, skinning,
+           save_camera, load_camera, png_compression, encode_threads, grid, lights, skinning,
            as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..evaluate import animation_note
@@ -89,7 +92,7 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
     opts = RenderOptions(width=w, height=h, samples=samples, background=parse_color(background),
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
                          margin=_margin(margin), turntable=turntable, camera=camera, grid=grid,
-                         skinning=skinning)
+                         skinning=skinning, lights=lights)
     if output is None and contact_sheet is None:
         output = default_output(model)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,

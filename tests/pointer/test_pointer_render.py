@@ -262,3 +262,32 @@ def test_camera_znear_zfar_and_ymag_tracks(tmp_path, gl):
     assert _height(imgs[0]) == pytest.approx(0.5, abs=0.03)
     assert _height(imgs[1]) == pytest.approx(0.25, abs=0.03)
     assert _height(imgs[2]) == 0.0, "zfar 4 in front of the quad at distance 5 clips it"
+
+
+def test_render_cli_lights_option_and_a_material_track_end_to_end(tmp_path, gl, run_cli):
+    from helpers import assert_clean_error
+    from PIL import Image as PImage
+    b = _lit_quad({"type": "directional", "intensity": 0.0}, {})
+    b.doc["materials"][0]["emissiveFactor"] = [0, 0, 0]
+    add_pointer(b, "/materials/0/emissiveFactor", [0, 1], [[0, 0, 0], [0, 1, 0]])
+    p = b.save(tmp_path / "l.gltf")
+    common = ("--size", "64x64", "--samples", "0", "--yaw", "0", "--pitch", "0",
+              "--distance", "3", "--background", "#000000")
+    out = tmp_path / "f.png"
+    code, _, err = run_cli("render", p, "--time", "0.5", "-o", out, *common)
+    assert code == 0, err
+    px = np.asarray(PImage.open(out).convert("RGB"))[32, 32].astype(int)
+    from animbake import defaults
+    amb = defaults.RENDER_FILE_LIGHTS_AMBIENT  # white base x ambient, plus emissive 0.5 green
+    want = srgb8([amb, amb + 0.5, amb])
+    assert np.abs(px - want).max() <= 1, (px, want)
+    code, _, err = run_cli("render", p, "--time", "0.5", "--lights", "default", "-o", out,
+                           *common)
+    assert code == 0, err
+    lit = np.asarray(PImage.open(out).convert("RGB"))[32, 32].astype(int)
+    assert lit[0] > 150, f"review lights on the white quad (file light: {px[0]}), got {lit}"
+    b2 = quad({})
+    code, o, err = run_cli("render", b2.save(tmp_path / "n.gltf"), "--lights", "file",
+                           "-o", tmp_path / "n.png")
+    assert_clean_error(code, o, err, "--lights file")
+    assert not (tmp_path / "n.png").exists()
