@@ -9,7 +9,7 @@ from gltfbuild import Builder, quad_mesh
 
 from animbake.evaluate import Evaluation
 from animbake.io import load
-from animbake.render.renderer import Renderer, RenderOptions, linear_to_srgb
+from animbake.rendering.renderer import Renderer, RenderOptions, linear_to_srgb
 
 PTR = "KHR_animation_pointer"
 
