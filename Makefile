@@ -25,10 +25,12 @@ endef
 validator:
 	$(call npm_ci,validator,gltf-validator,the glTF-Validator test will be skipped)
 
-# three.js (npm, pinned in tools/three-peer/package-lock.json): the vertex-cache
-# benchmark's peer; skipped with a note when Node.js is absent.
+# three.js and @needle-tools/three-animation-pointer (npm, pinned in
+# tools/three-peer/package-lock.json): the vertex-cache benchmark's peer and the
+# KHR_animation_pointer test's second evaluator;
+# skipped with a note when Node.js is absent.
 three-peer:
-	$(call npm_ci,three-peer,three,the benchmark skips the three.js peer)
+	$(call npm_ci,three-peer,@needle-tools/three-animation-pointer,the benchmark skips the three.js peer and the pointer test its three.js evaluator)
 
 # Mesa's EGL + llvmpipe give headless OpenGL on machines without a GPU.
 system-deps:
@@ -46,7 +48,7 @@ demo: setup
 	$(VENV)/bin/animbake render samples/Fox.glb --animation Run --fps 24 --grid -o $(OUTDIR)/fox_run.gif --contact-sheet $(OUTDIR)/fox_run_sheet.png
 	$(VENV)/bin/animbake bake samples/CesiumMan.glb --animation all --fps 30 --vertices $(OUTDIR)/CesiumMan_vertices.npz
 
-test: setup
+test: setup three-peer
 	$(PY) -m pytest -q
 
 bench: setup three-peer reduce-peers

@@ -70,9 +70,9 @@ def pointerize(doc: dict, mesh_weights: bool = False) -> int:
     return k
 
 
-def pointerized_copy(src, dst_dir, mesh_weights: bool = False) -> str:
-    """Copy ``src`` (and, for a .gltf, every file beside it) into ``dst_dir`` with its
-    channels rewritten as pointers; returns the new file's path."""
+def edited_copy(src, dst_dir, edit) -> str:
+    """Copy ``src`` (and, for a .gltf, every file beside it) into ``dst_dir`` with
+    ``edit(doc)`` applied to its JSON; returns the new file's path."""
     src, dst_dir = Path(src), Path(dst_dir)
     dst_dir.mkdir(parents=True, exist_ok=True)
     if src.suffix == ".gltf":
@@ -80,5 +80,21 @@ def pointerized_copy(src, dst_dir, mesh_weights: bool = False) -> str:
             if f.is_file() and f != src:
                 shutil.copy(f, dst_dir / f.name)
     doc, binchunk = read_doc(src)
-    assert pointerize(doc, mesh_weights) > 0, f"{src} has no channel to rewrite"
+    edit(doc)
     return write_doc(dst_dir / src.name, doc, binchunk)
+
+
+def name_nodes(doc: dict) -> None:
+    """Give every node a unique name (three.js binds tracks by node name)."""
+    for i, n in enumerate(doc.get("nodes", [])):
+        n["name"] = f"n{i}"
+
+
+def pointerized_copy(src, dst_dir, mesh_weights: bool = False, named: bool = False) -> str:
+    """:func:`edited_copy` with every channel rewritten as a pointer (and, with
+    ``named``, every node named)."""
+    def edit(doc):
+        if named:
+            name_nodes(doc)
+        assert pointerize(doc, mesh_weights) > 0, f"{src} has no channel to rewrite"
+    return edited_copy(src, dst_dir, edit)

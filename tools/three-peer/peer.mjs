@@ -7,6 +7,9 @@
 // morphs, then SkinnedMesh.applyBoneTransform; then matrixWorld).
 // OUT.bin: float32 positions; OUT.bin.json: [{name, vertices, offset}] with
 // name = node<N>_prim<P> as in animbake's vertex cache (frames x V x 3 each).
+// --animation-pointer: register @needle-tools/three-animation-pointer, the
+// three.js plugin for KHR_animation_pointer channels (animbake's tests use it
+// as a second evaluator of node and weight pointers).
 import fs from 'node:fs';
 import path from 'node:path';
 import { AnimationMixer, LoopOnce, Vector3 } from 'three';
@@ -28,6 +31,7 @@ const frames = Number(opt('--frames', '1'));
 const end = Number(opt('--end', '0'));
 const out = opt('--out', 'three.bin');
 const anim = Number(opt('--animation', '0'));
+const withPointer = args.includes('--animation-pointer');
 
 function stripTextures(json) {
   delete json.images; delete json.textures; delete json.samplers;
@@ -37,7 +41,8 @@ function stripTextures(json) {
     delete m.normalTexture; delete m.occlusionTexture; delete m.emissiveTexture;
     delete m.extensions;
   }
-  json.extensionsUsed = (json.extensionsUsed || []).filter((e) => e === 'KHR_mesh_quantization');
+  const keep = ['KHR_mesh_quantization', 'KHR_animation_pointer'];
+  json.extensionsUsed = (json.extensionsUsed || []).filter((e) => keep.includes(e));
   json.extensionsRequired = (json.extensionsRequired || []).filter((e) => e === 'KHR_mesh_quantization');
   return json;
 }
@@ -68,6 +73,10 @@ function loadBytes(p) {
 }
 
 const loader = new GLTFLoader();
+if (withPointer) {
+  const { GLTFAnimationPointerExtension } = await import('@needle-tools/three-animation-pointer');
+  loader.register((parser) => new GLTFAnimationPointerExtension(parser));
+}
 const gltf = await new Promise((ok, fail) => loader.parse(loadBytes(file), '', ok, fail));
 const scene = gltf.scene;
 const assoc = gltf.parser.associations;
