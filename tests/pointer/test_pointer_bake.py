@@ -164,3 +164,29 @@ def test_pointer_output_read_by_pygltflib_and_validator_clean(tmp_path, run_cli)
         rep = json.loads(r.stdout)
         errors = [m for m in rep["issues"]["messages"] if m["severity"] == 0]
         assert not errors, errors
+
+
+def test_mesh_pointer_written_once_while_equal_else_per_node():
+    from animbake.io.pointer import channel_targets
+    from animbake.model import Channel
+    t = np.array([0.0, 1.0])
+    v = np.array([[0.0], [1.0]])
+    by = {(1, "weights"): "/meshes/0/weights", (2, "weights"): "/meshes/0/weights",
+          (0, "rotation"): "/nodes/0/rotation"}
+    same = [Channel(0, "rotation", "LINEAR", t, np.array([[0, 0, 0, 1.0]] * 2)),
+            Channel(1, "weights", "LINEAR", t, v), Channel(2, "weights", "LINEAR", t, v),
+            Channel(3, "scale", "LINEAR", t, np.ones((2, 3)))]
+    got = channel_targets(same, by, [None] * 4)
+    ptr = [None if g is None else g.get("extensions", {}).get(PTR, {}).get("pointer")
+           for g in got]
+    assert ptr == ["/nodes/0/rotation", "/meshes/0/weights", None, None]
+    assert got[3] == {"node": 3, "path": "scale"}, "a plain channel stays plain"
+    differ = same[:2] + [Channel(2, "weights", "LINEAR", t, v * 0.5)]
+    got = channel_targets(differ, by, [None] * 3)
+    assert [g["extensions"][PTR]["pointer"] for g in got[1:]] == \
+        ["/nodes/1/weights", "/nodes/2/weights"]
+    got = channel_targets(same[:3], by, [None, "uint16", None])
+    assert got[2] is None, "quantisation differs only on another channel"
+    got = channel_targets(same[1:3], by, ["uint16", None])
+    assert [g["extensions"][PTR]["pointer"] for g in got] == \
+        ["/nodes/1/weights", "/nodes/2/weights"], "different quantisation: per node"

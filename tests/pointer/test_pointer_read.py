@@ -125,3 +125,31 @@ def test_unresolvable_pointers_are_skipped_with_the_reason(tmp_path):
     assert "nodes[7] does not exist" in sk[0]
     assert "does not define normalTexture/scale" in sk[1], sk[1]
     assert "no mesh" in sk[2]
+
+
+def test_pointer_rewrite_gives_the_same_vat_curves_and_retarget(tmp_path, run_cli):
+    """Fox rewritten as pointers: the same VAT texels, the same curve plot pixels and
+    the same retargeted keys (onto the plain Fox) as the original, to the bit."""
+    from PIL import Image as PImage
+    src = SAMPLES / "Fox.glb"
+    ptr = pointerized_copy(src, tmp_path / "ptr")
+    got = {}
+    for name, path in (("plain", src), ("pointer", ptr)):
+        d = tmp_path / name
+        d.mkdir()
+        code, _, err = run_cli("bake", path, "--animation", "Walk", "--fps", "30",
+                               "--vat", d / "v.png")
+        assert code == 0, err
+        code, _, err = run_cli("curves", path, "--animation", "Walk", "-o", d / "c.png")
+        assert code == 0, err
+        code, _, err = run_cli("retarget", path, SAMPLES / "Fox.glb", "--animation", "Run",
+                               "--replace", "-o", d / "r.glb")
+        assert code == 0, err
+        r = load(str(d / "r.glb"))
+        got[name] = (np.asarray(PImage.open(d / "v.png")), np.asarray(PImage.open(d / "c.png")),
+                     [(c.node, c.path, c.interpolation, c.times.tobytes(), c.values.tobytes())
+                      for clip in r.clips for c in clip.channels])
+    (va, ca, ra), (vb, cb, rb) = got["plain"], got["pointer"]
+    assert va.dtype == vb.dtype and va.tobytes() == vb.tobytes(), "VAT texels"
+    assert ca.shape == cb.shape and np.array_equal(ca, cb), "curve plot pixels"
+    assert ra and ra == rb, "retargeted keys"
