@@ -185,7 +185,7 @@ def test_mesh_pointer_written_once_while_equal_else_per_node():
     got = channel_targets(differ, by, [None] * 3)
     assert [g["extensions"][PTR]["pointer"] for g in got[1:]] == \
         ["/nodes/1/weights", "/nodes/2/weights"]
-    got = channel_targets(same[:3], by, [None, "uint16", None])
+    got = channel_targets(same[:3], by, ["int16", None, None])
     assert got[2] is None, "quantisation differs only on another channel"
     got = channel_targets(same[1:3], by, ["uint16", None])
     assert [g["extensions"][PTR]["pointer"] for g in got] == \
