@@ -254,3 +254,7 @@ POINTER_TOL_RELATIVE = 1e-4
 #: lit by one spot should not be black outside its cone).
 RENDER_MAX_LIGHTS = 8
 RENDER_FILE_LIGHTS_AMBIENT = 0.05
+
+#: KHR_animation_pointer: unsupported pointer patterns warned one by one (the
+#: rest in one line; ``info`` lists every one).
+POINTER_WARN_PATTERNS = 20

@@ -31,8 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import defaults
 from ..errors import AnimbakeError
 from ..model import INTERPOLATIONS, PropertyTrack
+from ..text import printable, shorten
 from . import schema as S
 
 EXTENSION = "KHR_animation_pointer"
@@ -158,7 +160,7 @@ def resolve(doc: dict, pointer: str, node_mesh: np.ndarray, node_weights: dict) 
     head = tokens[0]
     if head in ("nodes", "meshes", "materials", "cameras") and len(tokens) >= 2:
         arr = doc.get(head) if isinstance(doc.get(head), list) else []
-        if not tokens[1].isdigit():
+        if not (tokens[1].isascii() and tokens[1].isdigit()):
             return Resolved(invalid=f"'{tokens[1]}' is not an index of {head}")
         i = int(tokens[1])
         if i >= len(arr) or not isinstance(arr[i], dict):
@@ -184,7 +186,7 @@ def resolve(doc: dict, pointer: str, node_mesh: np.ndarray, node_weights: dict) 
     if tokens[:3] == ["extensions", "KHR_lights_punctual", "lights"] and len(tokens) >= 5:
         lights = _get(doc, ["extensions", "KHR_lights_punctual", "lights"])
         lights = lights if isinstance(lights, list) else []
-        if not tokens[3].isdigit():
+        if not (tokens[3].isascii() and tokens[3].isdigit()):
             return Resolved(invalid=f"'{tokens[3]}' is not an index of the lights")
         i = int(tokens[3])
         prop = "/".join(tokens[4:])
@@ -291,8 +293,17 @@ def unsupported_warnings(counts: dict) -> list[str]:
     ``counts`` maps pattern -> (channels, sorted animation indices).
     """
     out = []
-    for pat, (n, anims) in counts.items():
-        which = ", ".join(str(a) for a in anims)
+    items = list(counts.items())
+    most = defaults.POINTER_WARN_PATTERNS
+    if len(items) > most:  # a file cannot flood the terminal with distinct patterns
+        rest = items[most - 1:]
+        out.append(f"{EXTENSION}: {sum(n for _, (n, _) in rest)} more channel(s) animate "
+                   f"{len(rest)} other pointer patterns animbake does not evaluate; skipped "
+                   "(animbake info lists them)")
+        items = items[:most - 1]
+    for pat, (n, anims) in items:
+        which = ", ".join(str(a) for a in sorted(set(anims)))
+        pat = printable(shorten(pat))  # text from the file
         out.append(f"{EXTENSION}: {n} channel(s) animate {pat}, which animbake does not "
                    f"evaluate; skipped (animation(s) {which}; bake -o keeps them as they are)")
     return out

@@ -757,12 +757,14 @@ class _Builder:
             self.warn(msg)
             return None
         res = pointer.resolve(self.doc, ptr, node_mesh, self.node_weights)
+        shown = printable(shorten(ptr))  # a pointer is text from the file
         if res.unsupported is not None:
-            clip.skipped.append(f"{wc}: pointer {ptr} is not supported; channel skipped")
+            clip.skipped.append(f"{wc}: pointer {shown} is not supported; channel skipped")
             clip.unsupported[res.unsupported] = clip.unsupported.get(res.unsupported, 0) + 1
             return None
         if res.invalid is not None:
-            msg = f"{wc}: pointer {ptr} does not resolve ({res.invalid}); channel skipped"
+            msg = f"{wc}: pointer {shown} does not resolve ({printable(shorten(res.invalid))}); " \
+                  "channel skipped"
             clip.skipped.append(msg)
             self.warn(msg)
             return None
@@ -772,7 +774,7 @@ class _Builder:
             clip.properties.append(pointer.property_track(ptr, res.track, dec, si, ci))
             return None
         if not res.nodes:
-            msg = f"{wc}: pointer {ptr}: no node without its own weights uses the mesh; " \
+            msg = f"{wc}: pointer {shown}: no node without its own weights uses the mesh; " \
                   "channel skipped"
             clip.skipped.append(msg)
             self.warn(msg)

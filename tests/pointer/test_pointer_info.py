@@ -89,3 +89,17 @@ def test_bake_o_keeps_unsupported_pointers_as_they_are(tmp_path, run_cli):
     assert ptrs(doc, 0) == ptrs(src, 0) and ptrs(doc, 1) == ptrs(src, 1)
     m = load(str(out))
     assert m.clips[0].unsupported == load(path).clips[0].unsupported
+
+
+def test_many_unsupported_patterns_do_not_flood_the_warnings(tmp_path):
+    b = Builder()
+    b.doc["nodes"] = [{}]
+    b.doc["materials"] = [{}]
+    for k in range(50):
+        add_pointer(b, f"/materials/0/extras/p{k}", [0, 1], [[0.0], [1.0]])
+    m = load(b.save(tmp_path / "f.gltf"))
+    from animbake import defaults
+    w = [x for x in m.warnings if "KHR_animation_pointer" in x]
+    assert len(w) == defaults.POINTER_WARN_PATTERNS, w
+    assert w[0].startswith("KHR_animation_pointer: 31 more channel(s) animate 31 other"), w[0]
+    assert len(m.clips[0].unsupported) == 50, "info still lists every pattern"
