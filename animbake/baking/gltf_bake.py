@@ -30,6 +30,7 @@ from .measure import vertex_subset
 from .pointer_tracks import reduce_tracks
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
 from .resample import clip_grid
+from ..skin.deformer import deform
 
 METRICS = ("vertices", "joints")
 
@@ -83,7 +84,7 @@ def model_diagonal(model: Model) -> float:
             ev = Evaluation.from_clip(sub, clip, t[s:s + 256])
             parts = [ev.world[:, :, :3, 3]]
             for inst in ev.instances:
-                for d in ev.deform_cpu(inst, normals=False):
+                for d in deform(ev, inst, normals=False):
                     if d.positions.size:
                         parts.append(d.positions)
             for p in parts:  # (F, P, 3): the extremes of each coordinate

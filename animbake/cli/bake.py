@@ -48,13 +48,16 @@ from .options import (animation_option, command_of, device_opt, end_opt, finish_
 @path_option("--poses",
              help="Write pose arrays (.npz): local TRS and joint world matrices per frame.")
 @path_option("--vat", help="Write a vertex animation texture (16-bit .png + .json).")
+@click.option("--vat-width", type=int, default=None, metavar="W",
+              help="--vat: texels per row; more vertices wrap onto further rows of the "
+                   "frame [default: at most 8192, as few rows as fit].")
 @device_opt
 @skinning_opt
 @json_opt
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, interpolation,
-         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, device,
-         skinning, as_json, quiet):
+         quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, vat_width,
+         device, skinning, as_json, quiet):
     """Bake MODEL's animation: a reduced glTF (-o), a vertex cache, poses or a VAT.
 
     With no output option, writes ./<stem>_baked.glb (as -o).

@@ -3,28 +3,62 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import sys
 
 import click
 
+from .. import backend
 from ..api.inspect import InfoCommand
 from ..describe import format_text
-from .options import command_of, json_opt, model_arg
+from ..errors import UsageError
+from ..io import load_stream
+from .options import command_of, json_opt, model_arg, warn
 
 
 @click.command()
 @model_arg
 @json_opt
 def info(model, as_json):
-    """Describe MODEL: scenes, nodes, meshes, skins, animations, extensions."""
-    d = command_of(InfoCommand, click.get_current_context().params).run()
+    """Describe MODEL: scenes, nodes, meshes, skins, animations, extensions.
+
+    MODEL - reads the model from standard input (relative URIs resolve
+    against the current folder).
+    """
+    params = dict(click.get_current_context().params)
+    if model == "-":
+        params["model"] = _stdin_model()
+    d = command_of(InfoCommand, params).run()
     if as_json:
+        d["backend"] = {"kernels": backend.in_use(), "each": backend.kernels()}
         from ..gl.context import choose_device, gl_info
         d["gl"] = gl_info()
         dev, why = choose_device("auto", probe=True)  # the context exists already
         d["device"] = {"vertex_cache": dev, "reason": why}
         click.echo(dumps(d))
     else:
-        click.echo(format_text(d))
+        click.echo(format_text(d, terminal_width()))
+
+
+def terminal_width() -> int | None:
+    """The terminal's columns when stdout is one (or COLUMNS is set), else None:
+    piped or redirected output keeps every name whole."""
+    if os.environ.get("COLUMNS") or sys.stdout.isatty():
+        return shutil.get_terminal_size().columns
+    return None
+
+
+def _stdin_model():
+    """The model on standard input (a Model: its warnings are said here)."""
+    stream = click.get_binary_stream("stdin")
+    if stream.isatty():
+        raise UsageError("info -: standard input is a terminal; pipe a model in "
+                         "(animbake info - < model.glb)")
+    m = load_stream(stream)
+    for w in m.warnings:
+        warn(w)
+    return m
 
 
 def dumps(d: dict) -> str:

@@ -22,23 +22,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..deformed import Deformed, check_finite, primitive_name
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Deformed, Evaluation, primitive_name
-from . import cpu
+from ..evaluate import Evaluation
+from ..oracles import lbs as cpu
+from .contract import SkinFunction
 from .weights import primitive_weights
 
 #: Skinning methods a deformer may be asked for.
 SKINNING = ("lbs", "dqs")
 
 
-def skin_function(skinning: str):
+def skin_function(skinning: str) -> SkinFunction:
     """The CPU skinning function of a method (see module doc)."""
     if skinning not in SKINNING:
         raise UsageError(f"--skinning {skinning}: choose one of {', '.join(SKINNING)}")
     if skinning == "lbs":
         from .compiled import skin
         return skin
-    from .dqs import skin  # dual quaternions (issue 10)
+    from .dqs import skin  # dual quaternions
     return skin
 
 
@@ -105,14 +107,35 @@ class CpuDeformer(Deformer):
         return res
 
 
-def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
-                    out_positions: list | None = None) -> list[Deformed]:
-    """Deform one instance's primitives with a compiled-style ``skin_fn``.
+def deform(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs"
+           ) -> list[Deformed]:
+    """Every primitive of one instance deformed by the compiled CPU deformer
+    (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``: dual
+    quaternions (:mod:`animbake.skin.dqs`). The numpy oracle is
+    :func:`animbake.oracles.lbs.deform`.
 
-    ``skin_fn(positions, normals, joints, weights, skin_mats, out_positions)``
-    returns (positions, normals, bad) where bad is the first non-finite
-    (frame, vertex) or None; weights come from :func:`~animbake.skin.weights.primitive_weights`.
+    Returns
+    -------
+    list of Deformed
+        Per primitive: positions (F, V, 3) float32 world space, and normals
+        (F, V, 3) float32 or None.
     """
+    return deform_instance(ev, inst, normals, skin_function(skinning))
+
+
+def deform_gpu(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs",
+               warn=None) -> list[Deformed]:
+    """:func:`deform` on the GPU: the vertex shader with transform feedback
+    (:class:`GpuDeformer`), for one instance; same returns."""
+    with GpuDeformer(ev.model, skinning, warn=warn) as d:
+        return d.deform(ev, normals, instances=[inst])[0][1]
+
+
+def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn: SkinFunction,
+                    out_positions: list | None = None) -> list[Deformed]:
+    """Deform one instance's primitives with ``skin_fn`` (a
+    :class:`~animbake.skin.contract.SkinFunction`); weights come from
+    :func:`~animbake.skin.weights.primitive_weights`."""
     mesh = ev.model.meshes[inst.mesh]
     f = ev.times.size
     wts = ev.morph_weights(inst)
@@ -138,7 +161,6 @@ def deform_instance(ev: Evaluation, inst, normals: bool, skin_fn,
                         "32-bit floats)")
             else:
                 p, n = cpu.rigid(pos, nrm, ev.world[:, inst.node])
-                from ..evaluate import check_finite
                 check_finite(p, ev.times, f"positions of node {inst.node} primitive {pi}, vertex")
                 if buf is not None:
                     buf[...] = p

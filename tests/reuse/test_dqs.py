@@ -6,7 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from animbake.skin import cpu, dqs
+from animbake.oracles import lbs as cpu
+from animbake.skin import dqs
+from animbake.skin.deformer import deform
 from animbake.skeleton.transforms import compose_trs
 from gltfbuild import Builder
 
@@ -66,7 +68,7 @@ def test_twist_180_keeps_the_radius_under_dqs_and_collapses_under_lbs():
     pos, nrm, tris, j, w = cylinder()
     sm = mats(about([0, 1, 0], quat([0, 1, 0], 180)))
     pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, _ = cpu.skin(pos, nrm, j, w, sm)
+    pl, _, _ = cpu.skin(pos, nrm, j, w, sm)
     mid = np.abs(pos[:, 1] - 1.0) < 1e-6
     assert mid.sum() == SEG
     rd = np.linalg.norm(pd[0, mid][:, [0, 2]], axis=1).mean()
@@ -82,7 +84,7 @@ def test_bend_90_keeps_the_volume_within_5_percent():
     v0 = volume(pos.astype(np.float64), tris)
     sm = mats(about([0, 1, 0], quat([0, 0, 1], 90)))
     pd, _, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, _ = cpu.skin(pos, nrm, j, w, sm)
+    pl, _, _ = cpu.skin(pos, nrm, j, w, sm)
     vd, vl = volume(pd[0].astype(np.float64), tris), volume(pl[0].astype(np.float64), tris)
     print(f"volume after a 90 deg bend: DQS {vd / v0:.4f}, LBS {vl / v0:.4f} of rest")
     assert abs(vd / v0 - 1) <= 0.05, f"DQS volume {vd / v0:.4f} of rest"
@@ -113,7 +115,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     w = np.zeros((v, 4), np.float32)
     w[:, 0] = 1.0                                  # single influence
     pd, nd, _ = dqs.skin(pos, nrm, j, w, sm)
-    pl, nl = cpu.skin(pos, nrm, j, w, sm)
+    pl, nl, _ = cpu.skin(pos, nrm, j, w, sm)
     ext = np.abs(pl).max()
     assert np.abs(pd - pl).max() <= 1e-6 * max(ext, 1), "single influence differs from LBS"
     assert np.abs(nd - nl).max() <= 1e-5, "single-influence normals differ from LBS"
@@ -122,7 +124,7 @@ def test_single_influence_and_rigid_vertices_equal_lbs(scale):
     w2 = rng.random((v, 4)).astype(np.float32)
     w2 /= w2.sum(1, keepdims=True)
     pd, _, _ = dqs.skin(pos, None, j, w2, same)
-    pl, _ = cpu.skin(pos, None, j, w2, same)
+    pl, _, _ = cpu.skin(pos, None, j, w2, same)
     assert np.abs(pd - pl).max() <= 1e-6 * max(np.abs(pl).max(), 1), "rigid differs from LBS"
 
 
@@ -163,11 +165,11 @@ def _cylinder_gltf(path, frames=9, joint1_scale=(1, 1, 1)):
 def test_gpu_equals_cpu(gl, tmp_path, scale):
     from animbake.evaluate import Evaluation, frame_times
     from animbake.io import load
-    from animbake.skin.gpu import deform_gpu
+    from animbake.skin.deformer import deform_gpu
     m = load(_cylinder_gltf(tmp_path / "c.glb", joint1_scale=scale))
     ev = Evaluation.create(m, "0", frame_times(0, 1, 24))
     inst = m.instances()[0]
-    c = ev.deform_cpu(inst, skinning="dqs")[0]
+    c = deform(ev, inst, skinning="dqs")[0]
     g = deform_gpu(ev, inst, skinning="dqs")[0]
     p = c.positions.reshape(-1, 3)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
@@ -175,7 +177,7 @@ def test_gpu_equals_cpu(gl, tmp_path, scale):
     assert err <= 1e-5, f"GPU DQS differs from CPU by {err:.3g} of the diagonal"
     assert np.abs(c.normals - g.normals).max() <= 1e-4, "normals differ"
     # and it really is DQS, not LBS
-    lb = ev.deform_cpu(inst)[0].positions
+    lb = deform(ev, inst)[0].positions
     assert np.abs(lb - c.positions).max() / diag > 1e-2
 
 
@@ -257,7 +259,7 @@ def test_deformer_interface_dqs_gpu_equals_cpu_on_a_2d_joint_texture(tmp_path, g
     for dev in ("cpu", "gpu"):
         with make_deformer(dev, m, skinning="dqs") as d:
             got[dev] = [p for _, prims in d.deform(ev, normals=True) for p in prims]
-    lbs = [p for inst in ev.instances for p in ev.deform_cpu(inst)]
+    lbs = [p for inst in ev.instances for p in deform(ev, inst)]
     c, g = got["cpu"][0], got["gpu"][0]
     diag = float(np.linalg.norm(np.ptp(c.positions.reshape(-1, 3), 0)))
     err = float(np.abs(c.positions - g.positions).max()) / diag
