@@ -282,6 +282,9 @@ class Clip:
     properties: list[PropertyTrack] = field(default_factory=list)
     #: unsupported pointers: pointer pattern (indices as ``{}``) -> channel count
     unsupported: dict = field(default_factory=dict)
+    #: single morph weight pointers (``/nodes/N/weights/K``) read into the
+    #: whole-array weights channels of ``channels``
+    consumed: list = field(default_factory=list)
 
     @property
     def start(self) -> float:

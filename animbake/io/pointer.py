@@ -15,8 +15,10 @@ Model ("Core Pointers", "Extension Pointers"):
 * material factors, ``KHR_texture_transform`` on the material's textures,
   camera projections and ``KHR_lights_punctual`` lights become
   :class:`~animbake.model.PropertyTrack` objects of the clip;
-* every other valid pointer (``KHR_materials_ior``, single morph weights
-  ``/nodes/{}/weights/{}``, ``extras``, ...) is *unsupported*: skipped, and
+* single morph weights (``/nodes/{}/weights/{}``, ``/meshes/{}/weights/{}``) of
+  one array are merged into one weights channel (:func:`merge_elements`);
+* every other valid pointer (``KHR_materials_ior``, ``extras``, ...) is
+  *unsupported*: skipped, and
   counted per pointer pattern (indices replaced by ``{}``).
 
 A pointer that does not resolve to a property of the asset (an index out of
@@ -33,7 +35,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
-from ..model import INTERPOLATIONS, PropertyTrack
+from ..model import INTERPOLATIONS, Channel, PropertyTrack
 from ..text import printable, shorten
 from . import schema as S
 
@@ -129,11 +131,12 @@ def pointer_of(target: dict, where: str) -> tuple[str | None, str | None]:
 class Resolved:
     """What one pointer animates.
 
-    Exactly one of ``nodes``, ``track`` (kind, index, prop, comps),
-    ``unsupported`` or ``invalid`` is set.
+    Exactly one of ``nodes``, ``element``, ``track`` (kind, index, prop,
+    comps), ``unsupported`` or ``invalid`` is set.
     """
 
     nodes: list | None = None        # [(node, path)], weights: node list of the mesh
+    element: tuple | None = None     # (array pointer, nodes, k): one morph weight
     track: tuple | None = None       # (kind, index, prop, comps)
     unsupported: str | None = None   # pattern
     invalid: str | None = None       # why it does not resolve
@@ -172,10 +175,18 @@ def resolve(doc: dict, pointer: str, node_mesh: np.ndarray, node_weights: dict) 
             if rest[0] == "weights" and node_mesh[i] < 0:
                 return Resolved(invalid=f"node {i} has no mesh, so no morph weights")
             return Resolved(nodes=[(i, rest[0])])
-        if head == "meshes" and rest == ["weights"]:
+        if head == "meshes" and rest[:1] == ["weights"]:
             users = [int(n) for n in np.flatnonzero(np.asarray(node_mesh) == i)
                      if int(n) not in node_weights]
-            return Resolved(nodes=[(n, "weights") for n in users])
+            if rest == ["weights"]:
+                return Resolved(nodes=[(n, "weights") for n in users])
+        if head in ("nodes", "meshes") and len(rest) == 2 and rest[0] == "weights" \
+                and rest[1].isascii() and rest[1].isdigit():
+            # Object Model: /nodes/{}/weights/{} and /meshes/{}/weights/{} are floats
+            if head == "nodes" and node_mesh[i] < 0:
+                return Resolved(invalid=f"node {i} has no mesh, so no morph weights")
+            return Resolved(element=(f"/{head}/{i}/weights", [i] if head == "nodes" else users,
+                                     int(rest[1])))
         if head == "materials" and prop in MATERIAL_PROPS:
             return _defined(obj, rest, prop, "material", i, MATERIAL_PROPS[prop])
         if head == "cameras" and prop in CAMERA_PROPS:
@@ -267,6 +278,50 @@ def property_track(pointer: str, track: tuple, decoded: tuple, sampler: int,
                          sampler=sampler, channel=channel)
 
 
+def merge_elements(clip, elements: dict, base, skip) -> None:
+    """Single morph weight pointers (``/nodes/{}/weights/{}``, ``/meshes/{}/weights/{}``)
+    of one animation, as one weights channel per node.
+
+    The weights an animation does not point at keep their default (the node's
+    ``weights``, else the mesh's: ``base(array_pointer, node)``), so when every
+    element pointer of one array shares its key times and interpolation the
+    whole-array channel is exact: the same values at every time, to the bit.
+    Element pointers of one array with different keys are skipped
+    (``skip(message)``) and counted as unsupported.
+
+    Parameters
+    ----------
+    elements : dict (array pointer, nodes tuple) -> list of
+        (k, pointer, (interpolation, times, values (K, 1) or (K, 3, 1)), sampler)
+    """
+    for (whole, users), items in elements.items():
+        interps = {it[2][0] for it in items}
+        times = {it[2][1].tobytes() for it in items}
+        defaults0 = base(whole, users[0]) if users else np.zeros(0)
+        bad = [k for k, *_ in items if k >= len(defaults0)]
+        if not users or bad or len(interps) > 1 or len(times) > 1:
+            why = ("no node without its own weights uses the mesh" if not users else
+                   f"weight {bad[0]} is past the {len(defaults0)} morph targets" if bad else
+                   "its element pointers have different key times or interpolations")
+            for _, ptr, _, _ in items:
+                skip(f"pointer {printable(shorten(ptr))}: {why}; channel skipped",
+                     pattern(whole) + "/{}" if users and not bad else None)
+            continue
+        interp, t, _ = items[0][2]
+        for n in users:
+            b = base(whole, n)
+            if interp == "CUBICSPLINE":
+                vals = np.zeros((t.size, 3, len(b)))
+                vals[:, 1] = b
+            else:
+                vals = np.tile(b, (t.size, 1))
+            for k, _, dec, _ in items:  # a later pointer to the same weight wins
+                vals[..., k] = dec[2][..., 0]
+            clip.channels.append(Channel(node=n, path="weights", interpolation=interp, times=t,
+                                         values=vals, sampler=items[0][3], pointer=whole))
+        clip.consumed.extend(ptr for _, ptr, _, _ in items)
+
+
 def settle_mesh_weights(clip) -> None:
     """Drop the ``/meshes/{}/weights`` channels of nodes whose own weights the clip
     animates (a node's weights override its mesh's, glTF 2.0 3.7.2.2)."""
@@ -321,7 +376,8 @@ def source_pointers(clip) -> tuple[dict, set]:
     tracks); ``bake -o`` rewrites those and carries every other channel as is.
     """
     by_target = {(int(ch.node), ch.path): ch.pointer for ch in clip.channels if ch.pointer}
-    evaluated = set(by_target.values()) | {t.pointer for t in clip.properties}
+    evaluated = set(by_target.values()) | {t.pointer for t in clip.properties} | \
+        set(clip.consumed)
     return by_target, evaluated
 
 

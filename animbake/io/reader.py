@@ -205,7 +205,7 @@ class _Builder:
                 else:
                     node_weights[n] = np.asarray(nw, np.float64)
 
-        self.node_weights = node_weights
+        self.node_weights, self.meshes, self.node_mesh = node_weights, meshes, node_mesh
         clips = self._animations(rig, meshes, node_mesh)
         model = Model(
             path=self.path, rig=rig, meshes=meshes, skins=skins, clips=clips,
@@ -701,6 +701,7 @@ class _Builder:
         clip = Clip(name=name, index=ai, channels=[])
         decoded: dict[tuple, tuple] = {}
         seen: dict[tuple, int] = {}
+        elements: dict[tuple, list] = {}  # single morph weight pointers, merged below
         for ci, ch in enumerate(chans):
             wc = f"{w}.channels[{ci}]"
             si = S.index(ch, "sampler", len(samplers), wc, "samplers", required=True)
@@ -709,7 +710,7 @@ class _Builder:
             node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
             ptr = None
             if path == "pointer":  # KHR_animation_pointer: io/pointer.py
-                got = self._pointer(clip, target, w, ci, samplers, si, node_mesh)
+                got = self._pointer(clip, target, w, ci, samplers, si, node_mesh, elements)
                 if got is None:
                     continue
                 ptr, users = got
@@ -759,6 +760,9 @@ class _Builder:
             clip.channels.append(Channel(node=node, path=path, interpolation=interp,
                                          times=times, values=values, sampler=si,
                                          pointer=ptr))
+        if elements:
+            pointer.merge_elements(clip, elements, self._default_weights,
+                                   lambda msg, pat: self._skip_element(clip, w, msg, pat))
         pointer.settle_mesh_weights(clip)
         # samplers no channel uses (or only skipped ones) are still written back
         for si, smp in enumerate(samplers):
@@ -767,8 +771,23 @@ class _Builder:
                                 f"{w}.samplers[{si}].{key}")
         return clip
 
+    def _default_weights(self, array_pointer: str, node: int) -> np.ndarray:
+        """(T,) float64 rest weights of ``node`` under a weights array pointer: a
+        ``/meshes/`` pointer's mesh weights, else the node's own, else its mesh's."""
+        mesh = self.meshes[self.node_mesh[node]]
+        if array_pointer.startswith("/meshes/"):
+            return mesh.weights
+        return self.node_weights.get(node, mesh.weights)
+
+    def _skip_element(self, clip: Clip, w: str, msg: str, pat: str | None) -> None:
+        clip.skipped.append(f"{w}: {msg}")
+        if pat is None:
+            self.warn(f"{w}: {msg}")
+        else:
+            clip.unsupported[pat] = clip.unsupported.get(pat, 0) + 1
+
     def _pointer(self, clip: Clip, target: dict, w: str, ci: int, samplers: list, si: int,
-                 node_mesh):
+                 node_mesh, elements: dict):
         """A KHR_animation_pointer channel (io/pointer.py): (pointer, [(node, path)])
         for a node or mesh-weights pointer (every node a mesh pointer animates),
         else None (a property track added to the clip, or skipped)."""
@@ -790,6 +809,11 @@ class _Builder:
                   "channel skipped"
             clip.skipped.append(msg)
             self.warn(msg)
+            return None
+        if res.element is not None:
+            whole, users, k = res.element
+            dec = pointer.decode_track(self.acc, samplers[si], f"{w}.samplers[{si}]", 1)
+            elements.setdefault((whole, tuple(users)), []).append((k, ptr, dec, si))
             return None
         if res.track is not None:
             dec = pointer.decode_track(self.acc, samplers[si], f"{w}.samplers[{si}]",

@@ -90,11 +90,64 @@ def name_nodes(doc: dict) -> None:
         n["name"] = f"n{i}"
 
 
-def pointerized_copy(src, dst_dir, mesh_weights: bool = False, named: bool = False) -> str:
-    """:func:`edited_copy` with every channel rewritten as a pointer (and, with
-    ``named``, every node named)."""
+def split_weights(doc: dict, model) -> int:
+    """Rewrite every ``/nodes/N/weights`` pointer channel of ``doc`` (read as
+    ``model``) as one ``/nodes/N/weights/K`` channel per morph target, each with
+    its own output accessor and the same input; returns how many. The new
+    accessors' data goes into a new buffer (a data URI)."""
+    import base64
+
+    import numpy as np
+
+    from animbake.io.accessors import AccessorReader
+    reader = AccessorReader(model.gltf, model.buffers)
+    blob = bytearray()
+    made = 0
+    for an in doc.get("animations", []):
+        chans = []
+        for ch in an["channels"]:
+            p = ch["target"].get("extensions", {}).get("KHR_animation_pointer", {}).get(
+                "pointer", "")
+            if not (p.startswith("/nodes/") and p.endswith("/weights")):
+                chans.append(ch)
+                continue
+            smp = an["samplers"][ch["sampler"]]
+            node = int(p.split("/")[2])
+            n = len(model.meshes[model.node_mesh[node]].weights)
+            vals = reader.floats(smp["output"], "output").reshape(-1, n)
+            for k in range(n):
+                col = np.ascontiguousarray(vals[:, k], np.float32)
+                doc["bufferViews"].append({"buffer": len(doc["buffers"]),
+                                           "byteOffset": len(blob), "byteLength": col.nbytes})
+                blob += col.tobytes()
+                doc["accessors"].append({"bufferView": len(doc["bufferViews"]) - 1,
+                                         "componentType": 5126, "count": int(col.size),
+                                         "type": "SCALAR"})
+                an["samplers"].append({**smp, "output": len(doc["accessors"]) - 1})
+                chans.append({"sampler": len(an["samplers"]) - 1, "target": {
+                    "path": "pointer", "extensions": {"KHR_animation_pointer": {
+                        "pointer": f"{p}/{k}"}}}})
+                made += 1
+        an["channels"] = chans
+    if blob:
+        doc["buffers"].append({"byteLength": len(blob), "uri": "data:application/"
+                               "octet-stream;base64," + base64.b64encode(bytes(blob)).decode()})
+    return made
+
+
+def pointerized_copy(src, dst_dir, mesh_weights: bool = False, named: bool = False,
+                     elements: bool = False) -> str:
+    """:func:`edited_copy` with every channel rewritten as a pointer (with
+    ``named``, every node named; with ``elements``, node weights as one pointer
+    per morph weight)."""
     def edit(doc):
         if named:
             name_nodes(doc)
         assert pointerize(doc, mesh_weights) > 0, f"{src} has no channel to rewrite"
-    return edited_copy(src, dst_dir, edit)
+    if not elements:
+        return edited_copy(src, dst_dir, edit)
+    from animbake.io import load
+    path = edited_copy(src, dst_dir, edit)
+    doc, binchunk = read_doc(path)
+    assert split_weights(doc, load(path)) > 0, f"{src} animates no node weights"
+    return write_doc(path, doc, binchunk)

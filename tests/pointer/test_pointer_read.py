@@ -19,22 +19,28 @@ def _arrays(npz) -> dict:
         return {k: z[k] for k in z.files}
 
 
-#: (sample, rewrite weights channels as /meshes/M/weights): the morph samples both ways
-CASES = [(p, False) for p in REWRITE] + [(p, True) for p in REWRITE
-                                         if "morph" in p.name.lower()]
+#: (sample, how weights are rewritten: /nodes/N/weights, /meshes/M/weights or one
+#: /nodes/N/weights/K pointer per morph weight): the morph samples all three ways
+CASES = [(p, "nodes") for p in REWRITE] + [(p, how) for p in REWRITE
+                                           if "morph" in p.name.lower()
+                                           for how in ("meshes", "elements")]
 
 
-@pytest.mark.parametrize("src,mesh_weights", CASES,
-                         ids=[f"{p.stem}-{'meshes' if m else 'nodes'}" for p, m in CASES])
-def test_pointer_rewrite_gives_the_same_vertex_cache_to_the_last_bit(src, mesh_weights,
+@pytest.mark.parametrize("src,how", CASES, ids=[f"{p.stem}-{how}" for p, how in CASES])
+def test_pointer_rewrite_gives_the_same_vertex_cache_to_the_last_bit(src, how,
                                                                     tmp_path, run_cli):
-    ptr = pointerized_copy(src, tmp_path / "ptr", mesh_weights=mesh_weights)
+    ptr = pointerized_copy(src, tmp_path / "ptr", mesh_weights=how == "meshes",
+                           elements=how == "elements")
     m = load(ptr)
     assert all(ch.pointer for c in m.clips for ch in c.channels), "every channel is a pointer"
     assert not any(c.skipped for c in m.clips), [c.skipped for c in m.clips]
-    if mesh_weights:
+    assert not m.warnings, m.warnings
+    if how == "meshes":
         assert any((ch.pointer or "").startswith("/meshes/") for c in m.clips
                    for ch in c.channels), "the rewrite used /meshes/M/weights"
+    if how == "elements":
+        assert all(c.consumed for c in m.clips if any(ch.path == "weights"
+                                                      for ch in c.channels))
     outs = {}
     for name, path in (("plain", src), ("pointer", ptr)):
         out = tmp_path / f"{name}.npz"
@@ -153,3 +159,58 @@ def test_pointer_rewrite_gives_the_same_vat_curves_and_retarget(tmp_path, run_cl
     assert va.dtype == vb.dtype and va.tobytes() == vb.tobytes(), "VAT texels"
     assert ca.shape == cb.shape and np.array_equal(ca, cb), "curve plot pixels"
     assert ra and ra == rb, "retargeted keys"
+
+
+def test_single_weight_pointers_read_as_one_weights_channel(tmp_path, run_cli):
+    """/nodes/N/weights/K pointers: merged into one weights channel per node, the
+    weights no pointer names at their defaults; bake -o writes /nodes/N/weights."""
+    from pointerize import read_doc
+    src = SAMPLES / "MorphStressTest.gltf"
+    ptr = pointerized_copy(src, tmp_path / "p", elements=True)
+    doc, _ = read_doc(ptr)
+    ptrs = [c["target"]["extensions"]["KHR_animation_pointer"]["pointer"]
+            for c in doc["animations"][0]["channels"]]
+    assert len(ptrs) == 8 and all(p.startswith("/nodes/0/weights/") for p in ptrs), ptrs
+    m = load(ptr)
+    assert [(c.node, c.path, c.pointer) for c in m.clips[0].channels] == \
+        [(0, "weights", "/nodes/0/weights")]
+    plain = load(str(src)).clips[0].channels[0]
+    got = m.clips[0].channels[0]
+    assert got.values.tobytes() == plain.values.tobytes() and \
+        got.times.tobytes() == plain.times.tobytes()
+    out = tmp_path / "o.gltf"
+    code, _, err = run_cli("bake", ptr, "-o", out)
+    assert code == 0, err
+    import json
+    back = json.loads(out.read_text())
+    written = [c["target"]["extensions"]["KHR_animation_pointer"]["pointer"]
+               for a in back["animations"] for c in a["channels"]]
+    assert written.count("/nodes/0/weights") == 3 and not any(
+        p.startswith("/nodes/0/weights/") for p in written), written
+
+
+def test_single_weight_pointers_with_different_keys_are_unsupported(tmp_path):
+    from gltfbuild import Builder
+    from test_pointer_render import add_pointer
+    b = Builder()
+    pos = b.accessor(np.eye(3, dtype=np.float32), minmax=True)
+    d = b.accessor(np.ones((3, 3), np.float32))
+    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": pos},
+                                        "targets": [{"POSITION": d}, {"POSITION": d}]}],
+                        "weights": [0.25, 0.5]}]
+    b.doc["nodes"] = [{"mesh": 0}, {"mesh": 0}]
+    b.doc["scenes"] = [{"nodes": [0, 1]}]
+    # node 0: weight 1 only, the other at the mesh default 0.25
+    add_pointer(b, "/nodes/0/weights/1", [0, 1], [[0.0], [1.0]])
+    # node 1: two weights with different key times, and one past the targets
+    add_pointer(b, "/nodes/1/weights/0", [0, 1], [[0.0], [1.0]])
+    add_pointer(b, "/nodes/1/weights/1", [0, 2], [[0.0], [1.0]])
+    b.animation([(0, "translation", [0, 1], [[0, 0, 0], [1, 0, 0]], "LINEAR")], name="b")
+    add_pointer(b, "/meshes/0/weights/5", [0, 1], [[0.0], [1.0]])
+    m = load(b.save(tmp_path / "e.gltf"))
+    ch = m.clips[0].channels
+    assert [(c.node, c.pointer) for c in ch] == [(0, "/nodes/0/weights")]
+    assert ch[0].values.tolist() == [[0.25, 0.0], [0.25, 1.0]]
+    assert m.clips[0].unsupported == {"/nodes/{}/weights/{}": 2}
+    assert any("2 channel(s) animate /nodes/{}/weights/{}" in w for w in m.warnings), m.warnings
+    assert any("weight 5 is past the 2 morph targets" in w for w in m.warnings), m.warnings
