@@ -63,6 +63,9 @@ _D = RenderOptions()
               show_default=True,
               help="auto: a bar on a terminal, nothing otherwise; lines: 'progress: N/M "
                    "frames' on stderr at most once a second (for farm managers' logs).")
+@click.option("--lights", type=click.Choice(["file", "default"]), default=None,
+              help="file: the scene's KHR_lights_punctual lights; default: the review "
+                   "lights [default: file when the scene has lights].")
 @skinning_opt
 @json_opt
 @quiet_opt
@@ -70,9 +73,8 @@ _D = RenderOptions()
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, antialias, background, yaw, pitch, distance, zoom, margin, turntable, fit,
-           camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, progress,
-           skinning, as_json, quiet, verbose):
+           camera, save_camera, load_camera, png_compression, encode_threads, grid, progress,
+           lights, skinning, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     cmd = command_of(RenderCommand, ctx.params, animation_note=ctx.get_parameter_source(
         "animation") == click.core.ParameterSource.DEFAULT)

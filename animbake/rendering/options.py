@@ -48,8 +48,11 @@ class RenderOptions:
     #: software path on a software rasteriser), "msaa", "shader-resolve" or
     #: "supersample" (see :mod:`animbake.rendering.antialias`).
     antialias: str = "auto"
-    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
+    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl).
     skinning: str = "lbs"
+    #: "file": the scene's KHR_lights_punctual lights; "default": the review
+    #: lights; None: "file" when the scene places lights, else "default".
+    lights: str | None = None
 
 
 def fit_accumulator(opts: RenderOptions) -> C.FitAccumulator:
