@@ -1,4 +1,4 @@
-"""The OpenGL backend choice per platform (gl/platforms.py), a pure function of
+"""The OpenGL backend choice per platform (animbake/platforms.py), a pure function of
 ``sys.platform`` and the environment: EGL on Linux, CGL on macOS, WGL on
 Windows, ANIMBAKE_GL_BACKEND to override; and the error that names what to
 install when no context can be made."""
@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from animbake.errors import UsageError
-from animbake.gl.platforms import ENV, choose_backend, family, how_to_get_gl
+from animbake.platforms import ENV, choose_backend, family, how_to_get_gl
 from helpers import SAMPLES, assert_clean_error, cli_env
 
 CASES = [
