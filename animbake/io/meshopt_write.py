@@ -226,7 +226,7 @@ def _add_accessor(st: _Streams, reader: AccessorReader, doc: dict, i: int, use: 
         h = dict(h, componentType=5121)
     size = element_layout(ctype, h["type"])[0]
     raw = np.ascontiguousarray(_stored(arr, h)).reshape(-1)
-    if kind == "input" or kind in ("translation", "scale", "rotation", "weights", "other"):
+    if kind in ("input", "translation", "scale", "rotation", "weights", "pointer", "other"):
         # animation data without a filter: packed into one stream per element size
         pad = -raw.size % 4
         raw = np.concatenate([raw, np.zeros(pad, np.uint8)]) if pad else raw
