@@ -146,3 +146,20 @@ def test_every_kind_of_sample_compresses_validly(name, run_cli, tmp_path):
     m = load(str(out))
     assert "EXT_meshopt_compression" in m.extensions_required
     assert not validator_errors(out)
+
+
+def test_pointer_channels_stay_pointers_when_compressed(run_cli, tmp_path):
+    """KHR_animation_pointer channels are kept as pointers, their data
+    compressed like any other animation data, within the bound."""
+    import sys
+    sys.path.insert(0, str(SAMPLES.parent / "tests" / "pointer"))
+    from pointerize import pointerized_copy
+    src = pointerized_copy(SAMPLES / "Fox.glb", tmp_path)
+    out = tmp_path / "o.glb"
+    rep = _bake(run_cli, src, out, "--tolerance", "0.05%")
+    doc, _ = split_glb(out.read_bytes())
+    paths = {ch["target"].get("path") for an in doc["animations"] for ch in an["channels"]}
+    assert paths == {"pointer"}, paths
+    assert "EXT_meshopt_compression" in doc["extensionsRequired"]
+    assert rep["max_error"] <= rep["tolerance"], rep
+    assert not validator_errors(out)
