@@ -228,3 +228,37 @@ INTERP_THREAD_SAMPLES = 1 << 15
 #: same key whichever libm or SIMD rounded them (numpy oracle and C kernel).
 REFINE_TIE_REL = 1e-12
 REFINE_TIE_TOL = 1e-9
+
+# -- side files and batch limits (docs/hostile-input.md) ---------------------
+#: Largest --load-camera or --map file, in bytes (a camera file is under 1 KiB).
+MAX_SIDE_FILE_BYTES = 16 << 20
+
+#: Largest batch jobs file, in bytes.
+MAX_JOBS_FILE_BYTES = 64 << 20
+
+#: Longest job line (or JSON/YAML args string), in characters.
+MAX_JOB_LINE_CHARS = 65536
+
+#: Most digits of an integer in a side file: anything longer cannot be a
+#: double (1.8e308) and no count animbake takes comes near it.
+MAX_SIDE_INT_DIGITS = 308
+
+#: Memory one batch worker process needs at least (an idle worker with its
+#: GL context and one model measured 180-256 MB): --workers is capped by it.
+BATCH_WORKER_BYTES = 256 << 20
+
+#: File descriptors one batch worker costs the main process (pipes, the
+#: pool's queues), and what the main process needs besides.
+BATCH_WORKER_FDS = 6
+BATCH_BASE_FDS = 24
+
+#: animbake batch --scheduler tcp://...: seconds the whole handshake with the
+#: scheduler may take (connect, identify, first reply).
+BATCH_HANDSHAKE_TIMEOUT = 30
+
+#: Longest error line animbake prints; longer quoted values are shortened
+#: with an ellipsis and their length.
+MAX_ERROR_CHARS = 500
+
+#: More batch workers than this per CPU only wait for each other.
+BATCH_WORKERS_PER_CPU = 8

@@ -10,7 +10,7 @@ import os
 import shutil
 
 from . import defaults
-from .errors import AnimbakeError
+from .errors import AnimbakeError, UsageError
 
 
 def available_memory() -> int | None:
@@ -80,3 +80,59 @@ def human(n: float) -> str:
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
         n /= 1024
     return f"{n:.1f} TiB"
+
+
+def cpu_count() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def open_files_limit() -> int | None:
+    """The soft RLIMIT_NOFILE (``ulimit -n``), or None if unknown or unlimited."""
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    except (ImportError, OSError, ValueError):
+        return None
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def max_workers() -> tuple[int, str]:
+    """(most batch worker processes this machine can run, what bounds it).
+
+    Each worker needs :data:`defaults.BATCH_WORKER_BYTES` of memory (within
+    ``MEMORY_FRACTION`` of what is available) and
+    :data:`defaults.BATCH_WORKER_FDS` open files of the main process; more
+    than :data:`defaults.BATCH_WORKERS_PER_CPU` per CPU only wait for each
+    other.
+    """
+    cpus = cpu_count()
+    bounds = [(cpus * defaults.BATCH_WORKERS_PER_CPU,
+               f"{defaults.BATCH_WORKERS_PER_CPU} per CPU, {cpus} CPU(s)")]
+    avail = available_memory()
+    if avail is not None:
+        n = int(avail * defaults.MEMORY_FRACTION) // defaults.BATCH_WORKER_BYTES
+        bounds.append((n, f"{human(defaults.BATCH_WORKER_BYTES)} each in {human(avail)} of "
+                          "available memory"))
+    nofile = open_files_limit()
+    if nofile is not None:
+        n = (nofile - defaults.BATCH_BASE_FDS) // defaults.BATCH_WORKER_FDS
+        bounds.append((n, f"{defaults.BATCH_WORKER_FDS} open files each within the limit of "
+                          f"{nofile} (ulimit -n)"))
+    n, why = min(bounds, key=lambda b: b[0])
+    return max(0, n), why
+
+
+def check_workers(n: int, option: str = "--workers") -> None:
+    """Refuse more workers than :func:`max_workers` (a usage error, exit 2),
+    and any at all when the open-files limit leaves room for none (exit 1)."""
+    cap, why = max_workers()
+    if cap < 1:
+        raise AnimbakeError(f"{option} {n}: no worker can start ({why}); raise the limit "
+                            "(ulimit -n) or free memory")
+    if n > cap:
+        raise UsageError(f"{option} {n}: this machine can run at most {cap} worker(s) "
+                         f"({why})")

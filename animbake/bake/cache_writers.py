@@ -9,20 +9,21 @@ in any order of primitives, and go straight to disk.
 * :class:`NpyDirStream`: ``DIR/times.npy`` and ``DIR/<name>.npy``.
 
 Both write under temporary names and rename only when complete
-(:func:`commit`); :func:`abort` removes what was written.
+(:func:`commit`, through :class:`animbake.fsutil.PendingFiles`, so the files
+of a ``DIR/`` cache appear together or not at all); :func:`abort` removes
+what was written.
 """
 
 from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 
 import numpy as np
 
 from ..errors import AnimbakeError
-from ..fsutil import NPZ_DATE_TIME, check_output_path
+from ..fsutil import NPZ_DATE_TIME, PendingFiles
 
 
 def npy_header(shape: tuple, dtype: str) -> bytes:
@@ -103,14 +104,13 @@ class NpzStream(_Stream):
             e.data = pos + 30 + len(self._arcname(e)) + 20
             pos = e.data + e.size
         self.cd_offset = pos
-        self.ap = check_output_path(path, inputs)
-        d, base = os.path.split(self.ap)
-        stem, ext = os.path.splitext(base)
+        self.pending = PendingFiles([path], inputs)
+        self.tmp = self.pending.tmps[0]
         try:
-            fd, self.tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=d)
+            self.fd = os.open(self.tmp, os.O_WRONLY)
         except OSError as e:
+            self.pending.abort()
             raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
-        self.fd = fd
         self.time = _dos_time()
 
     @staticmethod
@@ -170,7 +170,7 @@ class NpzStream(_Stream):
             self._pwrite(cd, self.cd_offset)
             os.close(self.fd)
             self.fd = -1
-            _publish(self.tmp, self.ap, self.path)
+            self.pending.publish()
         except BaseException:
             self.abort()
             raise
@@ -179,7 +179,7 @@ class NpzStream(_Stream):
         if self.fd >= 0:
             os.close(self.fd)
             self.fd = -1
-        _unlink(self.tmp)
+        self.pending.abort()
 
 
 class NpyDirStream(_Stream):
@@ -190,20 +190,15 @@ class NpyDirStream(_Stream):
         d = os.path.abspath(path)
         if os.path.exists(d) and not os.path.isdir(d):
             raise AnimbakeError(f"{path}: exists and is not a folder")
-        try:
-            os.makedirs(d, exist_ok=True)
-        except OSError as e:
-            raise AnimbakeError(f"{path}: cannot create folder ({e.strerror})") from None
+        finals = [os.path.join(d, name + ".npy") for name in self.entries]
+        shown = [os.path.join(path, name + ".npy") for name in self.entries]
+        # every file is checked (a folder in the way of one fails before any is made)
+        self.pending = PendingFiles(finals, inputs, shown)
         self.dir = d
         self.files: dict[str, tuple[int, str, str]] = {}
         try:
-            for name in self.entries:
-                final = os.path.join(d, name + ".npy")
-                for i in inputs:
-                    if os.path.exists(final) and os.path.samefile(i, final):
-                        raise AnimbakeError(f"{final}: output would overwrite an input file")
-                fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".part.npy", dir=d)
-                self.files[name] = (fd, tmp, final)
+            for name, tmp, final in zip(self.entries, self.pending.tmps, finals):
+                self.files[name] = (os.open(tmp, os.O_WRONLY), tmp, final)
         except OSError as e:
             self.abort()
             raise AnimbakeError(f"{path}: cannot write ({e.strerror})") from None
@@ -240,34 +235,15 @@ class NpyDirStream(_Stream):
             for name, (fd, tmp, final) in list(self.files.items()):
                 os.close(fd)
                 self.files[name] = (-1, tmp, final)
-            for name, (_, tmp, final) in self.files.items():
-                _publish(tmp, final, final)
+            self.pending.publish()  # all files, or none
             self.files = {}
         except BaseException:
             self.abort()
             raise
 
     def abort(self) -> None:
-        for fd, tmp, _ in self.files.values():
+        for fd, _, _ in self.files.values():
             if fd >= 0:
                 os.close(fd)
-            _unlink(tmp)
         self.files = {}
-
-
-def _publish(tmp: str, final: str, shown: str) -> None:
-    mask = os.umask(0)
-    os.umask(mask)
-    try:
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, final)
-    except OSError as e:
-        _unlink(tmp)
-        raise AnimbakeError(f"{shown}: cannot write ({e.strerror})") from None
-
-
-def _unlink(p: str) -> None:
-    try:
-        os.unlink(p)
-    except FileNotFoundError:
-        pass
+        self.pending.abort()

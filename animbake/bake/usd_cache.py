@@ -30,12 +30,12 @@ Needs the ``usd-core`` package (``pip install 'animbake[usd]'``).
 from __future__ import annotations
 
 import os
-import uuid
 
 import numpy as np
 
 from ..errors import AnimbakeError
-from ..fsutil import check_output_path
+from ..fsutil import PendingFiles
+from ..text import printable, shorten
 from .cache_writers import CommitOnExit
 
 #: Bytes of samples set between two saves of a crate layer.
@@ -43,12 +43,31 @@ SAVE_BYTES = 64 << 20
 
 
 def _pxr(path: str):
+    """The pxr modules, imported in a guarded step: a missing package, or one
+    that cannot load (no memory under ``ulimit -v``), is one error line."""
     try:
         from pxr import Sdf, Tf, Usd, UsdGeom, Vt
-    except ImportError:
-        raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
-                            "(pip install 'animbake[usd]')") from None
+    except ImportError as e:
+        if "pxr" in str(getattr(e, "name", "") or "") and "No module" in str(e):
+            raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
+                                "(pip install 'animbake[usd]')") from None
+        raise AnimbakeError(f"--vertices {path}: the USD library cannot be loaded "
+                            f"({shorten(printable(e), 200)})") from None
+    except MemoryError:
+        raise AnimbakeError(f"--vertices {path}: not enough memory to load the USD "
+                            "library") from None
+    except Exception as e:  # pxr's own start-up failures (Tf errors, plugin registry)
+        raise AnimbakeError(f"--vertices {path}: the USD library cannot be loaded "
+                            f"({type(e).__name__}: {shorten(printable(e), 200)})") from None
     return Sdf, Tf, Usd, UsdGeom, Vt
+
+
+def _usd_error(path: str, e: BaseException) -> AnimbakeError:
+    """pxr's write failure (a Tf.ErrorException of many lines) as one short line."""
+    text = " ".join(str(e).split())
+    m = text.find("No space left")
+    why = "no space left on the device" if m >= 0 else shorten(printable(text), 200)
+    return AnimbakeError(f"{path}: cannot write the USD layer ({why})")
 
 
 def triangles(prim) -> np.ndarray | None:
@@ -76,13 +95,29 @@ def triangles(prim) -> np.ndarray | None:
     return None
 
 
-def estimate_bytes(model, prims, frames: int) -> int:
-    """Bytes a USD cache of ``prims`` over ``frames`` frames needs, about."""
+#: Bytes of one float32 in a .usda layer: printed with up to 9 significant
+#: digits, a sign, a point, an exponent sometimes and ", " between values.
+USDA_FLOAT_BYTES = 16
+
+
+def estimate_bytes(model, prims, frames: int, ext: str = ".usdc") -> int:
+    """Bytes a USD cache of ``prims`` over ``frames`` frames needs, about.
+
+    Per frame and vertex: the points, the normals when the primitive has
+    them; the extent per frame; the static topology and ``st``. A ``.usda``
+    layer is text: each float takes :data:`USDA_FLOAT_BYTES` instead of 4,
+    and each time sample its own line.
+    """
+    text = ext.lower() == ".usda"
+    fb = USDA_FLOAT_BYTES if text else 4
     n = 0
     for inst, p, _, v in prims:
         prim = model.meshes[inst.mesh].primitives[p]
-        per = v * 12 * (2 if prim.normals is not None else 1) + 64
-        n += frames * per + v * 8 + (prim.indices.size * 4 if prim.indices is not None else 0)
+        per = v * 3 * fb * (2 if prim.normals is not None else 1) + 6 * fb + \
+            (96 if text else 64)
+        idx = prim.indices.size if prim.indices is not None else v
+        static = idx * (12 if text else 4) + v * 2 * fb * (1 if prim.texcoords else 0)
+        n += frames * per + static + 1024
     return n + 65536
 
 
@@ -93,13 +128,17 @@ class UsdStream(CommitOnExit):
     def __init__(self, path: str, arrays, inputs=()):
         self.Sdf, self.Tf, self.Usd, self.UsdGeom, self.Vt = _pxr(path)
         self.path = path
-        self.ap = check_output_path(path, inputs)
-        d, base = os.path.split(self.ap)
-        stem, ext = os.path.splitext(base)
-        self.tmp = os.path.join(d, f".{stem}.{uuid.uuid4().hex[:10]}.part{ext.lower()}")
-        self.crate = ext.lower() != ".usda"
-        self.stage = self.Usd.Stage.CreateNew(self.tmp)
+        # pxr creates the layer file itself: the name is reserved, not created
+        self.pending = PendingFiles([path], inputs, create=False)
+        self.tmp = self.pending.tmps[0]
+        self.crate = not self.tmp.lower().endswith(".usda")
+        try:
+            self.stage = self.Usd.Stage.CreateNew(self.tmp)
+        except Exception as e:  # Tf.ErrorException
+            self.pending.abort()
+            raise _usd_error(path, e) from None
         if self.stage is None:
+            self.pending.abort()
             raise AnimbakeError(f"{path}: cannot create a USD stage")
         self.meshes: dict = {}
         self.unsaved = 0
@@ -184,7 +223,11 @@ class UsdStream(CommitOnExit):
             self._save()
 
     def _save(self) -> None:
-        if not self.stage.GetRootLayer().Save():
+        try:
+            ok = self.stage.GetRootLayer().Save()
+        except Exception as e:  # Tf.ErrorException: a full disk, say
+            raise _usd_error(self.path, e) from None
+        if not ok:
             raise AnimbakeError(f"{self.path}: cannot write the USD layer")
         self.unsaved = 0
 
@@ -195,20 +238,11 @@ class UsdStream(CommitOnExit):
         try:
             self._save()
             self.stage = None
-            mask = os.umask(0)
-            os.umask(mask)
-            os.chmod(self.tmp, 0o666 & ~mask)
-            os.replace(self.tmp, self.ap)
-        except OSError as e:
-            self.abort()
-            raise AnimbakeError(f"{self.path}: cannot write ({e.strerror})") from None
+            self.pending.publish()
         except BaseException:
             self.abort()
             raise
 
     def abort(self) -> None:
         self.stage = None
-        try:
-            os.unlink(self.tmp)
-        except FileNotFoundError:
-            pass
+        self.pending.abort()

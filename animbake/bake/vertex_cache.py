@@ -89,6 +89,11 @@ class VertexCacheReport:
 def cache_format(path: str) -> str:
     """``npz``, ``npy`` (a folder: the path ends with a separator or is one) or ``usd``."""
     low = path.lower()
+    named = low.endswith((".npz", ".usdc", ".usda", ".usd"))
+    if os.path.isdir(path) and named and not path.endswith(("/", os.sep)):
+        # a folder named like a file: never silently a folder cache inside it
+        raise AnimbakeError(f"--vertices {path}: is an existing folder; remove it, or write "
+                         f"{path}/ for a folder cache (one .npy per array)")
     if path.endswith(("/", os.sep)) or os.path.isdir(path):
         return "npy"
     if low.endswith(".npz"):
@@ -159,7 +164,7 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
     need = f * frame_bytes + f * 8 + 4096 * len(arrays)
     if fmt == "usd":
         from .usd_cache import estimate_bytes
-        need = estimate_bytes(model, prims, f)
+        need = estimate_bytes(model, prims, f, os.path.splitext(path)[1])
     free, where = disk_free(path)
     if need > free:
         raise AnimbakeError(

@@ -67,31 +67,3 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
     if scratch:
         shutil.rmtree(scratch, ignore_errors=True)
     return files
-
-
-def remove_stale_parts(paths) -> int:
-    """Remove temporary files a killed writer left beside any of ``paths``
-    (``.STEM.XXXXXXXX.partEXT``, :func:`animbake.fsutil.atomic_path`'s names);
-    returns how many."""
-    wanted: dict[str, set] = {}
-    for p in paths:
-        d, base = os.path.split(os.path.abspath(p))
-        wanted.setdefault(d, set()).add(base)
-    n = 0
-    for d, bases in wanted.items():
-        try:
-            names = os.listdir(d)
-        except OSError:
-            continue
-        for name in names:
-            if not name.startswith(".") or ".part" not in name:
-                continue
-            head, _, ext = name[1:].rpartition(".part")
-            stem = head.rpartition(".")[0]
-            if stem + ext in bases:
-                try:
-                    os.unlink(os.path.join(d, name))
-                    n += 1
-                except OSError:
-                    pass
-    return n

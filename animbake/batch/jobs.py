@@ -12,13 +12,14 @@ Input -> output example::
 from __future__ import annotations
 
 import glob
-import json
 import os
 import re
-import shlex
 from dataclasses import dataclass
 
+from .. import defaults
 from ..errors import AnimbakeError, UsageError
+from ..fsutil import read_side_file
+from ..sidefiles import check_text, decode, parse_json, parse_yaml
 
 
 @dataclass(frozen=True)
@@ -33,11 +34,14 @@ class Job:
         Its arguments, as a shell would pass them.
     where : str
         Where the job came from (``jobs.txt:3``, ``--each models/a.glb``), for messages.
+    after : tuple[int, ...]
+        Indices of the jobs that must finish before this one starts.
     """
 
     command: str
     args: tuple
     where: str
+    after: tuple = ()
 
     def argv(self) -> list[str]:
         return [self.command, *self.args]
@@ -46,54 +50,90 @@ class Job:
 def read_jobs(path: str) -> list[Job]:
     """Read a jobs file: ``.json``, ``.yaml``/``.yml``, else one command line per line.
 
-    Text lines are split as a POSIX shell would (quotes, backslashes); blank
-    lines and lines starting with ``#`` are skipped; a leading ``animbake``
-    is dropped. JSON and YAML give a list of ``{command: str, args: [str] | str}``.
+    Text lines are split as a POSIX shell would (quotes, backslashes), in
+    linear time; only ``\n`` ends a line (``\r``, U+2028 and the other
+    Unicode line breaks are characters of the line). Blank lines and lines
+    starting with ``#`` are skipped; a leading ``animbake`` is dropped. JSON
+    and YAML give a list of ``{command: str, args: [str] | str, after: N |
+    [N]}`` (``after``: the 1-based jobs that must finish first, for a job
+    that reads what another writes).
+
+    The file must be a regular file of at most
+    :data:`animbake.defaults.MAX_JOBS_FILE_BYTES`; a line is at most
+    :data:`animbake.defaults.MAX_JOB_LINE_CHARS` characters; JSON and YAML
+    follow the side-file rules (:mod:`animbake.sidefiles`).
     """
     name = os.path.basename(path)
-    try:
-        with open(path, "rb") as f:
-            raw = f.read()
-    except OSError as e:
-        raise AnimbakeError(f"{path}: cannot read the jobs file ({e.strerror})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise AnimbakeError(f"{name}: not UTF-8 text (byte {e.start})") from None
+    raw = read_side_file(path, f"{path} (the jobs file)", defaults.MAX_JOBS_FILE_BYTES)
+    text = decode(raw, name)
     ext = os.path.splitext(path)[1].lower()
     if ext == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise AnimbakeError(f"{name}:{e.lineno}: not valid JSON ({e.msg})") from None
-        return _from_list(data, name)
+        return _from_list(parse_json(text, name), name)
     if ext in (".yaml", ".yml"):
-        try:
-            import yaml
-        except ImportError:
-            raise AnimbakeError("YAML job files need PyYAML: pip install 'animbake[dask]' "
-                                "(or PyYAML), or use a .json or text jobs file") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            mark = getattr(e, "problem_mark", None)
-            at = f":{mark.line + 1}" if mark is not None else ""
-            raise AnimbakeError(f"{name}{at}: not valid YAML "
-                                f"({getattr(e, 'problem', None) or e})") from None
-        return _from_list(data, name)
+        return _from_list(parse_yaml(text, name), name)
     jobs = []
-    for i, line in enumerate(text.splitlines(), 1):
-        s = line.strip()
+    for i, line in enumerate(text.split("\n"), 1):
+        s = line.strip(" \t\r")
         if not s or s.startswith("#"):
             continue
-        try:
-            words = shlex.split(s)
-        except ValueError as e:
-            raise AnimbakeError(f"{name}:{i}: cannot split the line ({e})") from None
-        jobs.append(_job(words, f"{name}:{i}"))
+        where = f"{name}:{i}"
+        words = split_line(s, where)
+        jobs.append(_job(words, where))
     if not jobs:
         raise AnimbakeError(f"{name}: no jobs in the file")
     return jobs
+
+
+# one token of a POSIX shell word: 'quoted', "quoted" (\\ \" escaped), \x, or a plain run
+_TOKEN = re.compile(r"""'([^']*)'|"((?:[^"\\]|\\.)*)"|\\(.)|([^ \t\r\n'"\\]+)|([ \t\r\n]+)""",
+                    re.S)
+_DQ_ESCAPE = re.compile(r'\\([\\"$`\n])')
+
+
+def split_line(line: str, where: str) -> list[str]:
+    """Split ``line`` into words as ``shlex.split`` (POSIX mode) does, in linear time.
+
+    Raises :class:`UsageError` (exit 2) for a line longer than
+    :data:`animbake.defaults.MAX_JOB_LINE_CHARS`, an unclosed quote, a
+    trailing backslash, a NUL or a lone surrogate.
+    """
+    if len(line) > defaults.MAX_JOB_LINE_CHARS:
+        raise UsageError(f"{where}: the line is {len(line)} characters long (at most "
+                         f"{defaults.MAX_JOB_LINE_CHARS})")
+    try:
+        check_text(line, where)
+    except AnimbakeError as e:
+        raise UsageError(str(e)) from None
+    words: list[str] = []
+    cur: list[str] | None = None
+    pos = 0
+    n = len(line)
+    while pos < n:
+        m = _TOKEN.match(line, pos)
+        if m is None:
+            c = line[pos]
+            why = "no closing quotation" if c in "'\"" else "no escaped character"
+            raise UsageError(f"{where}: cannot split the line ({why} at column {pos + 1})")
+        pos = m.end()
+        sq, dq, esc, plain, space = m.groups()
+        if space is not None:
+            if cur is not None:
+                words.append("".join(cur))
+                cur = None
+            continue
+        if cur is None:
+            cur = []
+        if sq is not None:
+            cur.append(sq)
+        elif dq is not None:
+            cur.append(_DQ_ESCAPE.sub(r"\1", dq))
+        elif esc is not None:
+            cur.append(esc)
+        else:
+            cur.append(plain)
+    if cur is not None:
+        words.append("".join(cur))
+    return words
 
 
 def _from_list(data, name: str) -> list[Job]:
@@ -104,30 +144,90 @@ def _from_list(data, name: str) -> list[Job]:
         where = f"{name}: job {i}"
         if not isinstance(item, dict) or not isinstance(item.get("command"), str):
             raise AnimbakeError(f"{where}: expected {{command: str, args: [str]}}")
-        extra = set(item) - {"command", "args"}
+        extra = set(item) - {"command", "args", "after"}
         if extra:
             raise AnimbakeError(f"{where}: unknown key(s) {', '.join(sorted(map(str, extra)))}")
         args = item.get("args", [])
         if isinstance(args, str):
-            try:
-                args = shlex.split(args)
-            except ValueError as e:
-                raise AnimbakeError(f"{where}: cannot split args ({e})") from None
+            args = split_line(args, f"{where}: args")
         if not isinstance(args, list) or not all(
                 isinstance(a, (str, int, float)) and not isinstance(a, bool) for a in args):
             raise AnimbakeError(f"{where}: args must be a list of strings")
-        jobs.append(_job([item["command"], *map(str, args)], where))
+        args = [str(a) for a in args]
+        for a in [item["command"], *args]:
+            try:
+                check_text(a, where)
+            except AnimbakeError as e:
+                raise UsageError(str(e)) from None
+        after = item.get("after", [])
+        after = [after] if isinstance(after, int) and not isinstance(after, bool) else after
+        if not isinstance(after, list) or not all(
+                isinstance(a, int) and not isinstance(a, bool) and 1 <= a <= len(data)
+                and a != i for a in after):
+            raise AnimbakeError(f"{where}: after must be the number of another job "
+                                f"(1..{len(data)}) or a list of them")
+        jobs.append(_job([item["command"], *args], where, tuple(a - 1 for a in after)))
+    for i, j in enumerate(jobs):
+        _check_after(jobs, i, name)
     return jobs
 
 
-def _job(words: list[str], where: str) -> Job:
+def _check_after(jobs: list[Job], start: int, name: str) -> None:
+    """Refuse a cycle of ``after`` references through job ``start``."""
+    seen, stack = set(), list(jobs[start].after)
+    while stack:
+        k = stack.pop()
+        if k == start:
+            raise AnimbakeError(f"{name}: job {start + 1}: its after jobs wait for it "
+                                "(a cycle)")
+        if k not in seen:
+            seen.add(k)
+            stack.extend(jobs[k].after)
+
+
+def _job(words: list[str], where: str, after: tuple = ()) -> Job:
     if words and words[0] == "animbake":
         words = words[1:]
     if not words:
-        raise AnimbakeError(f"{where}: no command")
+        raise UsageError(f"{where}: no command")
     if words[0] == "batch":
-        raise AnimbakeError(f"{where}: a batch cannot run another batch")
-    return Job(words[0], tuple(words[1:]), where)
+        raise UsageError(f"{where}: a batch cannot run another batch")
+    return Job(words[0], tuple(words[1:]), where, tuple(after))
+
+
+def take_batch_options(template: tuple[str, ...], command_options: set[str],
+                       batch_options: dict[str, bool]) -> tuple[tuple[str, ...], dict]:
+    """Split ``batch``'s own options off the end part of ``--each GLOB -- COMMAND ARGS...``.
+
+    ``batch --each 'm/*.glb' -- render {model} -o out/{stem}.gif --workers 2``
+    means ``--workers`` for batch: an option of ``batch_options`` (name ->
+    takes a value) that the command itself does not have (``command_options``)
+    is taken out of the template, in either ``--opt V`` or ``--opt=V`` form.
+
+    Returns (the template without them, {option name: value or True}).
+    """
+    out, taken, i = [], {}, 0
+    words = list(template)
+    while i < len(words):
+        w = words[i]
+        name, eq, val = w.partition("=")
+        if i > 0 and name in batch_options and name not in command_options:
+            if batch_options[name]:
+                if not eq:
+                    if i + 1 >= len(words):
+                        raise UsageError(f"{name}: needs a value")
+                    val = words[i + 1]
+                    i += 1
+                taken[name] = val
+            elif eq:
+                raise UsageError(f"{name}: takes no value")
+            else:
+                taken[name] = True
+            i += 1
+            continue
+        out.append(w)
+        i += 1
+    return tuple(out), taken
 
 
 PLACEHOLDERS = ("model", "stem", "dir", "anim", "anim_index")

@@ -84,10 +84,11 @@ class Task:
     scratch: str | None = None
 
 
-def replace_option(argv: list[str], names: tuple[str, ...], value: str | None) -> list[str]:
+def replace_option(argv: list[str], names: tuple[str, ...], value: str | None,
+                   flag: bool = False) -> list[str]:
     """``argv`` without any occurrence of the options ``names`` (``-o X``, ``-oX``,
-    ``--output X``, ``--output=X``), then ``names[0] value`` appended unless
-    ``value`` is None."""
+    ``--output X``, ``--output=X``; a ``flag`` takes no value), then ``names[0]
+    value`` appended unless ``value`` is None."""
     out, i = [], 0
     while i < len(argv):
         a = argv[i]
@@ -95,7 +96,7 @@ def replace_option(argv: list[str], names: tuple[str, ...], value: str | None) -
             out.extend(argv[i:])
             break
         if a in names:
-            i += 2
+            i += 1 if flag else 2
             continue
         if any(a.startswith(n + "=") for n in names if n.startswith("--")) or any(
                 a.startswith(n) and len(a) > len(n) for n in names if len(n) == 2):
@@ -112,8 +113,19 @@ def _files(params: dict, names) -> list[str]:
     return [params[k] for k in names if isinstance(params.get(k), str) and params[k]]
 
 
+#: Options of render that set the fitted orbit camera: a chunk that loads the
+#: shot's camera file drops them (the file holds their effect). (name, is a flag)
+ORBIT_OPTIONS = ((("--yaw",), False), (("--pitch",), False), (("--distance",), False),
+                 (("--zoom",), False), (("--margin",), False), (("--turntable",), True))
+
+
 def command_outputs(command: str, params: dict) -> tuple[list[str], list[str]]:
     """(required, optional) output files of one command from its parsed options."""
+    if command == "bake" and not any(params.get(k) for k in OUTPUTS["bake"]) and \
+            isinstance(params.get("model"), str):
+        # the command's own default, named so that collisions and resume see it
+        params["output"] = os.path.basename(os.path.splitext(params["model"])[0]) + \
+            "_baked.glb"
     names = OUTPUTS.get(command, ("output",))
     req, opt = [], []
     for k in names:
@@ -167,8 +179,16 @@ def _render_plan(params: dict, load_model) -> _Render | None:
             frames=params.get("frames")))
         kind = output_kind(out, len(nums))
         w, h = (int(x) for x in str(params.get("size", "0x0")).lower().split("x"))
-    except (AnimbakeError, UsageError, ValueError, KeyError):
+    except UsageError:
+        raise  # the job's own options are wrong (--fps inf, --start past the end)
+    except (AnimbakeError, ValueError, KeyError):
         return None
+    # what the render checks once it knows the output kind, checked before any chunk runs
+    if kind == "video" and (w % 2 or h % 2):
+        raise UsageError(f"--size {w}x{h}: H.264 needs even width and height")
+    if kind == "animated" and out.lower().endswith(".gif"):
+        from ..render.output import check_gif_fps
+        check_gif_fps(params["fps"])
     if kind == "still":
         return None
     return _Render(list(nums), [float(t) for t in times], kind, (w, h))
@@ -196,7 +216,10 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
     renders = {}
     for i, (job, params) in enumerate(parsed):
         if job.command == "render":
-            r = _render_plan(params, load_model)
+            try:
+                r = _render_plan(params, load_model)
+            except UsageError as e:
+                raise UsageError(f"{job.where}: {e}") from None
             if r is not None:
                 renders[i] = r
     if chunk is None:
@@ -236,14 +259,15 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             base = replace_option(base, ("-o", "--output"), pattern)
             from ..render.frames import frame_name
         ids = []
-        cam = params.get("save_camera")
+        cam_task, load_cam = _camera_task(add, i, job, params, inputs, out)
+        if load_cam:  # every chunk loads the one camera: none refits it
+            base = _load_camera(base, load_cam)
         for c, nums in enumerate(chunks, 1):
             argv = base + ["--frames", frame_ranges(nums)]
-            if c > 1 and cam:  # one chunk writes the (chunk-independent) camera file
-                argv = replace_option(argv, ("--save-camera",), None)
-            outs = [frame_name(pattern, n) for n in nums] + ([cam] if c == 1 and cam else [])
+            outs = [frame_name(pattern, n) for n in nums]
             t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
-                    argv=argv, inputs=inputs, outputs=outs, frames=len(nums))
+                    argv=argv, inputs=inputs, outputs=outs, frames=len(nums),
+                    deps=[cam_task.id] if cam_task else [])
             ids.append(t.id)
         if sheet:
             # the sheet is its own render of the frames it shows (the render command
@@ -251,9 +275,12 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             from ..render.job import SHEET_FRAMES
             argv = replace_option(list(job.argv()), ("-o", "--output"), None)
             argv = replace_option(argv, ("--save-camera",), None)
+            if load_cam:
+                argv = _load_camera(argv, load_cam)
             n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))
             add(job=i, where=f"{job.where} contact sheet", kind="command", argv=argv,
-                inputs=inputs, outputs=[sheet], frames=n)
+                inputs=inputs, outputs=[sheet], frames=n,
+                deps=[cam_task.id] if cam_task else [])
         if r.kind == "sequence":
             continue
         spec = {"kind": r.kind, "output": out, "fps": params["fps"], "size": r.size,
@@ -261,8 +288,89 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
                 "frames": [(n, t, frame_name(pattern, n)) for n, t in zip(r.nums, r.times)]}
         add(job=i, where=f"{job.where} assemble", kind="assemble", inputs=inputs,
             outputs=[out], frames=0, deps=ids, spec=spec, scratch=scratch)
+    _add_after(tasks, jobs)
     _check_collisions(tasks, jobs)
+    _check_inputs(tasks, jobs)
     return tasks
+
+
+def _camera_task(add, i: int, job: Job, params: dict, inputs: list, out: str):
+    """The camera task of a chunked render: fits the shot's camera once and
+    writes it (to ``--save-camera``, or a private file), so every chunk loads
+    it instead of fitting again. Returns (task or None, file the chunks load
+    or None). None when the job has its own camera (``--camera``,
+    ``--load-camera``)."""
+    if params.get("camera") is not None or params.get("load_camera"):
+        return None, params.get("load_camera")
+    cam = params.get("save_camera")
+    private = not cam
+    if private:
+        digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
+        d, name = os.path.split(out)
+        cam = os.path.join(d, f".{name}.{digest}.camera.json")
+    argv = replace_option(list(job.argv()), ("-o", "--output"), None)
+    for names in (("--contact-sheet",), ("--frames",), ("--save-camera",)):
+        argv = replace_option(argv, names, None)
+    argv += ["--save-camera", cam, "--camera-only"]
+    t = add(job=i, where=f"{job.where} camera", kind="command", argv=argv, inputs=inputs,
+            outputs=[cam], frames=0, scratch=cam if private else None)
+    t.spec = {"camera": cam}
+    return t, cam
+
+
+def _load_camera(argv: list[str], cam: str) -> list[str]:
+    """A chunk's command line that loads ``cam`` (the orbit options are in it)."""
+    for names, flag in ORBIT_OPTIONS:
+        argv = replace_option(argv, names, None, flag=flag)
+    argv = replace_option(argv, ("--save-camera",), None)
+    return replace_option(argv, ("--load-camera",), cam)
+
+
+def _add_after(tasks: list[Task], jobs: list[Job]) -> None:
+    """A job with ``after`` waits for every task of those jobs."""
+    by_job: dict[int, list[str]] = {}
+    for t in tasks:
+        by_job.setdefault(t.job, []).append(t.id)
+    for t in tasks:
+        for a in jobs[t.job].after:
+            t.deps = t.deps + [d for d in by_job.get(a, []) if d not in t.deps]
+
+
+def _key(cwd: str, p: str) -> str:
+    """One file however it is named: absolute, symlinked folders resolved."""
+    return os.path.normcase(os.path.realpath(os.path.join(cwd, p)))
+
+
+def _waits_for(jobs: list[Job], j: int, k: int) -> bool:
+    """Whether job ``j`` waits (through ``after``, transitively) for job ``k``."""
+    seen, stack = set(), list(jobs[j].after)
+    while stack:
+        a = stack.pop()
+        if a == k:
+            return True
+        if a not in seen:
+            seen.add(a)
+            stack.extend(jobs[a].after)
+    return False
+
+
+def _check_inputs(tasks: list[Task], jobs: list[Job]) -> None:
+    """Refuse a job that reads what another job writes, unless it waits for it."""
+    writes: dict[str, tuple[int, str]] = {}
+    for t in tasks:
+        for p in t.outputs + t.optional:
+            writes.setdefault(_key(t.cwd, p), (t.job, p))
+    for t in tasks:
+        for p in t.inputs:
+            w = writes.get(_key(t.cwd, p))
+            if w is not None and w[0] != t.job and not _waits_for(jobs, t.job, w[0]):
+                raise UsageError(f"{jobs[t.job].where} reads {p}, which {jobs[w[0]].where} "
+                                 "writes; in a JSON or YAML jobs file give the reading job "
+                                 f"after: {_number(jobs, w[0])}, or run them as two batches")
+
+
+def _number(jobs: list[Job], k: int) -> int:
+    return k + 1
 
 
 def _inputs(params: dict, load_model) -> list[str]:
@@ -280,7 +388,7 @@ def _check_collisions(tasks: list[Task], jobs: list[Job]) -> None:
     seen: dict[str, Task] = {}
     for t in tasks:
         for p in t.outputs + t.optional:
-            key = os.path.normcase(os.path.abspath(os.path.join(t.cwd, p)))
+            key = _key(t.cwd, p)
             o = seen.get(key)
             if o is not None and o.job != t.job:
                 raise UsageError(f"{jobs[o.job].where} and {jobs[t.job].where} both write {p}")
@@ -316,5 +424,9 @@ def mark_skipped(tasks: list[Task]) -> None:
             for d in t.deps:
                 by_id[d].skipped = True
     for t in tasks:
-        if not t.skipped and t.kind == "command" and up_to_date(t):
+        if not t.skipped and t.kind == "command" and "camera" not in t.spec and up_to_date(t):
             t.skipped = True
+    for t in tasks:  # a camera task is needed while one task that loads it runs
+        if "camera" in t.spec and not t.skipped:
+            users = [u for u in tasks if t.id in u.deps]
+            t.skipped = bool(users) and all(u.skipped for u in users)

@@ -2,7 +2,7 @@
 
 Every task of a process runs on one thread, the process's GL thread, so the
 headless OpenGL context (made current on the thread that created it) and the
-loaded models (:mod:`animbake.batch.cache`) serve every later task. Tasks of
+loaded models (:mod:`animbake.modelcache`) serve every later task. Tasks of
 one process therefore run one after another, whatever threads the worker has.
 """
 
@@ -14,12 +14,66 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+from .. import modelcache as cache
 from ..errors import AnimbakeError, UsageError
-from . import cache
+from ..fsutil import clear_protected
 from .plan import Task
 
 _GL_THREAD: ThreadPoolExecutor | None = None
 _LOCK = threading.Lock()
+
+#: The batch's main process id, in the environment of the workers it starts.
+PARENT_VAR = "ANIMBAKE_BATCH_PARENT"
+#: Seconds between two looks at the batch's main process.
+WATCH_PERIOD = 0.5
+_WATCHING = False
+
+
+def watch_parent(pid: int | None = None) -> None:
+    """Exit this worker process when the batch's main process is gone.
+
+    A worker the main process started (the local pool, a ``LocalCluster``)
+    must not outlive it: killed with ``kill -9``, the main process cleans up
+    nothing. A daemon thread looks every :data:`WATCH_PERIOD` s whether the
+    process ``pid`` (default: ``$ANIMBAKE_BATCH_PARENT``) still lives and is
+    still this process's parent, and ends the process at once otherwise (its
+    temporary files are removed by the next run over the outputs). Workers
+    of a remote cluster, which the batch did not start, are never watched.
+    """
+    global _WATCHING
+    if pid is None:
+        try:
+            pid = int(os.environ.get(PARENT_VAR, ""))
+        except ValueError:
+            return
+    ppid = os.getppid()
+    if _WATCHING or pid <= 0 or ppid != pid:
+        return
+    _WATCHING = True
+
+    def watch():
+        while True:
+            time.sleep(WATCH_PERIOD)
+            if os.getppid() != ppid or not _alive(pid):
+                os._exit(1)
+
+    threading.Thread(target=watch, name="animbake-watch-parent", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def dask_setup(worker=None) -> None:
+    """Dask preload hook (``--scheduler local`` starts its workers with this
+    module preloaded): watch the batch's main process."""
+    watch_parent()
 
 
 def worker_name() -> str:
@@ -55,6 +109,7 @@ def execute(task: Task, invoke) -> dict:
         worker process has read so far, all tasks together).
     """
     cache.enable()
+    clear_protected()  # the files a task reads are protected for that task only
     t0 = time.perf_counter()
     old = os.getcwd()
     code, out, err = 0, "", ""

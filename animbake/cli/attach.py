@@ -7,7 +7,7 @@ import time
 import click
 
 from ..attach.attach import AttachOptions, attach
-from ..io import load
+from ..modelcache import load  # every model read: the batch cache, protected files
 from ..io.writer import check_model_path, write_model
 from ..retarget.match import load_map
 from ..text import printable

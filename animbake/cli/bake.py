@@ -11,7 +11,7 @@ import click
 from .. import defaults
 from ..errors import UsageError
 from ..evaluate import Evaluation, animation_note, selection_times
-from ..batch.cache import load  # the batch worker's model cache (off outside batch)
+from ..modelcache import load  # every model read: the batch cache, protected files
 from .options import (animation_option, device_opt, end_opt, json_opt, model_arg,
                       diagnostics, note, path_option, quiet_opt, set_quiet, start_opt, warn)
 from .options import finish_report, skinning_opt

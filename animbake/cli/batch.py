@@ -51,6 +51,80 @@ def parse_job(job) -> dict:
     return dict(ctx.params)
 
 
+#: batch's own options that may follow the command of ``--each GLOB -- COMMAND
+#: ARGS...`` (taken by batch when the command has no option of that name).
+BATCH_OPTIONS = {"--workers": True, "--chunk": True, "--scheduler": True, "--force": False,
+                 "--each-animation": False, "--json": False, "--quiet": False, "-q": False}
+
+
+def _command_options(name: str) -> set[str]:
+    from . import cli
+    cmd = cli.get_command(None, name)
+    if cmd is None:
+        return set()
+    return {o for p in cmd.params for o in getattr(p, "opts", []) + getattr(p, "secondary_opts", [])}
+
+
+def check_job(job) -> dict:
+    """A job checked with its command's own option rules, as if it ran alone,
+    without running it; returns its parsed options.
+
+    The command runs in :func:`animbake.modelcache.checking_only` mode, so
+    every check before it reads the model applies (and creates no folder);
+    a render is also checked as its renderer would check it
+    (:func:`animbake.render.job.check_job`). An error names the job.
+    """
+    from .. import fsutil, modelcache
+    from . import cli
+    params = parse_job(job)
+    cmd = cli.get_command(None, job.command)
+    diag = diagnostics()
+    quiet = diag.quiet
+    token = fsutil.CREATE_FOLDERS.set(False)
+    try:
+        with modelcache.checking_only():
+            ctx = cmd.make_context(job.command, list(job.args))
+            with ctx:
+                try:
+                    cmd.invoke(ctx)
+                except modelcache.ChecksPassed:
+                    pass
+        if job.command == "render":
+            _check_render(dict(params))
+    except click.UsageError as e:
+        raise UsageError(f"{job.where}: {e.format_message()}") from None
+    except UsageError as e:
+        raise UsageError(f"{job.where}: {e}") from None
+    except AnimbakeError as e:
+        raise AnimbakeError(f"{job.where}: {e}") from None
+    finally:
+        fsutil.CREATE_FOLDERS.reset(token)
+        diag.quiet = quiet
+    return params
+
+
+def _check_render(p: dict) -> None:
+    """The renderer's own checks of a render job's options (:func:`check_job`)."""
+    from ..render.job import RenderJob, check_job as check_render_job, default_output
+    from ..render.job import parse_color
+    from ..render.renderer import RenderOptions
+    from .render import _margin, _size
+    w, h = _size(p["size"])
+    opts = RenderOptions(width=w, height=h, samples=p["samples"],
+                         background=parse_color(p["background"]), yaw=p["yaw"],
+                         pitch=p["pitch"], distance=p["distance"], zoom=p["zoom"],
+                         margin=_margin(p["margin"]), turntable=p["turntable"],
+                         camera=p["camera"], grid=p["grid"], skinning=p["skinning"])
+    out = p["output"]
+    if out is None and p["contact_sheet"] is None and not p.get("camera_only"):
+        out = default_output(p["model"])
+    check_render_job(RenderJob(
+        output=out, contact_sheet=p["contact_sheet"], fps=p["fps"], animation=p["animation"],
+        start=p["start"], end=p["end"], frames=p["frames"], time=p["time_"], options=opts,
+        save_camera=p["save_camera"], load_camera=p["load_camera"],
+        png_compression=p["png_compression"], threads=p["encode_threads"]))
+
+
 def _cpus() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -58,8 +132,18 @@ def _cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _late_int(name: str, v: str, given):
+    if given is not None:
+        _twice(name)
+    return int(v)
+
+
+def _twice(name: str):
+    raise UsageError(f"{name}: given twice (before and after the command)")
+
+
 def _animations(path: str) -> list[str]:
-    from ..batch.cache import load
+    from ..modelcache import load
     return [c.name for c in load(path).clips]
 
 
@@ -84,11 +168,34 @@ def _animations(path: str) -> list[str]:
 def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json, quiet):
     """Run many animbake commands in parallel: a JOBS file (one command line per
     line, or a JSON/YAML list of {command, args}), or a template over files."""
-    from ..batch import cache
-    from ..batch.jobs import expand_template, read_jobs
+    from .. import modelcache as cache
+    from ..batch.jobs import expand_template, read_jobs, take_batch_options
     from ..batch.plan import mark_skipped, plan
     from ..batch.run import make_executor, report, run_tasks
+    from ..fsutil import check_cwd
 
+    check_cwd()
+    if each and args:
+        # batch's own options after the command: --each G -- render {model} ... --workers 2
+        args, late = take_batch_options(tuple(args), _command_options(args[0]), BATCH_OPTIONS)
+        for name, v in late.items():
+            try:
+                if name == "--workers":
+                    workers = _late_int(name, v, workers)
+                elif name == "--chunk":
+                    chunk = _late_int(name, v, chunk)
+                elif name == "--scheduler":
+                    scheduler = v if scheduler is None else _twice(name)
+                elif name == "--force":
+                    force = True
+                elif name == "--each-animation":
+                    each_animation = True
+                elif name == "--json":
+                    as_json = True
+                else:
+                    quiet = True
+            except ValueError:
+                raise UsageError(f"{name} {v!r}: not an integer") from None
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: must be >= 1")
     if chunk is not None and chunk < 1:
@@ -107,8 +214,8 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         if len(args) != 1:
             raise UsageError("give one JOBS file, or --each GLOB -- COMMAND ARGS...")
         jobs = read_jobs(args[0])
-    for job in jobs:  # every line is checked before anything runs
-        parse_job(job)
+    for job in jobs:  # every job is checked, with its command's own rules, before any runs
+        check_job(job)
     nworkers = workers or _cpus()
     executor = make_executor(scheduler, nworkers, run_task)
     try:
@@ -153,6 +260,10 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): {rep['ok']} done, "
                    f"{rep['skipped']} skipped, {rep['failed']} failed in {rep['seconds']:.1f} s "
                    f"on {nw} {where} worker(s)", err=True)
+        from ..batch.run import files_written
+        from ..text import printable
+        for line in files_written(tasks, results):
+            click.echo(f"  {printable(line)}", err=True)
     failed = [t for t in tasks if results[t.id]["status"] == "failed"]
     if failed:
         if not as_json:

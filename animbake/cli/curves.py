@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from ..curves import plot_curves
-from ..batch.cache import load  # the batch worker's model cache (off outside batch)
+from ..modelcache import load  # every model read: the batch cache, protected files
 from .options import animation_opt, model_arg, path_option, quiet_opt
 
 

@@ -9,7 +9,7 @@ import click
 
 from .. import defaults
 from ..errors import UsageError
-from ..batch.cache import load  # the batch worker's model cache (off outside batch)
+from ..modelcache import load  # every model read: the batch cache, protected files
 from ..render.renderer import RenderOptions
 from .options import (animation_opt, diagnostics, end_opt, fps_opt, json_opt, model_arg, note,
                       path_option, quiet_opt, set_quiet, start_opt, verbose_opt, warn)
@@ -66,6 +66,9 @@ def _margin(spec: str | None) -> float | None:
 @click.option("--camera", default=None, metavar="NAME|INDEX", help="Use a glTF camera.")
 @path_option("--save-camera", help="Write the camera used as JSON.")
 @path_option("--load-camera", help="Use a camera written by --save-camera, as is.")
+@click.option("--camera-only", is_flag=True,
+              help="With --save-camera: fit the shot's camera and write it; render nothing "
+                   "(batch gives every chunk of a shot this one camera).")
 @click.option("--png-compression", type=int, default=defaults.PNG_COMPRESSION,
               show_default=True, help="PNG zlib level 0-9 (1: faster, larger files).")
 @click.option("--encode-threads", type=click.IntRange(0, 64), default=defaults.ENCODE_THREADS,
@@ -79,8 +82,8 @@ def _margin(spec: str | None) -> float | None:
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, background, yaw, pitch, distance, zoom, margin, turntable, camera,
-           save_camera, load_camera, png_compression, encode_threads, grid, skinning,
-           as_json, quiet, verbose):
+           save_camera, load_camera, camera_only, png_compression, encode_threads, grid,
+           skinning, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     from ..evaluate import animation_note
     from ..render.job import RenderJob, default_output, parse_color, plan_times, run
@@ -90,7 +93,10 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
                          yaw=yaw, pitch=pitch, distance=distance, zoom=zoom,
                          margin=_margin(margin), turntable=turntable, camera=camera, grid=grid,
                          skinning=skinning)
-    if output is None and contact_sheet is None:
+    if camera_only and (save_camera is None or output or contact_sheet):
+        raise UsageError("--camera-only writes the --save-camera file only: give "
+                         "--save-camera CAMERA.json, and no -o or --contact-sheet")
+    if output is None and contact_sheet is None and not camera_only:
         output = default_output(model)
     job = RenderJob(output=output, contact_sheet=contact_sheet, fps=fps, animation=animation,
                     start=start, end=end, frames=frames, time=time_, options=opts,
@@ -110,6 +116,13 @@ def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames
         gi = gl_info()
         if gi["available"]:
             click.echo(f"OpenGL: {gi['renderer']}, {gi['version']}", err=True)
+    if camera_only:  # the shot's camera, as every render of the job fits it
+        from ..render.job import check_job, save_camera as write_camera, shot_camera
+        check_job(job)
+        write_camera(save_camera, shot_camera(m, job, warn)[0], (model,))
+        if not quiet and not as_json:
+            click.echo(f"wrote {save_camera}", err=True)
+        return
     plan = plan_times(m, job)
     if not quiet and not as_json and sys.stderr.isatty():
         with click.progressbar(length=len(plan[1]), label="rendering", file=sys.stderr) as bar:

@@ -245,6 +245,11 @@ class ShotCamera:
                 raise bad("'orbit' must be an object {start, period}")
             o = orbit
             orbit = {"start": num("start", None, o), "period": num("period", 0.0, o)}
+            # the turn count (t - start) / period must stay a finite, exact-enough number
+            if orbit["period"] < ORBIT_MIN_PERIOD:
+                raise bad(f"'orbit.period' must be at least {ORBIT_MIN_PERIOD:g} s")
+            if abs(orbit["start"]) > ORBIT_MAX_START:
+                raise bad(f"'orbit.start' must be within +-{ORBIT_MAX_START:g} s")
             ax = o.get("axis", [0.0, 1.0, 0.0])
             if not (isinstance(ax, list) and len(ax) == 3 and all(_is_num(x) for x in ax)
                     and np.linalg.norm(ax) > 1e-12):
@@ -253,8 +258,18 @@ class ShotCamera:
         return cls(pos, tgt, up, proj, yfov, ymag, near, far, tuple(size), orbit)
 
 
+#: Bounds of a loaded camera's orbit (seconds), so that the turn count is finite.
+ORBIT_MIN_PERIOD = 1e-6
+ORBIT_MAX_START = 1e12
+
+
 def _is_num(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond the double range
+        return False
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:

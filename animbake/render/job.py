@@ -27,7 +27,9 @@ import numpy as np
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, clip_range, frame_times
+from ..fsutil import read_side_file
 from ..model import Model
+from ..sidefiles import parse_json
 from .camera import ShotCamera
 from .frames import is_pattern, parse_frames
 from .output import (AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
@@ -278,16 +280,10 @@ def shot_camera(model: Model, job: RenderJob, warn=None
 
 def load_camera(path: str, size: tuple[int, int], warn=None) -> ShotCamera:
     """Read and validate a ``--save-camera`` JSON file."""
-    try:
-        with open(path, "rb") as f:
-            raw = f.read(1 << 20)
-    except OSError as e:
-        raise AnimbakeError(f"--load-camera {path}: cannot read ({e.strerror})") from None
-    try:
-        doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise AnimbakeError(f"--load-camera {path}: not JSON ({e})") from None
-    cam = ShotCamera.from_json(doc, f"--load-camera {path}")
+    # a regular file only (a FIFO never blocks), size capped, the side-file JSON rules
+    where = f"--load-camera {path}"
+    raw = read_side_file(path, where, defaults.MAX_SIDE_FILE_BYTES)
+    cam = ShotCamera.from_json(parse_json(raw, where), where)
     w, h = cam.size
     if warn is not None and abs(w / h - size[0] / size[1]) > 1e-6:
         warn(f"--load-camera {path}: made for {w}x{h}, rendering {size[0]}x{size[1]}; the "

@@ -14,12 +14,14 @@ names it lists.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 
+from .. import defaults
 from ..errors import AnimbakeError
+from ..fsutil import read_side_file
 from ..model import Model
+from ..sidefiles import check_text, parse_json
 
 _SEPARATORS = re.compile(r"[\s_.\-]+")
 
@@ -79,17 +81,16 @@ def load_map(path: str | None) -> dict:
     """Read a ``--map`` file: a JSON object of source name -> target name."""
     if path is None:
         return {}
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except OSError as e:
-        raise AnimbakeError(f"--map {path}: cannot read ({e.strerror})") from None
-    except (ValueError, UnicodeDecodeError) as e:
-        raise AnimbakeError(f"--map {path}: not valid JSON ({e})") from None
+    # a regular file only (a FIFO never blocks), size capped, the side-file JSON rules
+    where = f"--map {path}"
+    data = parse_json(read_side_file(path, where, defaults.MAX_SIDE_FILE_BYTES), where)
     if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str)
                                              for k, v in data.items()):
         raise AnimbakeError(f"--map {path}: must be a JSON object of source joint name -> "
                             "target joint name (strings)")
+    for k, v in data.items():
+        check_text(k, where)
+        check_text(v, where)
     return data
 
 

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from animbake.batch import cache
+from animbake import modelcache as cache
 from animbake.batch.jobs import Job, anim_label, expand_template, read_jobs
 from animbake.batch.plan import default_chunk, plan, replace_option, up_to_date
 from animbake.render.frames import frame_ranges as frame_spec
@@ -47,6 +47,7 @@ def test_json_and_yaml_jobs(tmp_path):
     ("j.yaml", "- command: render\n  args: [a, {b: 1}]\n", "args must be a list of strings"),
     ("j.yaml", "- [\n", "not valid YAML"),
     ("j.txt", "render 'unclosed\n", "j.txt:1: cannot split the line"),
+    ("j.txt", "render m.glb -o \"x\\\n", "j.txt:1: cannot split the line"),
     ("j.txt", "# only comments\n", "no jobs in the file"),
     ("j.txt", "batch other.txt\n", "a batch cannot run another batch"),
 ])
@@ -122,7 +123,16 @@ def test_plan_chunks_and_assembly(tmp_path):
     tasks = plan(jobs, _parse, cache.load, workers=2, chunk=4)
     # Walk at 12 fps: 10 frames -> chunks 1-4, 5-8, 9-10 into a private folder, then assembly
     gif = [t for t in tasks if t.job == 0]
+    # one camera task fits the shot's camera; every chunk and the sheet load its file
+    cam, gif = gif[0], gif[1:]
+    camfile = cam.spec["camera"]
+    assert cam.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--size", "64x64",
+                        "--save-camera", camfile, "--camera-only"], cam.argv
+    assert cam.outputs == [camfile] and cam.scratch == camfile
+    assert os.path.basename(camfile).startswith(".w.gif.") and camfile.endswith(".camera.json")
     assert [t.argv[-1] for t in gif[:3]] == ["1-4", "5-8", "9-10"]
+    assert all(t.deps == [cam.id] and t.argv[t.argv.index("--load-camera") + 1] == camfile
+               for t in gif[:4]), "chunks and sheet wait for and load the one camera"
     sheet, asm = gif[3], gif[4]
     scratch = asm.scratch
     assert os.path.dirname(scratch) == str(tmp_path) and os.path.basename(scratch).startswith(
@@ -131,7 +141,7 @@ def test_plan_chunks_and_assembly(tmp_path):
         scratch) for t in gif[:3])
     # the sheet renders its own frames: the job's command line without -o
     assert sheet.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--contact-sheet",
-                          str(tmp_path / "s.png"), "--size", "64x64"]
+                          str(tmp_path / "s.png"), "--size", "64x64", "--load-camera", camfile]
     assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 10
     assert asm.kind == "assemble" and asm.deps == [t.id for t in gif[:3]]
     assert asm.outputs == [str(tmp_path / "w.gif")]
@@ -237,7 +247,7 @@ def test_driver_runs_dependents_after_their_chunks_and_not_after_a_failure():
     res = run_tasks(tasks, ex)
     assert ex.ran.index("a") > max(ex.ran.index("c1"), ex.ran.index("c2"))
     assert "b" not in ex.ran and res["b"]["status"] == "failed"
-    assert res["b"]["error"] == "not assembled: j:1 d1 failed"
+    assert res["b"]["error"] == "not run: j:1 d1 failed", "a command task waiting on a failure"
     assert res["s"]["status"] == "skipped" and res["e"]["status"] == "ok"
 
 
