@@ -262,3 +262,7 @@ MAX_ERROR_CHARS = 500
 
 #: More batch workers than this per CPU only wait for each other.
 BATCH_WORKERS_PER_CPU = 8
+
+#: Under ``ulimit -v``, a native library (pxr) must find this multiple of the
+#: address space its import takes still free: using it takes more than loading it.
+NATIVE_LIBRARY_MARGIN = 1.1

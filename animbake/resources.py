@@ -136,3 +136,82 @@ def check_workers(n: int, option: str = "--workers") -> None:
     if n > cap:
         raise UsageError(f"{option} {n}: this machine can run at most {cap} worker(s) "
                          f"({why})")
+
+
+#: Thread-count variables of the BLAS and OpenMP libraries numpy may load.
+#: animbake uses no BLAS threads (its kernels have their own pool), and each
+#: BLAS thread reserves buffers that an address-space limit counts.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def address_space_limit() -> int | None:
+    """The soft RLIMIT_AS (``ulimit -v``) in bytes, or None when unlimited."""
+    try:
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (ImportError, OSError, ValueError):
+        return None
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def limit_threads_under_rlimit() -> None:
+    """Under ``ulimit -v``, one BLAS/OpenMP thread (variables the user set are
+    kept). Must run before numpy is imported; a no-op after."""
+    import sys
+    if "numpy" in sys.modules or address_space_limit() is None:
+        return
+    for k in BLAS_THREAD_VARS:
+        os.environ.setdefault(k, "1")
+
+
+def _vm_size() -> int | None:
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+    except (OSError, StopIteration, ValueError):
+        return None
+
+
+def check_library_fits(module: str, what: str, exercise: str = "") -> None:
+    """Under ``ulimit -v``, refuse to import a large native library that
+    cannot fit in what is left of the address space (a native library that
+    runs out of memory while it loads crashes the process instead of raising).
+
+    A child process (under the same limit) imports ``module``, runs the
+    ``exercise`` statements (a typical first use) and reports how much
+    address space that took; this process must have that much left.
+    Without a limit, or once ``module`` is imported, nothing is checked.
+    """
+    import subprocess
+    import sys
+    limit = address_space_limit()
+    if limit is None or module in sys.modules:
+        return
+    code = ("import sys\n"
+            "def vm():\n"
+            "    return next(int(l.split()[1]) * 1024 for l in open('/proc/self/status') "
+            "if l.startswith('VmSize:'))\n"
+            f"a = vm()\nimport {module}\n{exercise}\nprint(vm() - a)\n")
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=120)
+        need = int(p.stdout.strip()) if p.returncode == 0 else None
+    except (OSError, ValueError, subprocess.SubprocessError):
+        need = None
+    here = _vm_size()
+    if need is None:
+        raise AnimbakeError(f"{what} cannot be loaded within the address-space limit of "
+                            f"{human(limit)} (ulimit -v); raise the limit")
+    need = int(need * defaults.NATIVE_LIBRARY_MARGIN)  # what using it takes beyond loading
+    if here is not None and here + need > limit:
+        raise AnimbakeError(f"{what} needs {human(need)} of address space and "
+                            f"{human(max(0, limit - here))} is left under the limit of "
+                            f"{human(limit)} (ulimit -v); raise the limit")
+
+
+def address_space_note() -> str:
+    """Why memory ran out, for an error line: names ``ulimit -v`` when it is set."""
+    limit = address_space_limit()
+    if limit is None:
+        return "out of memory"
+    return f"out of address space under the limit of {human(limit)} (ulimit -v); raise it"

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..errors import AnimbakeError
 from ..fsutil import PendingFiles
+from ..resources import check_library_fits
 from ..text import printable, shorten
 from .cache_writers import CommitOnExit
 
@@ -42,9 +43,20 @@ from .cache_writers import CommitOnExit
 SAVE_BYTES = 64 << 20
 
 
+#: What the address-space probe runs after importing pxr: a stage with a mesh
+#: (loads the schema plugins, as :class:`UsdStream` does).
+_PXR_EXERCISE = ("from pxr import Usd, UsdGeom, Vt\n"
+                 "s = Usd.Stage.CreateInMemory()\n"
+                 "m = UsdGeom.Mesh.Define(s, '/m')\n"
+                 "m.CreatePointsAttr().Set(Vt.Vec3fArray(8), 0.0)\n"
+                 "s.GetRootLayer().ExportToString()")
+
+
 def _pxr(path: str):
     """The pxr modules, imported in a guarded step: a missing package, or one
     that cannot load (no memory under ``ulimit -v``), is one error line."""
+    # pxr crashes (SIGSEGV) when it runs out of address space while loading
+    check_library_fits("pxr.Usd", f"--vertices {path}: the USD library", _PXR_EXERCISE)
     try:
         from pxr import Sdf, Tf, Usd, UsdGeom, Vt
     except ImportError as e:

@@ -24,7 +24,11 @@ import os
 import sys
 import traceback
 
-import click
+from ..resources import address_space_note, limit_threads_under_rlimit
+
+limit_threads_under_rlimit()  # before numpy loads: no BLAS thread buffers under ulimit -v
+
+import click  # noqa: E402
 
 from .. import __version__
 from ..diagnostics import Diagnostics
@@ -59,6 +63,10 @@ class AnimbakeGroup(click.Group):
             _fail(diag, str(e).replace("\n", " "))
         except MemoryError:
             _fail(diag, "out of memory")
+        except RuntimeError as e:
+            if "can't start new thread" not in str(e):
+                _internal(diag, e)
+            _fail(diag, "cannot start a thread: " + address_space_note())
         except KeyboardInterrupt:
             sys.exit(130)
         except BrokenPipeError:

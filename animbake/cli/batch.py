@@ -205,6 +205,12 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
                          "cluster has its own")
     if each_animation and not each:
         raise UsageError("--each-animation needs --each")
+    from ..batch.run import check_address
+    from ..resources import check_workers
+    if scheduler not in (None, "local"):
+        check_address(scheduler)
+    else:
+        check_workers(workers or _cpus())
     set_quiet(quiet or as_json)
     t0 = time.perf_counter()
     cache.enable()

@@ -7,7 +7,7 @@ import json
 import click
 
 from ..describe import describe, format_text
-from ..io import load
+from ..modelcache import load  # every model read: the batch cache, protected files
 from .options import json_opt, model_arg
 
 
