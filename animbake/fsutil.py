@@ -242,14 +242,15 @@ def check_output_path(path: str, inputs: tuple[str, ...] = ()) -> str:
 
 # -- temporary files: ours by name, removed by exact name ----------------------------
 
-def temp_name(final: str) -> str:
+def temp_name(final: str, reserve: int = 0) -> str:
     """A fresh temporary path beside ``final`` (absolute), as long as the final
     name at most plus what the file system allows: the temporary name fits
     wherever the final name fits.
 
     ``.STEM.animbake-HOST-PID-RAND.partEXT``: the extension is kept, for
     writers that look at it; the stem is cut (on a character boundary) when
-    the name would pass the file system's limit.
+    the name would pass the file system's limit (less ``reserve`` bytes, for
+    a writer that makes its own sibling temporary file of this name, as pxr does).
     """
     d, base = os.path.split(final)
     stem, ext = os.path.splitext(base)
@@ -257,7 +258,7 @@ def temp_name(final: str) -> str:
     limit = name_max(d) if os.path.isdir(d) else 255
     if len(os.fsencode(ext)) > 32:  # an "extension" that is most of the name
         stem, ext = base, ""
-    room = limit - len(os.fsencode("." + tag + ext))
+    room = limit - reserve - len(os.fsencode("." + tag + ext))
     s = stem
     while len(os.fsencode(s)) > room:
         s = s[:-1]
@@ -348,9 +349,13 @@ class PendingFiles:
         Files the output must not replace (besides those :func:`protect` registered).
     shown : list[str], optional
         How each file is named in errors (default: ``paths``).
+    create : bool
+        Make the temporary files (False: only choose their names).
+    reserve : int
+        Bytes of the name limit left free (see :func:`temp_name`).
     """
 
-    def __init__(self, paths, inputs=(), shown=None, create: bool = True):
+    def __init__(self, paths, inputs=(), shown=None, create: bool = True, reserve: int = 0):
         paths = list(paths)
         self.shown = list(shown) if shown is not None else paths
         if len({absolute(p) for p in paths}) != len(paths):
@@ -362,7 +367,7 @@ class PendingFiles:
             remove_stale_temps(f)
         try:
             for f, s in zip(self.finals, self.shown):
-                t = temp_name(f)
+                t = temp_name(f, reserve)
                 if create:
                     try:
                         fd = os.open(t, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)

@@ -13,6 +13,7 @@ for a person goes through :func:`printable`.
 
 from __future__ import annotations
 
+import re
 import unicodedata
 
 #: Longest string echoed whole in a message; longer ones are cut with an ellipsis.
@@ -43,3 +44,28 @@ def shorten(s: str, limit: int = MAX_ECHO) -> str:
     head = (limit - 1) * 2 // 3
     tail = limit - 1 - head
     return s[:head] + "…" + s[len(s) - tail:]
+
+
+#: Longest run of non-space characters kept whole in a message line (a quoted
+#: value, a path); longer runs keep their start, an ellipsis and their length.
+MAX_RUN = 100
+
+
+def clip_line(s: str, limit: int = 500) -> str:
+    """A message line of at most about ``limit`` characters: each run of more
+    than :data:`MAX_RUN` non-space characters (a 5 MB joint name) becomes its
+    first 60 characters, ``…`` and ``(N characters)``; a line still too long
+    is cut the same way.
+
+    >>> clip_line("no joint named " + "J" * 5000)[-17:]
+    '(5000 characters)'
+    """
+    if len(s) <= limit:
+        return s
+    t = _RUN.sub(lambda m: f"{m.group(0)[:60]}… ({len(m.group(0))} characters)", s)
+    if len(t) > limit:
+        t = f"{t[:limit - 30]}… ({len(s)} characters)"
+    return t
+
+
+_RUN = re.compile(r"\S{%d,}" % (MAX_RUN + 1))

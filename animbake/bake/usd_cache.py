@@ -39,6 +39,10 @@ from ..resources import check_library_fits
 from ..text import printable, shorten
 from .cache_writers import CommitOnExit
 
+#: Bytes pxr adds to a layer's name for its own sibling temporary file when it
+#: saves (TfSafeOutputFile), kept free of the temporary name's length.
+PXR_TEMP_EXTRA = 32
+
 #: Bytes of samples set between two saves of a crate layer.
 SAVE_BYTES = 64 << 20
 
@@ -141,7 +145,7 @@ class UsdStream(CommitOnExit):
         self.Sdf, self.Tf, self.Usd, self.UsdGeom, self.Vt = _pxr(path)
         self.path = path
         # pxr creates the layer file itself: the name is reserved, not created
-        self.pending = PendingFiles([path], inputs, create=False)
+        self.pending = PendingFiles([path], inputs, create=False, reserve=PXR_TEMP_EXTRA)
         self.tmp = self.pending.tmps[0]
         self.crate = not self.tmp.lower().endswith(".usda")
         try:

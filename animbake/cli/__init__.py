@@ -33,7 +33,8 @@ import click  # noqa: E402
 from .. import __version__
 from ..diagnostics import Diagnostics
 from ..errors import AnimbakeError, UsageError
-from ..text import printable
+from ..defaults import MAX_ERROR_CHARS
+from ..text import clip_line, printable
 from . import options
 
 
@@ -129,7 +130,8 @@ def _say(line: str) -> None:
 def _fail(diag: Diagnostics, msg: str, code: int = 1):
     diag.flush()
     # names and URIs from a file are data: never raw control characters on a terminal
-    click.echo(f"error: {printable(msg)}", err=True)
+    # at most about MAX_ERROR_CHARS: long quoted values are cut, with their length
+    click.echo(clip_line(f"error: {printable(msg)}", MAX_ERROR_CHARS), err=True)
     sys.exit(code)
 
 
