@@ -266,3 +266,7 @@ BATCH_WORKERS_PER_CPU = 8
 #: Under ``ulimit -v``, a native library (pxr) must find this multiple of the
 #: address space its import takes still free: using it takes more than loading it.
 NATIVE_LIBRARY_MARGIN = 1.1
+
+#: Under ``ulimit -v``: address space that must be left once a model is read
+#: (BLAS buffers, the GL driver, the outputs' working set).
+MIN_ADDRESS_HEADROOM = 192 << 20

@@ -24,6 +24,7 @@ from .fsutil import protect
 from .io import load as _read
 from .io.writer import source_files
 from .model import Model
+from .resources import check_headroom
 
 _CACHE: "OrderedDict[tuple, Model]" = OrderedDict()
 #: the files of each cached model (the glTF, its buffers and images)
@@ -102,6 +103,7 @@ def load(path: str) -> Model:
 
 
 def _protect(m: Model, path: str) -> tuple[str, ...]:
+    check_headroom(path)  # under ulimit -v: refused while it can still be said
     try:
         files = (path,) + tuple(source_files(m))
     except (AnimbakeError, OSError):

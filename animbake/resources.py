@@ -215,3 +215,23 @@ def address_space_note() -> str:
     if limit is None:
         return "out of memory"
     return f"out of address space under the limit of {human(limit)} (ulimit -v); raise it"
+
+
+def check_headroom(what: str) -> None:
+    """Under ``ulimit -v``, refuse to go on with less than
+    :data:`defaults.MIN_ADDRESS_HEADROOM` of address space left.
+
+    Native libraries (OpenBLAS, Mesa, pxr) that run out of address space end
+    the process with their own message, or crash; a command that starts
+    with too little room is refused while it still can say so.
+    """
+    limit = address_space_limit()
+    here = _vm_size() if limit is not None else None
+    if here is None:
+        return
+    left = limit - here
+    if left < defaults.MIN_ADDRESS_HEADROOM:
+        raise AnimbakeError(f"{what}: {human(max(0, left))} of address space is left under "
+                            f"the limit of {human(limit)} (ulimit -v); animbake needs at "
+                            f"least {human(defaults.MIN_ADDRESS_HEADROOM)} more to work on "
+                            "it; raise the limit")

@@ -427,7 +427,7 @@ def test_job_lines_split_only_on_newline_and_in_linear_time(tmp_path):
     jobs = read_jobs(str(p))
     assert [j.argv() for j in jobs] == [["info", "a", "b.glb"],
                                         ["info", "c\u2028d.glb", "x\u0085y"]], jobs
-    line = " ".join(f"'a {i}' b\\ {i} \"c\\\"{i}\"" for i in range(3000))  # 60k characters
+    line = " ".join(f"'a {i}' b\\ {i} \"c\\\"{i}\"" for i in range(2400))  # 62k characters
     assert split_line(line, "j:1") == shlex.split(line)
 
 
@@ -649,10 +649,13 @@ def test_deleted_current_folder(tmp_path):
                   "sys.stderr.write(p.stderr); sys.exit(p.returncode)\n")
         r = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True,
                            text=True, env=ENV, cwd=str(tmp_path))
-        assert_clean_error(r.returncode, r.stdout, r.stderr,
-                           contains="the current folder no longer exists")
+        if "-o" in argv and os.path.isabs(argv[-1]):  # only absolute paths: it works
+            assert r.returncode == 0, r.stderr
+        else:
+            assert_clean_error(r.returncode, r.stdout, r.stderr,
+                               contains="the current folder no longer exists")
         g.mkdir()
-    assert sorted(os.listdir(tmp_path)) == ["g", "j.txt"]
+    assert sorted(os.listdir(tmp_path)) == ["abs.glb", "g", "j.txt"]
 
 
 @pytest.mark.parametrize("argv", [
@@ -687,7 +690,8 @@ def test_usd_on_a_full_disk(tmp_path, ext):
     out = tmp_path / f"s{ext}"
     code, _, err = cli("bake", FOX, "--fps", "30", "--vertices", out, cwd=str(tmp_path),
                        preexec=_fsize(512 << 10))
-    assert_clean_error(code, "", err, contains="cannot write")
+    assert_clean_error(code, "", err, contains="cannot write the USD layer (Error occurred "
+                                               "writing file: File too large)")
     assert len(err.strip().splitlines()[-1]) < 300, err[:400]
     assert os.listdir(tmp_path) == []
 

@@ -30,6 +30,7 @@ Needs the ``usd-core`` package (``pip install 'animbake[usd]'``).
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 
@@ -81,9 +82,10 @@ def _pxr(path: str):
 def _usd_error(path: str, e: BaseException) -> AnimbakeError:
     """pxr's write failure (a Tf.ErrorException of many lines) as one short line."""
     text = " ".join(str(e).split())
-    m = text.find("No space left")
-    why = "no space left on the device" if m >= 0 else shorten(printable(text), 200)
-    return AnimbakeError(f"{path}: cannot write the USD layer ({why})")
+    # pxr's lines: "Error in 'FUNC' at line N in file F : 'MESSAGE'"; the first one says why
+    m = re.search(r"in file \S+ : '([^']*)'", text)
+    why = m.group(1) if m else text
+    return AnimbakeError(f"{path}: cannot write the USD layer ({shorten(printable(why), 160)})")
 
 
 def triangles(prim) -> np.ndarray | None:
