@@ -607,9 +607,9 @@ def test_kill_9_of_batch_leaves_no_workers(tmp_path, extra):
     p = subprocess.Popen([sys.executable, "-m", "animbake", "batch", "j.txt", "--workers", "2",
                           *extra], cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL,
                          stderr=subprocess.DEVNULL)
+    kids: set[int] = set()
     try:
         deadline = time.time() + 90
-        kids: set[int] = set()
         while time.time() < deadline:  # until both workers run
             kids = _children(p.pid)
             if len(kids) >= 2 and list((tmp_path / "out").glob(".*.frames")):
@@ -623,8 +623,8 @@ def test_kill_9_of_batch_leaves_no_workers(tmp_path, extra):
             time.sleep(0.2)
         left = [k for k in kids if _alive(k)]
         assert not left, f"workers still alive 10 s after kill -9 of the batch: {left}"
-    finally:
-        for k in _children(p.pid):
+    finally:  # the processes this test started, by their ids
+        for k in kids | _children(p.pid):
             try:
                 os.kill(k, signal.SIGKILL)
             except ProcessLookupError:
