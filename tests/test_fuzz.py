@@ -463,3 +463,153 @@ def test_fuzz_every_command(name, tmp_path):
     finally:
         signal.signal(signal.SIGALRM, old)
     assert outcomes[0] and outcomes[1], f"{name}: both outcomes should occur: {outcomes}"
+
+
+# -- side files: camera, map and jobs files -------------------------------------------------
+
+#: cases per side-file kind
+SIDE_CASES = max(1, CASES // 20)
+
+#: Raw text fragments a side file may hold: deep nesting, huge numbers, NUL,
+#: lone surrogates, line breaks that are not newlines, quotes left open.
+NASTY_TEXT = ["[" * 3000, "[" * 70 + "]" * 70, "9" * 5000, "9" * 400, "1e400", "-0", "NaN",
+              "\\u0000", "\\ud800", "\x00", "\r", "\u2028", "\u0085", "'", '"', "\\", "{", "}",
+              "\ufeff", "\xff", "&a [*a, *a]", "!!python/object:os.system ls", "- - - -"]
+
+
+def _text_mutant(rng: random.Random, text: str) -> bytes:
+    """A byte- or text-level mutation of a side file."""
+    b = text.encode("utf-8")
+    k = rng.random()
+    if k < 0.15:
+        return b[:rng.randrange(len(b) + 1)]
+    if k < 0.3:
+        ba = bytearray(b)
+        for _ in range(rng.randint(1, 6)):
+            ba[rng.randrange(len(ba))] = rng.randrange(256)
+        return bytes(ba)
+    s = text
+    for _ in range(rng.randint(1, 3)):
+        i = rng.randrange(len(s) + 1)
+        s = s[:i] + rng.choice(NASTY_TEXT) + s[i:]
+    return s.encode("utf-8", "surrogatepass")
+
+
+def _doc_mutant(rng: random.Random, doc) -> bytes:
+    """A JSON-level mutation: a value replaced by a nasty one (deep, huge, odd)."""
+    d = copy.deepcopy(doc)
+    paths = list(_paths(d))
+    for _ in range(rng.randint(1, 3)):
+        if not paths:
+            break
+        p = rng.choice(paths)
+        v = rng.choice([_nasty_value(rng), 10**400, 5e-324, 1e308, -1e308, "\ud800",
+                        "a\x00b", "x" * 100000, {"start": 1e308, "period": 1e-308},
+                        {"period": 5e-324}, [[[]]], None])
+        try:
+            _set(d, p, v)
+        except (KeyError, IndexError, TypeError):
+            pass
+    try:
+        return json.dumps(d).encode("utf-8", "surrogatepass")
+    except (ValueError, RecursionError):
+        return b"[]"
+
+
+def _side_case(kind: str, tmp_path, blob: bytes):
+    """Write ``blob`` as the side file and run what reads it; returns (exit code, stderr)."""
+    out = tmp_path / "out"
+    if kind == "camera":
+        p = tmp_path / "cam.json"
+        p.write_bytes(blob)
+        argv = ["render", str(SAMPLES / "SimpleSkin.gltf"), "--time", "0.3", "--size", "16x16",
+                "--samples", "0", "--load-camera", str(p), "-o", str(out / "r.png")]
+    elif kind == "map":
+        p = tmp_path / "map.json"
+        p.write_bytes(blob)
+        argv = ["retarget", str(SAMPLES / "SimpleSkin.gltf"), str(SAMPLES / "SimpleSkin.gltf"),
+                "--map", str(p), "-o", str(out / "r.glb")]
+    else:
+        # a jobs file: read, checked with each command's rules and planned, as batch does
+        # before any worker starts (the workers themselves run checked jobs only)
+        from animbake import modelcache
+        from animbake.batch.jobs import read_jobs
+        from animbake.batch.plan import plan
+        from animbake.cli.batch import check_job, parse_job
+        from animbake.errors import AnimbakeError
+        p = tmp_path / f"jobs.{kind.split('-')[1]}"
+        p.write_bytes(blob)
+        try:
+            jobs = read_jobs(str(p))
+            for j in jobs:
+                check_job(j)
+            plan(jobs, parse_job, modelcache.load, 1, None, cwd=str(tmp_path))
+        except AnimbakeError as e:  # UsageError included; the line as the CLI prints it
+            from animbake.defaults import MAX_ERROR_CHARS
+            from animbake.text import clip_line, printable
+            line = clip_line(f"error: {printable(str(e))}", MAX_ERROR_CHARS)
+            return (2 if type(e).__name__ == "UsageError" else 1), line + "\n"
+        return 0, ""
+    r = CliRunner().invoke(cli, argv, catch_exceptions=False)
+    return r.exit_code, r.stderr
+
+
+def _side_seed(kind: str, tmp_path):
+    """A valid side file of ``kind``: (text, parsed document or None)."""
+    skin = str(SAMPLES / "SimpleSkin.gltf")
+    if kind == "camera":
+        from animbake.render.camera import ShotCamera
+        doc = ShotCamera(np.array([0.0, 1, 5]), np.zeros(3), np.array([0.0, 1, 0]),
+                         orbit={"start": 0.0, "period": 2.0, "axis": [0, 1, 0]}).to_json()
+        return json.dumps(doc), doc
+    if kind == "map":
+        m = load(skin)
+        names = [n for n in m.rig.names if n][:3]
+        doc = {n: n for n in names}
+        return json.dumps(doc), doc
+    jobs = [{"command": "bake", "args": [skin, "--fps", "2", "--vertices", "v.npz"]},
+            {"command": "render", "args": f"{skin} -o r_####.png --fps 2 --size 16x16",
+             "after": 1}]
+    if kind == "jobs-json":
+        return json.dumps(jobs), jobs
+    if kind == "jobs-yaml":
+        import yaml
+        return yaml.safe_dump(jobs), jobs
+    return (f"bake {skin} --fps 2 --vertices v.npz\n"
+            f"render '{skin}' -o \"r_####.png\" --fps 2 --size 16x16\n"), None
+
+
+@pytest.mark.parametrize("kind", ["camera", "map", "jobs-txt", "jobs-json", "jobs-yaml"])
+def test_fuzz_side_files(kind, tmp_path):
+    """Mutated camera, map and jobs files: success or one clean error, never a hang,
+    an internal error or a traceback, and nothing written on failure."""
+    rng = random.Random(f"side-{kind}")
+    text, doc = _side_seed(kind, tmp_path)
+    outcomes = {0: 0, 1: 0, 2: 0}
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        for case in range(SIDE_CASES):
+            blob = _doc_mutant(rng, doc) if doc is not None and rng.random() < 0.5 else \
+                _text_mutant(rng, text)
+            (tmp_path / "out").mkdir()
+            signal.alarm(CASE_TIMEOUT)
+            try:
+                code, err = _side_case(kind, tmp_path, blob)
+            except _Hang:
+                pytest.fail(f"{kind} case {case}: no answer in {CASE_TIMEOUT} s: {blob[:200]!r}")
+            finally:
+                signal.alarm(0)
+            assert code in (0, 1, 2), f"{kind} case {case}: exit {code}: {err}"
+            assert "Traceback" not in err and "internal error" not in err, \
+                f"{kind} case {case}: {err[:500]}"
+            if code:
+                lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+                assert len(lines) == 1 and len(lines[0]) < 600, f"{kind} case {case}: {err[:800]}"
+                assert not os.listdir(tmp_path / "out"), f"{kind} case {case}: output left"
+            outcomes[code] += 1
+            for f in os.listdir(tmp_path / "out"):
+                os.unlink(tmp_path / "out" / f)
+            (tmp_path / "out").rmdir()
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    assert outcomes[1] + outcomes[2], f"{kind}: the mutations should break some files: {outcomes}"

@@ -205,6 +205,8 @@ class ShotCamera:
             v = doc.get(key)
             if not (isinstance(v, list) and len(v) == 3 and all(_is_num(x) for x in v)):
                 raise bad(f"'{key}' must be a list of 3 finite numbers")
+            if any(abs(x) > CAMERA_MAX_VALUE for x in v):
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return np.array(v, np.float64)
 
         def num(key, lo=None, d=doc):
@@ -212,6 +214,8 @@ class ShotCamera:
             if not _is_num(v) or (lo is not None and not v > lo):
                 more = f" > {lo:g}" if lo is not None else ""
                 raise bad(f"'{key}' must be a finite number{more}")
+            if abs(v) > CAMERA_MAX_VALUE:
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return float(v)
 
         pos, tgt, up = vec("position"), vec("target"), vec("up")
@@ -261,6 +265,9 @@ class ShotCamera:
 #: Bounds of a loaded camera's orbit (seconds), so that the turn count is finite.
 ORBIT_MIN_PERIOD = 1e-6
 ORBIT_MAX_START = 1e12
+#: Largest coordinate or distance of a loaded camera: the view and projection
+#: matrices must stay finite (squares of it must not overflow).
+CAMERA_MAX_VALUE = 1e15
 
 
 def _is_num(x) -> bool:
