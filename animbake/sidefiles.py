@@ -88,9 +88,9 @@ def parse_json(raw: bytes | str, where: str):
         raise AnimbakeError(f"{where}: nested more than {defaults.MAX_JSON_DEPTH} levels "
                             "deep") from None
     except json.JSONDecodeError as e:
-        raise AnimbakeError(f"{where}:{e.lineno}: not valid JSON ({e.msg})") from None
+        raise AnimbakeError(f"{where}:{e.lineno}: not JSON ({e.msg})") from None
     except ValueError as e:  # int() of a huge literal, out-of-range escapes
-        raise AnimbakeError(f"{where}: not valid JSON ({e})") from None
+        raise AnimbakeError(f"{where}: not JSON ({e})") from None
     check_depth(doc, where)
     return doc
 

@@ -65,11 +65,10 @@ def _pxr(path: str):
     try:
         from pxr import Sdf, Tf, Usd, UsdGeom, Vt
     except ImportError as e:
-        if "pxr" in str(getattr(e, "name", "") or "") and "No module" in str(e):
-            raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
-                                "(pip install 'animbake[usd]')") from None
-        raise AnimbakeError(f"--vertices {path}: the USD library cannot be loaded "
-                            f"({shorten(printable(e), 200)})") from None
+        why = "" if isinstance(e, ModuleNotFoundError) else \
+            f"; it is there but cannot be loaded ({shorten(printable(e), 160)})"
+        raise AnimbakeError(f"--vertices {path}: USD output needs the usd-core package "
+                            f"(pip install 'animbake[usd]'){why}") from None
     except MemoryError:
         raise AnimbakeError(f"--vertices {path}: not enough memory to load the USD "
                             "library") from None

@@ -43,7 +43,7 @@ def test_json_and_yaml_jobs(tmp_path):
     ("j.json", "[{\"command\": 3}]", "j.json: job 1: expected {command"),
     ("j.json", "{\"command\": \"x\"}", "expected a non-empty list"),
     ("j.json", "[{\"command\": \"render\", \"argz\": []}]", "unknown key(s) argz"),
-    ("j.json", "[1,", "j.json:1: not valid JSON"),
+    ("j.json", "[1,", "j.json:1: not JSON"),
     ("j.yaml", "- command: render\n  args: [a, {b: 1}]\n", "args must be a list of strings"),
     ("j.yaml", "- [\n", "not valid YAML"),
     ("j.txt", "render 'unclosed\n", "j.txt:1: cannot split the line"),
