@@ -331,7 +331,7 @@ def test_oversized_camera_file_is_refused_not_cut(tmp_path):
 
 
 def _camera_doc():
-    from animbake.render.camera import ShotCamera
+    from animbake.rendering.camera import ShotCamera
     return ShotCamera(np.array([0.0, 1, 5]), np.zeros(3), np.array([0.0, 1, 0])).to_json()
 
 
@@ -697,8 +697,8 @@ def test_usd_on_a_full_disk(tmp_path, ext):
 
 
 def test_usd_size_estimate_is_honest(tmp_path):
-    from animbake.bake.usd_cache import estimate_bytes
-    from animbake.bake.vertex_cache import drawn_primitives
+    from animbake.baking.usd_cache import estimate_bytes
+    from animbake.baking.vertex_cache import drawn_primitives
     from animbake.io import load
     m = load(FOX)
     for ext in (".usda", ".usdc"):

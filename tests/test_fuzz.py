@@ -558,7 +558,7 @@ def _side_seed(kind: str, tmp_path):
     """A valid side file of ``kind``: (text, parsed document or None)."""
     skin = str(SAMPLES / "SimpleSkin.gltf")
     if kind == "camera":
-        from animbake.render.camera import ShotCamera
+        from animbake.rendering.camera import ShotCamera
         doc = ShotCamera(np.array([0.0, 1, 5]), np.zeros(3), np.array([0.0, 1, 0]),
                          orbit={"start": 0.0, "period": 2.0, "axis": [0, 1, 0]}).to_json()
         return json.dumps(doc), doc

@@ -72,7 +72,7 @@ def check_job(job) -> dict:
     The command runs in :func:`animbake.modelcache.checking_only` mode, so
     every check before it reads the model applies (and creates no folder);
     a render is also checked as its renderer would check it
-    (:func:`animbake.render.job.check_job`). An error names the job.
+    (:func:`animbake.rendering.job.check_job`). An error names the job.
     """
     from .. import fsutil, modelcache
     from . import cli
@@ -105,10 +105,10 @@ def check_job(job) -> dict:
 
 def _check_render(p: dict) -> None:
     """The renderer's own checks of a render job's options (:func:`check_job`)."""
-    from ..render.job import RenderJob, check_job as check_render_job, default_output
-    from ..render.job import parse_color
-    from ..render.renderer import RenderOptions
-    from .render import _margin, _size
+    from ..rendering.job import RenderJob, check_job as check_render_job, default_output
+    from ..rendering.job import parse_color
+    from ..rendering.renderer import RenderOptions
+    from .rendering import _margin, _size
     w, h = _size(p["size"])
     opts = RenderOptions(width=w, height=h, samples=p["samples"],
                          background=parse_color(p["background"]), yaw=p["yaw"],

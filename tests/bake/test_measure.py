@@ -4,14 +4,18 @@ against distances of the numpy oracle's deformed vertices."""
 import numpy as np
 import pytest
 
-from animbake.bake.measure import Measure
-from animbake.bake.reduce import _percentile99
+from animbake.baking.measure import Measure
+from animbake.baking.reduce import _percentile99
 from animbake.evaluate import Evaluation, active_clip, frame_times
 from animbake.io import load
 from animbake.model import Clip
 from animbake.skin import compiled
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
+from animbake.oracles.lbs import deform as deform_oracle
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -27,7 +31,7 @@ def _oracle(model, a, b, times):
     ea, eb = Evaluation.from_clip(model, a, times), Evaluation.from_clip(model, b, times)
     cols = []
     for inst in ea.instances:
-        for pa, pb in zip(ea.deform_reference(inst, False), eb.deform_reference(inst, False)):
+        for pa, pb in zip(deform_oracle(ea, inst, False), deform_oracle(eb, inst, False)):
             if pa.positions.shape[1]:
                 cols.append(np.linalg.norm(pa.positions.astype(np.float64)
                                            - pb.positions.astype(np.float64), axis=2))
@@ -113,6 +117,7 @@ def test_nan_error_is_the_max():
     assert got[0] == np.inf and hist[-1] == 2, (got, hist)
 
 
+@pytest.mark.compiled_only
 def test_percentile_from_histogram_is_the_rank_rounded_up():
     rng = np.random.default_rng(1)
     e = rng.random(100001) * 0.9

@@ -10,6 +10,11 @@ from animbake.skin import compiled
 from animbake.skin.deformer import CpuDeformer, GpuDeformer, make_deformer
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES
+from animbake.oracles.lbs import deform as deform_oracle
+from animbake.skin.deformer import deform
+
+# every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("kernels")
 
 IDS = lambda p: p.split("samples/")[-1]  # noqa: E731
 
@@ -22,7 +27,7 @@ def _diag(arrays):
 def _compare(ev, tol_rel, devices=("cpu",), normals=True):
     want = {}
     for inst in ev.instances:
-        for p, d in enumerate(ev.deform_reference(inst, normals)):
+        for p, d in enumerate(deform_oracle(ev, inst, normals)):
             want[(inst.node, p)] = d
     diag = _diag([d.positions for d in want.values()])
     checked = 0
@@ -51,6 +56,7 @@ def test_compiled_equals_oracle_on_every_sample(path):
     assert _compare(ev, 1e-6) > 0
 
 
+@pytest.mark.compiled_only
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=IDS)
 def test_gpu_equals_oracle_on_every_sample(path, gl):
     m = load(path)
@@ -68,6 +74,7 @@ def test_compiled_and_gpu_equal_oracle_on_synthetic_rigs(tmp_path, joints, influ
     assert _compare(ev, defaults.GPU_CPU_REL_TOL, devices=("gpu",)) > 0
 
 
+@pytest.mark.compiled_only
 def test_twenty_thousand_joints_gpu_equals_cpu(tmp_path, gl):
     """issue 12: the joint texture is 2-D, so 20,000 joints fit the GL's height limit."""
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
@@ -92,15 +99,16 @@ def test_kernel_reports_first_overflowing_vertex():
     assert compiled.skin(pos, None, j, w, m)[2] is None
 
 
+@pytest.mark.compiled_only
 def test_kernel_splits_frames_over_threads_identically(monkeypatch, tmp_path):
     path = synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=30, keys=10)
     m = load(path)
     ev = Evaluation.create(m, "0", frame_times(0, 10, 3))
     inst = ev.instances[0]
     monkeypatch.setenv("ANIMBAKE_THREADS", "1")
-    one = ev.deform_cpu(inst)[0]
+    one = deform(ev, inst)[0]
     monkeypatch.setenv("ANIMBAKE_THREADS", "3")
-    three = ev.deform_cpu(inst)[0]
+    three = deform(ev, inst)[0]
     assert np.array_equal(one.positions, three.positions)
     assert np.array_equal(one.normals, three.normals)
 
@@ -113,10 +121,11 @@ def test_deformers_share_the_interface_and_skinning_switch():
         make_deformer("cpu", m, skinning="nope")
 
 
+@pytest.mark.compiled_only
 def test_render_with_twenty_thousand_joints(tmp_path, gl):
     """issue 12: `render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
     skinning now draws the same image as CPU skinning + upload."""
-    from animbake.render.renderer import RenderOptions, Renderer
+    from animbake.rendering.renderer import RenderOptions, Renderer
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
                          keys=3, duration=1.0, seed=5, branching=50)
     m = load(path)
@@ -131,6 +140,7 @@ def test_render_with_twenty_thousand_joints(tmp_path, gl):
     assert (diff > 8).mean() < 0.01, f"{(diff > 8).mean():.3%} of pixels differ"
 
 
+@pytest.mark.compiled_only
 def test_nothing_in_skin_imports_render_or_moderngl():
     import ast
     from pathlib import Path
