@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import json
 import os
@@ -65,23 +66,34 @@ def _command_options(name: str) -> set[str]:
     return {o for p in cmd.params for o in getattr(p, "opts", []) + getattr(p, "secondary_opts", [])}
 
 
+#: The API command of each job command whose ``check()`` validates every option
+#: that needs no model (module, class).
+CHECKED = {"render": ("..api.render", "RenderCommand"), "bake": ("..api.bake", "BakeCommand")}
+
+
 def check_job(job) -> dict:
     """A job checked with its command's own option rules, as if it ran alone,
     without running it; returns its parsed options.
 
-    The command runs in :func:`animbake.modelcache.checking_only` mode, so
-    every check before it reads the model applies (and creates no folder);
-    a render is also checked as its renderer would check it
-    (:func:`animbake.rendering.job.check_job`). An error names the job.
+    The job's command object (:mod:`animbake.api`) is built from its parsed
+    options and checked (``check()``: every value that needs no model); the
+    command also runs in :func:`animbake.modelcache.checking_only` mode, so
+    every check it makes before it reads the model applies too (and creates
+    no folder). An error names the job.
     """
     from .. import fsutil, modelcache
     from . import cli
+    from .options import command_of
     params = parse_job(job)
     cmd = cli.get_command(None, job.command)
     diag = diagnostics()
     quiet = diag.quiet
     token = fsutil.CREATE_FOLDERS.set(False)
     try:
+        if job.command in CHECKED:
+            mod, name = CHECKED[job.command]
+            cls = getattr(importlib.import_module(mod, __package__), name)
+            command_of(cls, dict(params)).check()
         with modelcache.checking_only():
             ctx = cmd.make_context(job.command, list(job.args))
             with ctx:
@@ -89,8 +101,6 @@ def check_job(job) -> dict:
                     cmd.invoke(ctx)
                 except modelcache.ChecksPassed:
                     pass
-        if job.command == "render":
-            _check_render(dict(params))
     except click.UsageError as e:
         raise UsageError(f"{job.where}: {e.format_message()}") from None
     except UsageError as e:
@@ -101,28 +111,6 @@ def check_job(job) -> dict:
         fsutil.CREATE_FOLDERS.reset(token)
         diag.quiet = quiet
     return params
-
-
-def _check_render(p: dict) -> None:
-    """The renderer's own checks of a render job's options (:func:`check_job`)."""
-    from ..rendering.job import RenderJob, check_job as check_render_job, default_output
-    from ..rendering.job import parse_color
-    from ..rendering.renderer import RenderOptions
-    from .rendering import _margin, _size
-    w, h = _size(p["size"])
-    opts = RenderOptions(width=w, height=h, samples=p["samples"],
-                         background=parse_color(p["background"]), yaw=p["yaw"],
-                         pitch=p["pitch"], distance=p["distance"], zoom=p["zoom"],
-                         margin=_margin(p["margin"]), turntable=p["turntable"],
-                         camera=p["camera"], grid=p["grid"], skinning=p["skinning"])
-    out = p["output"]
-    if out is None and p["contact_sheet"] is None and not p.get("camera_only"):
-        out = default_output(p["model"])
-    check_render_job(RenderJob(
-        output=out, contact_sheet=p["contact_sheet"], fps=p["fps"], animation=p["animation"],
-        start=p["start"], end=p["end"], frames=p["frames"], time=p["time_"], options=opts,
-        save_camera=p["save_camera"], load_camera=p["load_camera"],
-        png_compression=p["png_compression"], threads=p["encode_threads"]))
 
 
 def _cpus() -> int:
