@@ -10,8 +10,8 @@ then the folder is removed.
 
 from __future__ import annotations
 
+import contextlib
 import os
-import shutil
 
 import numpy as np
 
@@ -64,6 +64,10 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
     except BaseException as e:
         w.abort(e)
         raise
-    if scratch:
-        shutil.rmtree(scratch, ignore_errors=True)
+    if scratch:  # the chunks' frames by their exact names, then the folder if now empty
+        for _, _, p in frames:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(p)
+        with contextlib.suppress(OSError):
+            os.rmdir(scratch)
     return files

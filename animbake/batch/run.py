@@ -323,7 +323,14 @@ def run_tasks(tasks: list[Task], executor, on_done=None) -> dict[str, dict]:
 
 
 def _remove_private_cameras(tasks: list[Task], results: dict) -> None:
-    """Remove a shot's private camera file once every task that loads it is done."""
+    """Remove a shot's private camera file once every task that loads it is done,
+    and an assembled output's chunk folder once it is empty (its frames are
+    removed by name by the assembly, stale temporary files above)."""
+    for t in tasks:
+        if t.kind == "assemble" and t.scratch and \
+                results.get(t.id, {}).get("status") in ("ok", "skipped"):
+            with contextlib.suppress(OSError):
+                os.rmdir(os.path.join(t.cwd, t.scratch))
     for t in tasks:
         if "camera" not in t.spec or not t.scratch:
             continue
