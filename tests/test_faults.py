@@ -344,7 +344,8 @@ def _camera_doc():
     ("400 digits", lambda d: json.dumps(d).replace('"near": 0.1', '"near": ' + "9" * 400),
      "digits"),
     ("tiny period", lambda d: d.update(orbit={"start": 0, "period": 5e-324}), "orbit.period"),
-    ("huge start", lambda d: d.update(orbit={"start": 1e308, "period": 1e-308}), "orbit"),
+    ("huge start", lambda d: d.update(orbit={"start": 1e308, "period": 1e-308}),
+     "'start' must be within"),
     ("nul", lambda d: d.update(projection="a\x00b"), "projection"),
 ])
 def test_camera_file_faults(tmp_path, what, mutate, msg):
