@@ -54,6 +54,8 @@ class RenderCommand:
     camera: str | None = None
     save_camera: str | None = None
     load_camera: str | None = None
+    #: fit the shot's camera and write it to save_camera; render nothing
+    camera_only: bool = False
     png_compression: int = defaults.PNG_COMPRESSION
     encode_threads: int = defaults.ENCODE_THREADS
     grid: bool = False
@@ -74,7 +76,10 @@ class RenderCommand:
                              turntable=self.turntable, camera=self.camera, grid=self.grid,
                              skinning=self.skinning, lights=self.lights)
         output = self.output
-        if output is None and self.contact_sheet is None:
+        if self.camera_only and (self.save_camera is None or output or self.contact_sheet):
+            raise UsageError("--camera-only writes the --save-camera file only: give "
+                             "--save-camera CAMERA.json, and no -o or --contact-sheet")
+        if output is None and self.contact_sheet is None and not self.camera_only:
             path = os.fspath(self.model) if isinstance(self.model, (str, os.PathLike)) else \
                 getattr(self.model, "path", "")
             if not path:
@@ -109,6 +114,14 @@ class RenderCommand:
                 msg = animation_note(m, job.animation)
                 if msg:
                     note(msg, kind="animation-all")
+            if self.camera_only:  # the shot's camera, as every render of the job fits it
+                from ..rendering.job import check_job, save_camera, shot_camera
+                check_job(job)
+                cam = shot_camera(m, job, warn)[0]
+                save_camera(self.save_camera, cam, inputs_of(m))
+                res = RenderResult([self.save_camera], 0, 0, cam)
+                res.warnings = [str(w) for w in said]
+                return res
             plan = plan_times(m, job)
             if before is not None:
                 before(m, len(plan[1]))

@@ -10,8 +10,8 @@ then the folder is removed.
 
 from __future__ import annotations
 
+import contextlib
 import os
-import shutil
 
 import numpy as np
 
@@ -64,34 +64,10 @@ def assemble(spec: dict, inputs=(), scratch: str | None = None) -> list[str]:
     except BaseException as e:
         w.abort(e)
         raise
-    if scratch:
-        shutil.rmtree(scratch, ignore_errors=True)
+    if scratch:  # the chunks' frames by their exact names, then the folder if now empty
+        for _, _, p in frames:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(p)
+        with contextlib.suppress(OSError):
+            os.rmdir(scratch)
     return files
-
-
-def remove_stale_parts(paths) -> int:
-    """Remove temporary files a killed writer left beside any of ``paths``
-    (``.STEM.XXXXXXXX.partEXT``, :func:`animbake.fsutil.atomic_path`'s names);
-    returns how many."""
-    wanted: dict[str, set] = {}
-    for p in paths:
-        d, base = os.path.split(os.path.abspath(p))
-        wanted.setdefault(d, set()).add(base)
-    n = 0
-    for d, bases in wanted.items():
-        try:
-            names = os.listdir(d)
-        except OSError:
-            continue
-        for name in names:
-            if not name.startswith(".") or ".part" not in name:
-                continue
-            head, _, ext = name[1:].rpartition(".part")
-            stem = head.rpartition(".")[0]
-            if stem + ext in bases:
-                try:
-                    os.unlink(os.path.join(d, name))
-                    n += 1
-                except OSError:
-                    pass
-    return n

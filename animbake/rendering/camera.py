@@ -205,6 +205,8 @@ class ShotCamera:
             v = doc.get(key)
             if not (isinstance(v, list) and len(v) == 3 and all(_is_num(x) for x in v)):
                 raise bad(f"'{key}' must be a list of 3 finite numbers")
+            if any(abs(x) > CAMERA_MAX_VALUE for x in v):
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return np.array(v, np.float64)
 
         def num(key, lo=None, d=doc):
@@ -212,6 +214,8 @@ class ShotCamera:
             if not _is_num(v) or (lo is not None and not v > lo):
                 more = f" > {lo:g}" if lo is not None else ""
                 raise bad(f"'{key}' must be a finite number{more}")
+            if abs(v) > CAMERA_MAX_VALUE:
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return float(v)
 
         pos, tgt, up = vec("position"), vec("target"), vec("up")
@@ -245,6 +249,11 @@ class ShotCamera:
                 raise bad("'orbit' must be an object {start, period}")
             o = orbit
             orbit = {"start": num("start", None, o), "period": num("period", 0.0, o)}
+            # the turn count (t - start) / period must stay a finite, exact-enough number
+            if orbit["period"] < ORBIT_MIN_PERIOD:
+                raise bad(f"'orbit.period' must be at least {ORBIT_MIN_PERIOD:g} s")
+            if abs(orbit["start"]) > ORBIT_MAX_START:
+                raise bad(f"'orbit.start' must be within +-{ORBIT_MAX_START:g} s")
             ax = o.get("axis", [0.0, 1.0, 0.0])
             if not (isinstance(ax, list) and len(ax) == 3 and all(_is_num(x) for x in ax)
                     and np.linalg.norm(ax) > 1e-12):
@@ -253,8 +262,21 @@ class ShotCamera:
         return cls(pos, tgt, up, proj, yfov, ymag, near, far, tuple(size), orbit)
 
 
+#: Bounds of a loaded camera's orbit (seconds), so that the turn count is finite.
+ORBIT_MIN_PERIOD = 1e-6
+ORBIT_MAX_START = 1e12
+#: Largest coordinate or distance of a loaded camera: the view and projection
+#: matrices must stay finite (squares of it must not overflow).
+CAMERA_MAX_VALUE = 1e15
+
+
 def _is_num(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond the double range
+        return False
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
