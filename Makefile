@@ -50,7 +50,9 @@ demo: setup
 	$(VENV)/bin/animbake render samples/Fox.glb --animation Run --fps 24 --grid -o $(OUTDIR)/fox_run.gif --contact-sheet $(OUTDIR)/fox_run_sheet.png
 	$(VENV)/bin/animbake bake samples/CesiumMan.glb --animation all --fps 30 --vertices $(OUTDIR)/CesiumMan_vertices.npz
 
-test: setup three-peer
+# the peers some tests compare with (three.js and its pointer plugin; gltf-transform and
+# gltfpack make the compressed inputs the decoders are tested on)
+test: setup three-peer reduce-peers
 	$(PY) -m pytest -q
 
 # The sdist and the Linux wheel, built out of tree and repaired to a manylinux

@@ -52,7 +52,8 @@ class Task:
     kind : str
         ``command`` (run ``argv`` as ``animbake argv``) or ``assemble``.
     argv : list[str]
-        The command line, without ``animbake``.
+        The command line, without ``animbake`` (what a user would type to run the
+        task alone; the worker runs ``command``, built from it).
     inputs, outputs : list[str]
         Files read / written; a task whose outputs all exist and are newer than
         every input is skipped (resume).
@@ -82,6 +83,13 @@ class Task:
     optional: list = field(default_factory=list)
     #: a folder of chunk frames the assembly task removes when done
     scratch: str | None = None
+    #: what a worker runs for a ``command`` task: the command's object of the
+    #: public API (:mod:`animbake.api`), built from ``argv`` by the batch's main
+    #: process; ``argv`` stays the task's command line as a user would type it
+    command: object = None
+    #: the presentation options of ``argv`` (``as_json``, ``quiet``): what the
+    #: task prints on stdout, not what it does
+    show: dict = field(default_factory=dict)
 
 
 def replace_option(argv: list[str], names: tuple[str, ...], value: str | None,

@@ -80,76 +80,75 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run(task: Task, invoke) -> dict:
+def run(task: Task, runner) -> dict:
     """Run ``task`` on this process's GL thread; returns its result (see :func:`execute`)."""
     global _GL_THREAD
     with _LOCK:
         if _GL_THREAD is None:
             _GL_THREAD = ThreadPoolExecutor(1, thread_name_prefix="animbake-gl")
-    return _GL_THREAD.submit(execute, task, invoke).result()
+    return _GL_THREAD.submit(execute, task, runner).result()
 
 
-def execute(task: Task, invoke) -> dict:
+def execute(task: Task, runner) -> dict:
     """Run one task here and now.
 
     Parameters
     ----------
     task : Task
-    invoke : callable
-        ``invoke(argv) -> (exit_code, stdout, stderr)``: runs one animbake
-        command line in this process.
+    runner : callable
+        ``runner(command, show) -> dict`` runs a command object of the public
+        API in this process (``exit_code``, ``error``, ``warnings``,
+        ``stdout``, ``report``: see :func:`animbake.cli.batch.run_command`).
 
     Returns
     -------
     dict
         ``id``, ``status`` (``ok`` or ``failed``), ``exit_code``, ``error``
         (the ``error:`` line, without the prefix), ``warnings`` (lines),
-        ``stdout``, ``seconds``, ``worker`` (``host:pid``) and ``outputs``
-        (the files that exist afterwards), ``models_read`` (model files this
-        worker process has read so far, all tasks together).
+        ``stdout``, ``report`` (the command's report as data, or None),
+        ``seconds``, ``worker`` (``host:pid``) and ``outputs`` (the files that
+        exist afterwards), ``models_read`` (model files this worker process has
+        read so far, all tasks together).
     """
     cache.enable()
     clear_protected()  # the files a task reads are protected for that task only
     t0 = time.perf_counter()
     old = os.getcwd()
-    code, out, err = 0, "", ""
+    r = {"exit_code": 0, "error": None, "warnings": [], "stdout": "", "report": None}
     try:
         os.chdir(task.cwd)
     except OSError as e:
-        return _result(task, 1, "", f"error: {task.cwd}: cannot enter the batch's folder "
-                       f"({e.strerror}); shared storage must have the same path on every "
-                       "worker", t0)
+        return _result(task, dict(r, exit_code=1, error=(
+            f"{task.cwd}: cannot enter the batch's folder ({e.strerror}); shared storage "
+            "must have the same path on every worker")), t0)
     try:
         if task.kind == "command":
-            code, out, err = invoke(list(task.argv))
+            r = runner(task.command, task.show)
         else:
             from .assemble import assemble
             try:
                 assemble(task.spec, task.inputs, task.scratch)
             except UsageError as e:
-                code, err = 2, f"error: {e}"
+                r.update(exit_code=2, error=str(e))
             except AnimbakeError as e:
-                code, err = 1, f"error: {e}"
+                r.update(exit_code=1, error=str(e))
             except MemoryError:
-                code, err = 1, "error: out of memory"
+                r.update(exit_code=1, error="out of memory")
             except Exception as e:  # a bug: this task fails and says so, the batch goes on
-                code, err = 3, (f"error: internal error: {type(e).__name__}: {e} "
-                                "(please report)")
+                r.update(exit_code=3, error=f"internal error: {type(e).__name__}: {e} "
+                         "(please report)")
     finally:
         os.chdir(old)
-    return _result(task, code, out, err, t0)
+    return _result(task, r, t0)
 
 
-def _result(task: Task, code: int, out: str, err: str, t0: float) -> dict:
-    lines = err.splitlines()
-    errors = [ln[len("error: "):] for ln in lines if ln.startswith("error: ")]
-    warns = [ln for ln in lines if ln.startswith(("warning: ", "note: "))]
+def _result(task: Task, r: dict, t0: float) -> dict:
+    code = int(r["exit_code"])
     outputs = [p for p in task.outputs + task.optional
                if os.path.exists(os.path.join(task.cwd, p))]
-    return {"id": task.id, "status": "ok" if code == 0 else "failed", "exit_code": int(code),
-            "error": errors[-1] if errors else (None if code == 0 else
-                                                f"exit code {code}"),
-            "warnings": warns, "stdout": out, "seconds": time.perf_counter() - t0,
-            "worker": worker_name(), "outputs": outputs,
+    return {"id": task.id, "status": "ok" if code == 0 else "failed", "exit_code": code,
+            "error": r["error"] if r["error"] or code == 0 else f"exit code {code}",
+            "warnings": list(r["warnings"]), "stdout": r["stdout"], "report": r["report"],
+            "seconds": time.perf_counter() - t0, "worker": worker_name(), "outputs": outputs,
             # files this worker process has read so far (the rest came from its cache)
             "models_read": cache.stats["reads"]}

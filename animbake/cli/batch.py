@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
 import importlib
-import io
 import json
 import os
 import sys
 import time
+import warnings
 
 import click
 
@@ -16,23 +15,90 @@ from ..errors import AnimbakeError, UsageError
 from .options import diagnostics, json_opt, note, quiet_opt, set_quiet, warn
 
 
-def invoke(argv: list[str]) -> tuple[int, str, str]:
-    """Run ``animbake ARGV`` in this process; returns (exit code, stdout, stderr)."""
-    from . import cli
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            cli.main(args=list(argv))
-            code = 0
-        except SystemExit as e:
-            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    return code, out.getvalue(), err.getvalue()
-
-
 def run_task(task) -> dict:
     """The function every worker runs (picklable by reference for both executors)."""
     from ..batch.worker import run
-    return run(task, invoke)
+    return run(task, run_command)
+
+
+def command_for(argv: list[str]):
+    """(command object of the public API, presentation options) of one task's
+    command line, parsed by the command's own options: what the worker runs."""
+    from ..api.bake import BakeCommand
+    from ..api.inspect import CurvesCommand, InfoCommand
+    from ..api.render import RenderCommand
+    from ..api.retarget import RetargetCommand
+    from ..api.attach import AttachCommand
+    from . import cli
+    from .options import PRESENTATION, command_of
+    classes = {"bake": BakeCommand, "render": RenderCommand, "retarget": RetargetCommand,
+               "attach": AttachCommand, "curves": CurvesCommand, "info": InfoCommand}
+    name = argv[0]
+    ctx = cli.get_command(None, name).make_context(name, list(argv[1:]))
+    params = dict(ctx.params)
+    extra = {}
+    if name == "render":  # as the command says it: only when -a was not given
+        extra["animation_note"] = ctx.get_parameter_source("animation") == \
+            click.core.ParameterSource.DEFAULT
+    show = {k: params[k] for k in PRESENTATION if k in params}
+    return command_of(classes[name], params, **extra), show
+
+
+def run_command(command, show: dict) -> dict:
+    """Run one command object in this process, as the command line would (its
+    messages name the options), and return what happened as data.
+
+    Returns
+    -------
+    dict
+        ``exit_code`` (0, 1 bad input, 2 usage, 3 a bug), ``error`` (the
+        message, or None), ``warnings`` (``warning: ...``/``note: ...`` lines),
+        ``report`` (the command's report: a dict, or None when it failed) and
+        ``stdout`` (what the command prints there: ``--json`` reports, ``info``).
+    """
+    from ..api.context import collected, command_line
+    from ..api.inspect import InfoCommand
+    from ..errors import AnimbakeNote, AnimbakeWarning
+    t0 = time.perf_counter()
+    code, error, value = 0, None, None
+    with command_line(), collected() as said, warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimbakeWarning)  # collected: the batch says them
+        try:
+            value = command.run()
+        except UsageError as e:
+            code, error = 2, str(e)
+        except AnimbakeError as e:
+            code, error = 1, str(e)
+        except MemoryError:
+            code, error = 1, "out of memory"
+        except Exception as e:  # a bug: this task fails and says so, the batch goes on
+            code, error = 3, f"internal error: {type(e).__name__}: {e} (please report)"
+    lines = [f"{'note' if isinstance(w, AnimbakeNote) else 'warning'}: {w}" for w in said]
+    report = None if code else _report(value)
+    out = ""
+    if code == 0 and show.get("as_json"):
+        if isinstance(command, InfoCommand):
+            from .info import dumps, with_machine
+            out = dumps(with_machine(report)) + "\n"
+        else:
+            doc = dict(report, seconds=time.perf_counter() - t0, warnings=lines)
+            out = json.dumps(doc, indent=2) + "\n"
+    elif code == 0 and isinstance(command, InfoCommand) and not show.get("quiet"):
+        from ..description import format_text
+        out = format_text(report, None) + "\n"
+    return {"exit_code": code, "error": error, "warnings": lines, "report": report,
+            "stdout": out}
+
+
+def _report(value) -> dict:
+    """A command's result as plain data (what ``--json`` prints)."""
+    if isinstance(value, dict):
+        return value
+    if isinstance(value, int):  # curves: the channels plotted
+        return {"channels": value}
+    cam = getattr(value, "camera", None)  # render
+    return {"files": list(value.files), "frames": value.frames, "samples": value.samples,
+            "camera": cam.to_json() if cam is not None else None}
 
 
 def parse_job(job) -> dict:
@@ -214,6 +280,9 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
     executor = make_executor(scheduler, nworkers, run_task)
     try:
         tasks = plan(jobs, parse_job, cache.load, executor.workers, chunk)
+        for t in tasks:  # what the workers run: the API's command objects, not argv
+            if t.kind == "command":
+                t.command, t.show = command_for(t.argv)
         if not force:
             mark_skipped(tasks)
         talk = not quiet and not as_json

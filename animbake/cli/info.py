@@ -31,14 +31,21 @@ def info(model, as_json):
         params["model"] = _stdin_model()
     d = command_of(InfoCommand, params).run()
     if as_json:
-        d["backend"] = {"kernels": backend.in_use(), "each": backend.kernels()}
-        from ..gl.context import choose_device, gl_info
-        d["gl"] = gl_info()
-        dev, why = choose_device("auto", probe=True)  # the context exists already
-        d["device"] = {"vertex_cache": dev, "reason": why}
-        click.echo(dumps(d))
+        click.echo(dumps(with_machine(d)))
     else:
         click.echo(format_text(d, terminal_width()))
+
+
+def with_machine(d: dict) -> dict:
+    """``info --json``'s document: the model's description and what this machine
+    runs it with (kernels, OpenGL, the vertex cache's device)."""
+    # GL only for --json: `animbake info` stays light (no context, no moderngl)
+    from ..gl.context import choose_device, gl_info
+    d["backend"] = {"kernels": backend.in_use(), "each": backend.kernels()}
+    d["gl"] = gl_info()
+    dev, why = choose_device("auto", probe=True)  # the context exists already
+    d["device"] = {"vertex_cache": dev, "reason": why}
+    return d
 
 
 def terminal_width() -> int | None:

@@ -206,7 +206,7 @@ def test_assembly_of_missing_frames_fails_cleanly(tmp_path):
              outputs=["a.gif"], scratch=str(scratch),
              spec={"kind": "animated", "output": "a.gif", "fps": 10, "size": (8, 8),
                    "level": None, "frames": [(1, 0.0, str(scratch / "f_1.png"))]})
-    r = execute(t, invoke=None)
+    r = execute(t, runner=None)
     assert r["status"] == "failed" and r["exit_code"] == 1, r
     assert r["error"].startswith(f"{scratch / 'f_1.png'}: cannot read a chunk's frame"), r
     assert not (tmp_path / "a.gif").exists() and scratch.is_dir(), "kept for a resume"

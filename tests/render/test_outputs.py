@@ -147,8 +147,10 @@ def test_no_gl_is_a_clear_error(tmp_path):
     env.pop("DISPLAY", None)
     r = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-o",
                         str(tmp_path / "a.gif")], capture_output=True, text=True, env=env)
-    assert r.returncode == 1 and r.stderr.startswith("error: no OpenGL 3.3+ context"), r.stderr
-    assert "needs a display" in r.stderr and r.stderr.count("\n") == 1
+    lines = r.stderr.splitlines()
+    assert r.returncode == 1 and lines[-1].startswith("error: no OpenGL 3.3+ context"), r.stderr
+    assert "needs a display" in lines[-1] and sum(ln.startswith("error:") for ln in lines) == 1
+    assert "Traceback" not in r.stderr
     assert not (tmp_path / "a.gif").exists()
     r = subprocess.run([sys.executable, "-m", "animbake", "info", "--json", str(FOX)],
                        capture_output=True, text=True, env=env)

@@ -14,7 +14,7 @@ SCRIPT = r"""
 import json, sys
 sys.modules["moderngl"] = None          # any "import moderngl" now raises ImportError
 sys.path.insert(0, sys.argv[3])
-from animbake.batch import cache
+from animbake import modelcache as cache
 from animbake.batch.jobs import Job
 from animbake.batch.plan import plan
 from animbake.cli.batch import parse_job
