@@ -6,7 +6,7 @@ Each kernel has a numpy oracle that the tests compare it with:
 * ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
   between two skinnings (key reduction);
 * ``animbake/bake/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
-  (bake/fit.py);
+  (bake/keys.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
 * ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
 """

@@ -221,7 +221,7 @@ WORLD_THREAD_MATRICES = 16384
 #: sample times x channels reaches this (below it one call is faster).
 INTERP_THREAD_SAMPLES = 1 << 15
 
-#: Key selection (bake/fit.py): inner samples whose error is within
+#: Key selection (bake/keys.py): inner samples whose error is within
 #: REFINE_TIE_REL x the segment's worst error + REFINE_TIE_TOL x the track's
 #: tolerance of that worst error are ties, and the first of them becomes the
 #: key. Errors that equal to the last bits (symmetric motion) then pick the

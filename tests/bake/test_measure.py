@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from animbake.bake.measure import Measure
-from animbake.bake.reduce import _percentile99
+from animbake.bake.search import percentile99
 from animbake.evaluate import Evaluation, active_clip, frame_times
 from animbake.io import load
 from animbake.model import Clip
@@ -120,9 +120,9 @@ def test_percentile_from_histogram_is_the_rank_rounded_up():
     hist = np.bincount(np.minimum(e * scale, nbins - 1).astype(int), minlength=nbins)
     k = int(np.ceil(0.99 * (e.size - 1)))
     exact = float(np.partition(e, k)[k])
-    got = _percentile99(hist, scale, float(e.max()))
+    got = percentile99(hist, scale, float(e.max()))
     assert exact <= got <= exact + 1 / scale, (exact, got)
-    assert _percentile99(np.zeros(8, np.int64), 1.0, 0.0) == 0.0
+    assert percentile99(np.zeros(8, np.int64), 1.0, 0.0) == 0.0
 
 
 def test_subset_and_full_share_frames(tmp_path):

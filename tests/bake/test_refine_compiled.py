@@ -1,12 +1,13 @@
-"""The compiled LINEAR key selection (bake/_refine.c) against its numpy oracle
-(fit.refine_reference): identical keep masks on random tracks."""
+"""The compiled LINEAR key selection (bake/_refine.c, keys.refine_linear) against
+its numpy oracle (oracles.refine.refine_linear): identical keep masks on random tracks."""
 
 import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.bake import _refine, fit
-from animbake.bake.fit import Tracks, refine, refine_linear_compiled, refine_reference
+from animbake.bake import _refine, keys
+from animbake.bake.keys import Tracks, refine, refine_linear
+from animbake.oracles import refine as oracle
 
 
 def _quat_walk(rng, n, step):
@@ -42,8 +43,8 @@ def _tracks(rng, lens, rotation, tols, repeats=False, flips=False, step=0.05, c=
 
 
 def _same(tr, keep=None):
-    ref, _, _ = refine_reference(tr, keep=keep)
-    got = refine_linear_compiled(tr, keep)
+    ref = oracle.refine_linear(tr, keep=keep)
+    got = refine_linear(tr, keep)
     diff = np.flatnonzero(ref != got)
     assert diff.size == 0, f"masks differ at samples {diff[:10]} ({ref.sum()} vs {got.sum()} keys)"
     ends = np.unique(np.concatenate([tr.starts, tr.ends]))
@@ -131,14 +132,14 @@ def test_threads_split_tracks(monkeypatch):
     rng = np.random.default_rng(3)
     lens = list(rng.integers(1, 800, 40))
     tr = _tracks(rng, lens, True, [0.01] * len(lens))
-    one = refine_linear_compiled(tr)
-    monkeypatch.setattr(fit, "_THREAD_MIN_SAMPLES", 0)
+    one = refine_linear(tr)
+    monkeypatch.setattr(keys, "_THREAD_MIN_SAMPLES", 0)
     monkeypatch.setenv("ANIMBAKE_THREADS", "3")
-    ranges = fit._track_ranges(tr, 3)
+    ranges = keys._track_ranges(tr, 3)
     assert len(ranges) == 3 and ranges[0][0] == 0 and ranges[-1][1] == len(lens), ranges
     assert all(a < b for a, b in ranges) and all(r[1] == s[0] for r, s in zip(ranges, ranges[1:]))
-    np.testing.assert_array_equal(refine_linear_compiled(tr), one)
-    np.testing.assert_array_equal(refine_reference(tr)[0], one)
+    np.testing.assert_array_equal(refine_linear(tr), one)
+    np.testing.assert_array_equal(oracle.refine_linear(tr), one)
 
 
 def test_refine_dispatch():
@@ -146,11 +147,11 @@ def test_refine_dispatch():
     tr = _tracks(rng, [100, 200], False, [0.05, 0.1])
     k, a, b = refine(tr)
     assert a is None and b is None
-    np.testing.assert_array_equal(k, refine_reference(tr)[0])
+    np.testing.assert_array_equal(k, oracle.refine_linear(tr))
     np.testing.assert_array_equal(refine(tr, compiled=False)[0], k)
     # a tolerance that varies along a track: the oracle's per-sample rule
     tr.tol = np.linspace(0.01, 0.2, tr.times.size)
-    np.testing.assert_array_equal(refine(tr)[0], refine_reference(tr)[0])
+    np.testing.assert_array_equal(refine(tr)[0], oracle.refine_linear(tr))
 
 
 def _args(n=10, c=4, rotation=1):
@@ -201,8 +202,8 @@ def test_last_bit_ties_of_symmetric_motion(tmp_path):
     from animbake.io import load
     m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=256, joints=65, keys=433,
                            duration=18.0))
-    from animbake.bake.reduce import ReduceOptions, _candidates
-    cands = [c for c in _candidates(m.clips[0], ReduceOptions())[0] if c.src.path == "rotation"]
+    from animbake.bake.candidates import candidates
+    cands = [c for c in candidates(m.clips[0], m.rig, None)[0] if c.src.path == "rotation"]
     tr = Tracks.build([c.times for c in cands], [c.values for c in cands],
                       [5.7e-4] * len(cands), True)
     _same(tr)

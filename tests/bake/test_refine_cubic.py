@@ -1,14 +1,14 @@
-"""The CUBICSPLINE key selection (fit.refine_cubic, C) against its numpy
-oracle (fit.refine_cubic_reference), and the fitted curves themselves checked
+"""The CUBICSPLINE key selection (keys.refine_cubic, C) against its numpy
+oracle (oracles.refine.refine_cubic), and the fitted curves themselves checked
 densely against the source's own LINEAR interpolation."""
 
 import numpy as np
 import pytest
 
 from animbake.anim.interp import evaluate
-from animbake.bake import fit
-from animbake.bake.fit import Tracks, refine, refine_cubic, refine_cubic_reference
-from animbake.bake.fit import rotation_angle
+from animbake.bake import keys, tracks
+from animbake.bake.keys import Tracks, refine, refine_cubic, rotation_angle
+from animbake.oracles import refine as oracle
 
 
 def _smooth_tracks(rng, lens, rotation, tols, c=3, repeats=False):
@@ -38,7 +38,7 @@ def _smooth_tracks(rng, lens, rotation, tols, c=3, repeats=False):
 
 
 def _same(tr, keep=None):
-    k0, o0, i0 = refine_cubic_reference(tr, keep)
+    k0, o0, i0 = oracle.refine_cubic(tr, keep)
     k1, o1, i1 = refine_cubic(tr, keep)
     diff = np.flatnonzero(k0 != k1)
     assert diff.size == 0, f"keys differ at samples {diff[:10]} ({k0.sum()} vs {k1.sum()})"
@@ -129,11 +129,11 @@ def test_bad_buffers_raise_value_error():
     n, c = 10, 4
     keep = np.zeros(n, bool)
     o, i = np.zeros((n, c)), np.zeros((n, c))
-    K = fit._CUBIC_POINTS
+    K = tracks.CUBIC_POINTS
     tt, vv = np.arange(K * (n - 1) + 1, dtype=float), np.zeros((K * (n - 1) + 1, c))
     base = [keep, o, i, tt, vv, np.full(1, 0.1), np.array([0], np.int64),
-            np.array([n - 1], np.int64), c, 1, K, 4, fit._RIDGE, 1.5, n, 1, 0, 1]
-    assert fit._refine.cubic(*base) is None and keep[0] and keep[-1]
+            np.array([n - 1], np.int64), c, 1, K, 4, tracks.RIDGE, 1.5, n, 1, 0, 1]
+    assert keys._refine.cubic(*base) is None and keep[0] and keep[-1]
     for k, bad, msg in [(3, np.zeros(5), "dense times"), (4, np.zeros((5, c)), "dense values"),
                         (1, np.zeros((2, c)), "out_t"), (8, 3, "columns"),
                         (7, np.array([n], np.int64), "outside"), (17, 2, "track range"),
@@ -142,4 +142,4 @@ def test_bad_buffers_raise_value_error():
         args[0] = np.zeros(n, bool)
         args[k] = bad
         with pytest.raises(ValueError, match=msg):
-            fit._refine.cubic(*args)
+            keys._refine.cubic(*args)
