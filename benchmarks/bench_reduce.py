@@ -31,7 +31,8 @@ import time
 import numpy as np
 from common import ROOT, SAMPLES, header, rig, timed_bake
 
-from animbake.bake.gltf_bake import BakeOptions, bake_gltf, parse_tolerance
+from animbake.anim.select import merge_clips
+from animbake.bake.gltf_bake import BakeOptions, bake_gltf, model_diagonal, parse_tolerance
 from animbake.evaluate import Evaluation
 from animbake.io import load
 
@@ -190,6 +191,166 @@ def compare(name: str, d: str) -> None:
                   + (f"   [{r['note']}]" if r["note"] else ""))
 
 
+# -- every case at gltf-transform's error --------------------------------------
+
+#: gltf-transform --tolerance settings tried per file; the one whose measured
+#: error is nearest 0.1% of the diagonal is the case's setting
+GT_CASE_SWEEP = ["0.00003", "0.0001", "0.0003", "0.001", "0.002", "0.004", "0.008"]
+#: gltfpack -af settings tried (Hz; 0 keeps every source key)
+GP_CASE_SWEEP = ["0", "30", "15", "5"]
+TARGET_PCT = 0.1
+
+
+def cases() -> list:
+    """(label, file, animation) of every case: Fox's clips, CesiumMan's clips played
+    together, two synthetic dance stand-ins (in place of the Mixamo dances) and the
+    repo's other samples (every animation)."""
+    dance_a = rig("dance_35k_65j_18s", vertices=35000, joints=65, keys=433, duration=18.0)
+    dance_b = rig("dance_b_20k_52j_15s", vertices=20000, joints=52, keys=361, duration=15.0,
+                  seed=7, branching=2)
+    fox = str(SAMPLES / "Fox.glb")
+    out = [("Fox Walk", fox, "Walk"), ("Fox Run", fox, "Run"), ("Fox Survey", fox, "Survey"),
+           ("CesiumMan --animation all", str(SAMPLES / "CesiumMan.glb"), "all"),
+           ("dance A (stand-in)", dance_a, "0"), ("dance B (stand-in)", dance_b, "0")]
+    for name in SAMPLE_SET[2:]:
+        out.append((name.split("/")[-1], str(SAMPLES / name), "all"))
+    return out
+
+
+def _selected(model, animation):
+    """The clip played for ``animation``: one clip, or every clip merged ("all")."""
+    if animation == "all":
+        return merge_clips(model.clips)[0] if model.clips else None
+    if animation.isdigit():
+        return model.clips[int(animation)]
+    return next(c for c in model.clips if c.name == animation)
+
+
+_SOURCE_VERTICES: dict = {}  # (file, animation) -> (times, (F, V, 3) vertices)
+
+
+def merged_error(src_path, out_path, animation) -> float:
+    """Max vertex error of ``out_path`` against ``src_path`` for ``animation`` as it
+    plays (all: every clip together), on every vertex of a 60 fps grid over the
+    source's span (as three.js plays it; the source's vertices computed once)."""
+    src, dst = load(str(src_path)), load(str(out_path))
+    key = (str(src_path), animation)
+    if key not in _SOURCE_VERTICES:
+        cs = _selected(src, animation)
+        t = np.unique(np.concatenate([np.arange(cs.start, cs.end, 1 / 60), [cs.end]]))
+        _SOURCE_VERTICES[key] = (t, np.concatenate(
+            [_vertices(src, cs, t[s:s + 64]) for s in range(0, t.size, 64)]).astype(np.float64))
+    t, va = _SOURCE_VERTICES[key]
+    a, b = _bind_keys(src), _bind_keys(dst)
+    lut = {r.tobytes(): i for i, r in enumerate(b)}
+    idx = np.array([lut.get(r.tobytes(), -1) for r in a], np.int64)
+    if (idx < 0).any():
+        return float("nan")
+    cd = _selected(dst, animation)
+    e = 0.0
+    for s in range(0, t.size, 64):
+        vb = _vertices(dst, cd, t[s:s + 64])[:, idx]
+        if vb.size:
+            e = max(e, float(np.linalg.norm(va[s:s + 64] - vb, axis=-1).max()))
+    return e
+
+
+def _case_keys(path, animation) -> int:
+    """Keys (sampler input counts) of the animation(s) ``animation`` in the file."""
+    m = load(str(path))
+    stats = anim_stats(m)
+    if animation == "all":
+        return sum(k for _, k, _ in stats)
+    if animation.isdigit():
+        return stats[int(animation)][1]
+    return next(k for n, k, _ in stats if n == animation)
+
+
+def _peer_runs(tool, src, d, settings, cases_of_file) -> dict:
+    """setting -> (seconds, {case label: (keys, error)}) for one peer on one file."""
+    runs = {}
+    for s in settings:
+        out = os.path.join(d, f"{tool}{s}.glb")
+        if tool == "gltf-transform":
+            cmd = [str(PEERS / "gltf-transform"), "resample", src, out, "--tolerance", s]
+        else:
+            cmd = [str(PEERS / "gltfpack"), "-i", src, "-o", out, "-noq", "-kn", "-km", "-ke",
+                   "-vpf", "-af", s]
+        dt = _run(cmd)
+        runs[s] = (dt, {label: (_case_keys(out, anim), merged_error(src, out, anim))
+                        for label, anim in cases_of_file})
+    return runs
+
+
+def _nearest(runs: dict, label: str, target: float):
+    """The run whose error for ``label`` is nearest ``target`` (log scale)."""
+    def dist(s):
+        e = runs[s][1][label][1]
+        return abs(np.log(max(e, 1e-12) / target)) if np.isfinite(e) else np.inf
+    s = min(runs, key=dist)
+    return s, runs[s]
+
+
+def _smallest_within(runs: dict, label: str, bound: float):
+    """The run with the fewest keys for ``label`` within ``bound`` (else the least error)."""
+    ok = [s for s in runs if runs[s][1][label][1] <= bound * (1 + 1e-6)]
+    if ok:
+        s = min(ok, key=lambda s: runs[s][1][label][0])
+        return s, runs[s], True
+    s = min(runs, key=lambda s: runs[s][1][label][1])
+    return s, runs[s], False
+
+
+def at_peer_error() -> list:
+    """Every case: gltf-transform at its setting nearest 0.1% of the diagonal, then
+    animbake at the error gltf-transform reached (and gltfpack's smallest output
+    within it). Returns the rows printed."""
+    header(f"bake -o at gltf-transform's error (its --tolerance nearest {TARGET_PCT}% of the "
+           "diagonal); error measured on every vertex at 60 fps, clips as they play")
+    have = (PEERS / "gltf-transform").exists() and (PEERS / "gltfpack").exists()
+    if not have:
+        print("note: peers not installed (needs npm: `make reduce-peers`)")
+        return []
+    rows = []
+    by_file: dict = {}
+    for label, path, anim in cases():
+        by_file.setdefault(path, []).append((label, anim))
+    print(f"  {'case':<28} {'tool':<15} {'setting':<16} {'keys':>7} {'error % diag':>12} "
+          f"{'time s':>7}")
+    with tempfile.TemporaryDirectory() as d:
+        for path, members in by_file.items():
+            m = load(path)
+            diag = model_diagonal(m)
+            gt = _peer_runs("gltf-transform", path, d, GT_CASE_SWEEP, members)
+            gp = _peer_runs("gltfpack", path, d, GP_CASE_SWEEP, members)
+            for label, anim in members:
+                s, (gdt, res) = _nearest(gt, label, TARGET_PCT / 100 * diag)
+                gk, ge = res[label]
+                out = os.path.join(d, "ab.glb")
+                dt = _run(ANIMBAKE + ["bake", path, "-o", out, "--animation", anim,
+                                      "--tolerance", f"{ge:.9g}", "-q"])
+                ak, ae = _case_keys(out, anim), merged_error(path, out, anim)
+                ps, (pdt, pres), pok = _smallest_within(gp, label, ge)
+                pk, pe = pres[label]
+                row = {"case": label, "animbake": (ak, ae, dt), "gltf-transform": (gk, ge, gdt),
+                       "gltfpack": (pk, pe, pdt), "diag": diag}
+                rows.append(row)
+                for tool, setting, (k, e, t) in (
+                        ("animbake", f"-t {ge:.4g}", row["animbake"]),
+                        ("gltf-transform", f"--tolerance {s}", row["gltf-transform"]),
+                        ("gltfpack", f"-af {ps}" + ("" if pok else " >err"), row["gltfpack"])):
+                    print(f"  {label if tool == 'animbake' else '':<28} {tool:<15} {setting:<16} "
+                          f"{k:>7} {100 * e / diag:>12.4f} {t:>7.2f}")
+    tot = {t: (sum(r[t][0] for r in rows), sum(r[t][2] for r in rows))
+           for t in ("animbake", "gltf-transform", "gltfpack")}
+    wins = sum(r["animbake"][0] < r["gltf-transform"][0] and
+               r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6) for r in rows)
+    print(f"  fewer keys than gltf-transform at no more error: {wins} of {len(rows)} cases; "
+          "keys / seconds in all: " + ", ".join(f"{t} {k} / {s:.1f}" for t, (k, s) in tot.items())
+          + " (gltf-transform's and gltfpack's seconds: the chosen setting's run per case)")
+    return rows
+
+
 def speed(label, path, tol, fps=None):
     r, dt = timed_bake(path, tolerance=tol, fps=fps)
     kb, ka = sum(r.keys_before.values()), sum(r.keys_after.values())
@@ -202,12 +363,14 @@ def main():
     header("bake -o key reduction vs gltf-transform resample and gltfpack")
     if not (PEERS / "gltf-transform").exists():
         print("note: peers not installed (needs npm: `make reduce-peers`); animbake only")
-    with tempfile.TemporaryDirectory() as d:
-        for name in SAMPLE_SET:
-            try:
-                compare(name, d)
-            except RuntimeError as e:
-                print(f"  {name}: {e}")
+    at_peer_error()
+    if "--sweep" in sys.argv:  # every sample at 0.1% and 0.5%, every mode, against both sweeps
+        with tempfile.TemporaryDirectory() as d:
+            for name in SAMPLE_SET:
+                try:
+                    compare(name, d)
+                except RuntimeError as e:
+                    print(f"  {name}: {e}")
     header("bake -o reduction speed (synthetic stand-ins, see README)")
     dance = rig("dance_35k_65j_18s", vertices=35000, joints=65, keys=433, duration=18.0)
     speed("35k verts, 65 joints, 18 s @ 24 fps", dance, "0.1%")

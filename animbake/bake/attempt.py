@@ -61,14 +61,21 @@ class _Pass:
     results: list
     groups: dict
     qpref: dict
+    #: (R,) float64 each candidate's tolerance (track units, before the float32 floor)
+    tols: np.ndarray
     ro_bytes: int = 0
     ro_tracks: int = 0
 
 
 def reduce_tracks(model: Model, clip: Clip, cands: list, tol: float, units: TrackUnits,
                   opts: ReduceOptions, quantize: bool, cache: dict | None = None,
-                  cubic: bool | None = None) -> Attempt:
-    """Every candidate track of ``clip`` within ``tol * units.of(track)``.
+                  cubic: bool | None = None, scales: np.ndarray | None = None,
+                  keep_span: bool = True) -> Attempt:
+    """Every candidate track of ``clip`` within ``tol * units.of(track)`` (times
+    ``scales[i]``, (R,) float64 per candidate, where given).
+
+    ``keep_span`` False leaves the clip's start and end to the caller (clips
+    reduced together keep each its own span, :func:`keep_span`).
 
     ``cache`` keeps the concatenated samples of each group of tracks from one
     attempt to the next; ``cubic`` (default: ``opts.interpolation == "cubic"``)
@@ -76,23 +83,24 @@ def reduce_tracks(model: Model, clip: Clip, cands: list, tol: float, units: Trac
     """
     if cubic is None:
         cubic = opts.interpolation == "cubic"
-    ps = _classify(model, cands, tol, units, opts)
+    ps = _classify(model, cands, tol, units, opts, scales)
     for rot, members in ps.groups.items():
         if members:
             _refine_group(ps, rot, members, cands, units, quantize, cache, cubic)
     _share_source_times(cands, ps.results, quantize, ps.qpref)
-    return _assemble(clip, cands, ps, tol, units, opts, quantize)
+    return _assemble(clip, cands, ps, units, opts, quantize, keep_span)
 
 
 def _classify(model: Model, cands: list, tol: float, units: TrackUnits,
-              opts: ReduceOptions) -> _Pass:
+              opts: ReduceOptions, scales: np.ndarray | None) -> _Pass:
     """STEP tracks reduced here; constant, rest-pose and --rotation-only tracks
     settled; the rest grouped (rotations apart) for refinement."""
     rig = model.rig
-    ps = _Pass([None] * len(cands), {True: [], False: []}, {})
+    ps = _Pass([None] * len(cands), {True: [], False: []}, {}, np.zeros(len(cands)))
     for i, c in enumerate(cands):
         ch, v = c.src, c.values
-        t = tol * units.of(ch)
+        t = tol * units.of(ch) * (1.0 if scales is None else float(scales[i]))
+        ps.tols[i] = t
         # float32 round-off is no change: it does not survive writing
         t = max(t, defaults.BAKE_EQUAL_EPS * max(1.0, c.vmax))
         if c.interpolation == "STEP":
@@ -101,6 +109,9 @@ def _classify(model: Model, cands: list, tol: float, units: TrackUnits,
                 if distance(ch.path, v[k:k + 1], v[keep[-1]])[0] > t:
                     keep.append(k)
             ps.results[i] = ("STEP", c.times[keep], v[keep])
+            continue
+        if opts.keep_grid and opts.fps:  # every grid key, as the engine asked
+            ps.results[i] = ("LINEAR", c.times, v)
             continue
         at_rest = c.rest is not None and not rig.has_matrix[ch.node]
         if opts.rotation_only and ch.path == "translation" and rig.parents[ch.node] >= 0 \
@@ -170,8 +181,8 @@ def _refine_group(ps: _Pass, rot: bool, members: list, cands: list, units: Track
             ps.results[i] = ("CUBICSPLINE", tr.times[idx], vals)
 
 
-def _assemble(clip: Clip, cands: list, ps: _Pass, tol: float, units: TrackUnits,
-              opts: ReduceOptions, quantize: bool) -> Attempt:
+def _assemble(clip: Clip, cands: list, ps: _Pass, units: TrackUnits,
+              opts: ReduceOptions, quantize: bool, span: bool = True) -> Attempt:
     """The output channels: the source kept where it is smaller (or has fewer
     keys), values rounded to float32 and quantised, the clip's span kept."""
     chans, quant, interp = [], [], {}
@@ -183,7 +194,7 @@ def _assemble(clip: Clip, cands: list, ps: _Pass, tol: float, units: TrackUnits,
         src_k = ch.times.size
         keep_src = False
         # a LINEAR source never gains keys; a CUBICSPLINE source stays as it is when smaller
-        if ch.interpolation == "LINEAR" and t.size > src_k:
+        if ch.interpolation == "LINEAR" and t.size > src_k and not opts.keep_grid:
             keep_src = True
         if ch.interpolation == "CUBICSPLINE" and opts.fps is None and \
                 opts.interpolation != "linear":
@@ -196,19 +207,22 @@ def _assemble(clip: Clip, cands: list, ps: _Pass, tol: float, units: TrackUnits,
         v = f32(v)
         q = None
         if quantize:
-            q = _channel_dtype(ch, v, kind, keep_src, ps.qpref.get(i_c), tol, units)
+            q = _channel_dtype(ch, v, kind, keep_src, ps.qpref.get(i_c), ps.tols[i_c], units)
             if q is not None:
                 v = quantize_values(v, q)
         chans.append(Channel(ch.node, ch.path, kind, f32(t), v, ch.sampler))
         quant.append(q)
         interp[f"node {ch.node} {ch.path}"] = kind
-    out = _keep_span(Clip(clip.name, clip.index, chans, list(clip.skipped)), clip, quant)
+    out = Clip(clip.name, clip.index, chans, list(clip.skipped))
+    if span:
+        out = keep_span(out, clip, quant)
     return Attempt(out, quant, interp, ps.ro_bytes, ps.ro_tracks, clip_bytes(out, quant))
 
 
 def _channel_dtype(ch: Channel, v: np.ndarray, kind: str, keep_src: bool, q8: str | None,
-                   tol: float, units: TrackUnits) -> str | None:
-    """The normalised dtype a quantised output channel is stored in (None: float32)."""
+                   t: float, units: TrackUnits) -> str | None:
+    """The normalised dtype a quantised output channel is stored in (None: float32);
+    ``t``: the track's tolerance."""
     q = quant_dtype(ch.path, v)
     if q is not None and not keep_src and kind == "LINEAR" and q8 is not None:
         return q8  # 8-bit weights, keys chosen for the budget left after rounding
@@ -216,7 +230,7 @@ def _channel_dtype(ch: Channel, v: np.ndarray, kind: str, keep_src: bool, q8: st
         # the source's own keys add no error: the whole budget is the rounding's
         b8 = quant_dtype(ch.path, v, 8)
         step = units.spread(ch.node) * units.of(ch)
-        if b8 is not None and step * 0.5 / QUANT_MAX[b8] < 0.5 * tol * units.of(ch):
+        if b8 is not None and step * 0.5 / QUANT_MAX[b8] < 0.5 * t:
             return b8
     return q
 
@@ -250,8 +264,9 @@ def _share_source_times(cands: list, results: list, quantize: bool,
                 results[i] = ("LINEAR", cands[i].times, cands[i].values)
 
 
-def _keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
-    """Keep the clip's start and end times: a reduced clip must not get shorter."""
+def keep_span(clip: Clip, full: Clip, quant: list) -> Clip:
+    """Keep the clip's start and end times: a reduced clip must not get shorter
+    (``quant`` gains the None of a channel added)."""
     if not full.channels:
         return clip
     start, end = full.start, full.end

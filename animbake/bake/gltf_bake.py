@@ -27,7 +27,7 @@ from ..model import Model
 from ..resources import check_memory
 from ..text import printable
 from .measure import vertex_subset
-from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
+from .reduce import INTERPOLATIONS, ReduceOptions, disjoint, reduce_clip, reduce_together
 from .resample import clip_grid
 
 METRICS = ("vertices", "joints")
@@ -40,8 +40,10 @@ class BakeOptions:
     #: Candidate keys: None ("source") keeps the source's key times; a number
     #: resamples every channel onto that frame grid first.
     fps: float | None = None
-    #: Animations to bake, each kept as its own animation: INDEX, NAME or all.
-    animation: str = "all"
+    #: Animations to bake, each kept as its own animation: None (every animation,
+    #: the bound held by each alone), INDEX, NAME, or "all" (every animation, the
+    #: bound held by them played together on one timeline).
+    animation: str | None = None
     #: Error bound: model units ("0.5") or percent of the bbox diagonal ("1%").
     tolerance: str = "0"
     #: Where the error is measured: "vertices" (skinned, morphed) or "joints"
@@ -59,6 +61,9 @@ class BakeOptions:
     keep_weights: bool = False
     #: warn(message, kind) for warnings.
     warn: Callable | None = None
+    #: With --fps N: keep every grid key (no reduction at tolerance 0), for
+    #: engines that want one key per frame.
+    keep_grid: bool = False
 
 
 def model_diagonal(model: Model) -> float:
@@ -72,7 +77,7 @@ def model_diagonal(model: Model) -> float:
     if model.rig.count == 0:
         return 0.0
     sub = vertex_subset(model)
-    # broken clips cannot be evaluated (hostile input, issue 7): they are not measured
+    # broken clips cannot be evaluated (hostile input): they are not measured
     clips = [c for c in model.clips if not c.broken] or [None]
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
@@ -134,6 +139,14 @@ class BakeReport:
     tolerance: float = 0.0
     error_metric: str = defaults.REDUCE_METRIC
     fps: str = "source"
+    #: what the bound holds for: "together" (the animations played at once, one
+    #: check over the merged timeline), "per animation", or "one animation"
+    bound: str = "one animation"
+    #: why the bound is per animation where "all" was asked for (else "")
+    bound_note: str = ""
+    #: with --fps N at tolerance 0: the grid reduced to the keys that change the
+    #: result ("reduced"), kept whole (--keep-grid: "kept"), or "" (no grid)
+    grid: str = ""
     #: whole files
     bytes_before: int = 0
     bytes_after: int = 0
@@ -163,39 +176,65 @@ def check_grid_memory(clip, frames: int) -> None:
                  "lower --fps, or use --fps source (the source's own key times)")
 
 
-def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeReport:
-    """Reduce every selected animation and write the model; returns what was done (measured)."""
-    t0 = time.perf_counter()
+def _check_options(opts: BakeOptions) -> None:
+    """Usage errors in ``opts``."""
     if opts.error_metric not in METRICS:
         raise UsageError(f"--error-metric {opts.error_metric!r}: use vertices or joints")
     if opts.interpolation not in INTERPOLATIONS:
         raise UsageError(f"--interpolation {opts.interpolation!r}: use auto, linear or cubic")
     if opts.fps is not None and not (math.isfinite(opts.fps) and opts.fps > 0):
         raise UsageError(f"--fps {opts.fps:g}: must be a positive number or 'source'")
-    clips = select_clips(model, opts.animation)
+    if opts.keep_grid and opts.fps is None:
+        raise UsageError("--keep-grid needs --fps N (the grid whose every key is kept)")
+
+
+def _reductions(model: Model, clips: list, opts: BakeOptions, tol: float,
+                rep: BakeReport) -> list:
+    """[(clip, ReduceResult)]: every clip alone, or with ``animation="all"`` the
+    clips as they play together (one search over the merged timeline) where no
+    two drive the same node property. Sets ``rep.bound`` and ``rep.bound_note``."""
+    ro = ReduceOptions(tolerance=tol, metric=opts.error_metric, fps=opts.fps,
+                       interpolation=opts.interpolation, quantize=opts.quantize,
+                       rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
+                       keep_grid=opts.keep_grid, warn=opts.warn)
+    for clip in clips:
+        if opts.fps is not None:
+            # a usage error for too many frames, and a clean refusal of what cannot fit,
+            # before any work (allocation before validation)
+            check_grid_memory(clip, clip_grid(clip, opts.fps).size)
+    rep.bound = "one animation" if len(clips) <= 1 else "per animation"
+    if opts.animation == "all" and len(clips) > 1:
+        if disjoint(clips):
+            rep.bound = "together"
+            return list(zip(clips, reduce_together(model, clips, ro)))
+        rep.bound_note = ("the animations drive the same node properties, so played together "
+                          "the later ones override the earlier: each is held alone")
+    # values that overflow raise a clean error from the reduction's own evaluations
+    return [(clip, reduce_clip(model, clip, ro)) for clip in clips]
+
+
+def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeReport:
+    """Reduce every selected animation and write the model; returns what was done (measured)."""
+    t0 = time.perf_counter()
+    _check_options(opts)
+    clips = select_clips(model, "all" if opts.animation is None else opts.animation)
     tol, _ = parse_tolerance(opts.tolerance, model, opts.warn)
+    if opts.keep_grid and tol > 0:
+        raise UsageError("--keep-grid keeps every grid key: it takes no --tolerance")
     rep = BakeReport(output=output, tolerance=tol, error_metric=opts.error_metric,
                      fps="source" if opts.fps is None else f"{opts.fps:g}")
     before = dict.fromkeys(("translation", "rotation", "scale", "weights"), 0)
     after = dict(before)
     replaced, quant = {}, {}
     mx, p99 = 0.0, 0.0
-    for clip in clips:
-        if opts.fps is not None:
-            # a usage error for too many frames, and a clean refusal of what cannot fit,
-            # before any work (issue 13: allocation before validation)
-            check_grid_memory(clip, clip_grid(clip, opts.fps).size)
-        # values that overflow raise a clean error from the reduction's own evaluations
-        red = reduce_clip(model, clip, ReduceOptions(
-            tolerance=tol, metric=opts.error_metric, fps=opts.fps,
-            interpolation=opts.interpolation, quantize=opts.quantize,
-            rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
-            warn=opts.warn))
+    grid_keys = 0
+    for clip, red in _reductions(model, clips, opts, tol, rep):
         replaced[clip.index] = red.clip
         quant[clip.index] = red.quantized
         for p in before:
             before[p] += red.keys_before[p]
             after[p] += red.keys_after[p]
+        grid_keys += sum(red.keys_candidate.values())
         kinds = {}
         for k in red.interpolation.values():
             kinds[k] = kinds.get(k, 0) + 1
@@ -206,19 +245,10 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
         rep.quantized_channels += sum(q is not None for q in red.quantized)
         mx = max(mx, red.max_error)
         p99 = max(p99, red.p99_error)
-        rep.animations.append({
-            "index": clip.index, "name": clip.name, "start": clip.start, "end": clip.end,
-            "keys_before": red.keys_before, "keys_candidate": red.keys_candidate,
-            "keys_after": red.keys_after, "max_error": red.max_error,
-            "p99_error": red.p99_error, "floor": red.floor, "check_times": red.check_times,
-            "check_seconds": red.check_seconds,
-            "animation_bytes_before": red.bytes_before,
-            "animation_bytes_after": red.bytes_after,
-            "interpolation": kinds, "channels": red.interpolation,
-            "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
-            "rotation_only_tracks": red.rotation_only_tracks,
-            "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
-            "rounds": red.rounds})
+        rep.animations.append(_animation_entry(clip, red, kinds))
+    if opts.fps is not None:
+        rep.grid = "kept" if opts.keep_grid else \
+            ("reduced" if sum(after.values()) < grid_keys else "")
     wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
                      quantized=quant)
     rep.keys_before, rep.keys_after = before, after
@@ -231,6 +261,23 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     return rep
 
 
+def _animation_entry(clip, red, kinds: dict) -> dict:
+    """The report's entry of one animation."""
+    return {
+        "index": clip.index, "name": clip.name, "start": clip.start, "end": clip.end,
+        "keys_before": red.keys_before, "keys_candidate": red.keys_candidate,
+        "keys_after": red.keys_after, "max_error": red.max_error,
+        "p99_error": red.p99_error, "floor": red.floor, "check_times": red.check_times,
+        "check_seconds": red.check_seconds,
+        "animation_bytes_before": red.bytes_before,
+        "animation_bytes_after": red.bytes_after,
+        "interpolation": kinds, "channels": red.interpolation,
+        "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
+        "rotation_only_tracks": red.rotation_only_tracks,
+        "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
+        "rounds": red.rounds}
+
+
 def format_report(r: BakeReport) -> str:
     lines = [f"wrote {r.output}: {len(r.animations)} animation(s) baked in {r.seconds:.2f}s "
              f"(keys: {r.fps}, error metric: {r.error_metric})",
@@ -239,7 +286,20 @@ def format_report(r: BakeReport) -> str:
         if r.keys_before.get(p) or r.keys_after.get(p):
             lines.append(f"  {p:<12} {r.keys_before[p]:>12} {r.keys_after[p]:>10}")
     lines.append(f"  error against the source (measured): max {r.max_error:.6g}, "
-                 f"99th percentile {r.p99_error:.6g} (tolerance {r.tolerance:.6g})")
+                 f"99th percentile {r.p99_error:.6g} (tolerance {r.tolerance:.6g}, "
+                 + {"together": f"all {len(r.animations)} animations played together: one "
+                                "check over the merged timeline",
+                    "per animation": "per animation: each measured alone"
+                                     + ("" if r.bound_note else "; --animation all bounds "
+                                        "them played together")}.get(r.bound, "one animation")
+                 + ")")
+    if r.bound_note:
+        lines.append(f"  note: {r.bound_note}")
+    if r.grid == "reduced":
+        lines.append(f"  keys: the {r.fps} fps grid reduced to the keys that change the "
+                     "result (--keep-grid keeps every grid key)")
+    elif r.grid == "kept":
+        lines.append(f"  keys: every {r.fps} fps grid key kept (--keep-grid)")
     interp = ", ".join(f"{k} {v}" for k, v in sorted(r.interpolation.items())) or "-"
     lines.append(f"  channels: {interp}" + (f"; {r.quantized_channels} quantised"
                                              if r.quantized_channels else ""))

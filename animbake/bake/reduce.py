@@ -46,15 +46,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..anim.select import merge_clips
 from ..errors import AnimbakeError
 from ..model import Channel, Clip, Model
+from .attempt import keep_span
 from .candidates import candidates
 from .quantize import QUANT_BYTES, QUANT_MAX, clip_bytes, quantize_values, source_bytes
 from .reduce_options import INTERPOLATIONS, PATHS, ReduceOptions, ReduceResult
 from .search import KeySearch, check_times, percentile99
 
 __all__ = ["INTERPOLATIONS", "PATHS", "QUANT_BYTES", "QUANT_MAX", "ReduceOptions",
-           "ReduceResult", "check_times", "clip_bytes", "quantize_values", "reduce_clip"]
+           "ReduceResult", "check_times", "clip_bytes", "disjoint", "quantize_values",
+           "reduce_clip", "reduce_together"]
 
 
 def reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResult:
@@ -85,6 +88,75 @@ def reduce_clip(model: Model, source: Clip, opts: ReduceOptions) -> ReduceResult
         rotation_only_bytes_saved=a.ro_bytes, rotation_only_tracks=a.ro_tracks,
         quantized=a.quantized, rounds=ks.rounds, check_times=int(best.times.size),
         check_seconds=ks.check_seconds)
+
+
+def disjoint(clips: list[Clip]) -> bool:
+    """No two of ``clips`` drive the same node property (played together, none
+    overrides another)."""
+    seen = set()
+    for c in clips:
+        mine = {(ch.node, ch.path) for ch in c.channels}
+        if mine & seen:
+            return False
+        seen |= mine
+    return True
+
+
+def reduce_together(model: Model, clips: list[Clip], opts: ReduceOptions) -> list[ReduceResult]:
+    """Reduce ``clips`` (:func:`disjoint`) as they play together: one search and
+    one final check over the merged timeline (every clip from time 0, each
+    holding its last pose after its end), so the bound holds for what is seen
+    when they play at once; the budget is shared between them.
+
+    Each clip keeps its own channels, its own candidate grid and its own span.
+    Returns one ReduceResult per clip, in order; each carries the merged
+    timeline's error (the rotation-only savings are counted on the first).
+
+    Raises
+    ------
+    AnimbakeError
+        As :func:`reduce_clip`.
+    """
+    merged, _ = merge_clips(clips)
+    owner, cands, ctimes = {}, [], []
+    with np.errstate(all="ignore"):
+        for k, c in enumerate(clips):
+            cs, ct = candidates(c, model.rig, opts.fps, opts.step_as_linear)
+            owner.update({(x.src.node, x.src.path): k for x in cs})
+            cands += cs
+            ctimes.append(ct)
+        ks = KeySearch(model, merged, cands, np.unique(np.concatenate(ctimes)), opts,
+                       keep_span=False)
+        best = ks.run()
+        p99 = percentile99(best.hist, ks.hscale, best.max_error)
+    if not (np.isfinite(best.max_error) and np.isfinite(p99)):
+        raise AnimbakeError(f"animations {clips[0].index}-{clips[-1].index} played together: "
+                            "values too large to measure the reduction error in floating point")
+    a = best.attempt
+    parts = [([], [], {}) for _ in clips]
+    for ch, q in zip(a.clip.channels, a.quantized):
+        chans, quant, interp = parts[owner[(ch.node, ch.path)]]
+        chans.append(ch)
+        quant.append(q)
+        interp[f"node {ch.node} {ch.path}"] = ch.interpolation
+    out = []
+    for k, (c, (chans, quant, interp)) in enumerate(zip(clips, parts)):
+        part = keep_span(Clip(c.name, c.index, chans, list(c.skipped)), c, quant)
+        for ch in part.channels[len(interp):]:  # a channel added to keep the span
+            interp[f"node {ch.node} {ch.path}"] = ch.interpolation
+        cand_clip = Clip(c.name, c.index, [
+            Channel(x.src.node, x.src.path, x.interpolation, x.times, x.values)
+            for x in cands if owner[(x.src.node, x.src.path)] == k])
+        out.append(ReduceResult(
+            clip=part, max_error=best.max_error, p99_error=min(p99, best.max_error),
+            floor=ks.floor, keys_before=_count(c), keys_candidate=_count(cand_clip),
+            keys_after=_count(part), interpolation=interp,
+            bytes_before=source_bytes(model, c), bytes_after=clip_bytes(part, quant),
+            rotation_only_bytes_saved=a.ro_bytes if k == 0 else 0,
+            rotation_only_tracks=a.ro_tracks if k == 0 else 0,
+            quantized=quant, rounds=ks.rounds, check_times=int(best.times.size),
+            check_seconds=ks.check_seconds))
+    return out
 
 
 def _count(clip: Clip) -> dict:

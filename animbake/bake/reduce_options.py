@@ -32,6 +32,8 @@ class ReduceOptions:
     rotation_only: bool = False
     #: Resample STEP channels as LINEAR (grid mode) instead of keeping their keys.
     step_as_linear: bool = False
+    #: With ``fps``: every channel keeps every grid key (nothing reduced).
+    keep_grid: bool = False
     #: warn(message, kind) for warnings (the grid's floor).
     warn: Callable | None = None
 

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import defaults
+from ..anim.compiled import sample_channels
 from ..model import Clip, Model
 from ..resources import available_memory
 from .attempt import Attempt, reduce_tracks
-from .candidates import Candidate
+from .candidates import Candidate, distance
 from .measure import Measure
 from .reduce_options import ReduceOptions
 from .tolerances import track_units
@@ -36,6 +37,18 @@ MAX_LOOSEN = 4
 BISECT = 2
 #: Reruns after a final check (every vertex) over the bound.
 FINAL_RETRIES = 4
+#: Rounds of loosening the tracks with slack after the common scale is found.
+SLACK_ROUNDS = 16
+#: Growth of a track's tolerance per slack round; a track blamed for an error
+#: over the target grows by the square root of its last factor next time,
+#: and stops growing below SLACK_MIN_GROWTH.
+SLACK_GROWTH = 2.0
+SLACK_MIN_GROWTH = 1.05
+#: A track is blamed at a time over the target when its own bound there is at
+#: least this fraction of the largest track's bound.
+SLACK_BLAME = 0.5
+#: The worst times over the target that the blame looks at.
+SLACK_TIMES = 64
 
 
 def chunked_errors(meas: Measure, source, clip: Clip, times: np.ndarray, step: int,
@@ -137,6 +150,14 @@ def magnitude(model: Model) -> float:
     return m
 
 
+def _worst_over(times: np.ndarray, e: np.ndarray, above: float) -> np.ndarray:
+    """The (up to SLACK_TIMES) times whose error ``e`` is worst over ``above``."""
+    i = np.flatnonzero(e > above)
+    if i.size > SLACK_TIMES:
+        i = i[np.argsort(-e[i], kind="stable")[:SLACK_TIMES]]
+    return times[np.sort(i)]
+
+
 @dataclass
 class Checked:
     """An attempt after the final all-vertex check.
@@ -161,9 +182,10 @@ class KeySearch:
     """
 
     def __init__(self, model: Model, source: Clip, cands: list[Candidate],
-                 ctimes: np.ndarray, opts: ReduceOptions):
+                 ctimes: np.ndarray, opts: ReduceOptions, keep_span: bool = True):
         self.model, self.source, self.cands, self.ctimes, self.opts = \
             model, source, cands, ctimes, opts
+        self.keep_span = keep_span
         self.tol = float(opts.tolerance)
         self.meas = Measure(model, opts.metric, subset=True)
         self.full = Measure(model, opts.metric, subset=False)
@@ -187,6 +209,7 @@ class KeySearch:
         self.chunk_err = np.zeros(-(-base.size // self.step))
         self.target = self.tol
         self.floor = 0.0
+        self.over = np.zeros(0)
 
     def _source_frames(self) -> None:
         """The source's Frames at the base times, evaluated once (within a memory
@@ -204,13 +227,25 @@ class KeySearch:
         # the attempts' own frames too (the current and the best one), for the final check
         self.keep_frames = 3 * size <= budget
 
-    def attempt(self, scale: float, quant: bool, mids: bool = True,
+    def attempt(self, scale, quant: bool, mids: bool = True,
                 stop_above: float | None = None) -> tuple[Attempt, float, dict | None]:
         """(attempt, its max error on the subset (with ``stop_above``: a value over
-        it where it fails), its Frames at the base times or None)."""
+        it where it fails), its Frames at the base times or None).
+
+        ``scale``: of every track's tolerance, one float or (R,) float64 per
+        candidate. A failed attempt leaves its worst times over ``stop_above``
+        in :attr:`over` ((K,) float64).
+        """
         self.rounds += 1
-        a = reduce_tracks(self.model, self.source, self.cands, scale * self.tol, self.units,
-                          self.opts, quant, self.track_cache, self.fit_cubic)
+        if np.ndim(scale):
+            a = reduce_tracks(self.model, self.source, self.cands,
+                              self.tol if np.any(scale) else 0.0, self.units, self.opts, quant,
+                              self.track_cache, self.fit_cubic, scales=scale,
+                              keep_span=self.keep_span)
+        else:
+            a = reduce_tracks(self.model, self.source, self.cands, scale * self.tol,
+                              self.units, self.opts, quant, self.track_cache, self.fit_cubic,
+                              keep_span=self.keep_span)
         if same_channels(self.source, a.clip):  # the source's own channels: no error anywhere
             return a, 0.0, None
         frames = {} if self.keep_frames else None
@@ -220,6 +255,7 @@ class KeySearch:
                            stop_above=stop_above, order=order)
         err = float(e.max()) if e.size else 0.0
         if stop_above is not None and err > stop_above:
+            self.over = _worst_over(base, e, stop_above)
             return a, err, None
         self.chunk_err[:] = np.maximum.reduceat(e, np.arange(0, base.size, step)) \
             if e.size else 0
@@ -227,6 +263,8 @@ class KeySearch:
         m = chunked_errors(self.meas, self.source, a.clip, mt, step, stop_above=stop_above) \
             if mt.size else np.zeros(0)
         err = max(err, float(m.max()) if m.size else 0.0)
+        if stop_above is not None and err > stop_above:
+            self.over = _worst_over(mt, m, stop_above)
         return a, err, frames
 
     def measure_floor(self) -> None:
@@ -289,7 +327,78 @@ class KeySearch:
                     best = (a2, mid, fr)
             else:
                 hi = mid
+        return self.spend_slack(best, quant)
+
+    def spend_slack(self, best, quant: bool):
+        """Loosen the tracks that the error does not come from, from the common
+        scale of ``best`` ((attempt, scale, frames)): every round grows each
+        track's scale; where the attempt goes over the target, the tracks whose
+        own deviation from the source explains the worst times (:meth:`blame`)
+        grow less the next time. Returns the smallest (attempt, scales, frames)
+        that holds the target."""
+        a0, s0, fr0 = best
+        n = len(self.cands)
+        if not n or s0 <= 0:
+            return best
+        scales = np.full(n, float(s0))
+        # from twice the common scale, the blamed tracks tightened until it holds
+        trial = scales * SLACK_GROWTH
+        for _ in range(SLACK_ROUNDS // 2):
+            a, e, fr = self.attempt(trial, quant, stop_above=self.target)
+            if e <= self.target:
+                if a.bytes <= best[0].bytes:
+                    best, scales = (a, trial, fr), trial
+                break
+            blamed = self.blame(a, trial)
+            if not blamed.any():
+                break
+            trial = np.where(blamed, trial * 0.5, trial)
+        growth = np.full(n, SLACK_GROWTH)
+        for _ in range(SLACK_ROUNDS):
+            grow = growth >= SLACK_MIN_GROWTH
+            if not grow.any():
+                break
+            trial = np.where(grow, scales * growth, scales)
+            a, e, fr = self.attempt(trial, quant, stop_above=self.target)
+            if e <= self.target:
+                scales = trial
+                if a.bytes <= best[0].bytes:
+                    best = (a, scales, fr)
+                continue
+            blamed = self.blame(a, trial) & grow
+            if not blamed.any():
+                blamed = grow
+            growth[blamed] = np.sqrt(growth[blamed])
         return best
+
+    def blame(self, a: Attempt, scales: np.ndarray) -> np.ndarray:
+        """(R,) bool: the tracks whose own bound (their deviation from the source
+        in world units: deviation / units.of(track)) at one of the worst times
+        over the target (:attr:`over`) is at least ``SLACK_BLAME`` of the largest there."""
+        t = self.over
+        out = np.zeros(len(self.cands), bool)
+        if not t.size:
+            return out
+        got = {(ch.node, ch.path): ch for ch in a.clip.channels}
+        src = sample_channels([c.src for c in self.cands], t)
+        red = sample_channels([got[(c.src.node, c.src.path)] for c in self.cands
+                               if (c.src.node, c.src.path) in got], t)
+        bound = np.zeros((len(self.cands), t.size))
+        k = 0
+        for i, c in enumerate(self.cands):
+            if (c.src.node, c.src.path) in got:
+                r = red[k]
+                k += 1
+            elif c.rest is not None:  # dropped: the node's rest value
+                r = np.broadcast_to(c.rest, src[i].shape)
+            else:
+                continue
+            v = src[i]
+            if c.src.path == "rotation":
+                v = v / np.linalg.norm(v, axis=1, keepdims=True)
+                r = r / np.linalg.norm(r, axis=1, keepdims=True)
+            bound[i] = distance(c.src.path, r, v) / max(self.units.of(c.src), 1e-300)
+        return (bound >= SLACK_BLAME * bound.max(0, keepdims=True)).any(1) & (bound > 0).any(1)
 
     def check(self, a: Attempt, frames) -> Checked:
         """Every vertex at every check time (and the base times)."""
@@ -319,7 +428,7 @@ class KeySearch:
             quant = False
             best = self.search(False)
         chosen, scale, frames = (best if best is not None else (None, 0.0, None))
-        for _ in range(FINAL_RETRIES + 1):
+        for retry in range(FINAL_RETRIES + 1):
             if chosen is None:
                 if quant:
                     chosen, _, frames = self.attempt(0.0, quant)
@@ -327,10 +436,21 @@ class KeySearch:
                     chosen, frames = self.cand0, self.cand0_frames
                 scale = 0.0
             c = self.check(chosen, frames)
-            if c.max_error <= self.target or scale == 0.0:
+            if c.max_error <= self.target or not np.any(scale):
                 return c
             # the subset missed a vertex: shrink to where the full error would fit
-            scale *= 0.5 * min(1.0, self.target / c.max_error)
+            if np.ndim(scale):
+                # per-track scales: first the tracks blamed for the times over the
+                # target, then every track
+                f = 0.95 * min(1.0, self.target / c.max_error)
+                blamed = np.ones(len(self.cands), bool)
+                if retry == 0:
+                    self.over = _worst_over(c.times, c.per_t, self.target)
+                    blamed = self.blame(chosen, scale)
+                    blamed = blamed if blamed.any() else np.ones_like(blamed)
+                scale = np.where(blamed, scale * f, scale)
+            else:
+                scale = scale * 0.5 * min(1.0, self.target / c.max_error)
             chosen, _, frames = self.attempt(scale, quant)
         return self.check(self.cand0, self.cand0_frames)
 

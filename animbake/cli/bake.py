@@ -64,6 +64,9 @@ def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
               help="-o with --fps N: resample STEP channels onto the grid.")
 @click.option("--keep-weights", is_flag=True,
               help="-o: keep skin weights as they are (default: renormalise them to sum to 1).")
+@click.option("--keep-grid", is_flag=True,
+              help="-o with --fps N: keep every grid key (default: only the keys that change "
+                   "the result).")
 @click.option("--vertices", type=click.Path(), default=None,
               help="Write a vertex cache, streamed: OUT.npz, DIR/ (one .npy per array) or "
                    "OUT.usdc|.usda|.usd (USD point cache); world-space positions per frame.")
@@ -76,7 +79,7 @@ def _parse_fps(fps: str | None, gltf: bool) -> tuple[float | None, float]:
 @quiet_opt
 def bake(model, output, fps, animation, start, end, tolerance, error_metric, interpolation,
          quantize, rotation_only, step_as_linear, keep_weights, vertices, poses, vat, device,
-         skinning, as_json, quiet):
+         skinning, as_json, quiet, keep_grid=False):
     """Bake MODEL's animation: a reduced glTF (-o), a vertex cache, poses or a VAT.
 
     With no output option, writes ./<stem>_baked.glb (as -o).
@@ -93,7 +96,7 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
                             ("--interpolation", interpolation is not None),
                             ("--quantize", quantize), ("--rotation-only", rotation_only),
                             ("--step-as-linear", step_as_linear),
-                            ("--keep-weights", keep_weights)):
+                            ("--keep-weights", keep_weights), ("--keep-grid", keep_grid)):
             if given:
                 raise UsageError(f"{name} applies to -o (the baked glTF) only")
     elif step_as_linear and fps_value[0] is None:
@@ -129,7 +132,7 @@ def bake(model, output, fps, animation, start, end, tolerance, error_metric, int
             raise UsageError("--start/--end apply to --vertices/--poses/--vat; -o bakes "
                                 "whole clips")
         r = bake_gltf(m, BakeOptions(
-            fps=fps_value[0], animation=animation or "all",
+            fps=fps_value[0], animation=animation, keep_grid=keep_grid,
             tolerance=_B.tolerance if tolerance is None else tolerance,
             error_metric=error_metric or _B.error_metric,
             interpolation=interpolation or _B.interpolation, quantize=quantize,
