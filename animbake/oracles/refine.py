@@ -1,5 +1,5 @@
-"""Numpy oracles of the compiled key selection (``animbake/bake/_refine.c``,
-wrapped by :mod:`animbake.bake.keys`): the same names and signatures as the
+"""Numpy oracles of the compiled key selection (``animbake/baking/_refine.c``,
+wrapped by :mod:`animbake.baking.keys`): the same names and signatures as the
 wrappers, the same keys (the tests compare them).
 
 LINEAR (:func:`refine_linear`): Ramer-Douglas-Peucker level by level: between
@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import defaults
 from ..anim.interp import slerp_pairs
-from ..bake.tracks import (CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks,
+from ..baking.tracks import (CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks,
                            rotation_angle)
 
 
@@ -50,7 +50,7 @@ def _linear(tr: Tracks, prev, nxt) -> np.ndarray:
 def refine_linear(tr: Tracks, keep: np.ndarray | None = None) -> np.ndarray:
     """LINEAR keys of every track so that each sample is within its track's
     tolerance (numpy, level by level: the oracle of
-    :func:`animbake.bake.keys.refine_linear`).
+    :func:`animbake.baking.keys.refine_linear`).
 
     Parameters
     ----------
@@ -225,11 +225,11 @@ def _cubic_track(t, v, tol, rotation, forced):
 
 def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     """CUBICSPLINE keys of every track (numpy, one track and segment at a
-    time: the oracle of :func:`animbake.bake.keys.refine_cubic`): each segment as
+    time: the oracle of :func:`animbake.baking.keys.refine_cubic`): each segment as
     long as it can be while its least-squares Hermite curve stays within the
     track's tolerance at every sample and at ``CUBIC_POINTS - 1`` points between every two.
 
-    Parameters and returns as the compiled :func:`animbake.bake.keys.refine_cubic`:
+    Parameters and returns as the compiled :func:`animbake.baking.keys.refine_cubic`:
     keep (S,) bool; out_t, in_t (S, C) float64, at each kept key the out
     tangent of the segment it starts and the in tangent of the key ending it.
     """

@@ -37,9 +37,11 @@ import numpy as np
 from .. import defaults
 from ..anim.sample import Pose
 from ..anim.select import select_clips
-from ..bake.resample import clip_grid, hemisphere_continuous
+from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
-from ..evaluate import Evaluation, raise_not_finite
+from ..evaluate import Evaluation
+from ..values import keyword_or_positive
+from ..deformed import raise_not_finite
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat
@@ -97,19 +99,8 @@ def key_rate(clip: Clip) -> float:
 
 
 def parse_scale_root(spec) -> float | None:
-    """None for auto, else the factor."""
-    s = str(spec).strip().lower()
-    if s == "auto":
-        return None
-    if s == "none":
-        return 1.0
-    try:
-        v = float(s)
-    except ValueError:
-        raise UsageError(f"--scale-root {spec!r}: use auto, none or a positive number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise UsageError(f"--scale-root {spec!r}: must be auto, none or a positive number")
-    return v
+    """None for auto, else the factor (``none``: 1)."""
+    return keyword_or_positive(spec, "--scale-root", {"auto": None, "none": 1.0})
 
 
 class Rigs:
@@ -271,8 +262,8 @@ def _size(mats: np.ndarray) -> float:
 
 def retarget(src: Model, dst: Model, opts: RetargetOptions) -> RetargetResult:
     """Retarget the selected animations of ``src`` onto ``dst`` (see module doc)."""
-    from ..bake.gltf_bake import parse_tolerance
-    from ..bake.reduce import ReduceOptions, reduce_clip
+    from ..baking.gltf_bake import parse_tolerance
+    from ..baking.reduce import ReduceOptions, reduce_clip
     from .footlock import FootLock, find_feet
 
     t0 = time.perf_counter()

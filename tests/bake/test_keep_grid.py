@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 
-from animbake.bake.resample import clip_grid
+from animbake.baking.resample import clip_grid
 from animbake.io import load
 from gltfbuild import synthetic_rig
 from helpers import assert_clean_error

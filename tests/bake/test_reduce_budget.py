@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from animbake.anim.select import merge_clips
-from animbake.bake import search
+from animbake.baking import search
 from animbake.evaluate import Evaluation
 from animbake.io import load
+from animbake.skin.deformer import deform
 from gltfbuild import synthetic_rig
 from helpers import SAMPLES
 from test_reduce import _bake, dense_vertex_error
@@ -46,7 +47,7 @@ def merged_dense_error(src_path, out_path) -> float:
     a, b = Evaluation.from_clip(src, cs, t), Evaluation.from_clip(dst, cd, t)
     e = 0.0
     for ia, ib in zip(a.instances, b.instances):
-        for da, db in zip(a.deform_cpu(ia, False), b.deform_cpu(ib, False)):
+        for da, db in zip(deform(a, ia, normals=False), deform(b, ib, normals=False)):
             if da.positions.size:
                 e = max(e, float(np.linalg.norm(
                     da.positions.astype(np.float64) - db.positions, axis=-1).max()))
@@ -123,7 +124,7 @@ def test_tracks_with_slack_take_more(path, run_cli, tmp_path, monkeypatch):
     rep = _bake(run_cli, path, tmp_path / "slack.glb", "--tolerance", "0.1%")["gltf"]
     with_slack = sum(rep["keys_after"].values())
     # the same search with the per-track rounds off, in this process
-    from animbake.bake.gltf_bake import BakeOptions, bake_gltf
+    from animbake.baking.gltf_bake import BakeOptions, bake_gltf
     monkeypatch.setattr(search, "SLACK_ROUNDS", 0)
     common = bake_gltf(load(str(path)), BakeOptions(tolerance="0.1%"), str(tmp_path / "c.glb"))
     assert with_slack < sum(common.keys_after.values()), \

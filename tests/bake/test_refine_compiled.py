@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from animbake import defaults
-from animbake.bake import _refine, keys
-from animbake.bake.keys import Tracks, refine, refine_linear
+from animbake.baking import _refine, keys
+from animbake.baking.keys import Tracks, refine, refine_linear
 from animbake.oracles import refine as oracle
 
 
@@ -202,7 +202,7 @@ def test_last_bit_ties_of_symmetric_motion(tmp_path):
     from animbake.io import load
     m = load(synthetic_rig(str(tmp_path / "r.glb"), vertices=256, joints=65, keys=433,
                            duration=18.0))
-    from animbake.bake.candidates import candidates
+    from animbake.baking.candidates import candidates
     cands = [c for c in candidates(m.clips[0], m.rig, None)[0] if c.src.path == "rotation"]
     tr = Tracks.build([c.times for c in cands], [c.values for c in cands],
                       [5.7e-4] * len(cands), True)

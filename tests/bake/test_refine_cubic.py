@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from animbake.anim.interp import evaluate
-from animbake.bake import keys, tracks
-from animbake.bake.keys import Tracks, refine, refine_cubic, rotation_angle
+from animbake.baking import keys, tracks
+from animbake.baking.keys import Tracks, refine, refine_cubic, rotation_angle
 from animbake.oracles import refine as oracle
 
 

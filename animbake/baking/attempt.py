@@ -7,7 +7,7 @@ Input -> output example::
        tracks dropped, the others refined LINEAR or CUBICSPLINE), its
        quantisation per channel and its bytes as the writer stores them
 
-The search (:mod:`animbake.bake.search`) measures attempts and picks the scale.
+The search (:mod:`animbake.baking.search`) measures attempts and picks the scale.
 """
 
 from __future__ import annotations

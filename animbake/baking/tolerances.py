@@ -9,7 +9,7 @@ Input -> output example::
        a unit of weight makes
 
 A track refined within ``T * unit`` moves no point by more than about T;
-the search (:mod:`animbake.bake.search`) then scales all of them together.
+the search (:mod:`animbake.baking.search`) then scales all of them together.
 Linear in the node count.
 """
 

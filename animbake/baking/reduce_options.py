@@ -1,4 +1,4 @@
-"""The options and the result of a key reduction (:func:`animbake.bake.reduce.reduce_clip`)."""
+"""The options and the result of a key reduction (:func:`animbake.baking.reduce.reduce_clip`)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ INTERPOLATIONS = ("auto", "linear", "cubic")
 
 @dataclass
 class ReduceOptions:
-    """Options of :func:`~animbake.bake.reduce.reduce_clip`."""
+    """Options of :func:`~animbake.baking.reduce.reduce_clip`."""
 
     #: World-space error bound in model units (0 = keep every candidate key).
     tolerance: float = 0.0

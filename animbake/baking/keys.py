@@ -9,7 +9,7 @@ Input -> output example::
        track's tolerance of the interpolated keys
 
 All tracks of a group are concatenated into one array
-(:class:`~animbake.bake.tracks.Tracks`). LINEAR (:func:`refine_linear`):
+(:class:`~animbake.baking.tracks.Tracks`). LINEAR (:func:`refine_linear`):
 between every two kept samples, the worst inner sample becomes a key while
 it is over its track's tolerance, and both halves are examined again.
 CUBICSPLINE (:func:`refine_cubic`): from each key the segment is made as
@@ -131,7 +131,8 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     """
     n = tr.times.size
     c = tr.values.shape[1] if tr.values.ndim == 2 else 0
-    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) or (tr.rotation and c != 4):
+    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) \
+            or (tr.rotation and c != 4):
         return oracle.refine_cubic(tr, keep)
     keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
     r = tr.starts.size

@@ -29,6 +29,7 @@ from ..text import printable
 from .measure import vertex_subset
 from .reduce import INTERPOLATIONS, ReduceOptions, disjoint, reduce_clip, reduce_together
 from .resample import clip_grid
+from ..skin.deformer import deform
 
 METRICS = ("vertices", "joints")
 
@@ -49,7 +50,7 @@ class BakeOptions:
     #: Where the error is measured: "vertices" (skinned, morphed) or "joints"
     #: (and points offset from them).
     error_metric: str = defaults.REDUCE_METRIC
-    #: "auto", "linear" or "cubic" (see :class:`~animbake.bake.reduce.ReduceOptions`).
+    #: "auto", "linear" or "cubic" (see :class:`~animbake.baking.reduce.ReduceOptions`).
     interpolation: str = "auto"
     #: Normalised int16 rotations / uint16 weights where the error budget allows.
     quantize: bool = False
@@ -87,7 +88,7 @@ def model_diagonal(model: Model) -> float:
             ev = Evaluation.from_clip(sub, clip, t[s:s + 256])
             parts = [ev.world[:, :, :3, 3]]
             for inst in ev.instances:
-                for d in ev.deform_cpu(inst, normals=False):
+                for d in deform(ev, inst, normals=False):
                     if d.positions.size:
                         parts.append(d.positions)
             for p in parts:  # (F, P, 3): the extremes of each coordinate

@@ -18,11 +18,11 @@ Method:
    error travels: a translation by the parent's world scale, a rotation or
    scale by the *reach* of the node (its farthest descendant point), morph
    weights by the largest displacement a unit of weight makes. The tracks
-   are refined all at once (:mod:`animbake.bake.keys`), LINEAR and, with
+   are refined all at once (:mod:`animbake.baking.keys`), LINEAR and, with
    ``interpolation="cubic"``, CUBICSPLINE; each channel keeps the smaller in
    bytes (a CUBICSPLINE source also competes as it is).
 3. Measurement. The whole clip is evaluated against the source on a
-   measuring subset of vertices (:mod:`animbake.bake.measure`) at the
+   measuring subset of vertices (:mod:`animbake.baking.measure`) at the
    candidates' times, the source keys, and the midpoints; the per-track
    tolerances are scaled (halved while over T, doubled while within,
    then bisected) to the loosest that holds.
@@ -34,12 +34,12 @@ Method:
 Values are rounded to what the file will hold (float32, or the int16/uint16
 of ``quantize``) before they are measured.
 
-Where each step lives: candidates (:mod:`~animbake.bake.candidates`),
-per-track tolerances (:mod:`~animbake.bake.tolerances`), one attempt at a
-scale (:mod:`~animbake.bake.attempt`), quantisation and byte sizes
-(:mod:`~animbake.bake.quantize`), the search and the final check
-(:mod:`~animbake.bake.search`), the key selection itself
-(:mod:`~animbake.bake.keys`, C kernel; oracle :mod:`animbake.oracles.refine`).
+Where each step lives: candidates (:mod:`~animbake.baking.candidates`),
+per-track tolerances (:mod:`~animbake.baking.tolerances`), one attempt at a
+scale (:mod:`~animbake.baking.attempt`), quantisation and byte sizes
+(:mod:`~animbake.baking.quantize`), the search and the final check
+(:mod:`~animbake.baking.search`), the key selection itself
+(:mod:`~animbake.baking.keys`, C kernel; oracle :mod:`animbake.oracles.refine`).
 """
 
 from __future__ import annotations
