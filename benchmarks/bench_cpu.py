@@ -1,5 +1,5 @@
 """CPU path: sampling + world matrices + skinning (the compiled deformer,
-animbake.skin.deformer.deform; the numpy oracle is animbake.skin.cpu.deform_reference)."""
+animbake.skin.deformer.deform; the numpy oracle is animbake.oracles.lbs.deform)."""
 
 from __future__ import annotations
 

@@ -24,10 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import defaults, parallel
+from .. import backend, defaults, parallel
 from ..anim.interp import slerp_pairs
 from ..oracles import refine as oracle
-from . import _refine
 from .tracks import CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks, rotation_angle
 
 __all__ = ["Tracks", "refine", "refine_cubic", "refine_linear", "rotation_angle"]
@@ -58,6 +57,9 @@ def refine_linear(tr: Tracks, keep: np.ndarray | None = None) -> np.ndarray:
     -------
     (S,) bool, the kept samples
     """
+    _refine = backend.kernel("refine")
+    if _refine is None:  # not built, or ANIMBAKE_BACKEND=numpy: the oracle
+        return oracle.refine_linear(tr, keep)
     n = tr.times.size
     keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)
     if keep.shape != (n,):
@@ -129,9 +131,10 @@ def refine_cubic(tr: Tracks, keep: np.ndarray | None = None):
     the out tangent of the segment it starts and the in tangent of the key
     ending it.
     """
+    _refine = backend.kernel("refine")
     n = tr.times.size
     c = tr.values.shape[1] if tr.values.ndim == 2 else 0
-    if n == 0 or not _contiguous(tr) or not (1 <= c <= 64) \
+    if _refine is None or n == 0 or not _contiguous(tr) or not (1 <= c <= 64) \
             or (tr.rotation and c != 4):
         return oracle.refine_cubic(tr, keep)
     keep = np.zeros(n, bool) if keep is None else np.array(keep, bool, copy=True)

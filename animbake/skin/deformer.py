@@ -25,7 +25,7 @@ import numpy as np
 from ..deformed import Deformed, check_finite, primitive_name
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
-from . import cpu
+from ..oracles import lbs as cpu
 from .contract import SkinFunction
 from .weights import primitive_weights
 
@@ -112,7 +112,7 @@ def deform(ev: Evaluation, inst, normals: bool = True, skinning: str = "lbs"
     """Every primitive of one instance deformed by the compiled CPU deformer
     (:mod:`animbake.skin.compiled`, all cores); ``skinning="dqs"``: dual
     quaternions (:mod:`animbake.skin.dqs`). The numpy oracle is
-    :func:`animbake.skin.cpu.deform_reference`.
+    :func:`animbake.oracles.lbs.deform`.
 
     Returns
     -------
