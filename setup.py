@@ -9,7 +9,8 @@ compare it with, and that runs in its place when it is not built:
 * ``animbake/baking/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
   (bake/keys.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
-* ``animbake/anim/_interp.c``: keyframe sampling of many channels at once.
+* ``animbake/anim/_interp.c``: keyframe sampling of many channels at once;
+* ``animbake/rendering/_resolve.c``: the box filter of a supersampled render.
 
 The extensions are optional: where no C compiler works (``CC=/nonexistent/cc``,
 a machine without one), the build says so and installs the pure-Python
@@ -24,7 +25,8 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 KERNELS = ["animbake/skin/_lbs.c", "animbake/baking/_refine.c",
-           "animbake/skeleton/_world.c", "animbake/anim/_interp.c"]
+           "animbake/skeleton/_world.c", "animbake/anim/_interp.c",
+           "animbake/rendering/_resolve.c"]
 
 #: the limited API version the C uses (3.11: Py_buffer and the buffer protocol)
 LIMITED_API = "0x030B0000"

@@ -93,6 +93,18 @@ MAX_MORPH_BYTES = 2 << 30
 #: together (MAX_ZERO_ACCESSOR_BYTES bounds each one).
 MAX_ZERO_FILL_BYTES = 256 << 20
 
+#: Most bytes the compressed data of one file (meshopt bufferViews, Draco
+#: primitives) may decode to, all together: checked against the declared
+#: sizes before anything is decoded.
+MAX_DECODED_BYTES = 2 << 30
+
+#: bake -o --compress meshopt: the share of the tolerance the key reduction
+#: may spend; the rest is left to the filters' quantisation (the error of the
+#: decoded output is measured and kept within the whole tolerance)
+COMPRESS_REDUCE_SHARE = 0.7
+#: a precision is accepted when its decoded error is within tolerance x this
+COMPRESS_TOLERANCE_SLACK = 1.0
+
 #: Most vertices of a primitive whose POSITION has no bufferView (zeros,
 #: maybe sparse), and most indices of one whose indices have none: such a
 #: count costs nothing in the file, so without this bound every later step
@@ -118,6 +130,18 @@ CAMERA_MAX_SAMPLES = 600
 #: meshes; a turntable, fitted over 36 orbit angles, takes fewer).
 CAMERA_MAX_POINTS = 20_000_000
 CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
+
+#: The fit finds its points in two passes (render/fit.py): every vertex at
+#: a few of those times (at most this many positions), then only the
+#: vertices highest along each of the fit's directions (this many per
+#: direction and primitive) at every time.
+CAMERA_COARSE_POINTS = 1_000_000
+CAMERA_CANDIDATES = 64
+
+#: A looping GIF/WebP/APNG leaves out its last frame when the clip's end pose
+#: equals its start within this (world matrices: relative to the scene's
+#: size; morph weights: absolute).
+LOOP_POSE_TOLERANCE = 1e-6
 
 #: Largest width x height x MSAA samples a render may ask for (2 GiB of
 #: colour + depth at 8 bytes per sample).
@@ -244,3 +268,33 @@ INTERP_THREAD_SAMPLES = 1 << 15
 #: same key whichever libm or SIMD rounded them (numpy oracle and C kernel).
 REFINE_TIE_REL = 1e-12
 REFINE_TIE_TOL = 1e-9
+
+#: ``bake -o`` with a tolerance above 0: KHR_animation_pointer material,
+#: camera and light tracks (LINEAR) keep the fewest keys whose linear
+#: interpolation stays within these of the source at every source key
+#: (docs/new/animation-pointer.md). Colours (baseColorFactor, emissiveFactor,
+#: light colour), linear: half an 8-bit step.
+POINTER_TOL_COLOR = 0.5 / 255
+#: Angles in radians (texture rotation, yfov, spot cone angles): 0.01 degree.
+POINTER_TOL_ANGLE = 0.01 * 3.141592653589793 / 180
+#: Unit factors (metallic, roughness, alpha cutoff, occlusion strength,
+#: normal scale).
+POINTER_TOL_FACTOR = 1e-3
+#: Texture coordinates (KHR_texture_transform offset and scale): a tenth of
+#: a texel of a 4096-texel texture.
+POINTER_TOL_UV = 0.1 / 4096
+#: Lengths and unbounded magnitudes (znear, zfar, xmag, ymag, light range,
+#: intensity, emissive strength, aspect ratio): relative to the largest
+#: magnitude of the track.
+POINTER_TOL_RELATIVE = 1e-4
+
+#: ``render --lights file``: the most KHR_lights_punctual lights drawn (the
+#: first ones in scene order; more is a warning), and the ambient term kept
+#: under them, as a fraction of the base colour (a review render of a scene
+#: lit by one spot should not be black outside its cone).
+RENDER_MAX_LIGHTS = 8
+RENDER_FILE_LIGHTS_AMBIENT = 0.05
+
+#: KHR_animation_pointer: unsupported pointer patterns warned one by one (the
+#: rest in one line; ``info`` lists every one).
+POINTER_WARN_PATTERNS = 20

@@ -9,7 +9,7 @@ command with one output, for scripts::
     >>> r.keys_after["rotation"], r.max_error <= r.tolerance
     (1030, True)
     >>> v = animbake.vertices(m, np.linspace(0, 1, 31), animation="Walk")
-    >>> v["node2_prim0"].shape          # (frames, vertices, 3) float32
+    >>> v["node1_prim0"].shape          # (frames, vertices, 3) float32
     (31, 1728, 3)
 """
 
@@ -35,7 +35,8 @@ _B = BakeOptions()
 _GLTF_ONLY = {"tolerance": "--tolerance", "error_metric": "--error-metric",
               "interpolation": "--interpolation", "quantize": "--quantize",
               "rotation_only": "--rotation-only", "step_as_linear": "--step-as-linear",
-              "keep_weights": "--keep-weights", "keep_grid": "--keep-grid"}
+              "keep_weights": "--keep-weights", "compress": "--compress",
+              "keep_grid": "--keep-grid"}
 
 
 @dataclass
@@ -95,6 +96,7 @@ class BakeCommand:
     rotation_only: bool = False
     step_as_linear: bool = False
     keep_weights: bool = False
+    compress: str | None = None
     keep_grid: bool = False
     device: str = "auto"
     skinning: str = "lbs"
@@ -128,6 +130,8 @@ class BakeCommand:
                 if getattr(self, name) not in (None, False):
                     raise UsageError(f"{flag} applies to -o (the baked glTF) only")
         else:
+            if self.compress not in (None, "meshopt"):
+                raise UsageError(f"--compress {self.compress!r}: use meshopt")
             if self.keep_grid and self._fps[0] is None:
                 raise UsageError("--keep-grid needs --fps N (the grid whose every key is kept)")
             if self.step_as_linear and self._fps[0] is None:
@@ -225,7 +229,7 @@ def _bake_gltf(m, c: BakeCommand, inputs) -> BakeReport:
         error_metric=c.error_metric or _B.error_metric,
         interpolation=c.interpolation or _B.interpolation, quantize=c.quantize,
         rotation_only=c.rotation_only, step_as_linear=c.step_as_linear,
-        keep_weights=c.keep_weights, keep_grid=c.keep_grid, warn=warn)
+        keep_weights=c.keep_weights, compress=c.compress, keep_grid=c.keep_grid, warn=warn)
     return bake_gltf(m, opts, c.output, inputs=inputs)
 
 

@@ -26,7 +26,9 @@ from ..io.writer import write_model
 from ..model import Model
 from ..resources import check_memory
 from ..text import printable
+from .compress import write_meshopt
 from .measure import vertex_subset
+from .pointer_tracks import reduce_tracks
 from .reduce import INTERPOLATIONS, ReduceOptions, disjoint, reduce_clip, reduce_together
 from .resample import clip_grid
 from ..skin.deformer import deform
@@ -60,6 +62,9 @@ class BakeOptions:
     step_as_linear: bool = False
     #: Keep skin weights as they are instead of renormalising them on write.
     keep_weights: bool = False
+    #: "meshopt": write EXT_meshopt_compression, its quantisation within the
+    #: tolerance (baking/compress.py); None writes plain buffers.
+    compress: str | None = None
     #: warn(message, kind) for warnings.
     warn: Callable | None = None
     #: With --fps N: keep every grid key (no reduction at tolerance 0), for
@@ -194,7 +199,9 @@ def _reductions(model: Model, clips: list, opts: BakeOptions, tol: float,
     """[(clip, ReduceResult)]: every clip alone, or with ``animation="all"`` the
     clips as they play together (one search over the merged timeline) where no
     two drive the same node property. Sets ``rep.bound`` and ``rep.bound_note``."""
-    ro = ReduceOptions(tolerance=tol, metric=opts.error_metric, fps=opts.fps,
+    # with --compress the reduction gets its share of the budget, the quantisation the rest
+    share = defaults.COMPRESS_REDUCE_SHARE if opts.compress else 1.0
+    ro = ReduceOptions(tolerance=tol * share, metric=opts.error_metric, fps=opts.fps,
                        interpolation=opts.interpolation, quantize=opts.quantize,
                        rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
                        keep_grid=opts.keep_grid, warn=opts.warn)
@@ -231,6 +238,8 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     grid_keys = 0
     for clip, red in _reductions(model, clips, opts, tol, rep):
         replaced[clip.index] = red.clip
+        # KHR_animation_pointer material/camera/light tracks: their own tolerances
+        red.clip.properties, pointer_report = reduce_tracks(clip.properties, tol > 0)
         quant[clip.index] = red.quantized
         for p in before:
             before[p] += red.keys_before[p]
@@ -246,12 +255,18 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
         rep.quantized_channels += sum(q is not None for q in red.quantized)
         mx = max(mx, red.max_error)
         p99 = max(p99, red.p99_error)
-        rep.animations.append(_animation_entry(clip, red, kinds))
+        rep.animations.append(_animation_entry(clip, red, kinds, pointer_report))
     if opts.fps is not None:
         rep.grid = "kept" if opts.keep_grid else \
             ("reduced" if sum(after.values()) < grid_keys else "")
-    wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
-                     quantized=quant)
+    if opts.compress == "meshopt":  # the measured error is the decoded output's
+        wr, mx = write_meshopt(model, output, replaced, inputs, tol,
+                               renormalize_weights=not opts.keep_weights, quantized=quant)
+    elif opts.compress is not None:
+        raise UsageError(f"--compress {opts.compress!r}: use meshopt")
+    else:
+        wr = write_model(model, output, replaced, inputs,
+                         renormalize_weights=not opts.keep_weights, quantized=quant)
     rep.keys_before, rep.keys_after = before, after
     rep.max_error = mx
     # the largest per-animation 99th percentile (an upper bound of the pooled one)
@@ -262,7 +277,7 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     return rep
 
 
-def _animation_entry(clip, red, kinds: dict) -> dict:
+def _animation_entry(clip, red, kinds: dict, pointer_report: dict) -> dict:
     """The report's entry of one animation."""
     return {
         "index": clip.index, "name": clip.name, "start": clip.start, "end": clip.end,
@@ -276,7 +291,18 @@ def _animation_entry(clip, red, kinds: dict) -> dict:
         "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
         "rotation_only_tracks": red.rotation_only_tracks,
         "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
-        "rounds": red.rounds}
+        "rounds": red.rounds, "pointer_tracks": pointer_report}
+
+
+def _pointer_lines(r: BakeReport) -> list[str]:
+    """The report's line on KHR_animation_pointer material/camera/light tracks."""
+    tracks = [t for a in r.animations for t in a.get("pointer_tracks", {}).values()]
+    if not tracks:
+        return []
+    before = sum(t["keys_before"] for t in tracks)
+    after = sum(t["keys_after"] for t in tracks)
+    return [f"  pointer tracks (materials, cameras, lights): {len(tracks)}, keys {before} -> "
+            f"{after} (each within its property's tolerance)"]
 
 
 def format_report(r: BakeReport) -> str:
@@ -308,6 +334,7 @@ def format_report(r: BakeReport) -> str:
                  + (f" (--rotation-only saved {r.rotation_only_bytes_saved})"
                     if r.rotation_only_bytes_saved else ""))
     lines.append(f"  file bytes: {r.bytes_before} -> {r.bytes_after}")
+    lines += _pointer_lines(r)
     if r.weights_renormalized:
         lines.append(f"  skin weights renormalised: {r.weights_renormalized} vertices")
     for a in r.animations:

@@ -30,9 +30,11 @@ from ..evaluate import Evaluation, clip_range, frame_times
 from ..model import Model
 from .camera import ShotCamera
 from .frames import is_pattern, parse_frames
-from .output import (AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
+from .fit import add_clip_vertices
+from .muxers import check_gif_fps
+from .options import RenderOptions, fit_accumulator, fit_camera
+from .output import (ANIMATED, AnimatedWriter, EncodePool, SequenceWriter, VideoWriter, contact_sheet,
                      gif_delay_note, output_kind, write_bytes, encode_png)
-from .renderer import (Renderer, RenderOptions, add_clip_points, fit_accumulator, fit_camera)
 
 NAMED_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "gray": (0.5, 0.5, 0.5),
                 "grey": (0.5, 0.5, 0.5), "dark": (0.16, 0.17, 0.19),
@@ -40,6 +42,9 @@ NAMED_COLORS = {"black": (0, 0, 0), "white": (1, 1, 1), "gray": (0.5, 0.5, 0.5),
 
 #: Frames a contact sheet shows when no --frames are given.
 SHEET_FRAMES = 12
+
+#: ``--fit`` choices (the first is the default).
+FITS = ("clip", "frame")
 
 
 def parse_color(spec: str) -> tuple[float, float, float, float]:
@@ -89,6 +94,10 @@ class RenderJob:
     png_compression: int = defaults.PNG_COMPRESSION
     #: writer threads encoding frames while the next ones render (0: inline)
     threads: int = defaults.ENCODE_THREADS
+    #: what the automatic camera frames: "clip" (the whole selected clip, so
+    #: every chunk of a shot gets the same camera) or "frame" (only the
+    #: frames rendered: thumbnails, posters)
+    fit: str = "clip"
 
 
 @dataclass
@@ -101,6 +110,8 @@ class RenderResult:
     camera: ShotCamera | None = None
     #: warnings and notes raised while rendering (also raised through :mod:`warnings`)
     warnings: list = field(default_factory=list)
+    #: how the samples were taken: "msaa", "supersample" or "none"
+    antialias: str = "none"
 
 
 def default_output(model_path: str) -> str:
@@ -146,6 +157,12 @@ def check_job(job: RenderJob) -> None:
     _finite("--margin", o.margin, 0, 0.45, what="a fraction of the frame")
     if not (isinstance(job.png_compression, int) and 0 <= job.png_compression <= 9):
         raise UsageError(f"--png-compression {job.png_compression}: must be an integer 0-9")
+    if job.fit not in FITS:
+        raise UsageError(f"--fit {job.fit}: choose {' or '.join(FITS)}")
+    if job.fit == "frame" and (o.camera is not None or job.load_camera is not None):
+        given = "--camera" if o.camera is not None else "--load-camera"
+        raise UsageError(f"--fit frame fits the automatic camera: {given} cannot be combined "
+                         "with it")
     if job.time is not None and job.frames is not None:
         raise UsageError("--time and --frames cannot be combined")
     if job.time is not None and (job.start is not None or job.end is not None):
@@ -208,21 +225,64 @@ def plan_times(model: Model, job: RenderJob) -> tuple[np.ndarray, list[int]]:
         if animated and not (s0 - slack <= job.time <= e0 + slack):
             raise UsageError(f"--time {job.time:g}: outside the clip ({what})")
         return np.array([job.time], np.float64), [1]
-    start = s0 if job.start is None else job.start
-    end = e0 if job.end is None else job.end
-    if animated:
-        if not (s0 - slack <= start <= e0 + slack):
-            raise UsageError(f"--start {start:g}: outside the clip ({what})")
-        if end > e0 + slack:
-            raise UsageError(f"--end {end:g}: past the clip's end ({what})")
-    grid = frame_times(start, end, job.fps)
+    grid = _grid(model, job)
     if job.frames is not None:
         nums = parse_frames(job.frames, grid.size)
     elif job.output is None and job.contact_sheet is not None:
         nums = sheet_pick(list(range(1, grid.size + 1)))
     else:
         nums = list(range(1, grid.size + 1))
+        if loop_repeats_first_frame(model, job, grid):
+            nums = nums[:-1]
     return grid[np.asarray(nums) - 1], nums
+
+
+def _grid(model: Model, job: RenderJob) -> np.ndarray:
+    """(F,) float64 frame grid of --start..--end (checked against the clip) at --fps."""
+    s0, e0 = clip_range(model, job.animation)
+    slack = defaults.CLIP_END_SLACK
+    what = f"the selected animation runs {s0:g}-{e0:g} s"
+    start = s0 if job.start is None else job.start
+    end = e0 if job.end is None else job.end
+    if e0 > s0:
+        if not (s0 - slack <= start <= e0 + slack):
+            raise UsageError(f"--start {start:g}: outside the clip ({what})")
+        if end > e0 + slack:
+            raise UsageError(f"--end {end:g}: past the clip's end ({what})")
+    return frame_times(start, end, job.fps)
+
+
+def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> bool:
+    """True when a looping output's last frame would repeat its first.
+
+    GIF, WebP and APNG play in a loop: when the frames run over the whole
+    clip (no --frames, --time or --turntable) and the pose at the clip's end
+    equals the pose at its start (every world matrix and morph weight within
+    ``defaults.LOOP_POSE_TOLERANCE``, relative to the scene's size), the last
+    frame is the first one again, shown twice in a row at every loop; the
+    plan leaves it out. ``grid`` is the (F,) float64 frame grid.
+    """
+    if job.frames is not None or job.time is not None or job.options.turntable or \
+            job.output is None or os.path.splitext(job.output)[1].lower() not in ANIMATED:
+        return False
+    s0, e0 = clip_range(model, job.animation)
+    slack = defaults.CLIP_END_SLACK
+    if grid.size < 3 or not (e0 > s0 and abs(grid[0] - s0) <= slack and
+                             abs(grid[-1] - e0) <= slack):
+        return False
+    ev = Evaluation.create(model, job.animation, np.array([grid[0], grid[-1]]))
+    w = ev.world
+    tol = defaults.LOOP_POSE_TOLERANCE * max(1.0, float(np.abs(w[..., :3, 3]).max()))
+    if not np.allclose(w[0], w[1], rtol=0, atol=tol):
+        return False
+    return all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
+               for wt in ev.pose.weights.values())
+
+
+def loop_note(job: RenderJob, frames: int) -> str:
+    """What the report says when :func:`loop_repeats_first_frame` left a frame out."""
+    return (f"-o {job.output}: the clip ends in the pose it starts with, so its last frame "
+            f"(the first again) is left out and the loop plays seamlessly: {frames} frames")
 
 
 def sheet_pick(nums: list[int]) -> list[int]:
@@ -234,21 +294,27 @@ def sheet_pick(nums: list[int]) -> list[int]:
 
 
 def camera_times(model: Model, job: RenderJob) -> np.ndarray:
-    """(S,) float64 times the automatic camera is fitted at: the whole clip at 60 Hz.
+    """(S,) float64 times the automatic camera is fitted at.
 
-    Never depends on --fps, --frames, --time or --start/--end.
-    Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and ``CAMERA_MAX_POINTS``
-    vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE`` for a turntable),
-    evenly spread, for long clips or big meshes.
+    ``--fit clip`` (the default): the whole clip at 60 Hz, never depending on
+    --fps, --frames, --time or --start/--end. ``--fit frame``: the times of
+    the frames rendered. Capped at ``defaults.CAMERA_MAX_SAMPLES`` (and
+    ``CAMERA_MAX_POINTS`` vertex positions, ``CAMERA_MAX_POINTS_TURNTABLE``
+    for a turntable), evenly spread, for long clips or big meshes.
     """
-    s, e = shot_range(model, job)
-    grid = frame_times(s, e, defaults.CAMERA_SAMPLE_FPS)
+    if job.fit == "frame":
+        grid = np.unique(plan_times(model, job)[0])
+        s, e = float(grid[0]), float(grid[-1])
+    else:
+        s, e = shot_range(model, job)
+        grid = frame_times(s, e, defaults.CAMERA_SAMPLE_FPS)
     nverts = sum(p.vertex_count for i in model.instances() for p in model.meshes[i.mesh].primitives)
     budget = defaults.CAMERA_MAX_POINTS_TURNTABLE if job.options.turntable else \
         defaults.CAMERA_MAX_POINTS
     cap = min(defaults.CAMERA_MAX_SAMPLES, max(2, budget // max(nverts, 1)))
     if grid.size > cap:
-        grid = np.linspace(s, e, cap)
+        grid = grid[np.unique(np.round(np.linspace(0, grid.size - 1, cap)).astype(int))] \
+            if job.fit == "frame" else np.linspace(s, e, cap)
     return grid
 
 
@@ -258,16 +324,15 @@ def shot_camera(model: Model, job: RenderJob, warn=None
 
     Computed from the model and the whole selected clip (never from the
     frames asked for), or read from ``--load-camera``. The camera is None
-    with ``--camera`` (the file's camera, placed per frame).
+    with ``--camera`` (the file's camera, placed per frame). ``--fit frame``
+    fits the frames asked for instead (:func:`camera_times`).
     """
     o = job.options
     need_fit = o.camera is None and job.load_camera is None
     acc = fit_accumulator(o)
     if need_fit or o.grid:
-        times = camera_times(model, job)
-        for i in range(0, times.size, 64):
-            ev = Evaluation.create(model, job.animation, times[i:i + 64])
-            add_clip_points(acc, ev)
+        add_clip_vertices(acc, lambda t: Evaluation.create(model, job.animation, t),
+                          camera_times(model, job))
     bounds = acc.bounds()
     if o.camera is not None:
         return None, bounds
@@ -316,14 +381,18 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
         raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
+    if kind == "animated" and note is not None and job.frames is None and job.time is None \
+            and loop_repeats_first_frame(model, job, _grid(model, job)):
+        note(loop_note(job, len(nums)), kind="loop-frame")
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
         raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
     if kind == "animated" and job.output.lower().endswith(".gif"):
-        from .output import check_gif_fps
         check_gif_fps(job.fps)
     cam, bounds = shot if shot is not None else shot_camera(model, job, warn)
     ev = Evaluation.create(model, job.animation, times)
+    # OpenGL only when drawing: planning, checking and the camera fit stay GL-free
+    from .renderer import Renderer
     renderer = Renderer(model, ev, o, bounds=bounds, shot=cam, warn=warn)
     sheet_nums = set(nums) if job.frames is not None or job.output is None else \
         set(sheet_pick(nums))
@@ -370,4 +439,5 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
     finally:
         pool.close()
         renderer.release()
-    return RenderResult(files, len(nums), renderer.samples, cam)
+    return RenderResult(files, len(nums), renderer.samples, cam,
+                        antialias=renderer.target.method)
