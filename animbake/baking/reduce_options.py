@@ -6,9 +6,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from .. import defaults
-from ..model import Clip
-
-PATHS = ("translation", "rotation", "scale", "weights")
+from ..model import PATHS, Clip  # noqa: F401  (PATHS: the one list, re-exported)
 INTERPOLATIONS = ("auto", "linear", "cubic")
 
 
