@@ -315,6 +315,8 @@ def _camera_task(add, i: int, job: Job, params: dict, inputs: list, out: str):
     if private:
         digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
         d, name = os.path.split(out)
+        # never a frame pattern in the camera file's name (#### names PNG sequences)
+        name = name.replace("#", "_").replace("%", "_")
         cam = os.path.join(d, f".{name}.{digest}.camera.json")
     argv = replace_option(list(job.argv()), ("-o", "--output"), None)
     for names in (("--contact-sheet",), ("--frames",), ("--save-camera",)):
