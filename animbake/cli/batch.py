@@ -223,86 +223,37 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
     """Run many animbake commands in parallel: a JOBS file (one command line per
     line, or a JSON/YAML list of {command, args}), or a template over files."""
     from .. import modelcache as cache
-    from ..batch.jobs import expand_template, read_jobs, take_batch_options
+    from ..batch.jobs import expand_template, read_jobs
     from ..batch.plan import mark_skipped, plan
-    from ..batch.run import make_executor, report, run_tasks
+    from ..batch.run import make_executor, report
     from ..fsutil import check_cwd
 
     check_cwd()
+    o = dict(each_animation=each_animation, chunk=chunk, workers=workers,
+             scheduler=scheduler, force=force, as_json=as_json, quiet=quiet)
     if each and args:
-        # batch's own options after the command: --each G -- render {model} ... --workers 2
-        args, late = take_batch_options(tuple(args), _command_options(args[0]), BATCH_OPTIONS)
-        for name, v in late.items():
-            try:
-                if name == "--workers":
-                    workers = _late_int(name, v, workers)
-                elif name == "--chunk":
-                    chunk = _late_int(name, v, chunk)
-                elif name == "--scheduler":
-                    scheduler = v if scheduler is None else _twice(name)
-                elif name == "--force":
-                    force = True
-                elif name == "--each-animation":
-                    each_animation = True
-                elif name == "--json":
-                    as_json = True
-                else:
-                    quiet = True
-            except ValueError:
-                raise UsageError(f"{name} {v!r}: not an integer") from None
-    if workers is not None and workers < 1:
-        raise UsageError(f"--workers {workers}: must be >= 1")
-    if chunk is not None and chunk < 1:
-        raise UsageError(f"--chunk {chunk}: must be >= 1")
-    if workers is not None and scheduler not in (None, "local"):
-        raise UsageError("--workers applies to local workers and --scheduler local; a "
-                         "cluster has its own")
-    if each_animation and not each:
-        raise UsageError("--each-animation needs --each")
-    from ..batch.run import check_address
-    from ..resources import check_workers
-    if scheduler not in (None, "local"):
-        check_address(scheduler)
-    else:
-        check_workers(workers or _cpus())
-    set_quiet(quiet or as_json)
+        args = _late_options(tuple(args), o)
+    _check_options(each, o)
+    set_quiet(o["quiet"] or o["as_json"])
     t0 = time.perf_counter()
     cache.enable()
     if each:
-        jobs = expand_template(each, tuple(args), each_animation, _animations)
+        jobs = expand_template(each, tuple(args), o["each_animation"], _animations)
     else:
         if len(args) != 1:
             raise UsageError("give one JOBS file, or --each GLOB -- COMMAND ARGS...")
         jobs = read_jobs(args[0])
     for job in jobs:  # every job is checked, with its command's own rules, before any runs
         check_job(job)
-    nworkers = workers or _cpus()
-    executor = make_executor(scheduler, nworkers, run_task)
+    executor = make_executor(o["scheduler"], o["workers"] or _cpus(), run_task)
     try:
-        tasks = plan(jobs, parse_job, cache.load, executor.workers, chunk)
+        tasks = plan(jobs, parse_job, cache.load, executor.workers, o["chunk"])
         for t in tasks:  # what the workers run: the API's command objects, not argv
             if t.kind == "command":
                 t.command, t.show = command_for(t.argv)
-        if not force:
+        if not o["force"]:
             mark_skipped(tasks)
-        talk = not quiet and not as_json
-        total = sum(max(1, t.frames) for t in tasks)
-        count = {"tasks": 0, "frames": 0}
-        frames_all = sum(t.frames for t in tasks)
-
-        def status(_=None):
-            return f"{count['tasks']}/{len(tasks)} tasks, {count['frames']}/{frames_all} frames"
-
-        if talk and sys.stderr.isatty():
-            with click.progressbar(length=total, label="batch", file=sys.stderr,
-                                   item_show_func=status, show_pos=False) as bar:
-                def done(t, r):
-                    count["tasks"] += 1
-                    count["frames"] += t.frames
-                    bar.update(max(1, t.frames), t)
-                results = run_tasks(tasks, executor, done)
-        else:
-            results = run_tasks(tasks, executor)
+        results = _run(tasks, executor, talk=not o["quiet"] and not o["as_json"])
         where = getattr(executor, "name", "local")
         nw = executor.workers
     finally:
@@ -312,25 +263,92 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
             level, _, msg = w.partition(": ")
             (note if level == "note" else warn)(f"{t.where}: {msg}")
     rep = report(tasks, results, len(jobs), nw, where, time.perf_counter() - t0)
-    if as_json:
+    _say_results(tasks, results, rep, len(jobs), f"{nw} {where}", o)
+
+
+def _late_options(args: tuple, o: dict) -> tuple:
+    """batch's own options after the command (``--each G -- render {model} ...
+    --workers 2``), taken into ``o`` when the command has no option of that
+    name; returns the command's arguments without them."""
+    from ..batch.jobs import take_batch_options
+    args, late = take_batch_options(args, _command_options(args[0]), BATCH_OPTIONS)
+    for name, v in late.items():
+        key = name.lstrip("-").replace("-", "_")
+        try:
+            if name in ("--workers", "--chunk"):
+                o[key] = _late_int(name, v, o[key])
+            elif name == "--scheduler":
+                o[key] = v if o[key] is None else _twice(name)
+            elif name in ("--json", "-q", "--quiet"):
+                o["as_json" if name == "--json" else "quiet"] = True
+            else:  # --force, --each-animation
+                o[key] = True
+        except ValueError:
+            raise UsageError(f"{name} {v!r}: not an integer") from None
+    return args
+
+
+def _check_options(each, o: dict) -> None:
+    """batch's own options, checked before any job is read."""
+    from ..batch.run import check_address
+    from ..resources import check_workers
+    if o["workers"] is not None and o["workers"] < 1:
+        raise UsageError(f"--workers {o['workers']}: must be >= 1")
+    if o["chunk"] is not None and o["chunk"] < 1:
+        raise UsageError(f"--chunk {o['chunk']}: must be >= 1")
+    if o["workers"] is not None and o["scheduler"] not in (None, "local"):
+        raise UsageError("--workers applies to local workers and --scheduler local; a "
+                         "cluster has its own")
+    if o["each_animation"] and not each:
+        raise UsageError("--each-animation needs --each")
+    if o["scheduler"] not in (None, "local"):
+        check_address(o["scheduler"])
+    else:
+        check_workers(o["workers"] or _cpus())
+
+
+def _run(tasks, executor, talk: bool) -> dict:
+    """Run the tasks, with a progress bar on a terminal."""
+    from ..batch.run import run_tasks
+    if not (talk and sys.stderr.isatty()):
+        return run_tasks(tasks, executor)
+    total = sum(max(1, t.frames) for t in tasks)
+    count = {"tasks": 0, "frames": 0}
+    frames_all = sum(t.frames for t in tasks)
+
+    def status(_=None):
+        return f"{count['tasks']}/{len(tasks)} tasks, {count['frames']}/{frames_all} frames"
+
+    with click.progressbar(length=total, label="batch", file=sys.stderr,
+                           item_show_func=status, show_pos=False) as bar:
+        def done(t, r):
+            count["tasks"] += 1
+            count["frames"] += t.frames
+            bar.update(max(1, t.frames), t)
+        return run_tasks(tasks, executor, done)
+
+
+def _say_results(tasks, results: dict, rep: dict, njobs: int, workers: str, o: dict) -> None:
+    """The report (``--json``), the commands' stdout in job order, the summary
+    with the files written, and one ``error:`` line per failed task."""
+    from ..batch.run import files_written
+    from ..text import printable
+    if o["as_json"]:
         click.echo(json.dumps(dict(rep, warnings=diagnostics().as_list()), indent=2))
     else:
         # what the commands print on stdout (info, --json reports), in job order
         for t in tasks:
             if results[t.id]["stdout"]:
                 click.echo(results[t.id]["stdout"], nl=False)
-    if not quiet and not as_json:
-        click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): {rep['ok']} done, "
+    if not o["quiet"] and not o["as_json"]:
+        click.echo(f"batch: {njobs} job(s), {len(tasks)} task(s): {rep['ok']} done, "
                    f"{rep['skipped']} skipped, {rep['failed']} failed in {rep['seconds']:.1f} s "
-                   f"on {nw} {where} worker(s)", err=True)
-        from ..batch.run import files_written
-        from ..text import printable
+                   f"on {workers} worker(s)", err=True)
         for line in files_written(tasks, results):
             click.echo(f"  {printable(line)}", err=True)
     failed = [t for t in tasks if results[t.id]["status"] == "failed"]
     if failed:
-        if not as_json:
-            from ..text import printable
+        if not o["as_json"]:
             for t in failed:
                 click.echo(f"error: {printable(t.where)}: {printable(results[t.id]['error'])}",
                            err=True)
