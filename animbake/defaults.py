@@ -272,7 +272,7 @@ REFINE_TIE_TOL = 1e-9
 #: ``bake -o`` with a tolerance above 0: KHR_animation_pointer material,
 #: camera and light tracks (LINEAR) keep the fewest keys whose linear
 #: interpolation stays within these of the source at every source key
-#: (docs/new/animation-pointer.md). Colours (baseColorFactor, emissiveFactor,
+#: (docs/animation-pointer.md). Colours (baseColorFactor, emissiveFactor,
 #: light colour), linear: half an 8-bit step.
 POINTER_TOL_COLOR = 0.5 / 255
 #: Angles in radians (texture rotation, yfov, spot cone angles): 0.01 degree.

@@ -248,7 +248,8 @@ def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int | 
          fps: float | str = "source", tolerance: str | float = _B.tolerance,
          error_metric: str = _B.error_metric, interpolation: str = _B.interpolation,
          quantize: bool = False, rotation_only: bool = False, step_as_linear: bool = False,
-         keep_weights: bool = False, keep_grid: bool = False) -> BakeReport:
+         keep_weights: bool = False, keep_grid: bool = False,
+         compress: str | None = None) -> BakeReport:
     """Write ``model`` with its animations reduced under an error bound (``bake -o``).
 
     Parameters
@@ -265,6 +266,9 @@ def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int | 
     tolerance : str or float
         The error bound, in model units (``0.5``) or percent of the bounding-box
         diagonal (``"0.1%"``); 0 keeps every key that matters.
+    compress : None or "meshopt"
+        EXT_meshopt_compression on the animation and geometry buffers, the
+        bound measured on what a decoder reads back (docs/compression.md).
     error_metric, interpolation, quantize, rotation_only, step_as_linear, keep_weights, keep_grid
         As the options of ``animbake bake -o`` (docs/bake-gltf.md).
 
@@ -275,10 +279,10 @@ def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int | 
         ``.as_dict()`` equals the ``gltf`` part of ``bake --json``.
     """
     c = BakeCommand(model, output=os.fspath(output), animation=animation, fps=fps,
-                 tolerance=tolerance, error_metric=error_metric, interpolation=interpolation,
-                 quantize=quantize, rotation_only=rotation_only,
-                 step_as_linear=step_as_linear, keep_weights=keep_weights,
-                 keep_grid=keep_grid).check()
+                    tolerance=tolerance, error_metric=error_metric,
+                    interpolation=interpolation, quantize=quantize,
+                    rotation_only=rotation_only, step_as_linear=step_as_linear,
+                    keep_weights=keep_weights, keep_grid=keep_grid, compress=compress).check()
     m = load(c.model)
     return _bake_gltf(m, c, inputs_of(m))
 

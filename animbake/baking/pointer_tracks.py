@@ -3,7 +3,7 @@
 Node and weight pointers are plain channels (reduced with them, under the
 world-space bound). Material, camera and light tracks have no world-space
 error: each is reduced under its property's own tolerance
-(``defaults.POINTER_TOL_*``, docs/new/animation-pointer.md), and only when the
+(``defaults.POINTER_TOL_*``, docs/animation-pointer.md), and only when the
 bake has a tolerance above 0. LINEAR tracks keep the fewest source keys
 (greedily, from the first) whose linear interpolation is within the
 tolerance of every dropped key; STEP and CUBICSPLINE tracks are kept exact.
