@@ -58,6 +58,9 @@ class RenderCommand:
     encode_threads: int = defaults.ENCODE_THREADS
     grid: bool = False
     skinning: str = "lbs"
+    #: "file" (the scene's KHR_lights_punctual lights), "default" (the review
+    #: lights) or None (file when the scene places lights)
+    lights: str | None = None
     #: say which animation plays when the file has several that belong together
     animation_note: bool = True
 
@@ -69,7 +72,7 @@ class RenderCommand:
                              pitch=self.pitch, distance=self.distance, zoom=self.zoom,
                              margin=fraction(self.margin, "--margin"),
                              turntable=self.turntable, camera=self.camera, grid=self.grid,
-                             skinning=self.skinning)
+                             skinning=self.skinning, lights=self.lights)
         output = self.output
         if output is None and self.contact_sheet is None:
             path = os.fspath(self.model) if isinstance(self.model, (str, os.PathLike)) else \
@@ -126,7 +129,7 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
            distance: float | None = None, zoom: float | None = None,
            margin: float | str | None = None, turntable: bool = False,
            save_camera: str | None = None, load_camera: str | None = None,
-           grid: bool = False, skinning: str = "lbs",
+           grid: bool = False, skinning: str = "lbs", lights: str | None = None,
            png_compression: int = defaults.PNG_COMPRESSION, fit: str = "clip",
            antialias: str = _D.antialias) -> RenderResult:
     """Render ``model``'s animation (``animbake render``).
@@ -150,6 +153,9 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
     antialias : ``"auto"``, ``"msaa"`` or ``"supersample"``
         How the samples are taken (auto: MSAA on a GPU, supersampled on a
         software OpenGL such as llvmpipe).
+    lights : "file", "default" or None
+        The file's KHR_lights_punctual lights, or the review lights; None:
+        the file's when its scene places any.
 
     Returns
     -------
@@ -164,6 +170,6 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
                       background=background, yaw=yaw, pitch=pitch, distance=distance,
                       zoom=zoom, margin=margin, turntable=turntable, camera=camera,
                       save_camera=save_camera, load_camera=load_camera, grid=grid,
-                      skinning=skinning, png_compression=png_compression, fit=fit,
-                      antialias=antialias, animation_note=False)
+                      skinning=skinning, lights=lights, png_compression=png_compression,
+                      fit=fit, antialias=antialias, animation_note=False)
     return c.run()
