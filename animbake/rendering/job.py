@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
+from ..anim.properties import sample_clip_properties
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, clip_range, frame_times
 from ..model import Model
@@ -257,8 +258,9 @@ def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> 
 
     GIF, WebP and APNG play in a loop: when the frames run over the whole
     clip (no --frames, --time or --turntable) and the pose at the clip's end
-    equals the pose at its start (every world matrix and morph weight within
-    ``defaults.LOOP_POSE_TOLERANCE``, relative to the scene's size), the last
+    equals the pose at its start (every world matrix, morph weight and
+    animated property within ``defaults.LOOP_POSE_TOLERANCE``, matrices
+    relative to the scene's size), the last
     frame is the first one again, shown twice in a row at every loop; the
     plan leaves it out. ``grid`` is the (F,) float64 frame grid.
     """
@@ -275,8 +277,13 @@ def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> 
     tol = defaults.LOOP_POSE_TOLERANCE * max(1.0, float(np.abs(w[..., :3, 3]).max()))
     if not np.allclose(w[0], w[1], rtol=0, atol=tol):
         return False
-    return all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
-               for wt in ev.pose.weights.values())
+    if not all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
+               for wt in ev.pose.weights.values()):
+        return False
+    # KHR_animation_pointer: animated materials, cameras and lights must loop too
+    props = sample_clip_properties(ev.clip, ev.times)
+    return all(np.allclose(v[0], v[1], rtol=defaults.LOOP_POSE_TOLERANCE,
+                           atol=defaults.LOOP_POSE_TOLERANCE) for v in props.values())
 
 
 def loop_note(job: RenderJob, frames: int) -> str:

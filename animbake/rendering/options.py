@@ -45,8 +45,8 @@ class RenderOptions:
     #: in the vertex shader (for comparison; slower).
     cpu_skinning: bool = False
     #: Anti-aliasing method at ``samples`` per pixel: "auto" (MSAA on a GPU, the
-    #: software path on a software rasteriser), "msaa", "shader-resolve" or
-    #: "supersample" (see :mod:`animbake.rendering.antialias`).
+    #: software path on a software rasteriser), "msaa" or "supersample" (see
+    #: :mod:`animbake.rendering.antialias`).
     antialias: str = "auto"
     #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl).
     skinning: str = "lbs"
