@@ -25,6 +25,7 @@ SUITES = {
     "reuse": "bench_reuse",
     "world": "bench_world",
     "interp": "bench_interp",
+    "compress": "bench_compress",
     "fallback": "bench_fallback",
 }
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import json
 import os
@@ -51,6 +52,67 @@ def parse_job(job) -> dict:
     return dict(ctx.params)
 
 
+#: batch's own options that may follow the command of ``--each GLOB -- COMMAND
+#: ARGS...`` (taken by batch when the command has no option of that name).
+BATCH_OPTIONS = {"--workers": True, "--chunk": True, "--scheduler": True, "--force": False,
+                 "--each-animation": False, "--json": False, "--quiet": False, "-q": False}
+
+
+def _command_options(name: str) -> set[str]:
+    from . import cli
+    cmd = cli.get_command(None, name)
+    if cmd is None:
+        return set()
+    return {o for p in cmd.params for o in getattr(p, "opts", []) + getattr(p, "secondary_opts", [])}
+
+
+#: The API command of each job command whose ``check()`` validates every option
+#: that needs no model (module, class).
+CHECKED = {"render": ("..api.render", "RenderCommand"), "bake": ("..api.bake", "BakeCommand")}
+
+
+def check_job(job) -> dict:
+    """A job checked with its command's own option rules, as if it ran alone,
+    without running it; returns its parsed options.
+
+    The job's command object (:mod:`animbake.api`) is built from its parsed
+    options and checked (``check()``: every value that needs no model); the
+    command also runs in :func:`animbake.modelcache.checking_only` mode, so
+    every check it makes before it reads the model applies too (and creates
+    no folder). An error names the job.
+    """
+    from .. import fsutil, modelcache
+    from . import cli
+    from .options import command_of
+    params = parse_job(job)
+    cmd = cli.get_command(None, job.command)
+    diag = diagnostics()
+    quiet = diag.quiet
+    token = fsutil.CREATE_FOLDERS.set(False)
+    try:
+        if job.command in CHECKED:
+            mod, name = CHECKED[job.command]
+            cls = getattr(importlib.import_module(mod, __package__), name)
+            command_of(cls, dict(params)).check()
+        with modelcache.checking_only():
+            ctx = cmd.make_context(job.command, list(job.args))
+            with ctx:
+                try:
+                    cmd.invoke(ctx)
+                except modelcache.ChecksPassed:
+                    pass
+    except click.UsageError as e:
+        raise UsageError(f"{job.where}: {e.format_message()}") from None
+    except UsageError as e:
+        raise UsageError(f"{job.where}: {e}") from None
+    except AnimbakeError as e:
+        raise AnimbakeError(f"{job.where}: {e}") from None
+    finally:
+        fsutil.CREATE_FOLDERS.reset(token)
+        diag.quiet = quiet
+    return params
+
+
 def _cpus() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -58,8 +120,18 @@ def _cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _late_int(name: str, v: str, given):
+    if given is not None:
+        _twice(name)
+    return int(v)
+
+
+def _twice(name: str):
+    raise UsageError(f"{name}: given twice (before and after the command)")
+
+
 def _animations(path: str) -> list[str]:
-    from ..batch.cache import load
+    from ..modelcache import load
     return [c.name for c in load(path).clips]
 
 
@@ -84,11 +156,34 @@ def _animations(path: str) -> list[str]:
 def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json, quiet):
     """Run many animbake commands in parallel: a JOBS file (one command line per
     line, or a JSON/YAML list of {command, args}), or a template over files."""
-    from ..batch import cache
-    from ..batch.jobs import expand_template, read_jobs
+    from .. import modelcache as cache
+    from ..batch.jobs import expand_template, read_jobs, take_batch_options
     from ..batch.plan import mark_skipped, plan
     from ..batch.run import make_executor, report, run_tasks
+    from ..fsutil import check_cwd
 
+    check_cwd()
+    if each and args:
+        # batch's own options after the command: --each G -- render {model} ... --workers 2
+        args, late = take_batch_options(tuple(args), _command_options(args[0]), BATCH_OPTIONS)
+        for name, v in late.items():
+            try:
+                if name == "--workers":
+                    workers = _late_int(name, v, workers)
+                elif name == "--chunk":
+                    chunk = _late_int(name, v, chunk)
+                elif name == "--scheduler":
+                    scheduler = v if scheduler is None else _twice(name)
+                elif name == "--force":
+                    force = True
+                elif name == "--each-animation":
+                    each_animation = True
+                elif name == "--json":
+                    as_json = True
+                else:
+                    quiet = True
+            except ValueError:
+                raise UsageError(f"{name} {v!r}: not an integer") from None
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: must be >= 1")
     if chunk is not None and chunk < 1:
@@ -98,6 +193,12 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
                          "cluster has its own")
     if each_animation and not each:
         raise UsageError("--each-animation needs --each")
+    from ..batch.run import check_address
+    from ..resources import check_workers
+    if scheduler not in (None, "local"):
+        check_address(scheduler)
+    else:
+        check_workers(workers or _cpus())
     set_quiet(quiet or as_json)
     t0 = time.perf_counter()
     cache.enable()
@@ -107,8 +208,8 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         if len(args) != 1:
             raise UsageError("give one JOBS file, or --each GLOB -- COMMAND ARGS...")
         jobs = read_jobs(args[0])
-    for job in jobs:  # every line is checked before anything runs
-        parse_job(job)
+    for job in jobs:  # every job is checked, with its command's own rules, before any runs
+        check_job(job)
     nworkers = workers or _cpus()
     executor = make_executor(scheduler, nworkers, run_task)
     try:
@@ -153,6 +254,10 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): {rep['ok']} done, "
                    f"{rep['skipped']} skipped, {rep['failed']} failed in {rep['seconds']:.1f} s "
                    f"on {nw} {where} worker(s)", err=True)
+        from ..batch.run import files_written
+        from ..text import printable
+        for line in files_written(tasks, results):
+            click.echo(f"  {printable(line)}", err=True)
     failed = [t for t in tasks if results[t.id]["status"] == "failed"]
     if failed:
         if not as_json:

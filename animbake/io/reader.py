@@ -20,10 +20,10 @@ from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
-from . import container
+from . import container, draco, meshopt
 from . import schema as S
 from . import pointer
-from .accessors import AccessorReader
+from .accessors import AccessorReader, referenced
 
 #: Extensions animbake implements. A file that *requires* any other fails
 #: with an error naming it (glTF 2.0 3.12 "Extensions"); optional unknown
@@ -34,6 +34,8 @@ SUPPORTED_REQUIRED = {
     "KHR_texture_transform",  # base-colour UV transform in the renderer
     "KHR_animation_pointer",  # io/pointer.py; unsupported pointers are skipped with a warning
 }
+#: compressed geometry and animation data, decoded on read (draco.py, meshopt.py)
+SUPPORTED_REQUIRED |= {draco.EXT, *meshopt.EXTENSIONS}
 
 #: Python types of JSON numbers (bool is not one: ``type(True) is bool``).
 _NUMBER_TYPES = (int, float)
@@ -150,7 +152,13 @@ class _Builder:
             self.acc.view(v, f"bufferViews[{v}]")
         # Every accessor too, without decoding: the writer carries unused and
         # unknown ones (custom attributes) through, so they must be sound.
+        read = referenced(self.doc)
         for a in range(len(self.acc.accessors)):
+            if a not in read and self.acc.unknown_type(a):
+                # the validator only warns (VALUE_NOT_IN_LIST): refused only when used
+                self.warn(f"accessors[{a}].type is not a glTF accessor type; nothing uses "
+                          "the accessor, so it is ignored (bake -o leaves it out)")
+                continue
             self.acc.check(a, f"accessors[{a}]")
         self._check_passthrough()
 
@@ -469,6 +477,7 @@ class _Builder:
         """Refuse an accessor with no bufferView (glTF 2.0 3.6.2: all zeros) whose count is
         over defaults.MAX_ZERO_POSITION_VERTICES: it costs memory, not file bytes."""
         if "bufferView" not in self.acc.accessors[index] and \
+                not self.acc.compressed(index) and \
                 h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
             raise AnimbakeError(
                 f"{where}: accessor {index} declares {h['count']} {what} with no bufferView "
