@@ -384,9 +384,8 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
         raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
-    if kind == "animated" and note is not None and job.frames is None and job.time is None \
-            and loop_repeats_first_frame(model, job, _grid(model, job)):
-        note(loop_note(job, len(nums)), kind="loop-frame")
+    looped = kind == "animated" and note is not None and job.frames is None and \
+        job.time is None and loop_repeats_first_frame(model, job, _grid(model, job))
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
         raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
@@ -424,6 +423,8 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
                 progress(1)
         if writer is not None:
             files.extend(writer.close())
+            if looped:  # said once the file is written, never before an error
+                note(loop_note(job, len(nums)), kind="loop-frame")
             msg = gif_delay_note(job.fps) if job.output.lower().endswith(".gif") else None
             if msg and note is not None:
                 note(msg, kind="gif-delays")
