@@ -7,7 +7,7 @@ compare it with, and that runs in its place when it is not built:
 * ``animbake/skin/_lbs.c``: linear blend skinning, and the vertex error
   between two skinnings (key reduction);
 * ``animbake/baking/_refine.c``: key selection, LINEAR and the CUBICSPLINE fit
-  (bake/fit.py);
+  (bake/keys.py);
 * ``animbake/skeleton/_world.c``: local TRS -> world and skinning matrices;
 * ``animbake/anim/_interp.c``: keyframe sampling of many channels at once;
 * ``animbake/rendering/_resolve.c``: the box filter of a supersampled render.

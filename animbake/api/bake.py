@@ -35,7 +35,8 @@ _B = BakeOptions()
 _GLTF_ONLY = {"tolerance": "--tolerance", "error_metric": "--error-metric",
               "interpolation": "--interpolation", "quantize": "--quantize",
               "rotation_only": "--rotation-only", "step_as_linear": "--step-as-linear",
-              "keep_weights": "--keep-weights", "compress": "--compress"}
+              "keep_weights": "--keep-weights", "compress": "--compress",
+              "keep_grid": "--keep-grid"}
 
 
 @dataclass
@@ -96,6 +97,7 @@ class BakeCommand:
     step_as_linear: bool = False
     keep_weights: bool = False
     compress: str | None = None
+    keep_grid: bool = False
     device: str = "auto"
     skinning: str = "lbs"
     #: filled by :meth:`check`: (fps of output: None = source keys, fps of the others)
@@ -130,6 +132,8 @@ class BakeCommand:
         else:
             if self.compress not in (None, "meshopt"):
                 raise UsageError(f"--compress {self.compress!r}: use meshopt")
+            if self.keep_grid and self._fps[0] is None:
+                raise UsageError("--keep-grid needs --fps N (the grid whose every key is kept)")
             if self.step_as_linear and self._fps[0] is None:
                 raise UsageError("--step-as-linear needs --fps N (a grid to resample STEP "
                                  "channels onto); with the source's key times STEP keys stay "
@@ -220,12 +224,12 @@ class BakeCommand:
 def _bake_gltf(m, c: BakeCommand, inputs) -> BakeReport:
     from ..baking.gltf_bake import bake_gltf
     opts = BakeOptions(
-        fps=c._fps[0], animation="all" if c.animation is None else str(c.animation),
+        fps=c._fps[0], animation=None if c.animation is None else str(c.animation),
         tolerance=_B.tolerance if c.tolerance is None else str(c.tolerance),
         error_metric=c.error_metric or _B.error_metric,
         interpolation=c.interpolation or _B.interpolation, quantize=c.quantize,
         rotation_only=c.rotation_only, step_as_linear=c.step_as_linear,
-        keep_weights=c.keep_weights, compress=c.compress, warn=warn)
+        keep_weights=c.keep_weights, compress=c.compress, keep_grid=c.keep_grid, warn=warn)
     return bake_gltf(m, opts, c.output, inputs=inputs)
 
 
@@ -240,11 +244,11 @@ def _bake_vertices(m, c: BakeCommand, anim: str, fps: float, inputs):
 
 
 @public
-def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int = "all",
+def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int | None = None,
          fps: float | str = "source", tolerance: str | float = _B.tolerance,
          error_metric: str = _B.error_metric, interpolation: str = _B.interpolation,
          quantize: bool = False, rotation_only: bool = False, step_as_linear: bool = False,
-         keep_weights: bool = False) -> BakeReport:
+         keep_weights: bool = False, keep_grid: bool = False) -> BakeReport:
     """Write ``model`` with its animations reduced under an error bound (``bake -o``).
 
     Parameters
@@ -252,14 +256,16 @@ def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int = 
     model : path, bytes or Model
     output : str
         ``.glb``, or ``.gltf`` (with a ``.bin`` beside it).
-    animation : INDEX, NAME or "all"
-        The animations to bake, each kept as its own.
+    animation : None, INDEX, NAME or "all"
+        The animations to bake, each kept as its own: None every animation,
+        the bound held by each alone; "all" every animation, the bound held
+        by them played together (one check over the merged timeline).
     fps : "source" or float
         Candidate keys: the source's own key times, or a frame grid.
     tolerance : str or float
         The error bound, in model units (``0.5``) or percent of the bounding-box
         diagonal (``"0.1%"``); 0 keeps every key that matters.
-    error_metric, interpolation, quantize, rotation_only, step_as_linear, keep_weights
+    error_metric, interpolation, quantize, rotation_only, step_as_linear, keep_weights, keep_grid
         As the options of ``animbake bake -o`` (docs/bake-gltf.md).
 
     Returns
@@ -271,7 +277,8 @@ def bake(model: ModelLike, output: str | os.PathLike, *, animation: str | int = 
     c = BakeCommand(model, output=os.fspath(output), animation=animation, fps=fps,
                  tolerance=tolerance, error_metric=error_metric, interpolation=interpolation,
                  quantize=quantize, rotation_only=rotation_only,
-                 step_as_linear=step_as_linear, keep_weights=keep_weights).check()
+                 step_as_linear=step_as_linear, keep_weights=keep_weights,
+                 keep_grid=keep_grid).check()
     m = load(c.model)
     return _bake_gltf(m, c, inputs_of(m))
 
