@@ -124,7 +124,8 @@ def _files(params: dict, names) -> list[str]:
 #: Options of render that set the fitted orbit camera: a chunk that loads the
 #: shot's camera file drops them (the file holds their effect). (name, is a flag)
 ORBIT_OPTIONS = ((("--yaw",), False), (("--pitch",), False), (("--distance",), False),
-                 (("--zoom",), False), (("--margin",), False), (("--turntable",), True))
+                 (("--zoom",), False), (("--margin",), False), (("--turntable",), True),
+                 (("--fit",), False))
 
 
 def command_outputs(command: str, params: dict) -> tuple[list[str], list[str]]:
@@ -319,7 +320,10 @@ def _camera_task(add, i: int, job: Job, params: dict, inputs: list, out: str):
         name = name.replace("#", "_").replace("%", "_")
         cam = os.path.join(d, f".{name}.{digest}.camera.json")
     argv = replace_option(list(job.argv()), ("-o", "--output"), None)
-    for names in (("--contact-sheet",), ("--frames",), ("--save-camera",)):
+    # (--fit frame fits the frames asked for: the camera task keeps --frames)
+    drop = (("--contact-sheet",), ("--save-camera",)) + \
+        ((("--frames",),) if params.get("fit") != "frame" else ())
+    for names in drop:
         argv = replace_option(argv, names, None)
     argv += ["--save-camera", cam, "--camera-only"]
     t = add(job=i, where=f"{job.where} camera", kind="command", argv=argv, inputs=inputs,

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
+from ..anim.properties import sample_clip_properties
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, clip_range, frame_times
 from ..fsutil import read_side_file
@@ -259,8 +260,9 @@ def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> 
 
     GIF, WebP and APNG play in a loop: when the frames run over the whole
     clip (no --frames, --time or --turntable) and the pose at the clip's end
-    equals the pose at its start (every world matrix and morph weight within
-    ``defaults.LOOP_POSE_TOLERANCE``, relative to the scene's size), the last
+    equals the pose at its start (every world matrix, morph weight and
+    animated property within ``defaults.LOOP_POSE_TOLERANCE``, matrices
+    relative to the scene's size), the last
     frame is the first one again, shown twice in a row at every loop; the
     plan leaves it out. ``grid`` is the (F,) float64 frame grid.
     """
@@ -277,8 +279,13 @@ def loop_repeats_first_frame(model: Model, job: RenderJob, grid: np.ndarray) -> 
     tol = defaults.LOOP_POSE_TOLERANCE * max(1.0, float(np.abs(w[..., :3, 3]).max()))
     if not np.allclose(w[0], w[1], rtol=0, atol=tol):
         return False
-    return all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
-               for wt in ev.pose.weights.values())
+    if not all(np.allclose(wt[0], wt[1], rtol=0, atol=defaults.LOOP_POSE_TOLERANCE)
+               for wt in ev.pose.weights.values()):
+        return False
+    # KHR_animation_pointer: animated materials, cameras and lights must loop too
+    props = sample_clip_properties(ev.clip, ev.times)
+    return all(np.allclose(v[0], v[1], rtol=defaults.LOOP_POSE_TOLERANCE,
+                           atol=defaults.LOOP_POSE_TOLERANCE) for v in props.values())
 
 
 def loop_note(job: RenderJob, frames: int) -> str:
@@ -377,9 +384,8 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
         raise UsageError("nothing to write: give -o OUTPUT and/or --contact-sheet PNG")
     times, nums = plan if plan is not None else plan_times(model, job)
     kind = output_kind(job.output, len(nums)) if job.output else None
-    if kind == "animated" and note is not None and job.frames is None and job.time is None \
-            and loop_repeats_first_frame(model, job, _grid(model, job)):
-        note(loop_note(job, len(nums)), kind="loop-frame")
+    looped = kind == "animated" and note is not None and job.frames is None and \
+        job.time is None and loop_repeats_first_frame(model, job, _grid(model, job))
     o = job.options
     if kind == "video" and (o.width % 2 or o.height % 2):
         raise UsageError(f"--size {o.width}x{o.height}: H.264 needs even width and height")
@@ -417,6 +423,8 @@ def run(model: Model, job: RenderJob, inputs=(), progress=None,
                 progress(1)
         if writer is not None:
             files.extend(writer.close())
+            if looped:  # said once the file is written, never before an error
+                note(loop_note(job, len(nums)), kind="loop-frame")
             msg = gif_delay_note(job.fps) if job.output.lower().endswith(".gif") else None
             if msg and note is not None:
                 note(msg, kind="gif-delays")

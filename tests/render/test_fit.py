@@ -118,3 +118,20 @@ def test_fit_frame_with_a_given_camera_is_a_usage_error(extra, run_cli, tmp_path
                              "-o", tmp_path / "a.png", *extra)
     assert_clean_error(code, out, err, "--fit frame", 2)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_batch_fit_frame_fits_once_and_chunks_load_it(tmp_path):
+    """A chunked --fit frame render: the camera task fits the frames asked for (it keeps
+    --frames and --fit); every chunk loads its file without --fit (the camera is given)."""
+    from animbake import modelcache as cache
+    from animbake.batch.jobs import Job
+    from animbake.batch.plan import plan
+    from animbake.cli.batch import parse_job
+    job = Job("render", (str(FOX), "-a", "Walk", "--fps", "12", "--frames", "2-9", "--fit",
+                         "frame", "-o", str(tmp_path / "w.gif"), "--size", "64x64"), "j:1")
+    tasks = plan([job], parse_job, cache.load, workers=2, chunk=4)
+    cam, chunks = tasks[0], [t for t in tasks[1:] if t.kind == "command"]
+    assert "--camera-only" in cam.argv and cam.argv[cam.argv.index("--frames") + 1] == "2-9" \
+        and cam.argv[cam.argv.index("--fit") + 1] == "frame", cam.argv
+    assert chunks and all("--fit" not in t.argv and "--load-camera" in t.argv for t in chunks), \
+        [t.argv for t in chunks]
