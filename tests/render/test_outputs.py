@@ -142,14 +142,14 @@ def test_no_gl_is_a_clear_error(tmp_path):
     import os
     import subprocess
     import sys
-    # a backend that cannot make a context here: X11 with no display
-    env = dict(os.environ, ANIMBAKE_GL_BACKEND="x11")
-    env.pop("DISPLAY", None)
+    # the default EGL path with no loadable libEGL (glcontext's own override)
+    env = dict(os.environ, GLCONTEXT_LINUX_LIBEGL="/nonexistent/libEGL.so.1")
+    env.pop("ANIMBAKE_GL_BACKEND", None)
     r = subprocess.run([sys.executable, "-m", "animbake", "render", str(FOX), "-o",
                         str(tmp_path / "a.gif")], capture_output=True, text=True, env=env)
     lines = r.stderr.splitlines()
     assert r.returncode == 1 and lines[-1].startswith("error: no OpenGL 3.3+ context"), r.stderr
-    assert "needs a display" in lines[-1] and sum(ln.startswith("error:") for ln in lines) == 1
+    assert "libegl" in lines[-1].lower() and sum(ln.startswith("error:") for ln in lines) == 1
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "a.gif").exists()
     r = subprocess.run([sys.executable, "-m", "animbake", "info", "--json", str(FOX)],
