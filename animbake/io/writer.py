@@ -146,27 +146,48 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         (:mod:`animbake.io.meshopt_write`), with a fallback buffer that
         holds no bytes.
     """
-    check_model_path(path)
-    ext = os.path.splitext(path)[1].lower()
-    # never write over anything the source reads (its .bin, its images)
-    inputs = tuple(inputs) + source_files(model)
-    check_output_path(path, inputs)
-    src = model.gltf
-    doc = copy.deepcopy(src)
-    # broken animations (issue 7) are carried through as they are when their
-    # references are sound, else left out (the reader's warning says which)
-    n_acc = len(src.get("accessors", []))
-    broken = {c.index for c in model.clips if c.broken}
-    dropped = sorted(i for i in broken
-                     if not S.animation_refs_sound(doc["animations"][i], n_acc))
-    if dropped:
-        for i in dropped:
-            doc["animations"][i] = {"samplers": [], "channels": []}  # removed below
-    reader = AccessorReader(src, model.buffers)
-    rep = WriteReport(bytes_before=_input_size(model))
-    new_accessors: list[tuple[dict, bytes]] = []  # appended after the kept ones
+    w = _Writer(model, path, inputs)
+    if renormalize_weights:
+        w.renormalize()                  # 1. skin weights
+    w.animations(clips, quantized)       # 2. replaced animations
+    w.compact()                          # 3. accessors and bufferViews still read
+    w.images()                           # 4. images
+    w.buffer()                           # 5. one buffer
+    w.encode(compress)                   # 6. meshopt, when asked
+    return w.save()                      # 7. the files, complete before renamed
 
-    def add_accessor(arr: np.ndarray, atype: str | None = None, minmax: bool = False,
+
+class _Writer:
+    """The steps of :func:`write_model`, each a method, over one shared state:
+    the source document ``src``, the output document ``doc``, the new
+    accessors, the packer of the one output buffer and the report."""
+
+    def __init__(self, model: Model, path: str, inputs):
+        check_model_path(path)
+        self.model = model
+        self.path = path
+        self.ext = os.path.splitext(path)[1].lower()
+        # never write over anything the source reads (its .bin, its images)
+        self.inputs = tuple(inputs) + source_files(model)
+        check_output_path(path, self.inputs)
+        self.src = src = model.gltf
+        self.doc = doc = copy.deepcopy(src)
+        # broken animations (issue 7) are carried through as they are when their
+        # references are sound, else left out (the reader's warning says which)
+        n_acc = len(src.get("accessors", []))
+        broken = {c.index for c in model.clips if c.broken}
+        self.dropped = sorted(i for i in broken
+                              if not S.animation_refs_sound(doc["animations"][i], n_acc))
+        for i in self.dropped:
+            doc["animations"][i] = {"samplers": [], "channels": []}  # removed below
+        self.reader = AccessorReader(src, model.buffers)
+        self.rep = WriteReport(bytes_before=_input_size(model))
+        self.new_accessors: list[tuple[dict, bytes, int | None]] = []  # after the kept ones
+        self.packer = _Packer()
+        self.view_map: dict[int, int] = {}
+        self.out_dir = os.path.dirname(os.path.abspath(path))
+
+    def add_accessor(self, arr: np.ndarray, atype: str | None = None, minmax: bool = False,
                      normalized: bool = False, target: int | None = None) -> int:
         a = np.ascontiguousarray(arr)
         a2 = a.reshape(len(a), -1)
@@ -177,13 +198,14 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
         if minmax:
             acc["min"] = [float(x) for x in a2.min(0)]
             acc["max"] = [float(x) for x in a2.max(0)]
-        new_accessors.append((acc, a2.astype(a2.dtype.newbyteorder("<")).tobytes(), target))
-        return len(src.get("accessors", [])) + len(new_accessors) - 1
+        self.new_accessors.append((acc, a2.astype(a2.dtype.newbyteorder("<")).tobytes(),
+                                   target))
+        return len(self.src.get("accessors", [])) + len(self.new_accessors) - 1
 
-    # 1. skin weights renormalised on write
-    if renormalize_weights:
+    def renormalize(self) -> None:
+        """Skin weights renormalised on write (3.7.3.3)."""
         done: dict[tuple, list[int]] = {}
-        for m in doc.get("meshes", []):
+        for m in self.doc.get("meshes", []):
             for p in m.get("primitives", []):
                 attrs = p.get("attributes", {})
                 sets = []
@@ -196,191 +218,209 @@ def write_model(model: Model, path: str, clips: dict[int, Clip], inputs=(),
                 key = tuple(attrs[f"WEIGHTS_{s}"] for s in sets) + \
                     tuple(attrs[f"JOINTS_{s}"] for s in sets)
                 if key not in done:
-                    done[key] = _renormalized(reader, attrs, sets, add_accessor, rep)
+                    done[key] = _renormalized(self.reader, attrs, sets, self.add_accessor,
+                                              self.rep)
                 for s, acc in zip(sets, done[key]):
                     if acc is not None:
                         attrs[f"WEIGHTS_{s}"] = acc
 
-    # 2. animations: replaced ones get new samplers; skipped channels carried over
-    for ai, clip in clips.items():
-        an = doc["animations"][ai]
-        old_samplers = an.get("samplers", [])
-        samplers, channels = [], []
-        qs = (quantized or {}).get(ai) or [None] * len(clip.channels)
-        inputs_seen: dict[bytes, int] = {}  # channels with equal key times share an input
-        # KHR_animation_pointer channels are written back as pointers (io/pointer.py)
-        source = _source_clip(model, ai)
-        by_target, evaluated = pointer.source_pointers(source)
-        targets = pointer.channel_targets(clip.channels, by_target, qs)
-        for ch, q, tgt in zip(clip.channels, qs, targets):
-            if tgt is None:
-                continue
-            t = ch.times.astype(np.float32)
-            if t.tobytes() not in inputs_seen:
-                inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
-            inp = inputs_seen[t.tobytes()]
-            if q is None:
-                v = ch.values.astype(np.float32)
+    def animations(self, clips: dict[int, Clip], quantized: dict | None) -> None:
+        """Replaced animations get new samplers; skipped channels are carried over."""
+        doc, add_accessor = self.doc, self.add_accessor
+        for ai, clip in clips.items():
+            an = doc["animations"][ai]
+            old_samplers = an.get("samplers", [])
+            samplers, channels = [], []
+            qs = (quantized or {}).get(ai) or [None] * len(clip.channels)
+            inputs_seen: dict[bytes, int] = {}  # channels with equal key times share an input
+            # KHR_animation_pointer channels are written back as pointers (io/pointer.py)
+            source = _source_clip(self.model, ai)
+            by_target, evaluated = pointer.source_pointers(source)
+            targets = pointer.channel_targets(clip.channels, by_target, qs)
+            for ch, q, tgt in zip(clip.channels, qs, targets):
+                if tgt is None:
+                    continue
+                t = ch.times.astype(np.float32)
+                if t.tobytes() not in inputs_seen:
+                    inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
+                inp = inputs_seen[t.tobytes()]
+                if q is None:
+                    v = ch.values.astype(np.float32)
+                else:
+                    d = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0, "int8": 127.0}[q]
+                    v = np.clip(np.round(ch.values * d), -d if q[0] == "i" else 0, d).astype(q)
+                # CUBICSPLINE (K, 3, C): in-tangent, value, out-tangent per key (Appendix C)
+                out = add_accessor(v.reshape(-1) if ch.path == "weights" else
+                                   v.reshape(-1, v.shape[-1]),
+                                   "SCALAR" if ch.path == "weights" else None,
+                                   normalized=q is not None)
+                samplers.append({"input": inp, "output": out,
+                                 "interpolation": ch.interpolation})
+                channels.append({"sampler": len(samplers) - 1, "target": tgt})
+            # a clip without tracks of its own (retarget) keeps the source's, exact
+            _write_property_tracks(clip.properties or source.properties, add_accessor,
+                                   inputs_seen, samplers, channels)
+            for oc in an.get("channels", []):
+                if not pointer.carried(oc, evaluated):
+                    continue  # evaluated by animbake: replaced above
+                samplers.append(copy.deepcopy(old_samplers[oc["sampler"]]))
+                c = copy.deepcopy(oc)
+                c["sampler"] = len(samplers) - 1
+                channels.append(c)
+            an["samplers"], an["channels"] = samplers, channels
+        if self.dropped:
+            doc["animations"] = [a for i, a in enumerate(doc["animations"])
+                                 if i not in self.dropped]
+            if not doc["animations"]:
+                doc.pop("animations")
+
+    def keep_view(self, v: int) -> int:
+        """Source bufferView ``v`` copied whole (decoded, if it was compressed)."""
+        if v not in self.view_map:
+            data, _ = self.reader.view(v, f"bufferViews[{v}]")
+            self.view_map[v] = self.packer.add(bytes(data),
+                                               decoded_view(self.src["bufferViews"][v]))
+        return self.view_map[v]
+
+    def compact(self) -> None:
+        """Keep the accessors still referenced, renumbered; their data packed.
+
+        Compressed data is written decoded (draco.py, meshopt.py decode it)."""
+        src, doc, reader, packer = self.src, self.doc, self.reader, self.packer
+        new_accessors = self.new_accessors
+        draco_targets = _strip_draco(doc)
+        n_old = len(src.get("accessors", []))
+        all_acc = [copy.deepcopy(a) for a in src.get("accessors", [])] + \
+            [a for a, _, _ in new_accessors]
+        used = sorted({c[k] for c, k in _accessor_refs(doc)})
+        remap = {old: new for new, old in enumerate(used)}
+        for c, k in _accessor_refs(doc):
+            c[k] = remap[c[k]]
+        # bufferViews some dropped accessor shared: only the bytes still read are kept
+        partial = _partial_views(src, used, reader)
+        compacted: dict[int, dict[int, tuple[int, int]]] = {}
+        # new animation data shares one bufferView (a view per accessor costs JSON)
+        shared: dict[int, int] = {}
+        blob = bytearray()
+        for old in used:
+            if old >= n_old and not new_accessors[old - n_old][2]:
+                blob += b"\0" * (-len(blob) % 4)
+                shared[old] = len(blob)
+                blob += new_accessors[old - n_old][1]
+        shared_view = packer.add(bytes(blob)) if shared else None
+        accessors = []
+        for old in used:
+            a = all_acc[old]
+            if old in shared:
+                a = dict(a)
+                a["bufferView"] = shared_view
+                if shared[old]:
+                    a["byteOffset"] = shared[old]
+            elif old >= n_old:  # new data
+                a = dict(a)
+                _, raw, target = new_accessors[old - n_old]
+                a["bufferView"] = packer.add(raw, {"target": target} if target else None)
+            elif reader.compressed(old):  # Draco: written as the plain data it decodes to
+                a.pop("byteOffset", None)
+                a["bufferView"] = _add_elements(packer, reader, old, draco_targets.get(old))
+            elif a.get("bufferView") in partial:
+                v = a["bufferView"]
+                if v not in compacted:
+                    compacted[v] = _compact_view(packer, reader, src, v, partial[v])
+                a["bufferView"], a["byteOffset"] = compacted[v][old]
+                if not a["byteOffset"]:
+                    a.pop("byteOffset")
             else:
-                d = {"int16": 32767.0, "uint16": 65535.0, "uint8": 255.0, "int8": 127.0}[q]
-                v = np.clip(np.round(ch.values * d), -d if q[0] == "i" else 0, d).astype(q)
-            # CUBICSPLINE (K, 3, C): in-tangent, value, out-tangent per key (Appendix C)
-            out = add_accessor(v.reshape(-1) if ch.path == "weights" else
-                               v.reshape(-1, v.shape[-1]),
-                               "SCALAR" if ch.path == "weights" else None,
-                               normalized=q is not None)
-            samplers.append({"input": inp, "output": out, "interpolation": ch.interpolation})
-            channels.append({"sampler": len(samplers) - 1, "target": tgt})
-        # a clip without tracks of its own (retarget) keeps the source's, exact
-        _write_property_tracks(clip.properties or source.properties, add_accessor,
-                               inputs_seen, samplers, channels)
-        for oc in an.get("channels", []):
-            if not pointer.carried(oc, evaluated):
-                continue  # evaluated by animbake: replaced above
-            samplers.append(copy.deepcopy(old_samplers[oc["sampler"]]))
-            c = copy.deepcopy(oc)
-            c["sampler"] = len(samplers) - 1
-            channels.append(c)
-        an["samplers"], an["channels"] = samplers, channels
+                if "bufferView" in a:
+                    a["bufferView"] = self.keep_view(a["bufferView"])
+                sp = a.get("sparse")
+                if sp:
+                    sp["indices"]["bufferView"] = self.keep_view(sp["indices"]["bufferView"])
+                    sp["values"]["bufferView"] = self.keep_view(sp["values"]["bufferView"])
+            accessors.append(a)
+        doc["accessors"] = accessors
+        if not accessors:
+            doc.pop("accessors", None)
 
-    if dropped:
-        doc["animations"] = [a for i, a in enumerate(doc["animations"]) if i not in dropped]
-        if not doc["animations"]:
-            doc.pop("animations")
+    def images(self) -> None:
+        """bufferView images kept; external files embedded (GLB) or re-pointed."""
+        doc, packer, model = self.doc, self.packer, self.model
+        for ii, im in enumerate(doc.get("images", [])):
+            if "bufferView" in im:
+                im["bufferView"] = self.keep_view(im["bufferView"])
+            elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
+                where = f"images[{ii}]"
+                target = container.resolve_uri(im["uri"], model.base_dir, where)
+                if self.ext == ".glb" or os.path.abspath(model.base_dir) != self.out_dir:
+                    # GLB, or a .gltf in another folder (which may not reach back
+                    # out of its own folder): embed the image in the buffer
+                    data = container.read_file(target, what=f"{where}: '{shorten(im['uri'])}'")
+                    im.pop("uri")
+                    im["bufferView"] = packer.add(data)
+                    im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
+        doc["bufferViews"] = packer.views
+        if not packer.views:
+            doc.pop("bufferViews", None)
 
-    # 3. compaction: keep the accessors still referenced, renumber them.
-    # Compressed data is written decoded (draco.py, meshopt.py decode it).
-    draco_targets = _strip_draco(doc)
-    n_old = len(src.get("accessors", []))
-    all_acc = [copy.deepcopy(a) for a in src.get("accessors", [])] + \
-        [a for a, _, _ in new_accessors]
-    used = sorted({c[k] for c, k in _accessor_refs(doc)})
-    remap = {old: new for new, old in enumerate(used)}
-    for c, k in _accessor_refs(doc):
-        c[k] = remap[c[k]]
-    packer = _Packer()
-    view_map: dict[int, int] = {}
-    src_views = src.get("bufferViews", [])
-
-    def keep_view(v: int) -> int:
-        if v not in view_map:
-            data, _ = reader.view(v, f"bufferViews[{v}]")
-            view_map[v] = packer.add(bytes(data), decoded_view(src_views[v]))
-        return view_map[v]
-
-    # bufferViews some dropped accessor shared: only the bytes still read are kept
-    partial = _partial_views(src, used, reader)
-    compacted: dict[int, dict[int, tuple[int, int]]] = {}
-
-    # new animation data shares one bufferView (a view per accessor costs JSON)
-    shared: dict[int, int] = {}
-    blob = bytearray()
-    for old in used:
-        if old >= n_old and not new_accessors[old - n_old][2]:
-            blob += b"\0" * (-len(blob) % 4)
-            shared[old] = len(blob)
-            blob += new_accessors[old - n_old][1]
-    shared_view = packer.add(bytes(blob)) if shared else None
-
-    accessors = []
-    for old in used:
-        a = all_acc[old]
-        if old in shared:
-            a = dict(a)
-            a["bufferView"] = shared_view
-            if shared[old]:
-                a["byteOffset"] = shared[old]
-        elif old >= n_old:  # new data
-            a = dict(a)
-            _, raw, target = new_accessors[old - n_old]
-            a["bufferView"] = packer.add(raw, {"target": target} if target else None)
-        elif reader.compressed(old):  # Draco: written as the plain data it decodes to
-            a.pop("byteOffset", None)
-            a["bufferView"] = _add_elements(packer, reader, old, draco_targets.get(old))
-        elif a.get("bufferView") in partial:
-            v = a["bufferView"]
-            if v not in compacted:
-                compacted[v] = _compact_view(packer, reader, src, v, partial[v])
-            a["bufferView"], a["byteOffset"] = compacted[v][old]
-            if not a["byteOffset"]:
-                a.pop("byteOffset")
-        else:
-            if "bufferView" in a:
-                a["bufferView"] = keep_view(a["bufferView"])
-            sp = a.get("sparse")
-            if sp:
-                sp["indices"]["bufferView"] = keep_view(sp["indices"]["bufferView"])
-                sp["values"]["bufferView"] = keep_view(sp["values"]["bufferView"])
-        accessors.append(a)
-    doc["accessors"] = accessors
-    if not accessors:
-        doc.pop("accessors", None)
-
-    # 4. images: bufferView images kept; external files embedded (GLB) or re-pointed
-    out_dir = os.path.dirname(os.path.abspath(path))
-    for ii, im in enumerate(doc.get("images", [])):
-        if "bufferView" in im:
-            im["bufferView"] = keep_view(im["bufferView"])
-        elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
-            where = f"images[{ii}]"
-            target = container.resolve_uri(im["uri"], model.base_dir, where)
-            if ext == ".glb" or os.path.abspath(model.base_dir) != out_dir:
-                # GLB, or a .gltf in another folder (which may not reach back
-                # out of its own folder): embed the image in the buffer
-                data = container.read_file(target, what=f"{where}: '{shorten(im['uri'])}'")
-                im.pop("uri")
-                im["bufferView"] = packer.add(data)
-                im.setdefault("mimeType", mimetypes.guess_type(target)[0] or "image/png")
-    doc["bufferViews"] = packer.views
-    if not packer.views:
-        doc.pop("bufferViews", None)
-
-    # 5. one buffer
-    while len(packer.data) % 4:
-        packer.data.append(0)
-    if packer.data:
-        buf = {"byteLength": len(packer.data)}
-        old_buf = (src.get("buffers") or [{}])[0]
-        for k in ("name", "extras", "extensions"):
-            if k in old_buf:
-                buf[k] = copy.deepcopy(old_buf[k])
-        for name in meshopt.EXTENSIONS:  # the one buffer is nobody's fallback
-            buf.get("extensions", {}).pop(name, None)
-        if buf.get("extensions") == {}:
-            buf.pop("extensions")
-        if ext == ".gltf":
-            buf["uri"] = urllib.parse.quote(os.path.splitext(os.path.basename(path))[0] + ".bin")
-        doc["buffers"] = [buf]
-    else:
-        doc.pop("buffers", None)
-
-    _drop_codec_extensions(doc)
-    if compress is not None and packer.data:
-        doc, data, rep.vertex_remap = meshopt_write.compress(doc, bytes(packer.data), compress)
-        packer.data = bytearray(data)
-    js = _json_bytes(doc, separators=(",", ":"))
-    if ext == ".glb":
-        js += b" " * ((-len(js)) % 4)
-        body = struct.pack("<II", len(js), container.CHUNK_JSON) + js
+    def buffer(self) -> None:
+        """One buffer: the GLB BIN chunk, or ``<stem>.bin`` beside a ``.gltf``."""
+        doc, packer = self.doc, self.packer
+        while len(packer.data) % 4:
+            packer.data.append(0)
         if packer.data:
-            body += struct.pack("<II", len(packer.data), container.CHUNK_BIN) + bytes(packer.data)
-        blob = struct.pack("<III", container.GLB_MAGIC, 2, 12 + len(body)) + body
-        with atomic_path(path, inputs) as tmp:
-            with open(tmp, "wb") as f:
-                f.write(blob)
-        rep.files = [path]
-        rep.bytes_after = len(blob)
-    else:
-        binpath = os.path.join(out_dir, os.path.splitext(os.path.basename(path))[0] + ".bin")
-        # both files complete under temporary names before either is renamed
-        with atomic_path(binpath, inputs) as tb, atomic_path(path, inputs) as tg:
-            with open(tb, "wb") as f:
-                f.write(bytes(packer.data))
-            with open(tg, "wb") as f:
-                f.write(_json_bytes(doc, indent=1))
-        rep.files = [path, binpath] if packer.data else [path]
-        rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath) if packer.data else 0)
-    return rep
+            buf = {"byteLength": len(packer.data)}
+            old_buf = (self.src.get("buffers") or [{}])[0]
+            for k in ("name", "extras", "extensions"):
+                if k in old_buf:
+                    buf[k] = copy.deepcopy(old_buf[k])
+            for name in meshopt.EXTENSIONS:  # the one buffer is nobody's fallback
+                buf.get("extensions", {}).pop(name, None)
+            if buf.get("extensions") == {}:
+                buf.pop("extensions")
+            if self.ext == ".gltf":
+                stem = os.path.splitext(os.path.basename(self.path))[0]
+                buf["uri"] = urllib.parse.quote(stem + ".bin")
+            doc["buffers"] = [buf]
+        else:
+            doc.pop("buffers", None)
+        _drop_codec_extensions(doc)
+
+    def encode(self, compress: MeshoptOptions | None) -> None:
+        """EXT_meshopt_compression on every bufferView but images (meshopt_write.py)."""
+        if compress is not None and self.packer.data:
+            self.doc, data, self.rep.vertex_remap = meshopt_write.compress(
+                self.doc, bytes(self.packer.data), compress)
+            self.packer.data = bytearray(data)
+
+    def save(self) -> WriteReport:
+        """Write the file(s), each complete under a temporary name before it is renamed."""
+        doc, packer, path, rep = self.doc, self.packer, self.path, self.rep
+        if self.ext == ".glb":
+            js = _json_bytes(doc, separators=(",", ":"))
+            js += b" " * ((-len(js)) % 4)
+            body = struct.pack("<II", len(js), container.CHUNK_JSON) + js
+            if packer.data:
+                body += struct.pack("<II", len(packer.data), container.CHUNK_BIN) + \
+                    bytes(packer.data)
+            blob = struct.pack("<III", container.GLB_MAGIC, 2, 12 + len(body)) + body
+            with atomic_path(path, self.inputs) as tmp:
+                with open(tmp, "wb") as f:
+                    f.write(blob)
+            rep.files = [path]
+            rep.bytes_after = len(blob)
+        else:
+            binpath = os.path.join(self.out_dir,
+                                   os.path.splitext(os.path.basename(path))[0] + ".bin")
+            # both files complete under temporary names before either is renamed
+            with atomic_path(binpath, self.inputs) as tb, atomic_path(path, self.inputs) as tg:
+                with open(tb, "wb") as f:
+                    f.write(bytes(packer.data))
+                with open(tg, "wb") as f:
+                    f.write(_json_bytes(doc, indent=1))
+            rep.files = [path, binpath] if packer.data else [path]
+            rep.bytes_after = os.path.getsize(path) + (os.path.getsize(binpath)
+                                                       if packer.data else 0)
+        return rep
 
 
 def decoded_view(view: dict) -> dict:
