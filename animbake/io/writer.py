@@ -395,8 +395,9 @@ class _Writer:
     def save(self) -> WriteReport:
         """Write the file(s), each complete under a temporary name before it is renamed."""
         doc, packer, path, rep = self.doc, self.packer, self.path, self.rep
+        # the JSON is made first: a value it cannot hold fails before any file is written
+        js = _json_bytes(doc, separators=(",", ":"))
         if self.ext == ".glb":
-            js = _json_bytes(doc, separators=(",", ":"))
             js += b" " * ((-len(js)) % 4)
             body = struct.pack("<II", len(js), container.CHUNK_JSON) + js
             if packer.data:
