@@ -24,7 +24,7 @@ import pytest
 
 from animbake import backend
 from animbake.anim import compiled as interp_compiled
-from animbake.baking.fit import Tracks, refine_cubic, refine_linear_compiled
+from animbake.baking.keys import Tracks, refine_cubic, refine_linear
 from animbake.evaluate import Evaluation, active_clip, frame_times
 from animbake.io import load
 from animbake.oracles import interp as interp_oracle
@@ -208,7 +208,7 @@ def test_refine_portable_equals_vector(build, rotation):
         else:
             values.append(np.cumsum(rng.normal(0, 0.05, (n, 3)), 0))
     tr = Tracks.build(times, values, [1e-3, 1e-2, 1e-4, 3e-3], rotation)
-    a, b = _both(build, "refine", lambda: refine_linear_compiled(tr))
+    a, b = _both(build, "refine", lambda: refine_linear(tr))
     _equal(a, b, "LINEAR keys")
     a, b = _both(build, "refine", lambda: refine_cubic(tr))
     _equal(a, b, "CUBICSPLINE keys and tangents")

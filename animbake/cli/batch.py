@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
+import importlib
 import json
 import os
 import sys
 import time
+import warnings
 
 import click
 
@@ -15,23 +15,90 @@ from ..errors import AnimbakeError, UsageError
 from .options import diagnostics, json_opt, note, quiet_opt, set_quiet, warn
 
 
-def invoke(argv: list[str]) -> tuple[int, str, str]:
-    """Run ``animbake ARGV`` in this process; returns (exit code, stdout, stderr)."""
-    from . import cli
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            cli.main(args=list(argv))
-            code = 0
-        except SystemExit as e:
-            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    return code, out.getvalue(), err.getvalue()
-
-
 def run_task(task) -> dict:
     """The function every worker runs (picklable by reference for both executors)."""
     from ..batch.worker import run
-    return run(task, invoke)
+    return run(task, run_command)
+
+
+def command_for(argv: list[str]):
+    """(command object of the public API, presentation options) of one task's
+    command line, parsed by the command's own options: what the worker runs."""
+    from ..api.bake import BakeCommand
+    from ..api.inspect import CurvesCommand, InfoCommand
+    from ..api.render import RenderCommand
+    from ..api.retarget import RetargetCommand
+    from ..api.attach import AttachCommand
+    from . import cli
+    from .options import PRESENTATION, command_of
+    classes = {"bake": BakeCommand, "render": RenderCommand, "retarget": RetargetCommand,
+               "attach": AttachCommand, "curves": CurvesCommand, "info": InfoCommand}
+    name = argv[0]
+    ctx = cli.get_command(None, name).make_context(name, list(argv[1:]))
+    params = dict(ctx.params)
+    extra = {}
+    if name == "render":  # as the command says it: only when -a was not given
+        extra["animation_note"] = ctx.get_parameter_source("animation") == \
+            click.core.ParameterSource.DEFAULT
+    show = {k: params[k] for k in PRESENTATION if k in params}
+    return command_of(classes[name], params, **extra), show
+
+
+def run_command(command, show: dict) -> dict:
+    """Run one command object in this process, as the command line would (its
+    messages name the options), and return what happened as data.
+
+    Returns
+    -------
+    dict
+        ``exit_code`` (0, 1 bad input, 2 usage, 3 a bug), ``error`` (the
+        message, or None), ``warnings`` (``warning: ...``/``note: ...`` lines),
+        ``report`` (the command's report: a dict, or None when it failed) and
+        ``stdout`` (what the command prints there: ``--json`` reports, ``info``).
+    """
+    from ..api.context import collected, command_line
+    from ..api.inspect import InfoCommand
+    from ..errors import AnimbakeNote, AnimbakeWarning
+    t0 = time.perf_counter()
+    code, error, value = 0, None, None
+    with command_line(), collected() as said, warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimbakeWarning)  # collected: the batch says them
+        try:
+            value = command.run()
+        except UsageError as e:
+            code, error = 2, str(e)
+        except AnimbakeError as e:
+            code, error = 1, str(e)
+        except MemoryError:
+            code, error = 1, "out of memory"
+        except Exception as e:  # a bug: this task fails and says so, the batch goes on
+            code, error = 3, f"internal error: {type(e).__name__}: {e} (please report)"
+    lines = [f"{'note' if isinstance(w, AnimbakeNote) else 'warning'}: {w}" for w in said]
+    report = None if code else _report(value)
+    out = ""
+    if code == 0 and show.get("as_json"):
+        if isinstance(command, InfoCommand):
+            from .info import dumps, with_machine
+            out = dumps(with_machine(report)) + "\n"
+        else:
+            doc = dict(report, seconds=time.perf_counter() - t0, warnings=lines)
+            out = json.dumps(doc, indent=2) + "\n"
+    elif code == 0 and isinstance(command, InfoCommand) and not show.get("quiet"):
+        from ..description import format_text
+        out = format_text(report, None) + "\n"
+    return {"exit_code": code, "error": error, "warnings": lines, "report": report,
+            "stdout": out}
+
+
+def _report(value) -> dict:
+    """A command's result as plain data (what ``--json`` prints)."""
+    if isinstance(value, dict):
+        return value
+    if isinstance(value, int):  # curves: the channels plotted
+        return {"channels": value}
+    cam = getattr(value, "camera", None)  # render
+    return {"files": list(value.files), "frames": value.frames, "samples": value.samples,
+            "camera": cam.to_json() if cam is not None else None}
 
 
 def parse_job(job) -> dict:
@@ -51,6 +118,67 @@ def parse_job(job) -> dict:
     return dict(ctx.params)
 
 
+#: batch's own options that may follow the command of ``--each GLOB -- COMMAND
+#: ARGS...`` (taken by batch when the command has no option of that name).
+BATCH_OPTIONS = {"--workers": True, "--chunk": True, "--scheduler": True, "--force": False,
+                 "--each-animation": False, "--json": False, "--quiet": False, "-q": False}
+
+
+def _command_options(name: str) -> set[str]:
+    from . import cli
+    cmd = cli.get_command(None, name)
+    if cmd is None:
+        return set()
+    return {o for p in cmd.params for o in getattr(p, "opts", []) + getattr(p, "secondary_opts", [])}
+
+
+#: The API command of each job command whose ``check()`` validates every option
+#: that needs no model (module, class).
+CHECKED = {"render": ("..api.render", "RenderCommand"), "bake": ("..api.bake", "BakeCommand")}
+
+
+def check_job(job) -> dict:
+    """A job checked with its command's own option rules, as if it ran alone,
+    without running it; returns its parsed options.
+
+    The job's command object (:mod:`animbake.api`) is built from its parsed
+    options and checked (``check()``: every value that needs no model); the
+    command also runs in :func:`animbake.modelcache.checking_only` mode, so
+    every check it makes before it reads the model applies too (and creates
+    no folder). An error names the job.
+    """
+    from .. import fsutil, modelcache
+    from . import cli
+    from .options import command_of
+    params = parse_job(job)
+    cmd = cli.get_command(None, job.command)
+    diag = diagnostics()
+    quiet = diag.quiet
+    token = fsutil.CREATE_FOLDERS.set(False)
+    try:
+        if job.command in CHECKED:
+            mod, name = CHECKED[job.command]
+            cls = getattr(importlib.import_module(mod, __package__), name)
+            command_of(cls, dict(params)).check()
+        with modelcache.checking_only():
+            ctx = cmd.make_context(job.command, list(job.args))
+            with ctx:
+                try:
+                    cmd.invoke(ctx)
+                except modelcache.ChecksPassed:
+                    pass
+    except click.UsageError as e:
+        raise UsageError(f"{job.where}: {e.format_message()}") from None
+    except UsageError as e:
+        raise UsageError(f"{job.where}: {e}") from None
+    except AnimbakeError as e:
+        raise AnimbakeError(f"{job.where}: {e}") from None
+    finally:
+        fsutil.CREATE_FOLDERS.reset(token)
+        diag.quiet = quiet
+    return params
+
+
 def _cpus() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -58,8 +186,18 @@ def _cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _late_int(name: str, v: str, given):
+    if given is not None:
+        _twice(name)
+    return int(v)
+
+
+def _twice(name: str):
+    raise UsageError(f"{name}: given twice (before and after the command)")
+
+
 def _animations(path: str) -> list[str]:
-    from ..batch.cache import load
+    from ..modelcache import load
     return [c.name for c in load(path).clips]
 
 
@@ -84,11 +222,34 @@ def _animations(path: str) -> list[str]:
 def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json, quiet):
     """Run many animbake commands in parallel: a JOBS file (one command line per
     line, or a JSON/YAML list of {command, args}), or a template over files."""
-    from ..batch import cache
-    from ..batch.jobs import expand_template, read_jobs
+    from .. import modelcache as cache
+    from ..batch.jobs import expand_template, read_jobs, take_batch_options
     from ..batch.plan import mark_skipped, plan
     from ..batch.run import make_executor, report, run_tasks
+    from ..fsutil import check_cwd
 
+    check_cwd()
+    if each and args:
+        # batch's own options after the command: --each G -- render {model} ... --workers 2
+        args, late = take_batch_options(tuple(args), _command_options(args[0]), BATCH_OPTIONS)
+        for name, v in late.items():
+            try:
+                if name == "--workers":
+                    workers = _late_int(name, v, workers)
+                elif name == "--chunk":
+                    chunk = _late_int(name, v, chunk)
+                elif name == "--scheduler":
+                    scheduler = v if scheduler is None else _twice(name)
+                elif name == "--force":
+                    force = True
+                elif name == "--each-animation":
+                    each_animation = True
+                elif name == "--json":
+                    as_json = True
+                else:
+                    quiet = True
+            except ValueError:
+                raise UsageError(f"{name} {v!r}: not an integer") from None
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: must be >= 1")
     if chunk is not None and chunk < 1:
@@ -98,6 +259,12 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
                          "cluster has its own")
     if each_animation and not each:
         raise UsageError("--each-animation needs --each")
+    from ..batch.run import check_address
+    from ..resources import check_workers
+    if scheduler not in (None, "local"):
+        check_address(scheduler)
+    else:
+        check_workers(workers or _cpus())
     set_quiet(quiet or as_json)
     t0 = time.perf_counter()
     cache.enable()
@@ -107,12 +274,15 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         if len(args) != 1:
             raise UsageError("give one JOBS file, or --each GLOB -- COMMAND ARGS...")
         jobs = read_jobs(args[0])
-    for job in jobs:  # every line is checked before anything runs
-        parse_job(job)
+    for job in jobs:  # every job is checked, with its command's own rules, before any runs
+        check_job(job)
     nworkers = workers or _cpus()
     executor = make_executor(scheduler, nworkers, run_task)
     try:
         tasks = plan(jobs, parse_job, cache.load, executor.workers, chunk)
+        for t in tasks:  # what the workers run: the API's command objects, not argv
+            if t.kind == "command":
+                t.command, t.show = command_for(t.argv)
         if not force:
             mark_skipped(tasks)
         talk = not quiet and not as_json
@@ -153,6 +323,10 @@ def batch(args, each, each_animation, chunk, workers, scheduler, force, as_json,
         click.echo(f"batch: {len(jobs)} job(s), {len(tasks)} task(s): {rep['ok']} done, "
                    f"{rep['skipped']} skipped, {rep['failed']} failed in {rep['seconds']:.1f} s "
                    f"on {nw} {where} worker(s)", err=True)
+        from ..batch.run import files_written
+        from ..text import printable
+        for line in files_written(tasks, results):
+            click.echo(f"  {printable(line)}", err=True)
     failed = [t for t in tasks if results[t.id]["status"] == "failed"]
     if failed:
         if not as_json:

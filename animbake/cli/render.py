@@ -53,6 +53,9 @@ _D = RenderOptions()
 @click.option("--camera", default=None, metavar="NAME|INDEX", help="Use a glTF camera.")
 @path_option("--save-camera", help="Write the camera used as JSON.")
 @path_option("--load-camera", help="Use a camera written by --save-camera, as is.")
+@click.option("--camera-only", is_flag=True,
+              help="With --save-camera: fit the shot's camera and write it; render nothing "
+                   "(batch gives every chunk of a shot this one camera).")
 @click.option("--png-compression", type=int, default=defaults.PNG_COMPRESSION,
               show_default=True, help="PNG zlib level 0-9 (1: faster, larger files).")
 @click.option("--encode-threads", type=click.IntRange(0, 64), default=defaults.ENCODE_THREADS,
@@ -73,8 +76,8 @@ _D = RenderOptions()
 @click.pass_context
 def render(ctx, model, output, contact_sheet, fps, animation, start, end, frames, time_, size,
            samples, antialias, background, yaw, pitch, distance, zoom, margin, turntable, fit,
-           camera, save_camera, load_camera, png_compression, encode_threads, grid, progress,
-           lights, skinning, as_json, quiet, verbose):
+           camera, save_camera, load_camera, camera_only, png_compression, encode_threads,
+           grid, progress, lights, skinning, as_json, quiet, verbose):
     """Render MODEL's animation to PNG frames, GIF/WebP/APNG, MP4 or a contact sheet."""
     cmd = command_of(RenderCommand, ctx.params, animation_note=ctx.get_parameter_source(
         "animation") == click.core.ParameterSource.DEFAULT)
