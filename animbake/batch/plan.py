@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import re
 from dataclasses import dataclass, field
 
 from .. import defaults
@@ -307,6 +308,8 @@ def _camera_task(add, i: int, job: Job, params: dict, inputs: list, out: str):
     if private:
         digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
         d, name = os.path.split(out)
+        # never a frame pattern (####, %04d) in its name: it names one file
+        name = re.sub(r"#+|%0?\d*d", "", name).strip(".") or "shot"
         cam = os.path.join(d, f".{name}.{digest}.camera.json")
     argv = replace_option(list(job.argv()), ("-o", "--output"), None)
     for names in (("--contact-sheet",), ("--frames",), ("--save-camera",)):

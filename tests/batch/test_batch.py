@@ -15,7 +15,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from helpers import SAMPLES, run_with_tty_stderr
+from helpers import ROOT, SAMPLES, run_with_tty_stderr
+
+
+@pytest.fixture(autouse=True)
+def _this_tree(monkeypatch):
+    """animbake processes (and their workers) run this checkout's code, whatever
+    the current folder and whichever animbake the environment has installed."""
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
+        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
 
 ANIMBAKE = [sys.executable, "-m", "animbake"]
 R = "--size 64x64 --samples 0"
@@ -421,7 +429,8 @@ def test_render_default_output_is_chunked_and_resumed(tmp_path):
     code, out, err = batch(tmp_path, "jobs.txt", "--workers", "2", "--chunk", "6", "--json")
     assert code == 0, err
     rep = json.loads(out)
-    assert [t["where"] for t in rep["tasks"]] == [f"jobs.txt:1 chunk {c}/3" for c in (1, 2, 3)]
+    assert [t["where"] for t in rep["tasks"]] == ["jobs.txt:1 camera"] + [
+        f"jobs.txt:1 chunk {c}/3" for c in (1, 2, 3)]
     # the command's default: <stem>_frames/<stem>_####.png in the current folder
     assert sorted(p.name for p in (tmp_path / "Fox_frames").iterdir()) == [
         f"Fox_{n:04d}.png" for n in range(1, 19)]
