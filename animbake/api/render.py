@@ -20,7 +20,7 @@ from ..errors import UsageError
 from ..evaluate import animation_note
 from ..rendering.job import (RenderJob, RenderResult, default_output, parse_color,
                              plan_times)
-from ..rendering.renderer import RenderOptions
+from ..rendering.options import RenderOptions  # no OpenGL until frames are drawn
 from .common import ModelLike, collected, inputs_of, load, note, public, warn
 from ..values import fraction, size as parse_size
 
@@ -42,6 +42,7 @@ class RenderCommand:
     time: float | None = None
     size: str | tuple = (_D.width, _D.height)
     samples: int = _D.samples
+    antialias: str = _D.antialias
     background: str = "dark"
     yaw: float | None = None
     pitch: float | None = None
@@ -49,6 +50,7 @@ class RenderCommand:
     zoom: float | None = None
     margin: str | float | None = None
     turntable: bool = False
+    fit: str = "clip"
     camera: str | None = None
     save_camera: str | None = None
     load_camera: str | None = None
@@ -58,18 +60,21 @@ class RenderCommand:
     encode_threads: int = defaults.ENCODE_THREADS
     grid: bool = False
     skinning: str = "lbs"
+    #: "file" (the scene's KHR_lights_punctual lights), "default" (the review
+    #: lights) or None (file when the scene places lights)
+    lights: str | None = None
     #: say which animation plays when the file has several that belong together
     animation_note: bool = True
 
     def job(self) -> RenderJob:
         """The render job, every value checked that needs no model."""
         w, h = parse_size(self.size)
-        opts = RenderOptions(width=w, height=h, samples=self.samples,
+        opts = RenderOptions(width=w, height=h, samples=self.samples, antialias=self.antialias,
                              background=parse_color(self.background), yaw=self.yaw,
                              pitch=self.pitch, distance=self.distance, zoom=self.zoom,
                              margin=fraction(self.margin, "--margin"),
                              turntable=self.turntable, camera=self.camera, grid=self.grid,
-                             skinning=self.skinning)
+                             skinning=self.skinning, lights=self.lights)
         output = self.output
         if self.camera_only and (self.save_camera is None or output or self.contact_sheet):
             raise UsageError("--camera-only writes the --save-camera file only: give "
@@ -84,7 +89,8 @@ class RenderCommand:
                          animation=str(self.animation), start=self.start, end=self.end,
                          frames=self.frames, time=self.time, options=opts,
                          save_camera=self.save_camera, load_camera=self.load_camera,
-                         png_compression=self.png_compression, threads=self.encode_threads)
+                         png_compression=self.png_compression, threads=self.encode_threads,
+                         fit=self.fit)
 
     def check(self) -> "RenderCommand":
         from ..rendering.job import check_job
@@ -136,8 +142,9 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
            distance: float | None = None, zoom: float | None = None,
            margin: float | str | None = None, turntable: bool = False,
            save_camera: str | None = None, load_camera: str | None = None,
-           grid: bool = False, skinning: str = "lbs",
-           png_compression: int = defaults.PNG_COMPRESSION) -> RenderResult:
+           grid: bool = False, skinning: str = "lbs", lights: str | None = None,
+           png_compression: int = defaults.PNG_COMPRESSION, fit: str = "clip",
+           antialias: str = _D.antialias) -> RenderResult:
     """Render ``model``'s animation (``animbake render``).
 
     Parameters
@@ -153,6 +160,15 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
     size : (width, height)
     camera : NAME or INDEX, optional
         A camera of the file instead of the fitted orbit.
+    fit : ``"clip"`` or ``"frame"``
+        What the fitted camera frames: the whole clip (every chunk of a shot
+        gets one camera) or only the frames rendered (thumbnails, posters).
+    antialias : ``"auto"``, ``"msaa"`` or ``"supersample"``
+        How the samples are taken (auto: MSAA on a GPU, supersampled on a
+        software OpenGL such as llvmpipe).
+    lights : "file", "default" or None
+        The file's KHR_lights_punctual lights, or the review lights; None:
+        the file's when its scene places any.
 
     Returns
     -------
@@ -167,6 +183,6 @@ def render(model: ModelLike, output: str | os.PathLike | None, *,
                       background=background, yaw=yaw, pitch=pitch, distance=distance,
                       zoom=zoom, margin=margin, turntable=turntable, camera=camera,
                       save_camera=save_camera, load_camera=load_camera, grid=grid,
-                      skinning=skinning, png_compression=png_compression,
-                      animation_note=False)
+                      skinning=skinning, lights=lights, png_compression=png_compression,
+                      fit=fit, antialias=antialias, animation_note=False)
     return c.run()

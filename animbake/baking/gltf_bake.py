@@ -26,7 +26,9 @@ from ..io.writer import write_model
 from ..model import Model
 from ..resources import check_memory
 from ..text import printable
+from .compress import write_meshopt
 from .measure import vertex_subset
+from .pointer_tracks import reduce_tracks
 from .reduce import INTERPOLATIONS, ReduceOptions, reduce_clip
 from .resample import clip_grid
 from ..skin.deformer import deform
@@ -58,6 +60,9 @@ class BakeOptions:
     step_as_linear: bool = False
     #: Keep skin weights as they are instead of renormalising them on write.
     keep_weights: bool = False
+    #: "meshopt": write EXT_meshopt_compression, its quantisation within the
+    #: tolerance (baking/compress.py); None writes plain buffers.
+    compress: str | None = None
     #: warn(message, kind) for warnings.
     warn: Callable | None = None
 
@@ -188,11 +193,14 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             check_grid_memory(clip, clip_grid(clip, opts.fps).size)
         # values that overflow raise a clean error from the reduction's own evaluations
         red = reduce_clip(model, clip, ReduceOptions(
-            tolerance=tol, metric=opts.error_metric, fps=opts.fps,
+            tolerance=tol * (defaults.COMPRESS_REDUCE_SHARE if opts.compress else 1.0),
+            metric=opts.error_metric, fps=opts.fps,
             interpolation=opts.interpolation, quantize=opts.quantize,
             rotation_only=opts.rotation_only, step_as_linear=opts.step_as_linear,
             warn=opts.warn))
         replaced[clip.index] = red.clip
+        # KHR_animation_pointer material/camera/light tracks: their own tolerances
+        red.clip.properties, pointer_report = reduce_tracks(clip.properties, tol > 0)
         quant[clip.index] = red.quantized
         for p in before:
             before[p] += red.keys_before[p]
@@ -219,9 +227,15 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
             "quantized": {k: q for k, q in zip(red.interpolation, red.quantized) if q},
             "rotation_only_tracks": red.rotation_only_tracks,
             "rotation_only_bytes_saved": red.rotation_only_bytes_saved,
-            "rounds": red.rounds})
-    wr = write_model(model, output, replaced, inputs, renormalize_weights=not opts.keep_weights,
-                     quantized=quant)
+            "rounds": red.rounds, "pointer_tracks": pointer_report})
+    if opts.compress == "meshopt":  # the measured error is the decoded output's
+        wr, mx = write_meshopt(model, output, replaced, inputs, tol,
+                               renormalize_weights=not opts.keep_weights, quantized=quant)
+    elif opts.compress is not None:
+        raise UsageError(f"--compress {opts.compress!r}: use meshopt")
+    else:
+        wr = write_model(model, output, replaced, inputs,
+                         renormalize_weights=not opts.keep_weights, quantized=quant)
     rep.keys_before, rep.keys_after = before, after
     rep.max_error = mx
     # the largest per-animation 99th percentile (an upper bound of the pooled one)
@@ -230,6 +244,17 @@ def bake_gltf(model: Model, opts: BakeOptions, output: str, inputs=()) -> BakeRe
     rep.weights_renormalized = wr.weights_renormalized
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _pointer_lines(r: BakeReport) -> list[str]:
+    """The report's line on KHR_animation_pointer material/camera/light tracks."""
+    tracks = [t for a in r.animations for t in a.get("pointer_tracks", {}).values()]
+    if not tracks:
+        return []
+    before = sum(t["keys_before"] for t in tracks)
+    after = sum(t["keys_after"] for t in tracks)
+    return [f"  pointer tracks (materials, cameras, lights): {len(tracks)}, keys {before} -> "
+            f"{after} (each within its property's tolerance)"]
 
 
 def format_report(r: BakeReport) -> str:
@@ -248,6 +273,7 @@ def format_report(r: BakeReport) -> str:
                  + (f" (--rotation-only saved {r.rotation_only_bytes_saved})"
                     if r.rotation_only_bytes_saved else ""))
     lines.append(f"  file bytes: {r.bytes_before} -> {r.bytes_after}")
+    lines += _pointer_lines(r)
     if r.weights_renormalized:
         lines.append(f"  skin weights renormalised: {r.weights_renormalized} vertices")
     for a in r.animations:

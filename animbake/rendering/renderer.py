@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -24,54 +23,23 @@ import moderngl
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
+from ..io import lights as L
 from ..io import materials as M
 from ..model import Model, MorphTargets
+from . import antialias as AA
 from . import camera as C
+from .animated import FrameValues
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
 from ..skin.deformer import deform
+from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera  # noqa: F401
 
 GL_MODES = {0: moderngl.POINTS, 1: moderngl.LINES, 2: moderngl.LINE_LOOP,
             3: moderngl.LINE_STRIP, 4: moderngl.TRIANGLES, 5: moderngl.TRIANGLE_STRIP,
             6: moderngl.TRIANGLE_FAN}
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
-GL_SRGB8_ALPHA8 = 0x8C43
-GL_FRAMEBUFFER_SRGB = 0x8DB9
-
-
-@dataclass
-class RenderOptions:
-    """Options of :class:`Renderer` (the CLI reuses these defaults)."""
-
-    #: Image width and height in pixels.
-    width: int = 512
-    height: int = 512
-    #: MSAA samples: 0 or 1 = off, else a power of two (above what the GL
-    #: offers: its most, with a warning).
-    samples: int = 4
-    #: Background as sRGB RGBA in [0, 1]; alpha 0 = transparent.
-    background: tuple = (0.16, 0.17, 0.19, 1.0)
-    #: Orbit angles in degrees (None = the defaults, ``camera.YAW``/``PITCH``)
-    #: and distance/zoom (None = fitted to the clip's projected vertices).
-    yaw: float | None = None
-    pitch: float | None = None
-    distance: float | None = None
-    zoom: float | None = None
-    #: Fraction of the frame left free on each side by the automatic framing
-    #: (None = ``defaults.CAMERA_MARGIN``).
-    margin: float | None = None
-    #: One full orbit over the frames rendered.
-    turntable: bool = False
-    #: glTF camera by name or index (None = orbit camera).
-    camera: str | None = None
-    #: Draw a ground grid under the model (makes root motion visible).
-    grid: bool = False
-    #: Deform on the CPU and upload vertices every frame instead of skinning
-    #: in the vertex shader (for comparison; slower).
-    cpu_skinning: bool = False
-    #: "lbs" or "dqs": dual-quaternion skinning (skin/dqs.py, shaders/dqs.glsl; issue 10).
-    skinning: str = "lbs"
+GL_FRAMEBUFFER_SRGB = AA.GL_FRAMEBUFFER_SRGB
 
 
 class Renderer:
@@ -96,7 +64,11 @@ class Renderer:
         self.samples = check_limits(ctx, opts, warn)
         self.cache = program_cache()
         self.mats = M.materials(model)
+        # KHR_animation_pointer: materials, cameras and lights per frame
+        self.frame_values = FrameValues(ev)
+        self.lights, self.light_nodes = file_lights(model, opts.lights, warn)
         self._textures: dict[int, moderngl.Texture] = {}
+        self._emissive_tex: dict[int, moderngl.Texture] = {}
         self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
         if shot is None and self._cam_node is None:
             acc = fit_accumulator(opts)
@@ -123,29 +95,10 @@ class Renderer:
     # -- set-up -----------------------------------------------------------
 
     def _setup_framebuffers(self):
-        # sRGB colour buffers: shaders write linear light, blending, MSAA
-        # resolve and the final encoding happen in the right space.
-        ctx, w, h = self.ctx, self.opts.width, self.opts.height
-        # (moderngl ignores internal_format for renderbuffers: use textures)
-        self.resolve_rb = ctx.texture((w, h), 4, internal_format=GL_SRGB8_ALPHA8)
-        self.resolve = ctx.framebuffer(color_attachments=[self.resolve_rb])
-        self.ms_rb = None
-        try:
-            if self.samples > 1:
-                self.ms_rb = ctx.texture((w, h), 4, samples=self.samples,
-                                         internal_format=GL_SRGB8_ALPHA8)
-                self.ms_depth = ctx.depth_renderbuffer((w, h), samples=self.samples)
-                self.fbo = ctx.framebuffer(color_attachments=[self.ms_rb],
-                                           depth_attachment=self.ms_depth)
-            else:
-                self.ms_depth = ctx.depth_renderbuffer((w, h))
-                self.fbo = ctx.framebuffer(color_attachments=[self.resolve_rb],
-                                           depth_attachment=self.ms_depth)
-        except moderngl.Error as e:  # limits were checked: the driver ran out of memory
-            ctx.error  # clear the flag
-            raise AnimbakeError(f"--size {w}x{h} --samples {self.samples}: the OpenGL "
-                                f"driver cannot make this framebuffer ({e}); use a smaller "
-                                "--size or --samples") from None
+        # sRGB colour buffers: shaders write linear light, blending, the
+        # anti-aliasing filter and the final encoding happen in the right space.
+        self.target = AA.make_target(self.ctx, self.opts, self.samples)
+        self.fbo = self.target.fbo
 
     def _texture(self, image: int, sampler: M.Sampler) -> moderngl.Texture:
         key = (image, sampler.min_filter, sampler.mag_filter, sampler.wrap_s, sampler.wrap_t)
@@ -200,6 +153,9 @@ class Renderer:
                 mat = self.mats[prim.material] if prim.material is not None else \
                     M.DEFAULT_MATERIAL
                 tex = self._texture(mat.image, mat.sampler) if mat.image is not None else None
+                if mat.emissive_image is not None and prim.material not in self._emissive_tex:
+                    self._emissive_tex[prim.material] = self._texture(mat.emissive_image,
+                                                                      mat.emissive_sampler)
                 self.draws.append((inst, prim, gp, prog, vao, mat, tex))
 
     def _make_grid(self):
@@ -252,8 +208,8 @@ class Renderer:
         aspect = o.width / o.height
         if self._cam_node is not None:
             ci = int(self.model.node_camera[self._cam_node])
-            return C.gltf_camera(self.model.cameras[ci], self.ev.world[k, self._cam_node],
-                                 aspect, f"cameras[{ci}]")
+            cam = self.frame_values.camera(ci, self.model.cameras[ci], k)
+            return C.gltf_camera(cam, self.ev.world[k, self._cam_node], aspect, f"cameras[{ci}]")
         return self.shot.at(float(self.ev.times[k]), aspect)
 
     def render(self, k: int) -> np.ndarray:
@@ -262,13 +218,15 @@ class Renderer:
         cam = self.camera(k)
         vp = cam.view_proj.T.astype(np.float32).tobytes()
         self.fbo.use()
-        ctx.viewport = (0, 0, o.width, o.height)
+        ctx.viewport = self.target.viewport
         transparent = o.background[3] < 1.0
         # with GL_FRAMEBUFFER_SRGB on, the clear colour is linear and gets encoded
         bg = (0.0, 0.0, 0.0, 0.0) if transparent else \
             tuple(float(x) for x in srgb_to_linear(np.asarray(o.background[:3]))) + (1.0,)
         ctx.enable_direct(GL_FRAMEBUFFER_SRGB)
         self.fbo.clear(*bg, depth=1.0)
+        # lines and points keep their width in image pixels on a supersampled target
+        ctx.line_width = ctx.point_size = float(self.target.factor)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
@@ -281,6 +239,7 @@ class Renderer:
         fill = inv_view[:3, :3] @ np.array([-0.7, -0.1, -0.7])
         key /= np.linalg.norm(key)
         fill /= np.linalg.norm(fill)
+        self._frame_lights = light_uniforms(self, k)
         opaque = [d for d in self.draws if d[5].alpha_mode != "BLEND"]
         blend = [d for d in self.draws if d[5].alpha_mode == "BLEND"]
         if blend:  # back to front by distance of the primitive's frame centre
@@ -296,6 +255,7 @@ class Renderer:
                 ctx.disable(moderngl.BLEND)
                 ctx.depth_mask = True
             for inst, prim, gp, prog, vao, mat, tex in group:
+                mat = self.frame_values.material(prim.material, mat, k)
                 self._draw(k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill)
         ctx.depth_mask = True
         if self._grid is not None:
@@ -309,12 +269,8 @@ class Renderer:
             vao.render(moderngl.LINES)
             ctx.depth_mask = True
             ctx.disable(moderngl.BLEND)
-        if self.fbo is not self.resolve:
-            ctx.copy_framebuffer(self.resolve, self.fbo)
-        ctx.disable_direct(GL_FRAMEBUFFER_SRGB)
-        data = self.resolve.read(components=4, alignment=1)
+        img = self.target.finish()  # filtered to the image size, top row first
         check_error(ctx, "render")
-        img = np.frombuffer(data, np.uint8).reshape(o.height, o.width, 4)[::-1].copy()
         if transparent:
             img = _unpremultiply(img, o.background)
         return img
@@ -354,10 +310,14 @@ class Renderer:
             tex.use(2)
             set_uniform(prog, "u_texture", 2)
             set_uniform(prog, "u_texcoord", int(mat.texcoord))
+            # a supersampled target picks the mip level of the final image's pixels
+            set_uniform(prog, "u_lod_bias", math.log2(self.target.factor))
             if "u_uv_transform" in prog:
                 prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
             set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
                                            mat.sampler.wrap_t == M.MIRRORED_REPEAT))
+        set_material_extras(prog, mat, self._emissive_tex.get(prim.material), gp.texcoords,
+                            self._frame_lights)
         if mat.double_sided:
             ctx.disable(moderngl.CULL_FACE)
         else:
@@ -378,11 +338,77 @@ class Renderer:
         if self._grid is not None:
             self._grid[1].release()
             self._grid[2].release()
-        for x in (self.fbo, self.resolve, self.resolve_rb, self.ms_depth):
-            x.release()
-        if self.ms_rb is not None:
-            self.ms_rb.release()
+        self.target.release()
+        self.ctx.line_width = self.ctx.point_size = 1.0
         self.ctx.extra["fbo"].use()
+
+
+def file_lights(model: Model, mode: str | None, warn=None) -> tuple[list, list]:
+    """(lights, [(node, light)]) the render uses: the file's with ``--lights file``
+    (the default when the scene places lights), none with ``--lights default``."""
+    if mode not in (None, "file", "default"):
+        raise UsageError(f"--lights {mode}: choose file or default")
+    lights = L.lights(model)
+    nodes = L.light_nodes(model, len(lights))
+    if mode == "default" or (mode is None and not nodes):
+        return lights, []
+    if not nodes:
+        raise AnimbakeError("--lights file: the scene places no KHR_lights_punctual light")
+    if len(nodes) > defaults.RENDER_MAX_LIGHTS:
+        if warn is not None:
+            warn(f"the scene places {len(nodes)} lights; the first "
+                 f"{defaults.RENDER_MAX_LIGHTS} are used", kind="lights-clamped")
+        nodes = nodes[:defaults.RENDER_MAX_LIGHTS]
+    return lights, nodes
+
+
+def light_uniforms(r: "Renderer", k: int) -> dict:
+    """The KHR_lights_punctual uniforms of frame ``k`` (``u_light_count`` 0: review lights)."""
+    n = defaults.RENDER_MAX_LIGHTS
+    out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
+           "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
+           "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
+           "count": len(r.light_nodes)}
+    for j, (node, li) in enumerate(r.light_nodes):
+        light = r.frame_values.light(li, r.lights[li], k)
+        world = r.ev.world[k, node]
+        out["type"][j] = L.TYPES.index(light.type)
+        out["color"][j] = light.color * light.intensity
+        out["pos"][j] = world[:3, 3]
+        d = world[:3, :3] @ np.array([0.0, 0.0, -1.0])  # lights shine along local -Z
+        out["dir"][j] = d / max(np.linalg.norm(d), 1e-30)
+        out["range"][j] = light.range or 0.0
+        # "Spot": smooth falloff between the cone angles
+        cos_o, cos_i = math.cos(light.outer_cone), math.cos(light.inner_cone)
+        scale = 1.0 / max(1e-3, cos_i - cos_o)
+        out["cone"][j] = (scale, -cos_o * scale)
+    return out
+
+
+def set_material_extras(prog, mat: M.Material, emissive_tex, texcoords: int,
+                        lights: dict) -> None:
+    """Emissive (factor x strength x texture) and the frame's punctual lights."""
+    set_uniform(prog, "u_emissive", tuple(float(x) * float(mat.emissive_strength)
+                                          for x in mat.emissive))
+    use = emissive_tex is not None and mat.emissive_texcoord < texcoords
+    set_uniform(prog, "u_has_emissive_texture", bool(use))
+    if use:
+        emissive_tex.use(3)
+        set_uniform(prog, "u_emissive_texture", 3)
+        set_uniform(prog, "u_emissive_texcoord", int(mat.emissive_texcoord))
+        if "u_emissive_uv_transform" in prog:
+            prog["u_emissive_uv_transform"].write(
+                mat.emissive_uv_transform.T.astype(np.float32).tobytes())
+        set_uniform(prog, "u_emissive_mirror",
+                    (mat.emissive_sampler.wrap_s == M.MIRRORED_REPEAT,
+                     mat.emissive_sampler.wrap_t == M.MIRRORED_REPEAT))
+    set_uniform(prog, "u_light_count", int(lights["count"]))
+    if lights["count"]:
+        set_uniform(prog, "u_light_ambient", float(defaults.RENDER_FILE_LIGHTS_AMBIENT))
+        for name in ("type", "color", "pos", "dir", "range", "cone"):
+            u = f"u_light_{name}"
+            if u in prog:
+                prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
 
 
 def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
@@ -417,29 +443,6 @@ def check_limits(ctx, opts: RenderOptions, warn=None) -> int:
                          f"samples (width x height x samples) fit; use a smaller --size "
                          "or --samples")
     return used
-
-
-def fit_accumulator(opts: RenderOptions) -> C.FitAccumulator:
-    """An empty :class:`camera.FitAccumulator` for the orbit options of ``opts``."""
-    return C.FitAccumulator(opts.width / opts.height,
-                            C.YAW if opts.yaw is None else opts.yaw,
-                            C.PITCH if opts.pitch is None else opts.pitch,
-                            defaults.CAMERA_MARGIN if opts.margin is None else opts.margin,
-                            turntable=opts.turntable)
-
-
-def fit_camera(acc: C.FitAccumulator, opts: RenderOptions, start: float,
-               period: float) -> C.ShotCamera:
-    return acc.camera((opts.width, opts.height), 1.0 if opts.zoom is None else opts.zoom,
-                      opts.distance, start, period)
-
-
-def add_clip_points(acc: C.FitAccumulator, ev: Evaluation) -> None:
-    """Add every drawn vertex of every frame of ``ev`` (CPU deformation) to ``acc``."""
-    for inst in ev.instances:
-        for d in deform(ev, inst, normals=False):
-            if d.positions.shape[1]:
-                acc.add(d.positions.reshape(-1, 3))
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:

@@ -50,10 +50,10 @@ from ..baking.reduce import ReduceOptions, reduce_clip
 from ..baking.resample import clip_grid, hemisphere_continuous
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
-from ..values import keyword_or_positive
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
 from ..skeleton.transforms import compose_trs, matrix_to_quat
+from ..values import keyword_or_positive
 from ..io.merge import animation_names, with_new_animations
 from .footlock import FootLock, find_feet
 from .match import JointMap, match_joints
