@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import AnimbakeError
 from . import meshopt as M
+from . import pointer
 from .accessors import AccessorReader, element_layout
 
 ARRAY_BUFFER = 34962
@@ -73,7 +74,8 @@ def _usage(doc: dict) -> dict[int, tuple]:
     for an in doc.get("animations", []):
         paths: dict[int, str] = {}
         for ch in an.get("channels", []):
-            paths.setdefault(ch["sampler"], ch.get("target", {}).get("path", ""))
+            # a node pointer (KHR_animation_pointer) is filtered as its node path
+            paths.setdefault(ch["sampler"], pointer.plain_path(ch.get("target", {})))
         for si, s in enumerate(an.get("samplers", [])):
             use.setdefault(s["input"], ("input", None))
             use.setdefault(s["output"], (paths.get(si, "other"),

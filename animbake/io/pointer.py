@@ -436,3 +436,23 @@ def track_arrays(track: PropertyTrack) -> tuple[np.ndarray, np.ndarray, str]:
     v = np.asarray(track.values, np.float32)
     c = track.comps
     return (np.asarray(track.times, np.float32), v.reshape(-1, c), _OUTPUT_TYPES[c])
+
+
+def plain_path(target: dict) -> str:
+    """The channel path a target animates: its ``path``, or for a node or mesh
+    weights pointer the node path it names (``/nodes/3/rotation`` -> "rotation",
+    ``/meshes/0/weights`` -> "weights"), so that encoders treat both alike."""
+    path = target.get("path", "") if isinstance(target, dict) else ""
+    if path != "pointer":
+        return path
+    ext = (target.get("extensions") or {}).get(EXTENSION) \
+        if isinstance(target.get("extensions"), dict) else None
+    p = ext.get("pointer") if isinstance(ext, dict) else None
+    if not isinstance(p, str):
+        return path
+    t = p.split("/")
+    if len(t) == 4 and t[1] == "nodes" and t[3] in NODE_PATHS:
+        return t[3]
+    if len(t) == 4 and t[1] == "meshes" and t[3] == "weights":
+        return "weights"
+    return path

@@ -190,3 +190,22 @@ def test_mesh_pointer_written_once_while_equal_else_per_node():
     got = channel_targets(same[1:3], by, ["uint16", None])
     assert [g["extensions"][PTR]["pointer"] for g in got] == \
         ["/nodes/1/weights", "/nodes/2/weights"], "different quantisation: per node"
+
+
+def test_meshopt_output_keeps_pointers_and_the_same_keys(tmp_path, run_cli):
+    """bake -o --compress meshopt of a pointer file: the pointers stay, and the keys
+    read back equal those of the plain file compressed the same way."""
+    ptr = pointerized_copy(SAMPLES / "Fox.glb", tmp_path / "p")
+    got = {}
+    for name, path in (("plain", SAMPLES / "Fox.glb"), ("pointer", ptr)):
+        out = tmp_path / f"{name}.glb"
+        code, _, err = run_cli("bake", path, "-o", out, "--tolerance", "0.1%",
+                               "--compress", "meshopt")
+        assert code == 0, err
+        got[name] = load(str(out))
+    assert "EXT_meshopt_compression" in got["pointer"].extensions_used
+    for a, b in zip(got["plain"].clips, got["pointer"].clips):
+        assert [ch.pointer for ch in b.channels] == [f"/nodes/{ch.node}/{ch.path}"
+                                                     for ch in b.channels]
+        assert [(x.node, x.path, x.times.tobytes(), x.values.tobytes()) for x in a.channels] \
+            == [(y.node, y.path, y.times.tobytes(), y.values.tobytes()) for y in b.channels]
