@@ -43,6 +43,12 @@ SLACK_ROUNDS = 16
 #: over the target grows by the square root of its last factor next time,
 #: and stops growing below SLACK_MIN_GROWTH.
 SLACK_GROWTH = 2.0
+#: attempts cost about (base times x tracks): above this much work per attempt the
+#: slack rounds are cut in proportion (never under SLACK_MIN_ROUNDS), so a long
+#: clip pays for its per-track search about what a short one does. Deterministic:
+#: the same file gives the same keys on every machine.
+SLACK_WORK = 60_000
+SLACK_MIN_ROUNDS = 2
 SLACK_MIN_GROWTH = 1.05
 #: A track is blamed at a time over the target when its own bound there is at
 #: least this fraction of the largest track's bound.
@@ -341,9 +347,10 @@ class KeySearch:
         if not n or s0 <= 0:
             return best
         scales = np.full(n, float(s0))
+        rounds = self.slack_rounds()
         # from twice the common scale, the blamed tracks tightened until it holds
         trial = scales * SLACK_GROWTH
-        for _ in range(SLACK_ROUNDS // 2):
+        for _ in range(max(1, rounds // 2)):
             a, e, fr = self.attempt(trial, quant, stop_above=self.target)
             if e <= self.target:
                 if a.bytes <= best[0].bytes:
@@ -354,7 +361,7 @@ class KeySearch:
                 break
             trial = np.where(blamed, trial * 0.5, trial)
         growth = np.full(n, SLACK_GROWTH)
-        for _ in range(SLACK_ROUNDS):
+        for _ in range(rounds):
             grow = growth >= SLACK_MIN_GROWTH
             if not grow.any():
                 break
@@ -370,6 +377,14 @@ class KeySearch:
                 blamed = grow
             growth[blamed] = np.sqrt(growth[blamed])
         return best
+
+    def slack_rounds(self) -> int:
+        """How many rounds :meth:`spend_slack` may take: :data:`SLACK_ROUNDS`,
+        cut in proportion above :data:`SLACK_WORK` (base times x tracks)."""
+        work = self.base.size * max(1, len(self.cands))
+        if work <= SLACK_WORK:
+            return SLACK_ROUNDS
+        return max(SLACK_MIN_ROUNDS, int(SLACK_ROUNDS * SLACK_WORK / work))
 
     def blame(self, a: Attempt, scales: np.ndarray) -> np.ndarray:
         """(R,) bool: the tracks whose own bound (their deviation from the source
