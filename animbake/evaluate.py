@@ -21,7 +21,7 @@ from . import defaults
 from .anim.sample import Pose, pose_clip
 from .anim.select import merge_clips, select_clips
 from .errors import UsageError
-from .resources import check_memory
+from .capacity import check_memory
 from .model import Clip, Instance, Model
 from .deformed import raise_not_finite
 from .skeleton import compiled as skeleton_compiled

@@ -24,7 +24,7 @@ from .fsutil import protect
 from .io import load as _read
 from .io.writer import source_files
 from .model import Model
-from .resources import check_headroom
+from .capacity import check_headroom
 
 _CACHE: "OrderedDict[tuple, Model]" = OrderedDict()
 #: the files of each cached model (the glTF, its buffers and images)

@@ -247,7 +247,7 @@ def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, 
     """issue 13: a small file asking for a huge evaluation fails at once with the size needed."""
     import time
 
-    import animbake.resources as R
+    import animbake.capacity as R
     b = base()
     path = b.save(tmp_path / "m.glb")
     monkeypatch.setattr(R, "available_memory", lambda: 64 << 20)  # a 64 MiB machine
@@ -264,7 +264,7 @@ def test_bake_o_grid_too_large_for_memory_is_refused_at_once(tmp_path, run_cli, 
     """issue 13: a tiny 40-node clip at --fps 1000 is refused before resampling, with the size."""
     import time
 
-    import animbake.resources as R
+    import animbake.capacity as R
     b = Builder()
     mesh = triangle_mesh(b, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
     b.doc["nodes"] = [{"mesh": mesh, "children": list(range(1, 40))}] + [{}] * 39

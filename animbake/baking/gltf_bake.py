@@ -24,7 +24,7 @@ from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation, frame_times
 from ..io.writer import write_model
 from ..model import Model
-from ..resources import check_memory
+from ..capacity import check_memory
 from ..text import printable
 from .compress import write_meshopt
 from .measure import vertex_subset

@@ -22,7 +22,7 @@ import numpy as np
 from .. import defaults
 from ..anim.compiled import sample_channels
 from ..model import Clip, Model
-from ..resources import available_memory
+from ..capacity import available_memory
 from .attempt import Attempt, reduce_tracks
 from .candidates import Candidate, distance
 from .measure import Measure

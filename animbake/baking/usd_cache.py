@@ -42,7 +42,7 @@ import numpy as np
 from .. import defaults
 from ..errors import AnimbakeError
 from ..fsutil import PendingFiles
-from ..resources import check_library_fits
+from ..capacity import check_library_fits
 from ..text import printable, shorten
 from .cache_writers import CommitOnExit
 

@@ -42,7 +42,7 @@ from .cache_writers import NpyDirStream, NpzStream
 from ..deformed import primitive_name
 from ..fsutil import atomic_path, save_npz
 from ..model import Model
-from ..resources import available_memory, disk_free, human
+from ..capacity import available_memory, disk_free, human
 
 
 @dataclass

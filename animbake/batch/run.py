@@ -24,7 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
 from ..fsutil import remove_stale_temps
-from ..resources import check_workers
+from ..capacity import check_workers
 from .plan import Task
 from .worker import PARENT_VAR
 
@@ -61,7 +61,7 @@ def _init_local(parent: int):
 
 
 def _emfile(e: OSError) -> AnimbakeError:
-    from ..resources import open_files_limit
+    from ..capacity import open_files_limit
     lim = open_files_limit()
     return AnimbakeError(f"cannot start the batch's workers: too many open files (the limit "
                          f"is {lim if lim is not None else 'unknown'}, ulimit -n); raise it or "

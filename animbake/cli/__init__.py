@@ -25,7 +25,7 @@ import sys
 import traceback
 import warnings
 
-from ..resources import address_space_note, limit_threads_under_rlimit
+from ..capacity import address_space_note, limit_threads_under_rlimit
 
 limit_threads_under_rlimit()  # before numpy loads: no BLAS thread buffers under ulimit -v
 

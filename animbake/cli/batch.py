@@ -291,7 +291,7 @@ def _late_options(args: tuple, o: dict) -> tuple:
 def _check_options(each, o: dict) -> None:
     """batch's own options, checked before any job is read."""
     from ..batch.run import check_address
-    from ..resources import check_workers
+    from ..capacity import check_workers
     if o["workers"] is not None and o["workers"] < 1:
         raise UsageError(f"--workers {o['workers']}: must be >= 1")
     if o["chunk"] is not None and o["chunk"] < 1:
