@@ -1,5 +1,5 @@
 """The public API's implementation, one module per command; import it from
-:mod:`animbake` (``animbake.rendering``, ``animbake.baking``, ...).
+:mod:`animbake` (its functions ``render()``, ``bake()``, ...).
 
 Each command is a dataclass (:class:`~animbake.api.bake.BakeCommand`,
 :class:`~animbake.api.render.RenderCommand`, ...) holding every option with its
