@@ -52,14 +52,14 @@ SKIN_DENSE_ELEMENTS = 1 << 26
 SKIN_BLOCK_BYTES = 32 << 20
 
 #: GPU and CPU vertices must agree within this fraction of the bounding-box
-#: diagonal (issue 3).
+#: diagonal.
 GPU_CPU_REL_TOL = 1e-5
 
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
 
-# --- Limits on hostile input (issues 12, 13; README "Limits") --------------
+# --- Limits on hostile input --------------
 #: Largest .gltf JSON text (or GLB JSON chunk), in bytes. The parsed document
 #: costs about ten times this in memory.
 MAX_JSON_BYTES = 256 << 20
@@ -115,7 +115,7 @@ MAX_ZERO_POSITION_VERTICES = 65_536
 #: positions (all primitives together): the memory bound of a bake, whatever
 #: its length.
 VERTEX_CHUNK_BYTES = 32 << 20
-# -- render (issue 7, 9, 13) ---------------------------------------------------
+# -- render ---------------------------------------------------
 
 #: Automatic framing: fraction of the frame left free on each side.
 CAMERA_MARGIN = 0.05
@@ -148,7 +148,7 @@ LOOP_POSE_TOLERANCE = 1e-6
 RENDER_MAX_PIXEL_SAMPLES = 1 << 28
 
 #: PNG zlib level (0-9) of rendered frames; Pillow's default. Level 1
-#: encodes 1.5-2x faster for files ~23% larger (issue 9).
+#: encodes 1.5-2x faster for files ~23% larger.
 PNG_COMPRESSION = 6
 
 #: Threads encoding frames while the next ones render, and frames waiting
@@ -170,7 +170,7 @@ BATCH_TASKS_PER_WORKER = 3
 
 #: animbake batch --scheduler tcp://...: seconds to keep trying to reach the scheduler.
 BATCH_CONNECT_TIMEOUT = 30
-# -- retarget, attach, IK, DQS (issue 10) -------------------------------------
+# -- retarget, attach, IK, DQS -------------------------------------
 
 #: FABRIK chain IK: most forward-backward passes, and the end-effector
 #: distance (model units) at which a frame counts as solved.

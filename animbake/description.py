@@ -94,7 +94,7 @@ def describe(model: Model) -> dict:
             "skipped": list(c.skipped),
             # KHR_animation_pointer: what was evaluated, and the unsupported ones
             "pointers": _pointers(c),
-            # why the animation cannot be played (None when it can): issue 7
+            # why the animation cannot be played (None when it can)
             "broken": c.broken,
         })
     playable = [c for c in model.clips if not c.broken]

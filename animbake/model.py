@@ -272,7 +272,7 @@ class Clip:
     skipped: list[str] = field(default_factory=list)
     #: Why the animation cannot be evaluated (non-increasing key times, a bad
     #: accessor, ...), or None. A broken clip has no channels; ``info`` lists
-    #: it with this reason and selecting it is an error (issue 7).
+    #: it with this reason and selecting it is an error.
     broken: str | None = None
     #: (start, end) of the clips this one was merged from, overriding the
     #: channels' own range (overridden channels still count for the span).

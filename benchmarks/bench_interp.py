@@ -1,4 +1,4 @@
-"""Sampling whole clips (issue 8): the numpy oracle (one ``evaluate`` per
+"""Sampling whole clips: the numpy oracle (one ``evaluate`` per
 channel) against the compiled sampler (``anim/_interp.c``, one call per
 clip), on 1 thread and on all threads. Prints figures, asserts nothing.
 

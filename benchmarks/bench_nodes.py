@@ -1,4 +1,4 @@
-"""Cost per node (issue 13): whole ``animbake`` processes on hierarchies of
+"""Cost per node: whole ``animbake`` processes on hierarchies of
 1k to 100k nodes, wide (a random tree) and deep (one chain), timed as a user
 sees them. Linear growth means the time per node stays flat.
 

@@ -1,4 +1,4 @@
-"""Skeleton evaluation (issue 8): pose -> world matrices -> skinning matrices,
+"""Skeleton evaluation: pose -> world matrices -> skinning matrices,
 numpy oracle vs the compiled kernel (skeleton/_world.c), on 1 and 2 threads.
 
 The pose is sampled once, outside the timings: this times what

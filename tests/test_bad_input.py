@@ -150,7 +150,7 @@ def _special(name, tmp_path):
 
 
 #: Cases that break only the animation: ``info`` lists it as broken with the
-#: reason (issue 7), a command that selects it fails.
+#: reason, a command that selects it fails.
 ANIMATION_CASES = {"sampler count mismatch", "non-increasing times", "NaN keyframe",
                    "Inf keyframe", "unknown interpolation", "wrong accessor type for rotation"}
 
@@ -199,7 +199,7 @@ def test_billion_vertex_accessor_fails_fast_without_allocating(tmp_path, run_cli
     (["--animation", "40"], "animation", 1),
     (["--start", "2", "--end", "1"], "before", 2),
     (["--fps", "1e9", "--end", "100"], "--fps", 2),
-    # no output option: writes ./<stem>_baked.glb (issue 7; tests/bake/test_reduce.py)
+    # no output option: writes ./<stem>_baked.glb
     (["--vertices", "x.txt"], ".npz", 2),
     (["--bogus"], "bogus", 2),
 ])
@@ -236,7 +236,7 @@ def test_console_script_no_traceback(tmp_path):
     (["--fps", "1000", "--end", "2000"], "limit is 1000000"),
 ])
 def test_option_ranges_are_usage_errors(args, contains, tmp_path, run_cli):
-    """issue 13: options that got past validation are refused, naming the range (exit 2)."""
+    """Options that got past validation are refused, naming the range (exit 2)."""
     code, out, err = run_cli("bake", SAMPLES / "Fox.glb", "--vertices", tmp_path / "v.npz", *args)
     assert_clean_error(code, out, err, contains, exit_code=2)
     assert list(tmp_path.iterdir()) == []
@@ -244,7 +244,7 @@ def test_option_ranges_are_usage_errors(args, contains, tmp_path, run_cli):
 
 def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, run_cli,
                                                                        monkeypatch):
-    """issue 13: a small file asking for a huge evaluation fails at once with the size needed."""
+    """A small file asking for a huge evaluation fails at once with the size needed."""
     import time
 
     import animbake.capacity as R
@@ -261,7 +261,7 @@ def test_evaluation_too_large_for_memory_is_refused_before_allocating(tmp_path, 
 
 
 def test_bake_o_grid_too_large_for_memory_is_refused_at_once(tmp_path, run_cli, monkeypatch):
-    """issue 13: a tiny 40-node clip at --fps 1000 is refused before resampling, with the size."""
+    """A tiny 40-node clip at --fps 1000 is refused before resampling, with the size."""
     import time
 
     import animbake.capacity as R

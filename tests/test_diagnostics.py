@@ -85,7 +85,7 @@ def test_error_and_warning_lines_escape_control_characters(tmp_path, run_cli):
 
 
 def test_a_command_imports_only_its_own_module():
-    """issue 9 start-up: `animbake info` does not import the bake, render or GL code."""
+    """Start-up: `animbake info` does not import the bake, render or GL code."""
     import subprocess
     import sys
 

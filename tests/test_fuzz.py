@@ -383,7 +383,7 @@ def test_fuzz_ends_in_success_or_clean_error(shard, tmp_path):
     assert outcomes[1] > n // 4, f"the mutations should break most files: {outcomes}"
 
 
-#: The every-command loop: each command on every mutant class (issue 7, 12).
+#: The every-command loop: each command on every mutant class.
 COMMANDS = {
     "info": lambda m, o: ["info", m],
     "render": lambda m, o: ["render", m, "--time", "0.3", "--size", "16x16", "--samples", "0",

@@ -100,7 +100,7 @@ def set_quiet(quiet: bool) -> None:
     diagnostics().quiet = bool(quiet)
 
 
-# --skinning (issue 10): bake --vertices/--vat and render
+# --skinning: bake --vertices/--vat and render
 skinning_opt = click.option(
     "--skinning", type=click.Choice(["lbs", "dqs"]), default="lbs", show_default=True,
     help="Linear blend skinning (the glTF rule) or dual quaternions (no candy-wrapper "

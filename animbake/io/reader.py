@@ -354,7 +354,7 @@ class _Builder:
     # ------------------------------------------------------------------
     def _nodes(self):
         """Nodes as arrays. One Python pass reads the JSON; every transform
-        is then computed vectorised over all nodes (issue 13: 100k nodes)."""
+        is then computed vectorised over all nodes."""
         nodes = S.objects(self.doc, "nodes", "gltf")
         n = len(nodes)
         if n > defaults.MAX_NODES:
@@ -688,7 +688,7 @@ class _Builder:
             try:
                 clips.append(self._animation(an, ai, name, rig, meshes, node_mesh))
             except AnimbakeError as e:
-                # one broken animation does not break the file (issue 7): it is
+                # one broken animation does not break the file: it is
                 # listed with its reason, and only selecting it fails
                 reason = str(e)
                 if reason.startswith("gltf: "):

@@ -172,7 +172,7 @@ class _Writer:
         check_output_path(path, self.inputs)
         self.src = src = model.gltf
         self.doc = doc = copy.deepcopy(src)
-        # broken animations (issue 7) are carried through as they are when their
+        # broken animations are carried through as they are when their
         # references are sound, else left out (the reader's warning says which)
         n_acc = len(src.get("accessors", []))
         broken = {c.index for c in model.clips if c.broken}

@@ -57,7 +57,7 @@ class Renderer:
             own frames (which then depends on the frames asked for)
         warn : ``warn(message, kind=None)`` callable, or None
         """
-        if opts.skinning not in ("lbs", "dqs"):  # issue 10
+        if opts.skinning not in ("lbs", "dqs"):
             raise UsageError(f"--skinning {opts.skinning}: choose lbs or dqs")
         self.model, self.ev, self.opts = model, ev, opts
         self.ctx = ctx = get_context()
@@ -145,7 +145,7 @@ class Renderer:
                                                targets=MorphTargets(0))
                     skinned = False
                 gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
-                # --skinning dqs (issue 10): the SKINNING_DQS switch of skinning.glsl
+                # --skinning dqs: the SKINNING_DQS switch of skinning.glsl
                 defs = dict(gp.defines, SKINNING_DQS=1) if (
                     skinned and self.opts.skinning == "dqs") else gp.defines
                 prog = self.cache.get("mesh.vert", "mesh.frag", defs)
@@ -231,7 +231,7 @@ class Renderer:
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         for skin, jt in self.joint_tex.items():
-            jt.update(self.skin_mats[skin][k], o.skinning)  # dqs: its own texels (issue 10)
+            jt.update(self.skin_mats[skin][k], o.skinning)  # dqs: its own texels
         if o.cpu_skinning:
             self._upload_cpu_frame(k)
         inv_view = np.linalg.inv(cam.view)

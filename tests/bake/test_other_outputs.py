@@ -106,7 +106,7 @@ def test_curves_errors(args, contains, run_cli, tmp_path, monkeypatch):
 
 
 def test_failed_vat_leaves_no_file_of_the_set(run_cli, tmp_path):
-    """issue 13: OUT.json being a folder fails before OUT.png or OUT_normals.png appear."""
+    """OUT.json being a folder fails before OUT.png or OUT_normals.png appear."""
     vat = tmp_path / "c.png"
     (tmp_path / "c.json").mkdir()
     code, out, err = run_cli("bake", FOX, "-a", "Run", "--fps", "4", "--vat", vat)

@@ -65,7 +65,7 @@ def test_report_equals_dense_measurement(path, interp, run_cli, tmp_path):
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=IDS)
 def test_joints_metric_holds_on_vertices(path, run_cli, tmp_path):
     """The joints metric measures points as far out as the vertices a joint moves,
-    so it does not under-report where the mesh is (issue 8: CesiumMan at 0.5%)."""
+    so it does not under-report where the mesh is."""
     out = tmp_path / "o.glb"
     rep = _bake(run_cli, path, out, "--tolerance", "0.5%", "--error-metric", "joints")["gltf"]
     T = rep["tolerance"]

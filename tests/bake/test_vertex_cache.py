@@ -79,7 +79,7 @@ def test_peak_memory_is_independent_of_the_frame_count(tmp_path):
 
 
 def test_full_disk_is_refused_before_any_work(tmp_path, run_cli, monkeypatch):
-    """issue 13: a 2000-vertex clip at --fps 1000 asks for GiBs: say so at once."""
+    """A 2000-vertex clip at --fps 1000 asks for GiBs: say so at once."""
     rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=2000, joints=4, keys=2,
                         duration=999.0)
     import shutil
@@ -164,7 +164,7 @@ def test_empty_primitive_streams_an_empty_array(tmp_path):
 
 
 def test_bake_larger_than_a_memory_cap_streams_through(tmp_path):
-    """issue 9: under a memory cap a bake bigger than the cap used to fail with
+    """Under a memory cap a bake bigger than the cap used to fail with
     `error: out of memory`; streamed, 720 MB of output passes under a 400 MB cap."""
     import resource
     rig = synthetic_rig(str(tmp_path / "r.glb"), vertices=20000, joints=40, keys=20,

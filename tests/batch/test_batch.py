@@ -95,7 +95,7 @@ def test_batch_splits_renders_and_reports(three_ways):
             assert t["status"] == "ok" and t["worker"] and t["seconds"] > 0, t
             assert t["outputs"], t
         # the one warning a clean batch has: bake -o --fps 15 at tolerance 0 says what
-        # the 15 fps grid itself loses against CesiumMan's keys (issue 8, grid loss)
+        # the 15 fps grid itself loses against CesiumMan's keys
         warned = [w for w in rep["warnings"] if w["level"] == "warning"]
         assert all("grid alone misses the source" in w["message"] for w in warned), warned
         workers = {t["worker"] for t in rep["tasks"]}

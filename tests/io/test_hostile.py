@@ -1,4 +1,4 @@
-"""Hostile files (issues 12, 13 and 7): every class the fuzz runs found, as a
+"""Hostile files: every class the fuzz runs found, as a
 small file built here, through the commands that read it.
 
 Each must end in success or in one clean ``error:`` line (exit 1); whatever
@@ -54,7 +54,7 @@ def with_image(b: Builder) -> Builder:
 
 
 def commands(path, tmp_path):
-    """The four commands of issue 12, each with its output."""
+    """The four commands a hostile file must fail cleanly in, each with its output."""
     return {
         "info": ["info", path],
         "bake -o": ["bake", path, "-o", tmp_path / "out.glb"],
@@ -480,7 +480,7 @@ def test_glb_shorter_than_its_length_is_an_error(tmp_path, run_cli):
     assert_clean_error(code, out, err, "header says")
 
 
-# -- broken animations (issue 7) ------------------------------------------------
+# -- broken animations ------------------------------------------------
 
 def _broken_second(b: Builder, kind: str):
     """Animation 1 broken by ``kind``; animation 0 stays sound."""

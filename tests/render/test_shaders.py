@@ -18,7 +18,7 @@ def test_defines_are_injected_after_version():
     lines = src.splitlines()
     assert lines[0].startswith("#version")
     assert lines[1] == "#define INFLUENCE_SETS 2" and lines[2] == "#define MORPH_TARGETS 3"
-    assert files == ["deform.vert", "skinning.glsl", "dqs.glsl"]  # dqs.glsl: issue 10
+    assert files == ["deform.vert", "skinning.glsl", "dqs.glsl"]  # dqs.glsl
     assert "#include" not in src and "void deform(" in src
 
 

@@ -1,4 +1,4 @@
-"""Issue 7/9/13, render side: the shot's camera, framing, default outputs, option
+"""The shot's camera, framing, default outputs, option
 checks, GIF delays, flat memory, writer threads, failures that leave nothing."""
 
 import json

@@ -76,7 +76,7 @@ def test_compiled_and_gpu_equal_oracle_on_synthetic_rigs(tmp_path, joints, influ
 
 @pytest.mark.compiled_only
 def test_twenty_thousand_joints_gpu_equals_cpu(tmp_path, gl):
-    """issue 12: the joint texture is 2-D, so 20,000 joints fit the GL's height limit."""
+    """The joint texture is 2-D, so 20,000 joints fit the GL's height limit."""
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,
                          keys=3, duration=1.0, seed=5, branching=50)
     m = load(path)
@@ -123,7 +123,7 @@ def test_deformers_share_the_interface_and_skinning_switch():
 
 @pytest.mark.compiled_only
 def test_render_with_twenty_thousand_joints(tmp_path, gl):
-    """issue 12: `render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
+    """`render` used to fail with GL_INVALID_VALUE at 20,000 joints; shader
     skinning now draws the same image as CPU skinning + upload."""
     from animbake.rendering.renderer import RenderOptions, Renderer
     path = synthetic_rig(str(tmp_path / "big.glb"), vertices=4000, joints=20000, influences=4,

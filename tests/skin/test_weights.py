@@ -19,7 +19,7 @@ def test_rule_is_the_spec_bound_per_nonzero_weight():
     eps = defaults.SPEC_WEIGHT_EPS
     w = np.array([[0.5, 0.5 + 1.5 * eps, 0, 0],      # off 1.5e-7 < 2 * 2e-7: kept
                   [0.5, 0.5 + 5 * eps, 0, 0],        # off 1e-6 > 4e-7: renormalised
-                  [1.001, 0, 0, 0],                  # the 1.002-style sums of issue 7
+                  [1.001, 0, 0, 0],                  # sums of 1.002, as real exporters write
                   [0, 0, 0, 0]], np.float32)
     j = np.zeros((4, 4), np.uint32)
     assert off_sum(w).tolist() == [False, True, True, True]
