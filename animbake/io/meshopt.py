@@ -229,7 +229,11 @@ def _varint(data: bytes, pos: int, limit: int, where: str) -> tuple[int, int]:
 
 
 def decode_triangles(data: bytes, count: int, stride: int, where: str) -> np.ndarray:
-    """Mode 1 (TRIANGLES): ``count`` indices (a multiple of 3) as uint16 or uint32 bytes."""
+    """Mode 1 (TRIANGLES): ``count`` indices (a multiple of 3) as uint16 or uint32 bytes.
+
+    Long on purpose: the index codec's decoder as one loop in the order of the
+    extension's specification (edge FIFO, vertex FIFO, codes), to be read against it.
+    """
     data = bytes(data)
     ntri = count // 3
     if len(data) < 1 + ntri + 16 or data[0] != 0xE1:
@@ -663,7 +667,11 @@ def _varint_out(out: bytearray, v: int) -> None:
 def encode_triangles(idx: np.ndarray) -> bytes:
     """Mode 1 (TRIANGLES) of a triangle list (3T,) of vertex indices: one code
     byte per triangle where it shares an edge with a recent one, the
-    explicit forms otherwise (the edge and vertex FIFOs of Appendix A)."""
+    explicit forms otherwise (the edge and vertex FIFOs of Appendix A).
+
+    Long on purpose: the mirror of :func:`decode_triangles`, one loop in the
+    specification's order.
+    """
     tri = np.asarray(idx, np.int64).reshape(-1, 3).tolist()
     codes = bytearray()
     data = bytearray()

@@ -253,7 +253,8 @@ def _weld(doc: dict, reader: AccessorReader, interleaved: set, opts: MeshoptOpti
     Only primitives whose attribute, target and index accessors nothing else
     reads, stored plainly (no sparse, no interleaving), are welded. Vertices
     keep the order of their first appearance; every triangle keeps its
-    corners, in order."""
+    corners, in order.
+    """
     accessors = doc.get("accessors", [])
     kinds = {a: k for a, (k, _) in _usage(doc).items()}
     refs: dict[int, int] = {}
@@ -452,7 +453,8 @@ def _stored(arr: np.ndarray, h: dict) -> np.ndarray:
 
 def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[dict, bytes]:
     """The new buffers and bufferViews: compressed streams in buffer 0, their
-    uncompressed layout in fallback buffer 1 (no uri, no bytes)."""
+    uncompressed layout in fallback buffer 1 (no uri, no bytes).
+    """
     old_views = doc.get("bufferViews", [])
     out = bytearray()
     views: list[dict] = []

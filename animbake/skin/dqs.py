@@ -109,6 +109,9 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     for LBS.
 
     Inputs and outputs as :class:`~animbake.skin.contract.SkinFunction` says.
+
+    Long on purpose: one vectorised pass per pivot group, the real and dual parts
+    and S, S^-T blended together; split, each part would need the group's arrays.
     """
     f, nj = skin_mats.shape[:2]
     v, k = joints.shape
