@@ -1,15 +1,16 @@
 """bake -o: round trip, reduction under a measured bound, everything else kept."""
 
 import json
-import math
 import os
 import subprocess
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 from animbake.anim.sample import pose_clip
-from animbake.baking.resample import ResampleOptions, hemisphere_continuous, resample_clip
+from animbake.baking.resample import hemisphere_continuous
+from animbake.cli import cli
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
 from animbake.oracles.world import local_matrices, world_from_local
@@ -78,12 +79,17 @@ def test_resample_keeps_hemisphere_and_step_keys(tmp_path):
     b = Builder()
     b.doc["nodes"] = [{}]
     b.animation([(0, "translation", [0, 0.37, 1.0], [[0, 0, 0], [1, 0, 0], [2, 0, 0]], "STEP")])
-    m = load(b.save(tmp_path / "s.gltf"))
-    r, grid = resample_clip(m.clips[0], ResampleOptions(fps=10))
-    assert r.channels[0].interpolation == "STEP"
-    np.testing.assert_allclose(r.channels[0].times, [0, 0.37, 1.0], atol=1e-7)
-    r, grid = resample_clip(m.clips[0], ResampleOptions(fps=10, step_as_linear=True))
-    assert r.channels[0].interpolation == "LINEAR" and r.channels[0].times.size == 11
+    src = b.save(tmp_path / "s.gltf")
+    for extra, kind, keys in (((), "STEP", 3), (("--step-as-linear", "--keep-grid"), "LINEAR",
+                                                11)):
+        out = tmp_path / f"{kind}.glb"
+        r = CliRunner().invoke(cli, ["bake", str(src), "-o", str(out), "--fps", "10", *extra],
+                               catch_exceptions=False)
+        assert r.exit_code == 0, r.stderr
+        ch = load(str(out)).clips[0].channels[0]
+        assert ch.interpolation == kind and ch.times.size == keys, (kind, ch.times)
+        if kind == "STEP":
+            np.testing.assert_allclose(ch.times, [0, 0.37, 1.0], atol=1e-7)
 
 
 @pytest.mark.parametrize("sample,tol", [("CesiumMan.glb", "0.5%"), ("Fox.glb", "0.2%"),
