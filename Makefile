@@ -7,7 +7,7 @@ OUTDIR ?= out
 # where `make wheel` leaves the sdist, the repaired wheel and the test log (outside the tree)
 WHEEL_OUT ?= $(or $(TMPDIR),/tmp)/animbake-dist
 
-.PHONY: setup system-deps validator three-peer reduce-peers demo test bench clean device-prep sanitize wheel
+.PHONY: setup system-deps validator three-peer reduce-peers f3d-peer demo test bench clean device-prep sanitize wheel
 
 setup: $(STAMP) validator
 
@@ -27,10 +27,12 @@ endef
 validator:
 	$(call npm_ci,validator,gltf-validator,the glTF-Validator test will be skipped)
 
-# three.js (npm, pinned in tools/three-peer/package-lock.json): the vertex-cache
-# benchmark's peer; skipped with a note when Node.js is absent.
+# three.js and @needle-tools/three-animation-pointer (npm, pinned in
+# tools/three-peer/package-lock.json): the vertex-cache benchmark's peer and the
+# KHR_animation_pointer test's second evaluator;
+# skipped with a note when Node.js is absent.
 three-peer:
-	$(call npm_ci,three-peer,three,the benchmark skips the three.js peer)
+	$(call npm_ci,three-peer,@needle-tools/three-animation-pointer,the benchmark skips the three.js peer and the pointer test its three.js evaluator)
 
 # Mesa's EGL + llvmpipe give headless OpenGL on machines without a GPU.
 system-deps:
@@ -48,7 +50,9 @@ demo: setup
 	$(VENV)/bin/animbake render samples/Fox.glb --animation Run --fps 24 --grid -o $(OUTDIR)/fox_run.gif --contact-sheet $(OUTDIR)/fox_run_sheet.png
 	$(VENV)/bin/animbake bake samples/CesiumMan.glb --animation all --fps 30 --vertices $(OUTDIR)/CesiumMan_vertices.npz
 
-test: setup
+# the peers some tests compare with (three.js and its pointer plugin; gltf-transform and
+# gltfpack make the compressed inputs the decoders are tested on)
+test: setup three-peer reduce-peers
 	$(PY) -m pytest -q
 
 # The sdist and the Linux wheel, built out of tree and repaired to a manylinux
@@ -57,8 +61,17 @@ test: setup
 wheel: setup
 	sh scripts/wheel.sh $(PY) $(WHEEL_OUT)
 
-bench: setup three-peer reduce-peers
+bench: setup three-peer reduce-peers f3d-peer
 	$(PY) benchmarks/run.py
+
+# f3d 4.0 (PyPI, pinned in tools/f3d-peer/requirements.txt), the render benchmark's peer, in
+# its own venv since it bundles its own VTK; the benchmark says so when it is missing.
+F3D_VENV := tools/f3d-peer/.venv
+f3d-peer:
+	@[ -x $(F3D_VENV)/bin/python ] && $(F3D_VENV)/bin/python -c "import f3d" 2>/dev/null || \
+	  { $(PYTHON) -m venv $(F3D_VENV) && \
+	    $(F3D_VENV)/bin/pip install -q -r tools/f3d-peer/requirements.txt; } || \
+	  echo "warning: could not install f3d; the render benchmark runs animbake only"
 
 # Peer key reducers for the reduction benchmark (gltf-transform, gltfpack), pinned
 # in tools/reduce-peers/package-lock.json; the benchmark says so when they are missing.

@@ -39,6 +39,7 @@ KERNELS = {
     "world": "animbake.skeleton._world",
     "interp": "animbake.anim._interp",
     "refine": "animbake.baking._refine",
+    "resolve": "animbake.rendering._resolve",
 }
 
 _choice: str | None = None                  # the validated ANIMBAKE_BACKEND, once read

@@ -52,14 +52,14 @@ SKIN_DENSE_ELEMENTS = 1 << 26
 SKIN_BLOCK_BYTES = 32 << 20
 
 #: GPU and CPU vertices must agree within this fraction of the bounding-box
-#: diagonal (issue 3).
+#: diagonal.
 GPU_CPU_REL_TOL = 1e-5
 
 #: Relative difference below which baked values count as equal: glTF stores
 #: 32-bit floats, so smaller differences do not survive writing anyway.
 BAKE_EQUAL_EPS = 2e-7
 
-# --- Limits on hostile input (issues 12, 13; README "Limits") --------------
+# --- Limits on hostile input --------------
 #: Largest .gltf JSON text (or GLB JSON chunk), in bytes. The parsed document
 #: costs about ten times this in memory.
 MAX_JSON_BYTES = 256 << 20
@@ -93,6 +93,18 @@ MAX_MORPH_BYTES = 2 << 30
 #: together (MAX_ZERO_ACCESSOR_BYTES bounds each one).
 MAX_ZERO_FILL_BYTES = 256 << 20
 
+#: Most bytes the compressed data of one file (meshopt bufferViews, Draco
+#: primitives) may decode to, all together: checked against the declared
+#: sizes before anything is decoded.
+MAX_DECODED_BYTES = 2 << 30
+
+#: bake -o --compress meshopt: the share of the tolerance the key reduction
+#: may spend; the rest is left to the filters' quantisation (the error of the
+#: decoded output is measured and kept within the whole tolerance)
+COMPRESS_REDUCE_SHARE = 0.7
+#: a precision is accepted when its decoded error is within tolerance x this
+COMPRESS_TOLERANCE_SLACK = 1.0
+
 #: Most vertices of a primitive whose POSITION has no bufferView (zeros,
 #: maybe sparse), and most indices of one whose indices have none: such a
 #: count costs nothing in the file, so without this bound every later step
@@ -103,7 +115,7 @@ MAX_ZERO_POSITION_VERTICES = 65_536
 #: positions (all primitives together): the memory bound of a bake, whatever
 #: its length.
 VERTEX_CHUNK_BYTES = 32 << 20
-# -- render (issue 7, 9, 13) ---------------------------------------------------
+# -- render ---------------------------------------------------
 
 #: Automatic framing: fraction of the frame left free on each side.
 CAMERA_MARGIN = 0.05
@@ -119,12 +131,24 @@ CAMERA_MAX_SAMPLES = 600
 CAMERA_MAX_POINTS = 20_000_000
 CAMERA_MAX_POINTS_TURNTABLE = 2_000_000
 
+#: The fit finds its points in two passes (render/fit.py): every vertex at
+#: a few of those times (at most this many positions), then only the
+#: vertices highest along each of the fit's directions (this many per
+#: direction and primitive) at every time.
+CAMERA_COARSE_POINTS = 1_000_000
+CAMERA_CANDIDATES = 64
+
+#: A looping GIF/WebP/APNG leaves out its last frame when the clip's end pose
+#: equals its start within this (world matrices: relative to the scene's
+#: size; morph weights: absolute).
+LOOP_POSE_TOLERANCE = 1e-6
+
 #: Largest width x height x MSAA samples a render may ask for (2 GiB of
 #: colour + depth at 8 bytes per sample).
 RENDER_MAX_PIXEL_SAMPLES = 1 << 28
 
 #: PNG zlib level (0-9) of rendered frames; Pillow's default. Level 1
-#: encodes 1.5-2x faster for files ~23% larger (issue 9).
+#: encodes 1.5-2x faster for files ~23% larger.
 PNG_COMPRESSION = 6
 
 #: Threads encoding frames while the next ones render, and frames waiting
@@ -146,7 +170,7 @@ BATCH_TASKS_PER_WORKER = 3
 
 #: animbake batch --scheduler tcp://...: seconds to keep trying to reach the scheduler.
 BATCH_CONNECT_TIMEOUT = 30
-# -- retarget, attach, IK, DQS (issue 10) -------------------------------------
+# -- retarget, attach, IK, DQS -------------------------------------
 
 #: FABRIK chain IK: most forward-backward passes, and the end-effector
 #: distance (model units) at which a frame counts as solved.
@@ -237,10 +261,82 @@ WORLD_THREAD_MATRICES = 16384
 #: sample times x channels reaches this (below it one call is faster).
 INTERP_THREAD_SAMPLES = 1 << 15
 
-#: Key selection (bake/fit.py): inner samples whose error is within
+#: Key selection (bake/keys.py): inner samples whose error is within
 #: REFINE_TIE_REL x the segment's worst error + REFINE_TIE_TOL x the track's
 #: tolerance of that worst error are ties, and the first of them becomes the
 #: key. Errors that equal to the last bits (symmetric motion) then pick the
 #: same key whichever libm or SIMD rounded them (numpy oracle and C kernel).
 REFINE_TIE_REL = 1e-12
 REFINE_TIE_TOL = 1e-9
+
+#: ``bake -o`` with a tolerance above 0: KHR_animation_pointer material,
+#: camera and light tracks (LINEAR) keep the fewest keys whose linear
+#: interpolation stays within these of the source at every source key
+#: (docs/animation-pointer.md). Colours (baseColorFactor, emissiveFactor,
+#: light colour), linear: half an 8-bit step.
+POINTER_TOL_COLOR = 0.5 / 255
+#: Angles in radians (texture rotation, yfov, spot cone angles): 0.01 degree.
+POINTER_TOL_ANGLE = 0.01 * 3.141592653589793 / 180
+#: Unit factors (metallic, roughness, alpha cutoff, occlusion strength,
+#: normal scale).
+POINTER_TOL_FACTOR = 1e-3
+#: Texture coordinates (KHR_texture_transform offset and scale): a tenth of
+#: a texel of a 4096-texel texture.
+POINTER_TOL_UV = 0.1 / 4096
+#: Lengths and unbounded magnitudes (znear, zfar, xmag, ymag, light range,
+#: intensity, emissive strength, aspect ratio): relative to the largest
+#: magnitude of the track.
+POINTER_TOL_RELATIVE = 1e-4
+
+#: ``render --lights file``: the most KHR_lights_punctual lights drawn (the
+#: first ones in scene order; more is a warning), and the ambient term kept
+#: under them, as a fraction of the base colour (a review render of a scene
+#: lit by one spot should not be black outside its cone).
+RENDER_MAX_LIGHTS = 8
+RENDER_FILE_LIGHTS_AMBIENT = 0.05
+
+#: KHR_animation_pointer: unsupported pointer patterns warned one by one (the
+#: rest in one line; ``info`` lists every one).
+POINTER_WARN_PATTERNS = 20
+
+# -- side files and batch limits (docs/hostile-input.md) ---------------------
+#: Largest --load-camera or --map file, in bytes (a camera file is under 1 KiB).
+MAX_SIDE_FILE_BYTES = 16 << 20
+
+#: Largest batch jobs file, in bytes.
+MAX_JOBS_FILE_BYTES = 64 << 20
+
+#: Longest job line (or JSON/YAML args string), in characters.
+MAX_JOB_LINE_CHARS = 65536
+
+#: Most digits of an integer in a side file: anything longer cannot be a
+#: double (1.8e308) and no count animbake takes comes near it.
+MAX_SIDE_INT_DIGITS = 308
+
+#: Memory one batch worker process needs at least (an idle worker with its
+#: GL context and one model measured 180-256 MB): --workers is capped by it.
+BATCH_WORKER_BYTES = 256 << 20
+
+#: File descriptors one batch worker costs the main process (pipes, the
+#: pool's queues), and what the main process needs besides.
+BATCH_WORKER_FDS = 6
+BATCH_BASE_FDS = 24
+
+#: animbake batch --scheduler tcp://...: seconds the whole handshake with the
+#: scheduler may take (connect, identify, first reply).
+BATCH_HANDSHAKE_TIMEOUT = 30
+
+#: Longest error line animbake prints; longer quoted values are shortened
+#: with an ellipsis and their length.
+MAX_ERROR_CHARS = 500
+
+#: More batch workers than this per CPU only wait for each other.
+BATCH_WORKERS_PER_CPU = 8
+
+#: Under ``ulimit -v``, a native library (pxr) must find this multiple of the
+#: address space its import takes still free: using it takes more than loading it.
+NATIVE_LIBRARY_MARGIN = 1.1
+
+#: Under ``ulimit -v``: address space that must be left once a model is read
+#: (BLAS buffers, the GL driver, the outputs' working set).
+MIN_ADDRESS_HEADROOM = 192 << 20

@@ -20,7 +20,7 @@ import os
 import re
 from typing import Callable, Union
 
-from ..batch.cache import load as load_path  # the batch worker's model cache (off outside)
+from ..modelcache import load as load_path  # every model read: batch cache, protected files
 from ..errors import AnimbakeError
 from ..io import load_bytes
 from ..model import Model

@@ -25,13 +25,18 @@ import sys
 import traceback
 import warnings
 
-import click
+from ..capacity import address_space_note, limit_threads_under_rlimit
+
+limit_threads_under_rlimit()  # before numpy loads: no BLAS thread buffers under ulimit -v
+
+import click  # noqa: E402
 
 from .. import __version__, backend, environment
 from ..diagnostics import Diagnostics
 from ..errors import AnimbakeError, AnimbakeNote, AnimbakeWarning, UsageError
 from ..api.context import command_line
-from ..text import printable
+from ..defaults import MAX_ERROR_CHARS
+from ..text import clip_line, printable
 from . import options
 
 
@@ -73,6 +78,10 @@ class AnimbakeGroup(click.Group):
             _fail(diag, str(e).replace("\n", " "))
         except MemoryError:
             _fail(diag, "out of memory")
+        except RuntimeError as e:
+            if "can't start new thread" not in str(e):
+                _internal(diag, e)
+            _fail(diag, "cannot start a thread: " + address_space_note())
         except KeyboardInterrupt:
             sys.exit(130)
         except BrokenPipeError:
@@ -152,7 +161,8 @@ def _say(line: str) -> None:
 def _fail(diag: Diagnostics, msg: str, code: int = 1):
     diag.flush()
     # names and URIs from a file are data: never raw control characters on a terminal
-    click.echo(f"error: {printable(msg)}", err=True)
+    # at most about MAX_ERROR_CHARS: long quoted values are cut, with their length
+    click.echo(clip_line(f"error: {printable(msg)}", MAX_ERROR_CHARS), err=True)
     sys.exit(code)
 
 

@@ -57,7 +57,7 @@ device_opt = click.option(
 
 
 #: click parameters that only shape what the command prints (not part of its command object)
-PRESENTATION = ("as_json", "quiet", "verbose")
+PRESENTATION = ("as_json", "quiet", "verbose", "progress")
 #: click parameter -> command-object field, where the names differ
 _FIELDS = {"time_": "time", "map_path": "joint_map"}
 
@@ -100,7 +100,7 @@ def set_quiet(quiet: bool) -> None:
     diagnostics().quiet = bool(quiet)
 
 
-# --skinning (issue 10): bake --vertices/--vat and render
+# --skinning: bake --vertices/--vat and render
 skinning_opt = click.option(
     "--skinning", type=click.Choice(["lbs", "dqs"]), default="lbs", show_default=True,
     help="Linear blend skinning (the glTF rule) or dual quaternions (no candy-wrapper "

@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
+from . import draco, meshopt
 from . import schema as S
 
 #: componentType -> little-endian numpy dtype (3.6.2.2 "Accessor Data Types").
@@ -66,6 +67,59 @@ def element_layout(ctype: int, atype: str) -> tuple[int, int, int, int]:
     return cols * col_stride, cols, rows, col_stride
 
 
+def last_element_size(ctype: int, atype: str) -> int:
+    """Bytes the last element needs: a matrix's last column is not padded
+    (3.6.2.4 "Data Alignment" pads columns so that the *next* one starts on a
+    4-byte boundary; two MAT2 BYTE elements take 4 + 2 + 2... = 14 bytes)."""
+    size, cols, rows, col_stride = element_layout(ctype, atype)
+    if cols == 1:
+        return size
+    return (cols - 1) * col_stride + rows * COMPONENT_DTYPE[ctype].itemsize
+
+
+def referenced(doc: dict) -> set[int]:
+    """Every accessor index something in the document reads (meshes, skins,
+    animations, instancing), well-formed or not."""
+    out: set = set()
+
+    def add(v):
+        if type(v) is int:
+            out.add(v)
+
+    def items(d):
+        return d.values() if isinstance(d, dict) else ()
+
+    def lst(d, key):
+        v = d.get(key) if isinstance(d, dict) else None
+        return v if isinstance(v, list) else []
+
+    for m in lst(doc, "meshes"):
+        for p in lst(m, "primitives"):
+            if not isinstance(p, dict):
+                continue
+            for v in items(p.get("attributes")):
+                add(v)
+            add(p.get("indices"))
+            for t in lst(p, "targets"):
+                for v in items(t):
+                    add(v)
+    for sk in lst(doc, "skins"):
+        if isinstance(sk, dict):
+            add(sk.get("inverseBindMatrices"))
+    for an in lst(doc, "animations"):
+        for smp in lst(an, "samplers"):
+            if isinstance(smp, dict):
+                add(smp.get("input"))
+                add(smp.get("output"))
+    for nd in lst(doc, "nodes"):
+        ext = nd.get("extensions") if isinstance(nd, dict) else None
+        inst = ext.get("EXT_mesh_gpu_instancing") if isinstance(ext, dict) else None
+        if isinstance(inst, dict):
+            for v in items(inst.get("attributes")):
+                add(v)
+    return out
+
+
 class AccessorReader:
     """Decodes accessors of one document, with a cache.
 
@@ -86,6 +140,17 @@ class AccessorReader:
         #: bytes decoded so far from accessors without a bufferView
         self.zero_fill_bytes = 0
         self._headers: dict[int, dict] = {}
+        #: buffers only compressed bufferViews reference (meshopt "Fallback
+        #: buffers"): never read, their bytes may be absent
+        self.fallbacks = meshopt.fallback_buffers(doc)
+        #: accessors whose data a Draco stream holds -> (mesh, primitive)
+        self.draco = draco.accessor_map(doc)
+        self._draco_done: dict[tuple[int, int], dict[int, np.ndarray]] = {}
+        self._views_decoded: dict[int, np.ndarray] = {}
+        #: bytes decoded so far from compressed data (MAX_DECODED_BYTES)
+        self.decoded_bytes = 0
+        self.component_dtype = COMPONENT_DTYPE
+        meshopt.check_fallbacks(doc, self.fallbacks)
 
     # -- public -----------------------------------------------------------
     def info(self, i: int, where: str) -> dict:
@@ -121,15 +186,18 @@ class AccessorReader:
         a = self.accessors[i]
         w = f"accessors[{i}]"
         size, cols, rows, _ = element_layout(h["componentType"], h["type"])
+        last = last_element_size(h["componentType"], h["type"])
         count = h["count"]
         view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
         offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
-        if view_index is None:
+        if i in self.draco:
+            pass  # its data is in a Draco stream: checked when decoded
+        elif view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, cols * rows * _decoded(h["componentType"]), w, account=False)
         else:
-            self._elements(view_index, offset, count, size, w)
+            self._elements(view_index, offset, count, size, w, last)
         sparse = a.get("sparse")
         if sparse is not None:
             ws = f"{w}.sparse"
@@ -137,6 +205,7 @@ class AccessorReader:
                 raise AnimbakeError(f"{ws} must be an object")
             n = S.integer(sparse, "count", ws, required=True, minimum=1, maximum=count)
             for part, isize in (("indices", None), ("values", size)):
+                tail = last - size if part == "values" else 0
                 wp = f"{ws}.{part}"
                 o = S.obj(sparse, part, ws, required=True)
                 v = S.index(o, "bufferView", len(self.views), wp, "bufferViews", required=True)
@@ -147,7 +216,7 @@ class AccessorReader:
                         raise AnimbakeError(f"{wp}.componentType must be 5121, 5123 or 5125")
                     isize = COMPONENT_DTYPE[ct].itemsize
                 data, _ = self.view(v, f"{wp}.bufferView")
-                if off + n * isize > len(data):
+                if off + n * isize + tail > len(data):
                     raise AnimbakeError(f"{wp}: {n} {part} reach past bufferViews[{v}]")
 
     def _zero_size(self, count: int, elem: int, w: str, account: bool = True) -> None:
@@ -169,16 +238,19 @@ class AccessorReader:
         if account:
             self.zero_fill_bytes = total
 
-    def _elements(self, view_index: int, offset: int, count: int, size: int, w: str):
+    def _elements(self, view_index: int, offset: int, count: int, size: int, w: str,
+                  last: int | None = None):
         """(bufferView bytes, stride) once ``count`` elements of ``size`` bytes at
-        ``offset`` are known to fit in the view (3.6.2.4 byteStride, 3.6.2.5 bounds)."""
+        ``offset`` are known to fit in the view (3.6.2.4 byteStride, 3.6.2.5
+        bounds); ``last`` is the last element's size (a matrix's last column
+        unpadded), ``size`` by default."""
         data, view_stride = self.view(view_index, f"{w}.bufferView")
         stride = view_stride or size
         if stride < size:
             raise AnimbakeError(
                 f"{w}: bufferViews[{view_index}].byteStride {stride} is smaller than "
                 f"the element size {size}")
-        need = offset + stride * (count - 1) + size
+        need = offset + stride * (count - 1) + (size if last is None else last)
         if need > len(data):
             raise AnimbakeError(
                 f"{w}: {count} elements at offset {offset} with stride {stride} need "
@@ -201,13 +273,16 @@ class AccessorReader:
         ncomp = cols * rows
         view_index = S.index(a, "bufferView", len(self.views), w, "bufferViews")
         offset = S.integer(a, "byteOffset", w, default=0, minimum=0)
-        if view_index is None:
+        if i in self.draco:
+            out = self._draco_accessor(i).copy()
+        elif view_index is None:
             if offset:
                 raise AnimbakeError(f"{w}: byteOffset without a bufferView")
             self._zero_size(count, ncomp * _decoded(ctype), w)
             out = np.zeros((count, ncomp), dtype)  # 3.6.2.3: no bufferView = zeros
         else:
-            data, stride = self._elements(view_index, offset, count, size, w)
+            data, stride = self._elements(view_index, offset, count, size, w,
+                                          last_element_size(ctype, atype))
             if cols == 1:
                 arr = np.ndarray((count, rows), dtype, buffer=data, offset=offset,
                                  strides=(stride, dtype.itemsize))
@@ -239,6 +314,34 @@ class AccessorReader:
             return f
         return arr.astype(np.float32)
 
+    def unknown_type(self, i: int) -> bool:
+        """Whether accessor ``i``'s ``type`` is a string outside the glTF list."""
+        t = self.accessors[i].get("type")
+        return isinstance(t, str) and t not in TYPE_SHAPE
+
+    def compressed(self, i: int) -> bool:
+        """Whether accessor ``i`` is decoded from a Draco stream (it has no
+        bufferView, yet its data is in the file)."""
+        return i in self.draco
+
+    def spend_decoded(self, nbytes: int, where: str) -> None:
+        """Count ``nbytes`` of decoded data against MAX_DECODED_BYTES, before decoding."""
+        total = self.decoded_bytes + nbytes
+        if total > defaults.MAX_DECODED_BYTES:
+            raise AnimbakeError(f"{where}: compressed data would decode to {total} bytes, "
+                                f"over the {defaults.MAX_DECODED_BYTES}-byte limit "
+                                "(MAX_DECODED_BYTES)")
+        self.decoded_bytes = total
+
+    def _draco_accessor(self, i: int) -> np.ndarray:
+        key = self.draco[i]
+        if key not in self._draco_done:
+            self._draco_done[key] = draco.decode_primitive(self.doc, self, *key)
+        got = self._draco_done[key]
+        if i not in got:  # mapped through another primitive that shares the accessor
+            raise AnimbakeError(f"accessors[{i}]: its Draco primitive does not decode it")
+        return got[i]
+
     # -- internals --------------------------------------------------------
     def view(self, v: int, where: str) -> tuple[memoryview, int | None]:
         bv = self.views[v]
@@ -247,10 +350,23 @@ class AccessorReader:
         off = S.integer(bv, "byteOffset", w, default=0, minimum=0)
         length = S.integer(bv, "byteLength", w, required=True, minimum=1)
         stride = S.integer(bv, "byteStride", w, minimum=1)
-        if off + length > len(self.buffers[b]):
+        compressed = meshopt.view_extension(bv, w)
+        # a fallback buffer's bytes are not loaded: its byteLength bounds the views
+        size = S.integer(self.doc["buffers"][b], "byteLength", f"buffers[{b}]") \
+            if b in self.fallbacks else len(self.buffers[b])
+        if off + length > size:
             raise AnimbakeError(
                 f"{w}: bytes {off}..{off + length} reach past buffers[{b}] "
-                f"({len(self.buffers[b])} bytes)")
+                f"({size} bytes)")
+        if compressed is not None:
+            if v not in self._views_decoded:
+                raw = meshopt.decode_view(self.doc, self.buffers, v, self.decoded_bytes)
+                self.decoded_bytes += raw.size
+                self._views_decoded[v] = raw
+            return memoryview(self._views_decoded[v]), stride
+        if b in self.fallbacks:
+            raise AnimbakeError(f"{w}: reads buffers[{b}], a meshopt fallback buffer, "
+                                "without a compressed stream")
         return memoryview(self.buffers[b])[off:off + length], stride
 
     def _apply_sparse(self, out, sparse, count, ncomp, ctype, atype, w):
@@ -276,7 +392,7 @@ class AccessorReader:
         vdata, _ = self.view(vv, f"{wv}.bufferView")
         if ioff + n * idtype.itemsize > len(idata):
             raise AnimbakeError(f"{wi}: {n} indices reach past bufferViews[{iv}]")
-        if voff + n * size > len(vdata):
+        if voff + (n - 1) * size + last_element_size(ctype, atype) > len(vdata):
             raise AnimbakeError(f"{wv}: {n} values reach past bufferViews[{vv}]")
         idx = np.frombuffer(idata, idtype, n, ioff).astype(np.int64)
         if n > 1 and np.any(np.diff(idx) <= 0):
@@ -286,6 +402,7 @@ class AccessorReader:
         if cols == 1:
             vals = np.frombuffer(vdata, vdtype, n * ncomp, voff).reshape(n, ncomp)
         else:
-            vals = np.ndarray((n, cols, rows), vdtype, buffer=vdata, offset=voff,
-                              strides=(size, col_stride, vdtype.itemsize)).reshape(n, ncomp)
+            vals = np.ascontiguousarray(np.ndarray(
+                (n, cols, rows), vdtype, buffer=vdata, offset=voff,
+                strides=(size, col_stride, vdtype.itemsize))).reshape(n, ncomp)
         out[idx] = vals

@@ -20,9 +20,10 @@ from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
-from . import container
+from . import container, draco, meshopt
 from . import schema as S
-from .accessors import AccessorReader
+from . import pointer
+from .accessors import AccessorReader, referenced
 
 #: Extensions animbake implements. A file that *requires* any other fails
 #: with an error naming it (glTF 2.0 3.12 "Extensions"); optional unknown
@@ -31,7 +32,10 @@ SUPPORTED_REQUIRED = {
     "KHR_mesh_quantization",  # any attribute component type: our decoder is generic
     "KHR_materials_unlit",    # rendered without lighting
     "KHR_texture_transform",  # base-colour UV transform in the renderer
+    "KHR_animation_pointer",  # io/pointer.py; unsupported pointers are skipped with a warning
 }
+#: compressed geometry and animation data, decoded on read (draco.py, meshopt.py)
+SUPPORTED_REQUIRED |= {draco.EXT, *meshopt.EXTENSIONS}
 
 #: Python types of JSON numbers (bool is not one: ``type(True) is bool``).
 _NUMBER_TYPES = (int, float)
@@ -148,7 +152,13 @@ class _Builder:
             self.acc.view(v, f"bufferViews[{v}]")
         # Every accessor too, without decoding: the writer carries unused and
         # unknown ones (custom attributes) through, so they must be sound.
+        read = referenced(self.doc)
         for a in range(len(self.acc.accessors)):
+            if a not in read and self.acc.unknown_type(a):
+                # the validator only warns (VALUE_NOT_IN_LIST): refused only when used
+                self.warn(f"accessors[{a}].type is not a glTF accessor type; nothing uses "
+                          "the accessor, so it is ignored (bake -o leaves it out)")
+                continue
             self.acc.check(a, f"accessors[{a}]")
         self._check_passthrough()
 
@@ -203,6 +213,7 @@ class _Builder:
                 else:
                     node_weights[n] = np.asarray(nw, np.float64)
 
+        self.node_weights, self.meshes, self.node_mesh = node_weights, meshes, node_mesh
         clips = self._animations(rig, meshes, node_mesh)
         model = Model(
             path=self.path, rig=rig, meshes=meshes, skins=skins, clips=clips,
@@ -343,7 +354,7 @@ class _Builder:
     # ------------------------------------------------------------------
     def _nodes(self):
         """Nodes as arrays. One Python pass reads the JSON; every transform
-        is then computed vectorised over all nodes (issue 13: 100k nodes)."""
+        is then computed vectorised over all nodes."""
         nodes = S.objects(self.doc, "nodes", "gltf")
         n = len(nodes)
         if n > defaults.MAX_NODES:
@@ -466,6 +477,7 @@ class _Builder:
         """Refuse an accessor with no bufferView (glTF 2.0 3.6.2: all zeros) whose count is
         over defaults.MAX_ZERO_POSITION_VERTICES: it costs memory, not file bytes."""
         if "bufferView" not in self.acc.accessors[index] and \
+                not self.acc.compressed(index) and \
                 h["count"] > defaults.MAX_ZERO_POSITION_VERTICES:
             raise AnimbakeError(
                 f"{where}: accessor {index} declares {h['count']} {what} with no bufferView "
@@ -676,7 +688,7 @@ class _Builder:
             try:
                 clips.append(self._animation(an, ai, name, rig, meshes, node_mesh))
             except AnimbakeError as e:
-                # one broken animation does not break the file (issue 7): it is
+                # one broken animation does not break the file: it is
                 # listed with its reason, and only selecting it fails
                 reason = str(e)
                 if reason.startswith("gltf: "):
@@ -687,6 +699,7 @@ class _Builder:
                         else "bake -o leaves it out (its references are broken)")
                 self.warn(f"{w} ('{name}') is broken and cannot be played: {reason}; {kept}")
                 clips.append(Clip(name=name, index=ai, channels=[], broken=reason))
+        self.warnings.extend(pointer.unsupported_warnings(pointer.unsupported_counts(clips)))
         return clips
 
     def _animation(self, an: dict, ai: int, name: str, rig: Rig, meshes: list[Mesh],
@@ -697,12 +710,20 @@ class _Builder:
         clip = Clip(name=name, index=ai, channels=[])
         decoded: dict[tuple, tuple] = {}
         seen: dict[tuple, int] = {}
+        elements: dict[tuple, list] = {}  # single morph weight pointers, merged below
         for ci, ch in enumerate(chans):
             wc = f"{w}.channels[{ci}]"
             si = S.index(ch, "sampler", len(samplers), wc, "samplers", required=True)
             target = S.obj(ch, "target", wc, required=True)
             path = S.string(target, "path", f"{wc}.target", required=True)
             node = S.index(target, "node", rig.count, f"{wc}.target", "nodes")
+            ptr = None
+            if path == "pointer":  # KHR_animation_pointer: io/pointer.py
+                got = self._pointer(clip, target, w, ci, samplers, si, node_mesh, elements)
+                if got is None:
+                    continue
+                ptr, users = got
+                node, path = users[0]
             if path not in PATHS:
                 msg = f"{wc}: target path '{path}' is not supported; channel skipped"
                 clip.skipped.append(msg)
@@ -734,18 +755,87 @@ class _Builder:
                 self.warn(f"{wc}: animates node {node}, which has a 'matrix' (not "
                           "allowed by 3.5.2); its matrix is decomposed into TRS")
             key = (node, path)
+            if ptr is not None and ptr.startswith("/meshes/"):
+                # mesh weights: every user of the mesh, sharing the arrays; a
+                # node-level weights channel of this clip wins over them
+                clip.channels.extend(Channel(node=n, path=path, interpolation=interp,
+                                             times=times, values=values, sampler=si,
+                                             pointer=ptr) for n, _ in users)
+                continue
             if key in seen:
                 self.warn(f"{wc}: node {node} {path} is already animated by channel "
                           f"{seen[key]} of the same animation; the later one wins")
             seen[key] = ci
             clip.channels.append(Channel(node=node, path=path, interpolation=interp,
-                                         times=times, values=values, sampler=si))
+                                         times=times, values=values, sampler=si,
+                                         pointer=ptr))
+        if elements:
+            pointer.merge_elements(clip, elements, self._default_weights,
+                                   lambda msg, pat: self._skip_element(clip, w, msg, pat))
+        pointer.settle_mesh_weights(clip)
         # samplers no channel uses (or only skipped ones) are still written back
         for si, smp in enumerate(samplers):
             for key in ("input", "output"):
                 self._check_ref(smp.get(key), len(self.acc.accessors),
                                 f"{w}.samplers[{si}].{key}")
         return clip
+
+    def _default_weights(self, array_pointer: str, node: int) -> np.ndarray:
+        """(T,) float64 rest weights of ``node`` under a weights array pointer: a
+        ``/meshes/`` pointer's mesh weights, else the node's own, else its mesh's."""
+        mesh = self.meshes[self.node_mesh[node]]
+        if array_pointer.startswith("/meshes/"):
+            return mesh.weights
+        return self.node_weights.get(node, mesh.weights)
+
+    def _skip_element(self, clip: Clip, w: str, msg: str, pat: str | None) -> None:
+        clip.skipped.append(f"{w}: {msg}")
+        if pat is None:
+            self.warn(f"{w}: {msg}")
+        else:
+            clip.unsupported[pat] = clip.unsupported.get(pat, 0) + 1
+
+    def _pointer(self, clip: Clip, target: dict, w: str, ci: int, samplers: list, si: int,
+                 node_mesh, elements: dict):
+        """A KHR_animation_pointer channel (io/pointer.py): (pointer, [(node, path)])
+        for a node or mesh-weights pointer (every node a mesh pointer animates),
+        else None (a property track added to the clip, or skipped)."""
+        wc = f"{w}.channels[{ci}]"
+        ptr, why = pointer.pointer_of(target, f"{wc}.target")
+        if ptr is None:
+            msg = f"{wc}: {why}; channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
+        res = pointer.resolve(self.doc, ptr, node_mesh, self.node_weights)
+        shown = printable(shorten(ptr))  # a pointer is text from the file
+        if res.unsupported is not None:
+            clip.skipped.append(f"{wc}: pointer {shown} is not supported; channel skipped")
+            clip.unsupported[res.unsupported] = clip.unsupported.get(res.unsupported, 0) + 1
+            return None
+        if res.invalid is not None:
+            msg = f"{wc}: pointer {shown} does not resolve ({printable(shorten(res.invalid))}); " \
+                  "channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
+        if res.element is not None:
+            whole, users, k = res.element
+            dec = pointer.decode_track(self.acc, samplers[si], f"{w}.samplers[{si}]", 1)
+            elements.setdefault((whole, tuple(users)), []).append((k, ptr, dec, si))
+            return None
+        if res.track is not None:
+            dec = pointer.decode_track(self.acc, samplers[si], f"{w}.samplers[{si}]",
+                                       res.track[3])
+            clip.properties.append(pointer.property_track(ptr, res.track, dec, si, ci))
+            return None
+        if not res.nodes:
+            msg = f"{wc}: pointer {shown}: no node without its own weights uses the mesh; " \
+                  "channel skipped"
+            clip.skipped.append(msg)
+            self.warn(msg)
+            return None
+        return ptr, res.nodes
 
     def _sampler(self, smp: dict, w: str, path: str, ntargets):
         interp = S.string(smp, "interpolation", w, default="LINEAR")

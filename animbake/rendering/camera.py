@@ -205,6 +205,8 @@ class ShotCamera:
             v = doc.get(key)
             if not (isinstance(v, list) and len(v) == 3 and all(_is_num(x) for x in v)):
                 raise bad(f"'{key}' must be a list of 3 finite numbers")
+            if any(abs(x) > CAMERA_MAX_VALUE for x in v):
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return np.array(v, np.float64)
 
         def num(key, lo=None, d=doc):
@@ -212,6 +214,8 @@ class ShotCamera:
             if not _is_num(v) or (lo is not None and not v > lo):
                 more = f" > {lo:g}" if lo is not None else ""
                 raise bad(f"'{key}' must be a finite number{more}")
+            if abs(v) > CAMERA_MAX_VALUE:
+                raise bad(f"'{key}' must be within +-{CAMERA_MAX_VALUE:g}")
             return float(v)
 
         pos, tgt, up = vec("position"), vec("target"), vec("up")
@@ -245,6 +249,11 @@ class ShotCamera:
                 raise bad("'orbit' must be an object {start, period}")
             o = orbit
             orbit = {"start": num("start", None, o), "period": num("period", 0.0, o)}
+            # the turn count (t - start) / period must stay a finite, exact-enough number
+            if orbit["period"] < ORBIT_MIN_PERIOD:
+                raise bad(f"'orbit.period' must be at least {ORBIT_MIN_PERIOD:g} s")
+            if abs(orbit["start"]) > ORBIT_MAX_START:
+                raise bad(f"'orbit.start' must be within +-{ORBIT_MAX_START:g} s")
             ax = o.get("axis", [0.0, 1.0, 0.0])
             if not (isinstance(ax, list) and len(ax) == 3 and all(_is_num(x) for x in ax)
                     and np.linalg.norm(ax) > 1e-12):
@@ -253,8 +262,21 @@ class ShotCamera:
         return cls(pos, tgt, up, proj, yfov, ymag, near, far, tuple(size), orbit)
 
 
+#: Bounds of a loaded camera's orbit (seconds), so that the turn count is finite.
+ORBIT_MIN_PERIOD = 1e-6
+ORBIT_MAX_START = 1e12
+#: Largest coordinate or distance of a loaded camera: the view and projection
+#: matrices must stay finite (squares of it must not overflow).
+CAMERA_MAX_VALUE = 1e15
+
+
 def _is_num(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond the double range
+        return False
 
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
@@ -305,6 +327,9 @@ class FitAccumulator:
         self._keys = np.concatenate([sx + self.tx * dz, -sx + self.tx * dz, uy + self.ty * dz,
                                      -uy + self.ty * dz, dz, -dz]).T
         self._keys32 = self._keys.astype(np.float32)
+        if not turntable:
+            self._k12 = np.ascontiguousarray(self.support_keys().T, np.float32)  # (12, 3)
+            self._fit_l1 = float(np.abs(self.support_keys()[:, :6]).sum(axis=0).max())
         self.lo = np.full(3, np.inf)
         self.hi = np.full(3, -np.inf)
         self._blocks: list[np.ndarray] = []  # turntable: kept per block reductions
@@ -312,12 +337,28 @@ class FitAccumulator:
         self._zr = np.array([np.inf, -np.inf])
 
     def add(self, pts: np.ndarray) -> None:
-        """Add (N, 3) world-space points (any float dtype)."""
+        """Add (N, 3) world-space points (any float dtype).
+
+        float32 points are screened in float32 (one (N, 3) x (3, 6) product):
+        only those within the product's rounding bound of a maximum are
+        taken to float64, where the fit's maxima are computed exactly as
+        over every point.
+        """
         if pts.size == 0:
             return
-        pts = np.asarray(pts, np.float64).reshape(-1, 3)
-        self.lo = np.minimum(self.lo, pts.min(0))
-        self.hi = np.maximum(self.hi, pts.max(0))
+        pts = pts.reshape(-1, 3)
+        screen = pts.dtype == np.float32 and pts.shape[0] > 64 and not self.turntable
+        if screen:
+            # one (12, 3) x (3, N) float32 product: the 6 fit directions and the 6
+            # axis directions (exact: a dot with a unit axis does not round)
+            s = self._k12 @ pts.T
+            mx = s.max(axis=1)
+            lo, hi = -mx[9:12].astype(np.float64), mx[6:9].astype(np.float64)
+        else:
+            pts = np.asarray(pts, np.float64)
+            lo, hi = pts.min(0), pts.max(0)
+        self.lo = np.minimum(self.lo, lo)
+        self.hi = np.maximum(self.hi, hi)
         if self.turntable:
             # Only the points extreme in x' +- tx z' or y' +- ty z' at some
             # angle can limit the fit (the target only shifts them all): keep
@@ -331,12 +372,32 @@ class FitAccumulator:
                 kept = np.concatenate(self._blocks)
                 self._blocks = [kept[np.unique((kept @ self._keys).argmax(axis=0))]]
             return
+        if screen:
+            # only points within the float32 rounding bound (3 eps |k|_1 max|p|,
+            # widened) of a fit maximum go on, in float64
+            tol = 1e-6 * self._fit_l1 * float(max(np.abs(lo).max(), np.abs(hi).max()))
+            pts = pts[(s[:6] >= (mx[:6] - tol)[:, None]).any(axis=0)].astype(np.float64)
         q = pts @ self.bases[0].T
         x, y, z = q[:, 0], q[:, 1], q[:, 2]
         abcd = np.array([(x + self.tx * z).max(), (-x + self.tx * z).max(),
                          (y + self.ty * z).max(), (-y + self.ty * z).max()])
         self._abcd = np.maximum(self._abcd, abcd)
         self._zr = np.array([min(self._zr[0], z.min()), max(self._zr[1], z.max())])
+
+    def support_keys(self) -> np.ndarray:
+        """(3, K) float64 directions whose maxima over the points decide the fit.
+
+        Points that are highest along none of these change neither the
+        camera nor :meth:`bounds` (``animbake.rendering.fit`` keeps only the
+        highest few along each).
+        """
+        axes = np.concatenate([np.eye(3), -np.eye(3)], axis=1)
+        if self.turntable:
+            return np.concatenate([self._keys, axes], axis=1)
+        s, u, d = self.bases[0]
+        fit = np.stack([s + self.tx * d, -s + self.tx * d, u + self.ty * d, -u + self.ty * d,
+                        d, -d], axis=1)
+        return np.concatenate([fit, axes], axis=1)
 
     @property
     def empty(self) -> bool:

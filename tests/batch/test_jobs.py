@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from animbake.batch import cache
+from animbake import modelcache as cache
 from animbake.batch.jobs import Job, anim_label, expand_template, read_jobs
 from animbake.batch.plan import default_chunk, plan, replace_option, up_to_date
 from animbake.rendering.frames import frame_ranges as frame_spec
@@ -43,10 +43,11 @@ def test_json_and_yaml_jobs(tmp_path):
     ("j.json", "[{\"command\": 3}]", "j.json: job 1: expected {command"),
     ("j.json", "{\"command\": \"x\"}", "expected a non-empty list"),
     ("j.json", "[{\"command\": \"render\", \"argz\": []}]", "unknown key(s) argz"),
-    ("j.json", "[1,", "j.json:1: not valid JSON"),
+    ("j.json", "[1,", "j.json:1: not JSON"),
     ("j.yaml", "- command: render\n  args: [a, {b: 1}]\n", "args must be a list of strings"),
     ("j.yaml", "- [\n", "not valid YAML"),
     ("j.txt", "render 'unclosed\n", "j.txt:1: cannot split the line"),
+    ("j.txt", "render m.glb -o \"x\\\n", "j.txt:1: cannot split the line"),
     ("j.txt", "# only comments\n", "no jobs in the file"),
     ("j.txt", "batch other.txt\n", "a batch cannot run another batch"),
 ])
@@ -120,9 +121,19 @@ def test_plan_chunks_and_assembly(tmp_path):
                            "-o", str(tmp_path / "f_##.png")), "j:2"),
             Job("bake", (FOX, "--vat", str(tmp_path / "v.png")), "j:3")]
     tasks = plan(jobs, _parse, cache.load, workers=2, chunk=4)
-    # Walk at 12 fps: 10 frames -> chunks 1-4, 5-8, 9-10 into a private folder, then assembly
+    # Walk at 12 fps: 10 frames, and it loops: the GIF takes 9 (the 10th is the 1st again)
+    # -> chunks 1-4, 5-8, 9 into a private folder, then assembly
     gif = [t for t in tasks if t.job == 0]
-    assert [t.argv[-1] for t in gif[:3]] == ["1-4", "5-8", "9-10"]
+    # one camera task fits the shot's camera; every chunk and the sheet load its file
+    cam, gif = gif[0], gif[1:]
+    camfile = cam.spec["camera"]
+    assert cam.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--size", "64x64",
+                        "--save-camera", camfile, "--camera-only"], cam.argv
+    assert cam.outputs == [camfile] and cam.scratch == camfile
+    assert os.path.basename(camfile).startswith(".w.gif.") and camfile.endswith(".camera.json")
+    assert [t.argv[-1] for t in gif[:3]] == ["1-4", "5-8", "9"]
+    assert all(t.deps == [cam.id] and t.argv[t.argv.index("--load-camera") + 1] == camfile
+               for t in gif[:4]), "chunks and sheet wait for and load the one camera"
     sheet, asm = gif[3], gif[4]
     scratch = asm.scratch
     assert os.path.dirname(scratch) == str(tmp_path) and os.path.basename(scratch).startswith(
@@ -131,11 +142,11 @@ def test_plan_chunks_and_assembly(tmp_path):
         scratch) for t in gif[:3])
     # the sheet renders its own frames: the job's command line without -o
     assert sheet.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--contact-sheet",
-                          str(tmp_path / "s.png"), "--size", "64x64"]
-    assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 10
+                          str(tmp_path / "s.png"), "--size", "64x64", "--load-camera", camfile]
+    assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 9
     assert asm.kind == "assemble" and asm.deps == [t.id for t in gif[:3]]
     assert asm.outputs == [str(tmp_path / "w.gif")]
-    assert [n for n, _, _ in asm.spec["frames"]] == list(range(1, 11))
+    assert [n for n, _, _ in asm.spec["frames"]] == list(range(1, 10))
     # a sequence's chunks write the final names: frames 2,4,6,8 in one chunk of 4
     seq = [t for t in tasks if t.job == 1]
     assert len(seq) == 1 and seq[0].outputs == [str(tmp_path / f"f_0{n}.png") for n in (2, 4, 6, 8)]
@@ -196,7 +207,7 @@ def test_assembly_of_missing_frames_fails_cleanly(tmp_path):
              outputs=["a.gif"], scratch=str(scratch),
              spec={"kind": "animated", "output": "a.gif", "fps": 10, "size": (8, 8),
                    "level": None, "frames": [(1, 0.0, str(scratch / "f_1.png"))]})
-    r = execute(t, invoke=None)
+    r = execute(t, runner=None)
     assert r["status"] == "failed" and r["exit_code"] == 1, r
     assert r["error"].startswith(f"{scratch / 'f_1.png'}: cannot read a chunk's frame"), r
     assert not (tmp_path / "a.gif").exists() and scratch.is_dir(), "kept for a resume"
@@ -237,7 +248,7 @@ def test_driver_runs_dependents_after_their_chunks_and_not_after_a_failure():
     res = run_tasks(tasks, ex)
     assert ex.ran.index("a") > max(ex.ran.index("c1"), ex.ran.index("c2"))
     assert "b" not in ex.ran and res["b"]["status"] == "failed"
-    assert res["b"]["error"] == "not assembled: j:1 d1 failed"
+    assert res["b"]["error"] == "not run: j:1 d1 failed", "a command task waiting on a failure"
     assert res["s"]["status"] == "skipped" and res["e"]["status"] == "ok"
 
 

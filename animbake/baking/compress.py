@@ -1,0 +1,114 @@
+"""``bake -o --compress meshopt``: write EXT_meshopt_compression within the bound.
+
+Input -> output example::
+
+    Fox.glb, reduced clips, tolerance 0.011 (model units)
+    -> tries precisions from coarse to fine (rotations 12 -> 16 bits,
+       positions 14 -> 18 bits, ...), writes each, decodes it as any reader
+       would, and keeps the first whose error against the source -- measured
+       on every vertex at 60 fps and at every key -- is within the tolerance;
+       the last rung is exact geometry and 16-bit rotations, then everything
+       exact.
+
+The error is always measured on what a decoder reads back, so the
+quantisation of the filters is inside the reported figure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import defaults
+from ..errors import AnimbakeError
+from ..evaluate import Evaluation, frame_times
+from ..io import load
+from ..io.meshopt_write import MeshoptOptions
+from ..io.writer import WriteReport, write_model
+from ..model import Model
+from ..skin.deformer import make_deformer
+
+#: (rotation bits, float mantissa bits, position, texcoord, weight, normal bits),
+#: coarse to fine; None is exact
+LADDER = [(12, 16, 14, 12, 8, 10), (14, 18, 14, 12, 10, 12), (16, 20, 16, 14, 12, 14),
+          (16, 23, 18, 16, 14, 16), (16, 23, None, None, None, None),
+          (None, 23, None, None, None, None)]
+
+#: frames per second of the check (on top of every key of source and output)
+CHECK_FPS = 60.0
+
+
+def decoded_error(source: Model, out: Model, indices: list[int], out_indices: list[int],
+                  remap: dict | None = None, chunk: int = 128,
+                  stop_above: float = float("inf")) -> float:
+    """Largest distance of any drawn vertex between ``source`` and the decoded
+    output ``out``, over the 60 fps grid and the key times of each clip.
+
+    Both models have the same drawn primitives; ``remap`` gives, for a
+    primitive whose vertices the writer merged or reordered, the output
+    vertex of each source vertex (:attr:`WriteReport.vertex_remap`). The
+    measurement stops once the error is over ``stop_above`` (a precision
+    that fails needs no exact figure)."""
+    worst = 0.0
+    maps = _vertex_maps(source, out, remap or {})
+    with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
+        for i, j in zip(indices, out_indices):
+            src, dec = source.clips[i], out.clips[j]
+            parts = [frame_times(src.start, src.end, CHECK_FPS)]
+            parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
+            t = np.unique(np.concatenate(parts))
+            t = t[(t >= src.start) & (t <= src.end)]
+            for s in range(0, t.size, chunk):
+                tt = t[s:s + chunk]
+                a = [p.positions for _, prims in ds.deform(Evaluation.from_clip(source, src, tt),
+                                                             normals=False) for p in prims]
+                b = [p.positions for _, prims in do.deform(Evaluation.from_clip(out, dec, tt),
+                                                             normals=False) for p in prims]
+                for x, y, mp in zip(a, b, maps):
+                    if mp is not None:
+                        y = np.take(y, mp, axis=1)
+                    if x.size:
+                        d = np.subtract(x, y, dtype=np.float64)
+                        worst = max(worst, float(np.sqrt(np.einsum("fvc,fvc->fv", d, d).max())))
+                if worst > stop_above:
+                    return worst
+    return worst
+
+
+def _vertex_maps(source: Model, out: Model, remap: dict) -> list:
+    """Per drawn primitive: None (same vertices), or (V,) the output vertex of each
+    source vertex."""
+    maps = []
+    for inst_s, inst_o in zip(source.instances(), out.instances()):
+        for p, (ps, po) in enumerate(zip(source.meshes[inst_s.mesh].primitives,
+                                         out.meshes[inst_o.mesh].primitives)):
+            r = remap.get((inst_s.mesh, p))
+            if r is None:
+                if ps.vertex_count != po.vertex_count:
+                    raise AnimbakeError("compressed output: a primitive's vertices changed")
+                maps.append(None)
+            else:
+                maps.append(np.asarray(r, np.int64))  # source vertex k -> output r[k]
+    return maps
+
+
+def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: float,
+                  renormalize_weights: bool, quantized: dict) -> tuple[WriteReport, float]:
+    """Write ``output`` compressed at the coarsest precision of :data:`LADDER`
+    whose decoded error is within ``tolerance``; returns the write report and
+    that measured error (of the finest rung when none is within it)."""
+    live = [c.index for c in model.clips if not c.broken]
+    rungs = LADDER if tolerance > 0 else LADDER[-1:]
+    for k, (rb, fb, pb, tb, wb, nb) in enumerate(rungs):
+        opts = MeshoptOptions(rotation_bits=rb, float_bits=fb, position_bits=pb,
+                              texcoord_bits=tb, weight_bits=wb, normal_bits=nb)
+        rep = write_model(model, output, clips, inputs, renormalize_weights=renormalize_weights,
+                          quantized=quantized, compress=opts)
+        out = load(output)
+        alive = [c.index for c in out.clips if not c.broken]
+        last = k == len(rungs) - 1
+        limit = float("inf") if last else tolerance * defaults.COMPRESS_TOLERANCE_SLACK
+        err = decoded_error(model, out, live, alive, rep.vertex_remap, stop_above=limit) \
+            if len(alive) == len(live) else 0.0
+        if err <= tolerance * defaults.COMPRESS_TOLERANCE_SLACK or last:
+            return rep, err
+    raise AssertionError("unreachable")
