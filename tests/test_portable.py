@@ -38,7 +38,8 @@ from helpers import ROOT, SAMPLE_FILES
 
 #: kernel -> its C source in the source tree
 SOURCES = {"lbs": "animbake/skin/_lbs.c", "world": "animbake/skeleton/_world.c",
-           "interp": "animbake/anim/_interp.c", "refine": "animbake/baking/_refine.c"}
+           "interp": "animbake/anim/_interp.c", "refine": "animbake/baking/_refine.c",
+           "resolve": "animbake/rendering/_resolve.c"}
 LIMITED = ("Py_LIMITED_API", "0x030B0000")
 
 

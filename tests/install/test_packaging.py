@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 
+from animbake import backend
 from helpers import ROOT, SAMPLES
 
 FOX = str(SAMPLES / "Fox.glb")
@@ -63,8 +64,8 @@ def test_the_wheel_is_one_abi3_wheel_for_every_python_from_311(dist):
     assert tag.startswith("cp311-abi3-"), wheel.name
     names = zipfile.ZipFile(wheel).namelist()
     sos = sorted(n for n in names if n.endswith(".so"))
-    assert sos == ["animbake/anim/_interp.abi3.so", "animbake/baking/_refine.abi3.so",
-                   "animbake/skeleton/_world.abi3.so", "animbake/skin/_lbs.abi3.so"], sos
+    want = sorted(m.replace(".", "/") + ".abi3.so" for m in backend.KERNELS.values())
+    assert sos == want, f"the wheel's kernels {sos}, not {want}"
     for f in ("skinning.glsl", "dqs.glsl", "deform.vert", "mesh.vert", "mesh.frag", "grid.vert",
               "grid.frag"):
         assert f"animbake/shaders/{f}" in names, f"the wheel lacks the shader {f}"
