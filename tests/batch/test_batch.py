@@ -84,8 +84,9 @@ def test_batch_splits_renders_and_reports(three_ways):
         assert rep["failed"] == 0 and rep["skipped"] == 0 and rep["jobs"] == 6, name
         chunks = [t for t in rep["tasks"] if " chunk " in t["where"]]
         assemble = [t for t in rep["tasks"] if t["kind"] == "assemble"]
-        # walk: 18 frames at 24 fps; man: 25 frames at 12 fps
-        expect = 4 + 5 if name != "default" else 3 + 4  # --chunk 5; default 8 frames
+        # walk: 18 PNG frames at 24 fps; man: 24 GIF frames at 12 fps (the clip loops:
+        # the grid's 25th frame, the first pose again, is left out of the GIF)
+        expect = 4 + 5 if name != "default" else 3 + 3  # --chunk 5; default 8 frames
         assert len(chunks) == expect, (name, [t["where"] for t in chunks])
         assert [t["outputs"] for t in assemble] == [["out/man.gif"]], name
         sheet = [t for t in rep["tasks"] if t["where"].endswith("contact sheet")]
