@@ -276,12 +276,11 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             from ..rendering.job import SHEET_FRAMES
             argv = replace_option(list(job.argv()), ("-o", "--output"), None)
             argv = replace_option(argv, ("--save-camera",), None)
-            if load_cam:
-                argv = _load_camera(argv, load_cam)
+            # the sheet fits its own camera, as the whole render's sheet does (its
+            # bytes equal that sheet's); it is one task, so one fit
             n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))
             add(job=i, where=f"{job.where} contact sheet", kind="command", argv=argv,
-                inputs=inputs, outputs=[sheet], frames=n,
-                deps=[cam_task.id] if cam_task else [])
+                inputs=inputs, outputs=[sheet], frames=n)
         if r.kind == "sequence":
             continue
         spec = {"kind": r.kind, "output": out, "fps": params["fps"], "size": r.size,

@@ -18,12 +18,18 @@ from PIL import Image
 from helpers import ROOT, SAMPLES, run_with_tty_stderr
 
 
-@pytest.fixture(autouse=True)
-def _this_tree(monkeypatch):
+@pytest.fixture(autouse=True, scope="module")
+def _this_tree():
     """animbake processes (and their workers) run this checkout's code, whatever
-    the current folder and whichever animbake the environment has installed."""
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    the current folder and whichever animbake the environment has installed
+    (module scope: set before the module's shared batch runs)."""
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([old] if old else []))
+    yield
+    if old is None:
+        os.environ.pop("PYTHONPATH", None)
+    else:
+        os.environ["PYTHONPATH"] = old
 
 ANIMBAKE = [sys.executable, "-m", "animbake"]
 R = "--size 64x64 --samples 0"
@@ -40,6 +46,15 @@ bake {SAMPLES}/SimpleSkin.gltf -o out/simple/simple.gltf
 bake {SAMPLES}/Fox.glb -a Walk --fps 10 --vat out/fox_vat.png
 """
 RENDERED = ("walk/", "man.gif", "man_sheet.png")
+
+
+def _frames(animation: str, fps: float, output: str = "x.gif") -> int:
+    """Frames a whole render of Fox's ``animation`` at ``fps`` to ``output``'s kind
+    draws (the render's own plan)."""
+    from animbake.io import load
+    from animbake.rendering.job import RenderJob, plan_times
+    return len(plan_times(load(str(SAMPLES / "Fox.glb")),
+                          RenderJob(output=output, fps=fps, animation=animation))[1])
 
 
 def hashes(root: Path) -> dict:
@@ -84,8 +99,9 @@ def test_batch_splits_renders_and_reports(three_ways):
         assert rep["failed"] == 0 and rep["skipped"] == 0 and rep["jobs"] == 6, name
         chunks = [t for t in rep["tasks"] if " chunk " in t["where"]]
         assemble = [t for t in rep["tasks"] if t["kind"] == "assemble"]
-        # walk: 18 frames at 24 fps; man: 25 frames at 12 fps
-        expect = 4 + 5 if name != "default" else 3 + 4  # --chunk 5; default 8 frames
+        # walk: 18 frames at 24 fps; man: 24 frames at 12 fps (a looping clip's last
+        # frame, equal to its first, is not drawn twice)
+        expect = 4 + 5 if name != "default" else 3 + 3  # --chunk 5; default 8 frames
         assert len(chunks) == expect, (name, [t["where"] for t in chunks])
         assert [t["outputs"] for t in assemble] == [["out/man.gif"]], name
         sheet = [t for t in rep["tasks"] if t["where"].endswith("contact sheet")]
@@ -202,7 +218,7 @@ def test_worker_killed_mid_batch(tmp_path):
         else:
             _valid(p)
     with Image.open(tmp_path / "out" / "r.gif") as im:
-        assert im.n_frames == 29
+        assert im.n_frames == _frames("Run", 24)
     assert not [p for p in (tmp_path / "out").rglob(".*")], "no temporary file left"
 
 
@@ -219,7 +235,7 @@ def test_failing_task_others_finish(tmp_path):
     assert len(lines) == 3, err
     assert lines[0].startswith("error: jobs.txt:2: bad.glb"), lines
     assert lines[1].startswith("error: jobs.txt:3: ") and "missing.glb" in lines[1], lines
-    assert lines[2] == "error: 2 of 5 task(s) failed", lines
+    assert lines[2] == "error: 2 of 6 task(s) failed", lines  # the render: camera + 2 chunks
     assert "Traceback" not in err
     assert (tmp_path / "out" / "a.npz").exists()
     assert sorted(p.name for p in (tmp_path / "out").glob("w_*.png")) == [
@@ -242,13 +258,16 @@ def test_resume_skips_finished_tasks(tmp_path):
         return {t["where"]: t["status"] for t in json.loads(out)["tasks"]}
 
     first = run()
-    assert set(first.values()) == {"ok"} and len(first) == 3 + 3 + 1 + 1, first
+    # two renders: a camera task and 3 chunks each (and an assembly); the bake
+    assert set(first.values()) == {"ok"} and len(first) == (1 + 3) + (1 + 3 + 1) + 1, first
     stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir()}
     assert set(run().values()) == {"skipped"}
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "out").iterdir()} == stamps
     (tmp_path / "out" / "w_0006.png").unlink()
     again = run()
-    assert [k for k, v in again.items() if v == "ok"] == ["jobs.txt:1 chunk 2/3"], again
+    # the missing frame's chunk runs again, with the camera task it loads
+    assert [k for k, v in again.items() if v == "ok"] == ["jobs.txt:1 camera",
+                                                          "jobs.txt:1 chunk 2/3"], again
     os.utime(tmp_path / "fox.glb")  # the input changed: everything is stale
     assert set(run().values()) == {"ok"}
     assert set(run("--force").values()) == {"ok"}
@@ -334,7 +353,7 @@ def test_local_worker_killed_mid_batch(tmp_path):
     for p in files:
         _valid(p)
     with Image.open(tmp_path / "out" / "r.gif") as im:
-        assert im.n_frames == 29
+        assert im.n_frames == _frames("Run", 24)
     assert not [p for p in (tmp_path / "out").rglob(".*")], "no temporary file or folder left"
 
 
@@ -348,8 +367,8 @@ def test_progress_bar_on_a_terminal(tmp_path):
 
     code, err = run()
     assert code == 0 and "batch" in err and "100%" in err, err
-    assert "3/3 tasks, 10/10 frames" in err, err
-    assert "batch: 1 job(s), 3 task(s): 3 done, 0 skipped, 0 failed" in err, err
+    assert "4/4 tasks, 10/10 frames" in err, err  # the shot's camera and 3 chunks
+    assert "batch: 1 job(s), 4 task(s): 4 done, 0 skipped, 0 failed" in err, err
     code, err = run("--quiet", "--force")
     assert code == 0 and err == "", err
 
@@ -381,11 +400,11 @@ def test_chunked_video_and_apng_are_assembled(tmp_path):
     rep = json.loads(out)
     assert [t["where"] for t in rep["tasks"]] == [
         f"jobs.txt:{j} {p}" for j in (1, 2)
-        for p in ("chunk 1/3", "chunk 2/3", "chunk 3/3", "assemble")]
+        for p in ("camera", "chunk 1/3", "chunk 2/3", "chunk 3/3", "assemble")]
     nframes, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "out" / "r.mp4"))
-    assert nframes == 29
+    assert nframes == _frames("Run", 24, "x.mp4")
     with Image.open(tmp_path / "out" / "r.apng") as im:
-        assert im.n_frames == 29 and im.size == (64, 64)
+        assert im.n_frames == _frames("Run", 24, "x.apng") and im.size == (64, 64)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.apng", "r.mp4"], \
         "the chunk folders are gone"
     # the same bytes as one whole render of each line (this machine's x264 for the MP4)

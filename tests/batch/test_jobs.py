@@ -121,7 +121,8 @@ def test_plan_chunks_and_assembly(tmp_path):
                            "-o", str(tmp_path / "f_##.png")), "j:2"),
             Job("bake", (FOX, "--vat", str(tmp_path / "v.png")), "j:3")]
     tasks = plan(jobs, _parse, cache.load, workers=2, chunk=4)
-    # Walk at 12 fps: 10 frames -> chunks 1-4, 5-8, 9-10 into a private folder, then assembly
+    # Walk at 12 fps to a looping GIF: 9 frames (the clip's last frame equals its first)
+    # -> chunks 1-4, 5-8, 9 into a private folder, then assembly
     gif = [t for t in tasks if t.job == 0]
     # one camera task fits the shot's camera; every chunk and the sheet load its file
     cam, gif = gif[0], gif[1:]
@@ -130,9 +131,9 @@ def test_plan_chunks_and_assembly(tmp_path):
                         "--save-camera", camfile, "--camera-only"], cam.argv
     assert cam.outputs == [camfile] and cam.scratch == camfile
     assert os.path.basename(camfile).startswith(".w.gif.") and camfile.endswith(".camera.json")
-    assert [t.argv[-1] for t in gif[:3]] == ["1-4", "5-8", "9-10"]
+    assert [t.argv[-1] for t in gif[:3]] == ["1-4", "5-8", "9"]
     assert all(t.deps == [cam.id] and t.argv[t.argv.index("--load-camera") + 1] == camfile
-               for t in gif[:4]), "chunks and sheet wait for and load the one camera"
+               for t in gif[:3]), "the chunks wait for and load the one camera"
     sheet, asm = gif[3], gif[4]
     scratch = asm.scratch
     assert os.path.dirname(scratch) == str(tmp_path) and os.path.basename(scratch).startswith(
@@ -141,11 +142,11 @@ def test_plan_chunks_and_assembly(tmp_path):
         scratch) for t in gif[:3])
     # the sheet renders its own frames: the job's command line without -o
     assert sheet.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--contact-sheet",
-                          str(tmp_path / "s.png"), "--size", "64x64", "--load-camera", camfile]
-    assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 10
+                          str(tmp_path / "s.png"), "--size", "64x64"]
+    assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 9
     assert asm.kind == "assemble" and asm.deps == [t.id for t in gif[:3]]
     assert asm.outputs == [str(tmp_path / "w.gif")]
-    assert [n for n, _, _ in asm.spec["frames"]] == list(range(1, 11))
+    assert [n for n, _, _ in asm.spec["frames"]] == list(range(1, 10))
     # a sequence's chunks write the final names: frames 2,4,6,8 in one chunk of 4
     seq = [t for t in tasks if t.job == 1]
     assert len(seq) == 1 and seq[0].outputs == [str(tmp_path / f"f_0{n}.png") for n in (2, 4, 6, 8)]
