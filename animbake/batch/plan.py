@@ -276,6 +276,11 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
             from ..rendering.job import SHEET_FRAMES
             argv = replace_option(list(job.argv()), ("-o", "--output"), None)
             argv = replace_option(argv, ("--save-camera",), None)
+            if not params.get("frames"):
+                # exactly the frames the whole render's sheet shows (picked from the
+                # frames of its output: a looping GIF draws its last frame once)
+                from ..rendering.job import sheet_pick
+                argv += ["--frames", frame_ranges(sheet_pick(r.nums))]
             # the sheet fits its own camera, as the whole render's sheet does (its
             # bytes equal that sheet's); it is one task, so one fit
             n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))

@@ -106,7 +106,7 @@ def test_batch_splits_renders_and_reports(three_ways):
         assert [t["outputs"] for t in assemble] == [["out/man.gif"]], name
         sheet = [t for t in rep["tasks"] if t["where"].endswith("contact sheet")]
         assert [t["outputs"] for t in sheet] == [["out/man_sheet.png"]], name
-        assert "-o" not in sheet[0]["argv"] and "--frames" not in sheet[0]["argv"]
+        assert "-o" not in sheet[0]["argv"], sheet  # the sheet renders only its frames
         for t in rep["tasks"]:
             assert t["status"] == "ok" and t["worker"] and t["seconds"] > 0, t
             assert t["outputs"], t

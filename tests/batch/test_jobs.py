@@ -142,7 +142,7 @@ def test_plan_chunks_and_assembly(tmp_path):
         scratch) for t in gif[:3])
     # the sheet renders its own frames: the job's command line without -o
     assert sheet.argv == ["render", FOX, "-a", "Walk", "--fps", "12", "--contact-sheet",
-                          str(tmp_path / "s.png"), "--size", "64x64"]
+                          str(tmp_path / "s.png"), "--size", "64x64", "--frames", "1-9"]
     assert sheet.outputs == [str(tmp_path / "s.png")] and sheet.frames == 9
     assert asm.kind == "assemble" and asm.deps == [t.id for t in gif[:3]]
     assert asm.outputs == [str(tmp_path / "w.gif")]
