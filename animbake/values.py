@@ -46,7 +46,7 @@ def size(spec) -> tuple[int, int]:
     if isinstance(spec, (tuple, list)) and len(spec) == 2 and \
             all(isinstance(v, int) and not isinstance(v, bool) for v in spec):
         return int(spec[0]), int(spec[1])
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", spec if isinstance(spec, str) else "")
+    m = re.fullmatch(r"\s*(\d{1,9})\s*[xX]\s*(\d{1,9})\s*", spec if isinstance(spec, str) else "")
     if not m:
         raise UsageError(f"--size {spec!r}: use WIDTHxHEIGHT, e.g. 512x512")
     return int(m.group(1)), int(m.group(2))

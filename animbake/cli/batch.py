@@ -11,6 +11,7 @@ import warnings
 
 import click
 
+from ..diagnostics import Diagnostics
 from ..errors import AnimbakeError, UsageError
 from .options import diagnostics, json_opt, note, quiet_opt, set_quiet, warn
 
@@ -73,7 +74,12 @@ def run_command(command, show: dict) -> dict:
             code, error = 1, "out of memory"
         except Exception as e:  # a bug: this task fails and says so, the batch goes on
             code, error = 3, f"internal error: {type(e).__name__}: {e} (please report)"
-    lines = [f"{'note' if isinstance(w, AnimbakeNote) else 'warning'}: {w}" for w in said]
+    # grouped once per kind with a count, as the command prints them when run alone
+    lines: list[str] = []
+    grouped = Diagnostics(sink=lines.append)
+    for w in said:
+        (grouped.note if isinstance(w, AnimbakeNote) else grouped.warn)(str(w), w.kind)
+    grouped.flush()
     report = None if code else _report(value)
     out = ""
     if code == 0 and show.get("as_json"):
