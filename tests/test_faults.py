@@ -741,3 +741,33 @@ def test_batch_options_after_the_command(tmp_path):
                          "{model}", "--vertices", "out/{stem}.npz", "--workers", "2",
                          cwd=str(tmp_path))
     assert_clean_error(code, out, err, contains="--workers: given twice", exit_code=2)
+
+
+def test_a_crash_under_ulimit_v_is_one_error_line(tmp_path):
+    """Under ``ulimit -v`` a native library may crash instead of raising (Mesa's
+    shader compiler did, at some limits): the command runs in a child process
+    and a child killed by a signal still ends with one ``error:`` line, exit 1.
+    The crash is made certain here by sending the child SIGSEGV mid-render."""
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-m", "animbake", "render", FOX, "-a", "Run",
+                          "--fps", "60", "--size", "256x256", "-o", str(tmp_path / "r.gif")],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, preexec_fn=limit, env=env)
+    child = None
+    deadline = time.monotonic() + 60
+    while child is None and time.monotonic() < deadline:
+        try:
+            kids = open(f"/proc/{p.pid}/task/{p.pid}/children").read().split()
+        except OSError:
+            kids = []
+        if kids:
+            child = int(kids[0])
+        time.sleep(0.05)
+    assert child is not None, "no supervised child under ulimit -v"
+    time.sleep(1.0)  # inside the render by now
+    os.kill(child, signal.SIGSEGV)
+    out, err = p.communicate(timeout=120)
+    assert_clean_error(p.returncode, out, err, "crashed (SIGSEGV) under the address-space limit")
+    assert not (tmp_path / "r.gif").exists()

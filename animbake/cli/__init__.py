@@ -25,7 +25,8 @@ import sys
 import traceback
 import warnings
 
-from ..capacity import address_space_note, limit_threads_under_rlimit
+from ..capacity import (address_space_limit, address_space_note, human,
+                        limit_threads_under_rlimit)
 
 limit_threads_under_rlimit()  # before numpy loads: no BLAS thread buffers under ulimit -v
 
@@ -77,7 +78,7 @@ class AnimbakeGroup(click.Group):
         except AnimbakeError as e:
             _fail(diag, str(e).replace("\n", " "))
         except MemoryError:
-            _fail(diag, "out of memory")
+            _fail(diag, address_space_note())
         except RuntimeError as e:
             if "can't start new thread" not in str(e):
                 _internal(diag, e)
@@ -214,6 +215,47 @@ def cli():
         backend.kernels()  # ANIMBAKE_BACKEND=compiled and one is not built: exit 1 now
 
 
+#: set in the child that :func:`main` runs under an address-space limit
+SUPERVISED = "ANIMBAKE_SUPERVISED"
+
+
 def main(argv=None):
-    """Console-script entry point."""
+    """Console-script entry point.
+
+    Under ``ulimit -v`` a native library (Mesa's shader compiler, OpenBLAS)
+    that runs out of address space may crash the process instead of raising,
+    depending on where the allocation fails. There the command runs in a child
+    process under the same limit, and a child killed by a signal still ends
+    with one ``error:`` line (exit 1) instead of a bare "Segmentation fault".
+    """
+    if argv is None and os.environ.get(SUPERVISED) != "1" and \
+            address_space_limit() is not None:
+        sys.exit(_supervise())
     return cli.main(args=argv)
+
+
+def _supervise() -> int:
+    import signal
+    import subprocess
+    env = dict(os.environ, **{SUPERVISED: "1"})
+    try:
+        code = subprocess.call([sys.executable, "-m", "animbake", *sys.argv[1:]], env=env)
+    except KeyboardInterrupt:
+        return 130
+    except OSError as e:  # no room even to start the child
+        print(f"error: cannot start animbake under the address-space limit of "
+              f"{human(address_space_limit())} (ulimit -v): {e.strerror or e}; raise the "
+              "limit", file=sys.stderr)
+        return 1
+    if code >= 0:
+        return code
+    try:
+        name = signal.Signals(-code).name
+    except ValueError:
+        name = f"signal {-code}"
+    if name in ("SIGINT", "SIGTERM", "SIGKILL", "SIGHUP", "SIGPIPE"):
+        return 128 - code  # stopped from outside: as a shell reports it
+    print(f"error: a native library crashed ({name}) under the address-space limit of "
+          f"{human(address_space_limit())} (ulimit -v); raise the limit (nothing was "
+          "written in place of an output)", file=sys.stderr)
+    return 1

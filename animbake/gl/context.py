@@ -122,7 +122,12 @@ def gl_info() -> dict:
 
 
 def check_error(ctx: moderngl.Context, where: str) -> None:
-    """Raise if the GL error flag is set (a bug in animbake, not bad input)."""
+    """Raise if the GL error flag is set: :class:`MemoryError` for
+    GL_OUT_OF_MEMORY (the driver could not allocate: the command line says
+    "out of memory", naming ``ulimit -v`` when it is set), else a bug in
+    animbake, not bad input."""
     err = ctx.error
+    if err == "GL_OUT_OF_MEMORY":
+        raise MemoryError(f"OpenGL: GL_OUT_OF_MEMORY after {where}")
     if err != "GL_NO_ERROR":
         raise RuntimeError(f"OpenGL error {err} after {where}")
