@@ -1,13 +1,13 @@
 /* Compiled key selection: LINEAR (Ramer-Douglas-Peucker), the kernel of
- * animbake.bake.fit.refine(tr, cubic=False), and CUBICSPLINE (longest
- * least-squares Hermite segments, fit.refine_cubic; see "CUBICSPLINE" below).
+ * animbake.baking.keys.refine_linear(tr), and CUBICSPLINE (longest
+ * least-squares Hermite segments, keys.refine_cubic; see "CUBICSPLINE" below).
  *
  * For every track r in [r0, r1): its first and last samples are keys; then,
  * between every two consecutive kept samples, the inner sample with the
  * largest error (the first one on ties) becomes a key if that error is over
  * the track's tolerance, and both halves are examined again (explicit stack).
  * Each segment's errors depend only on its two end keys, so this is the same
- * key set as the numpy oracle's level-by-level rounds (fit.refine_reference).
+ * key set as the numpy oracle's level-by-level rounds (animbake.oracles.refine.refine_linear).
  *
  * Errors, in float64 and in the oracle's order of operations:
  *   rotation: slerp between the two kept quaternions as anim.interp.slerp_pairs
@@ -108,7 +108,7 @@ static inline double sin_half_pi(double x)
 }
 
 /* half the chord between the normalised (x, y, z, w) and the sample r on its
- * hemisphere: sin(angle / 4), what the rotation error compares (fit.py) */
+ * hemisphere: sin(angle / 4), what the rotation error compares (baking/tracks.py) */
 static inline double half_chord(double x, double y, double z, double w, const double *r)
 {
     const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);
@@ -273,10 +273,10 @@ done:
     return ret;
 }
 
-/* ---- CUBICSPLINE: longest least-squares Hermite segments (fit.refine_cubic) ----
+/* ---- CUBICSPLINE: longest least-squares Hermite segments (keys.refine_cubic) ----
  *
  * Per track, on its dense points (samples and K - 1 points of the source's
- * LINEAR interpolation between every two, sample i = point K i, as fit._dense
+ * LINEAR interpolation between every two, sample i = point K i, as the oracle does
  * prepares them): from each key, the farthest
  * next sample whose segment fits within the track's tolerance (doubling, then
  * bisecting on the end).  A segment's out and in tangents are its own (glTF
@@ -285,7 +285,7 @@ done:
  * that misses the tolerance by less than `reach` times, reweighted towards
  * the minimax fit (Lawson: w <- w e, at most `rounds` rounds; the best round
  * is kept).  Rotations are normalised after interpolation before their
- * angle is taken.  Same steps as the numpy oracle fit.refine_cubic_reference. */
+ * angle is taken.  Same steps as the numpy oracle animbake.oracles.refine.refine_cubic. */
 
 typedef struct {
     const double *tt, *vv;  /* dense times (P,), values (P, C) of the track */
