@@ -204,3 +204,16 @@ def quad_mesh(b: Builder) -> int:
     b.doc["meshes"][m]["primitives"][0]["indices"] = b.accessor(
         np.array([0, 1, 2, 0, 2, 3], np.uint16))
     return m
+
+
+def box_mesh(b: Builder, half_width: float, height: float) -> int:
+    """A box mesh standing on the ground (y from 0 to ``height``, x and z within
+    +-``half_width``), 12 triangles; returns the mesh index."""
+    w = half_width
+    c = np.array([[x, y, z] for x in (-w, w) for y in (0, height) for z in (-w, w)], np.float32)
+    tri = np.array([0, 1, 3, 0, 3, 2, 4, 6, 7, 4, 7, 5, 0, 4, 5, 0, 5, 1, 2, 3, 7, 2, 7, 6,
+                    0, 2, 6, 0, 6, 4, 1, 5, 7, 1, 7, 3], np.uint16)
+    b.doc.setdefault("meshes", []).append(
+        {"primitives": [{"attributes": {"POSITION": b.accessor(c, minmax=True)},
+                         "indices": b.accessor(tri)}]})
+    return len(b.doc["meshes"]) - 1

@@ -12,7 +12,7 @@ from animbake.io import load
 from animbake.rendering.camera import FitAccumulator
 from animbake.rendering.job import RenderJob, camera_times, shot_camera
 from animbake.rendering.options import RenderOptions
-from gltfbuild import Builder, synthetic_rig
+from gltfbuild import Builder, box_mesh, synthetic_rig
 from helpers import SAMPLES, assert_clean_error
 
 FOX = SAMPLES / "Fox.glb"
@@ -21,11 +21,7 @@ FOX = SAMPLES / "Fox.glb"
 def _travelling_box(path):
     """A unit box that travels 6 m along +x over 2 s (a dance that crosses the stage)."""
     b = Builder()
-    c = np.array([[x, y, z] for x in (-.5, .5) for y in (0, 1.0) for z in (-.5, .5)], np.float32)
-    tri = np.array([0, 1, 3, 0, 3, 2, 4, 6, 7, 4, 7, 5, 0, 4, 5, 0, 5, 1, 2, 3, 7, 2, 7, 6,
-                    0, 2, 6, 0, 6, 4, 1, 5, 7, 1, 7, 3], np.uint16)
-    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": b.accessor(c, minmax=True)},
-                                        "indices": b.accessor(tri)}]}]
+    box_mesh(b, 0.5, 1.0)
     b.doc["nodes"] = [{"mesh": 0}]
     b.doc["scenes"] = [{"nodes": [0]}]
     b.animation([(0, "translation", [0, 2], [[0, 0, 0], [6, 0, 0]], "LINEAR")], "walk")

@@ -11,7 +11,7 @@ import pytest
 from PIL import Image
 
 from animbake.rendering.progress import ProgressLines
-from gltfbuild import Builder
+from gltfbuild import Builder, box_mesh
 from helpers import SAMPLES, run_with_tty_stderr
 
 FOX = SAMPLES / "Fox.glb"
@@ -21,11 +21,7 @@ SMALL = ["--size", "48x48", "--samples", "0"]
 def _swing(path, back: bool):
     """A bar that swings 0 -> 90 degrees about z over 1 s, and back to 0 (``back``)."""
     b = Builder()
-    c = np.array([[x, y, z] for x in (-.1, .1) for y in (0, 1.0) for z in (-.1, .1)], np.float32)
-    tri = np.array([0, 1, 3, 0, 3, 2, 4, 6, 7, 4, 7, 5, 0, 4, 5, 0, 5, 1, 2, 3, 7, 2, 7, 6,
-                    0, 2, 6, 0, 6, 4, 1, 5, 7, 1, 7, 3], np.uint16)
-    b.doc["meshes"] = [{"primitives": [{"attributes": {"POSITION": b.accessor(c, minmax=True)},
-                                        "indices": b.accessor(tri)}]}]
+    box_mesh(b, 0.1, 1.0)
     b.doc["nodes"] = [{"mesh": 0}]
     b.doc["scenes"] = [{"nodes": [0]}]
     s = np.sin(np.pi / 4)
