@@ -58,7 +58,7 @@ test: setup three-peer reduce-peers
 # The sdist and the Linux wheel, built out of tree and repaired to a manylinux
 # tag (auditwheel), installed into a fresh venv and tested there, from a copy
 # of tests/ and samples/ (scripts/wheel.sh; WHEEL_TESTS picks a subset).
-wheel: setup
+wheel: setup three-peer reduce-peers
 	sh scripts/wheel.sh $(PY) $(WHEEL_OUT)
 
 bench: setup three-peer reduce-peers f3d-peer

@@ -60,12 +60,15 @@ mkdir -p "$T/tools"
 for d in tests samples examples docs README.md; do
   [ -e "$WORK/src/$d" ] && cp -a "$WORK/src/$d" "$T/"
 done
-if [ -d "$WORK/src/tools/validator" ]; then
-  cp -a "$WORK/src/tools/validator" "$T/tools/"
-  if [ -d "$ROOT/tools/validator/node_modules" ] && [ ! -e "$T/tools/validator/node_modules" ]; then
-    ln -s "$(cd "$ROOT/tools/validator/node_modules" && pwd -P)" "$T/tools/validator/node_modules"
+# the pinned npm tools the tests use (the validator, the three.js and reduction peers): the
+# checkout's installs, linked
+for tool in validator three-peer reduce-peers; do
+  [ -d "$WORK/src/tools/$tool" ] || continue
+  cp -a "$WORK/src/tools/$tool" "$T/tools/"
+  if [ -d "$ROOT/tools/$tool/node_modules" ] && [ ! -e "$T/tools/$tool/node_modules" ]; then
+    ln -s "$(cd "$ROOT/tools/$tool/node_modules" && pwd -P)" "$T/tools/$tool/node_modules"
   fi
-fi
+done
 # the pytest settings only: no [project] table, so nothing here looks like the source
 "$PY" - "$WORK/src/pyproject.toml" "$T/pyproject.toml" <<'EOF'
 import sys
