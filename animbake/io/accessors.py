@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
+from ..model import INTERPOLATIONS
 from . import draco, meshopt
 from . import schema as S
 
@@ -406,3 +407,31 @@ class AccessorReader:
                 (n, cols, rows), vdtype, buffer=vdata, offset=voff,
                 strides=(size, col_stride, vdtype.itemsize))).reshape(n, ncomp)
         out[idx] = vals
+
+
+def sampler_input(acc, smp: dict, where: str) -> tuple[str, int, np.ndarray]:
+    """The interpolation, output accessor index and key times of an animation
+    sampler, checked as glTF 2.0 3.11 says: float SCALAR input, finite times,
+    strictly increasing. ``acc`` is the document's accessor reader.
+
+    Returns
+    -------
+    (interpolation, output accessor index, times (K,) float64)
+    """
+    interp = S.string(smp, "interpolation", where, default="LINEAR")
+    if interp not in INTERPOLATIONS:
+        raise AnimbakeError(f"{where}.interpolation '{interp}' is not STEP, LINEAR or "
+                            "CUBICSPLINE")
+    ii = S.integer(smp, "input", where, required=True)
+    oi = S.integer(smp, "output", where, required=True)
+    hi = acc.info(ii, f"{where}.input")
+    if hi["type"] != "SCALAR" or hi["componentType"] != 5126:
+        raise AnimbakeError(f"{where}.input: accessor {ii} must be float SCALAR (3.11)")
+    times = acc.raw(ii, f"{where}.input").reshape(-1).astype(np.float64)
+    if not np.isfinite(times).all():
+        raise AnimbakeError(f"{where}.input: accessor {ii} has NaN or infinite key times")
+    if times.size > 1 and np.any(np.diff(times) <= 0):
+        k = int(np.argmax(np.diff(times) <= 0))
+        raise AnimbakeError(f"{where}.input: key times must be strictly increasing "
+                            f"(key {k + 1}: {times[k + 1]:g} after {times[k]:g})")
+    return interp, oi, times

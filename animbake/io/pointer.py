@@ -35,9 +35,9 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
-from ..model import INTERPOLATIONS, Channel, PropertyTrack
+from ..model import Channel, PropertyTrack
 from ..text import printable, shorten
-from . import schema as S
+from .accessors import sampler_input
 
 EXTENSION = "KHR_animation_pointer"
 
@@ -236,22 +236,7 @@ def decode_track(acc, smp: dict, where: str, comps: int) -> tuple[str, np.ndarra
     -------
     (interpolation, times (K,) float64, values (K, C) or (K, 3, C) float64)
     """
-    interp = S.string(smp, "interpolation", where, default="LINEAR")
-    if interp not in INTERPOLATIONS:
-        raise AnimbakeError(f"{where}.interpolation '{interp}' is not STEP, LINEAR or "
-                            "CUBICSPLINE")
-    ii = S.integer(smp, "input", where, required=True)
-    oi = S.integer(smp, "output", where, required=True)
-    hi = acc.info(ii, f"{where}.input")
-    if hi["type"] != "SCALAR" or hi["componentType"] != 5126:
-        raise AnimbakeError(f"{where}.input: accessor {ii} must be float SCALAR (3.11)")
-    times = acc.raw(ii, f"{where}.input").reshape(-1).astype(np.float64)
-    if not np.isfinite(times).all():
-        raise AnimbakeError(f"{where}.input: accessor {ii} has NaN or infinite key times")
-    if times.size > 1 and np.any(np.diff(times) <= 0):
-        k = int(np.argmax(np.diff(times) <= 0))
-        raise AnimbakeError(f"{where}.input: key times must be strictly increasing "
-                            f"(key {k + 1}: {times[k + 1]:g} after {times[k]:g})")
+    interp, oi, times = sampler_input(acc, smp, where)
     ho = acc.info(oi, f"{where}.output")
     want = _OUTPUT_TYPES[comps]
     if ho["type"] != want:

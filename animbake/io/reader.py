@@ -16,14 +16,14 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
-from ..model import (INTERPOLATIONS, PATHS, Channel, Clip, Mesh, Model,
+from ..model import (PATHS, Channel, Clip, Mesh, Model,
                      MorphTargets, Primitive, Rig, Skin)
 from ..skeleton.transforms import compose_trs, decompose
 from ..text import printable, shorten
 from . import container, draco, meshopt
 from . import schema as S
 from . import pointer
-from .accessors import AccessorReader, referenced
+from .accessors import AccessorReader, referenced, sampler_input
 
 #: Extensions animbake implements. A file that *requires* any other fails
 #: with an error naming it (glTF 2.0 3.12 "Extensions"); optional unknown
@@ -838,22 +838,7 @@ class _Builder:
         return ptr, res.nodes
 
     def _sampler(self, smp: dict, w: str, path: str, ntargets):
-        interp = S.string(smp, "interpolation", w, default="LINEAR")
-        if interp not in INTERPOLATIONS:
-            raise AnimbakeError(f"{w}.interpolation '{interp}' is not STEP, LINEAR or "
-                                "CUBICSPLINE")
-        ii = S.integer(smp, "input", w, required=True)
-        oi = S.integer(smp, "output", w, required=True)
-        hi = self.acc.info(ii, f"{w}.input")
-        if hi["type"] != "SCALAR" or hi["componentType"] != 5126:
-            raise AnimbakeError(f"{w}.input: accessor {ii} must be float SCALAR (3.11)")
-        times = self.acc.raw(ii, f"{w}.input").reshape(-1).astype(np.float64)
-        if not np.isfinite(times).all():
-            raise AnimbakeError(f"{w}.input: accessor {ii} has NaN or infinite key times")
-        if times.size > 1 and np.any(np.diff(times) <= 0):
-            k = int(np.argmax(np.diff(times) <= 0))
-            raise AnimbakeError(f"{w}.input: key times must be strictly increasing "
-                                f"(key {k + 1}: {times[k + 1]:g} after {times[k]:g})")
+        interp, oi, times = sampler_input(self.acc, smp, w)
         ho = self.acc.info(oi, f"{w}.output")
         want = {"translation": "VEC3", "scale": "VEC3", "rotation": "VEC4",
                 "weights": "SCALAR"}[path]
