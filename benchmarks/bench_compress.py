@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 from common import ROOT, SAMPLES, header, rig
+from compressed import nearest_index  # tests/compressed.py: the accuracy tests' rule
 
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
@@ -55,22 +56,10 @@ def _points(model, clip, t):
     return np.concatenate(parts, 1) if parts else np.zeros((t.size, 0, 3), np.float32)
 
 
-def _nearest(a, b):
-    """Index into b of the nearest point of each point of a (chunked brute force)."""
-    a = a.astype(np.float64)
-    b = b.astype(np.float64)
-    bb = (b * b).sum(1)
-    out = np.empty(len(a), np.int64)
-    for s in range(0, len(a), 512):
-        x = a[s:s + 512]
-        out[s:s + 512] = np.argmin(bb[None, :] - 2.0 * x @ b.T, axis=1)
-    return out
-
-
 def measured_error(src_path, out_path) -> float:
     """Max distance over every vertex, clip and 60 fps frame (module doc, step 2)."""
     src, dst = load(str(src_path)), load(str(out_path))
-    match = _nearest(_points(src, None, np.zeros(1))[0], _points(dst, None, np.zeros(1))[0])
+    match = nearest_index(_points(src, None, np.zeros(1))[0], _points(dst, None, np.zeros(1))[0])
     worst = 0.0
     for k, cs in enumerate(src.clips):
         cd = dst.clips[k] if k < len(dst.clips) else None
