@@ -295,6 +295,21 @@ POINTER_TOL_RELATIVE = 1e-4
 RENDER_MAX_LIGHTS = 8
 RENDER_FILE_LIGHTS_AMBIENT = 0.05
 
+#: ``render --lights default``, the review rig, as fractions a white Lambert
+#: surface facing each light reflects: a key and a fill directional light
+#: (illuminance pi x the fraction, fixed to the camera), the radiance of the
+#: uniform ambient environment (diffuse and specular, scaled by occlusion), and
+#: a white rim term ``RIM x (1 - n.v)^3`` that outlines the silhouette.
+RENDER_REVIEW_KEY = 0.85
+RENDER_REVIEW_FILL = 0.3
+RENDER_REVIEW_AMBIENT = 0.25
+RENDER_REVIEW_RIM = 0.15
+
+#: ``render --camera``: a camera whose own aspect ratio (perspective
+#: ``aspectRatio``, orthographic ``xmag / ymag``) differs from ``--size``'s by
+#: more than this relative amount is warned about (the image is stretched).
+RENDER_CAMERA_ASPECT_TOLERANCE = 1e-3
+
 #: KHR_animation_pointer: unsupported pointer patterns warned one by one (the
 #: rest in one line; ``info`` lists every one).
 POINTER_WARN_PATTERNS = 20

@@ -89,5 +89,10 @@ void skin_dqs(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal) {
                     + cross(dqs_real.xyz, dqs_dual.xyz));
     world_pos = dqs_rotate(dqs_real, dqs_s * p) + t;
     world_normal = dqs_rotate(dqs_real, dqs_n * n);
+#if HAS_TANGENTS
+    // surface directions: the scale/shear, then the rotation (no translation)
+    deformed_tangent = dqs_rotate(dqs_real, dqs_s * deformed_tangent);
+    deformed_bitangent = dqs_rotate(dqs_real, dqs_s * deformed_bitangent);
+#endif
 }
 #endif

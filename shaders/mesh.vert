@@ -20,12 +20,20 @@ out vec3 v_normal;
 out vec2 v_uv0;
 out vec2 v_uv1;
 out vec4 v_color;
+#if HAS_TANGENTS
+out vec3 v_tangent;
+out vec3 v_bitangent;
+#endif
 
 void main() {
     vec3 p, n;
     deform(p, n);
     v_world = p;
     v_normal = n;
+#if HAS_TANGENTS
+    v_tangent = deformed_tangent;
+    v_bitangent = deformed_bitangent;
+#endif
 #if TEXCOORDS > 0
     v_uv0 = in_texcoord0;
 #else

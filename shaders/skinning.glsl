@@ -6,6 +6,10 @@
 //   MORPH_TARGETS   number of morph targets (0 = none)
 //   MORPH_NORMALS   1 when the morph texture holds normal deltas too
 //   HAS_NORMALS     1 when the primitive has NORMAL
+//   HAS_TANGENTS    1 to deform TANGENT too (drawing a normal texture; needs
+//                   HAS_NORMALS): deform() then also sets deformed_tangent and
+//                   deformed_bitangent, world-space surface directions
+//   MORPH_TANGENTS  1 when the morph texture holds TANGENT deltas too
 //   SKINNING_DQS    0 = linear blend skinning (skin_lbs); 1 = a dual-quaternion
 //                   blend (skin_dqs in shaders/dqs.glsl, the maths of
 //                   animbake/skin/dqs.py) -- the one switch between skinning
@@ -19,22 +23,36 @@
 // jointWorld_j * inverseBind_j; texels 3-5 the rows of its inverse-transpose
 // 3x3 (for normals). Packed by animbake/gl/gpu_mesh.py JointTexture.
 // Morph texture (RGBA32F, MORPH_TEX_WIDTH wide): delta a of target t for
-// vertex v is texel (t * V + v) * MORPH_ATTRS + a, row-major.
+// vertex v is texel (t * V + v) * MORPH_ATTRS + a, row-major; a = 0 position,
+// then the normal (MORPH_NORMALS), then the tangent (MORPH_TANGENTS).
 
 #define MORPH_TEX_WIDTH 4096
 #define JOINTS_PER_ROW 64  // must match animbake/gl/gpu_mesh.py
 #ifndef SKINNING_DQS
 #define SKINNING_DQS 0
 #endif
-#if MORPH_NORMALS
-#define MORPH_ATTRS 2
-#else
-#define MORPH_ATTRS 1
+#ifndef HAS_TANGENTS
+#define HAS_TANGENTS 0
 #endif
+#ifndef MORPH_TANGENTS
+#define MORPH_TANGENTS 0
+#endif
+#define MORPH_TANGENT_ATTR (1 + MORPH_NORMALS)
+#define MORPH_ATTRS (1 + MORPH_NORMALS + MORPH_TANGENTS)
 
 in vec3 in_position;
 #if HAS_NORMALS
 in vec3 in_normal;
+#endif
+#if HAS_TANGENTS
+// 3.7.2.1: XYZ the tangent, W (+1 or -1) the handedness of the bitangent
+in vec4 in_tangent;
+// Tangent and bitangent (cross(normal, tangent) * w, 3.7.2.1) as deform()
+// leaves them: bind-pose (morphed) on entry to the skinning, world space after.
+// Surface directions, so they transform by the linear part of the skinning
+// matrix (unlike the normal's inverse transpose), which keeps the frame right
+// under mirroring and non-uniform scale.
+vec3 deformed_tangent, deformed_bitangent;
 #endif
 
 #if INFLUENCE_SETS > 0
@@ -109,6 +127,11 @@ void skin_lbs(vec3 p, vec3 n, out vec3 world_pos, out vec3 world_normal) {
     vec4 ph = vec4(p, 1.0);
     world_pos = vec3(dot(r0, ph), dot(r1, ph), dot(r2, ph));
     world_normal = vec3(dot(n0, n), dot(n1, n), dot(n2, n));
+#if HAS_TANGENTS
+    mat3 lin = transpose(mat3(r0.xyz, r1.xyz, r2.xyz));  // rows r0..r2
+    deformed_tangent = lin * deformed_tangent;
+    deformed_bitangent = lin * deformed_bitangent;
+#endif
 }
 #endif
 
@@ -126,6 +149,9 @@ void deform(out vec3 world_pos, out vec3 world_normal) {
 #else
     vec3 n = vec3(0.0, 0.0, 1.0);
 #endif
+#if HAS_TANGENTS
+    vec3 tg = in_tangent.xyz;
+#endif
 #if MORPH_TARGETS > 0
     for (int t = 0; t < MORPH_TARGETS; ++t) {
         float w = u_morph_weights[t];
@@ -134,8 +160,15 @@ void deform(out vec3 world_pos, out vec3 world_normal) {
 #if MORPH_NORMALS
             n += w * morph_delta(t, 1);
 #endif
+#if HAS_TANGENTS && MORPH_TANGENTS
+            tg += w * morph_delta(t, MORPH_TANGENT_ATTR);
+#endif
         }
     }
+#endif
+#if HAS_TANGENTS
+    deformed_tangent = tg;
+    deformed_bitangent = cross(n, tg) * in_tangent.w;
 #endif
 #if INFLUENCE_SETS > 0
 #if SKINNING_DQS
@@ -146,5 +179,9 @@ void deform(out vec3 world_pos, out vec3 world_normal) {
 #else
     world_pos = (u_node_world * vec4(p, 1.0)).xyz;
     world_normal = u_node_normal * n;
+#if HAS_TANGENTS
+    deformed_tangent = mat3(u_node_world) * deformed_tangent;
+    deformed_bitangent = mat3(u_node_world) * deformed_bitangent;
+#endif
 #endif
 }

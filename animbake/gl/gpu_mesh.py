@@ -19,7 +19,7 @@ from ..skin.weights import primitive_weights
 from . import shaders
 
 #: Influence sets (of 4) that fit in vertex attributes next to position,
-#: normal, two texcoords and a colour (16 attribute slots in GL 3.3).
+#: normal, tangent, two texcoords and a colour (14 of GL 3.3's 16 slots).
 MAX_INFLUENCE_SETS = 4
 MORPH_TEX_WIDTH = 4096  # must match shaders/skinning.glsl
 
@@ -96,15 +96,25 @@ def joint_texels(skin_mats: np.ndarray, skinning: str = "lbs") -> np.ndarray:
         joint_texture_data(skin_mats)
 
 
-def morph_texture_data(prim: Primitive, with_normals: bool) -> tuple[np.ndarray, int]:
-    """Morph deltas laid out for the morph texture; returns (texels (H, W, 4), attrs)."""
+def morph_texture_data(prim: Primitive, with_normals: bool, with_tangents: bool = False
+                       ) -> tuple[np.ndarray, int]:
+    """Morph deltas laid out for the morph texture; returns (texels (H, W, 4), attrs).
+
+    Per target and vertex ``attrs`` texels: the position delta, then the
+    normal's (``with_normals``), then the tangent's xyz (``with_tangents``),
+    zero where the target leaves that attribute out (shaders/skinning.glsl).
+    """
     t, v = prim.targets.count, prim.vertex_count
-    attrs = 2 if with_normals else 1
+    parts = [prim.targets.positions]
+    if with_normals:
+        parts.append(prim.targets.normals)
+    if with_tangents:
+        parts.append(prim.targets.tangents)
+    attrs = len(parts)
     flat = np.zeros((t, v, attrs, 4), np.float32)
-    if prim.targets.positions is not None:
-        flat[:, :, 0, :3] = prim.targets.positions
-    if with_normals and prim.targets.normals is not None:
-        flat[:, :, 1, :3] = prim.targets.normals
+    for a, deltas in enumerate(parts):
+        if deltas is not None:
+            flat[:, :, a, :3] = deltas
     flat = flat.reshape(-1, 4)
     h = -(-flat.shape[0] // MORPH_TEX_WIDTH)
     tex = np.zeros((h * MORPH_TEX_WIDTH, 4), np.float32)
@@ -141,10 +151,14 @@ class GpuPrimitive:
         Use JOINTS/WEIGHTS (the node has a skin and the primitive has them).
     for_render : bool
         Also upload texcoords, colours and indices.
+    tangents : bool
+        Also upload TANGENT (and its morph deltas) when the primitive has it
+        and normals (3.7.2.1: without normals the tangents are ignored): what
+        a normal texture needs.
     """
 
     def __init__(self, ctx: moderngl.Context, prim: Primitive, skinned: bool,
-                 for_render: bool = False):
+                 for_render: bool = False, tangents: bool = False):
         self.ctx = ctx
         self.prim = prim
         self.vertex_count = prim.vertex_count
@@ -156,6 +170,10 @@ class GpuPrimitive:
         if self.has_normals:
             self.buffers.append((ctx.buffer(np.ascontiguousarray(prim.normals, np.float32)
                                             .tobytes()), "3f", "in_normal"))
+        self.has_tangents = tangents and self.has_normals and prim.tangents is not None
+        if self.has_tangents:
+            self.buffers.append((ctx.buffer(np.ascontiguousarray(prim.tangents, np.float32)
+                                            .tobytes()), "4f", "in_tangent"))
         sets = 0
         if skinned and prim.joints is not None:
             w = primitive_weights(prim)
@@ -170,8 +188,9 @@ class GpuPrimitive:
         self.morph_targets = prim.targets.count
         self.morph_tex = None
         morph_normals = self.has_normals and prim.targets.normals is not None
+        morph_tangents = self.has_tangents and prim.targets.tangents is not None
         if self.morph_targets:
-            data, _ = morph_texture_data(prim, morph_normals)
+            data, _ = morph_texture_data(prim, morph_normals, morph_tangents)
             self.morph_tex = ctx.texture((MORPH_TEX_WIDTH, data.shape[0]), 4, data.tobytes(),
                                          dtype="f4")
             self.morph_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
@@ -194,7 +213,9 @@ class GpuPrimitive:
                         "MORPH_NORMALS": int(morph_normals),
                         "HAS_NORMALS": int(self.has_normals)}
         if for_render:
-            self.defines.update(TEXCOORDS=self.texcoords, HAS_COLORS=int(self.has_colors))
+            self.defines.update(TEXCOORDS=self.texcoords, HAS_COLORS=int(self.has_colors),
+                                HAS_TANGENTS=int(self.has_tangents),
+                                MORPH_TANGENTS=int(morph_tangents))
 
     def vertex_array(self, prog: moderngl.Program, indexed: bool):
         content = [(b, fmt, name) for b, fmt, name in self.buffers if name in prog]

@@ -1,12 +1,11 @@
-"""Materials and base-colour textures (glTF 2.0 3.9 "Materials", 3.8 "Textures").
+"""Materials and their textures (glTF 2.0 3.9 "Materials", 3.8 "Textures").
 
-Only what a motion-review renderer needs: base colour factor and texture
-(with its sampler), emissive factor and texture (with
-KHR_materials_emissive_strength), alpha mode and cutoff, double-sidedness,
-KHR_materials_unlit and KHR_texture_transform. The other factors that
-KHR_animation_pointer can animate (metallic, roughness, occlusion strength,
-normal scale) are read too, so an animated value always has its rest value.
-Images are decoded lazily, on first use.
+What the review renderer shades: the metallic-roughness model (3.9.2: base
+colour, metallic and roughness factors and textures), the normal (3.9.3,
+with its scale), occlusion (3.9.3, with its strength) and emissive textures
+(with KHR_materials_emissive_strength), alpha mode and cutoff,
+double-sidedness, KHR_materials_unlit, and KHR_texture_transform on every
+texture. Images are decoded lazily, on first use.
 """
 
 from __future__ import annotations
@@ -44,54 +43,78 @@ class Sampler:
 
 
 @dataclass
+class TextureRef:
+    """One textureInfo of a material (3.9.1 "Texture info"), as sampled.
+
+    Attributes
+    ----------
+    image : int, index into the document's images
+    sampler : the texture's sampler (3.8.3), defaults without one
+    texcoord : int, the TEXCOORD_n it reads (KHR_texture_transform's texCoord
+        overrides the textureInfo's)
+    uv_offset, uv_rotation, uv_scale : KHR_texture_transform, (2,) tuple,
+        radians, (2,) tuple; identity without the extension
+    """
+
+    image: int
+    sampler: Sampler = field(default_factory=Sampler)
+    texcoord: int = 0
+    uv_offset: tuple = (0.0, 0.0)
+    uv_rotation: float = 0.0
+    uv_scale: tuple = (1.0, 1.0)
+
+    @property
+    def uv_transform(self) -> np.ndarray:
+        """(3, 3) float32 KHR_texture_transform acting on (u, v, 1)."""
+        return uv_matrix(self.uv_offset, self.uv_rotation, self.uv_scale)
+
+
+#: The textureInfo of a material (its JSON path below the material) -> the
+#: :class:`Material` field holding it. Base colour and emissive are
+#: sRGB-encoded; the others hold linear data (3.9.2, 3.9.3).
+TEXTURE_SLOTS = {
+    "pbrMetallicRoughness/baseColorTexture": "base_texture",
+    "pbrMetallicRoughness/metallicRoughnessTexture": "metallic_roughness_texture",
+    "normalTexture": "normal_texture",
+    "occlusionTexture": "occlusion_texture",
+    "emissiveTexture": "emissive_texture",
+}
+
+
+@dataclass
 class Material:
-    """What the renderer needs of a glTF material.
+    """What the renderer needs of a glTF material (defaults: 3.9's).
 
     Attributes
     ----------
     base_color : (4,) float32 linear RGBA factor
-    image : int or None, index into the document's images
-    texcoord : int, TEXCOORD_n of the base colour texture
+    metallic, roughness : float factors (3.9.2), multiplied by the
+        metallicRoughnessTexture's B and G channels
+    emissive : (3,) float32 linear emissive factor (3.9.3), times
+        ``emissive_strength`` (KHR_materials_emissive_strength)
+    normal_scale : float, scales the normal texture's X and Y (3.9.3)
+    occlusion_strength : float, ``1 + strength * (occlusion - 1)`` (3.9.3)
     alpha_mode : "OPAQUE", "MASK" or "BLEND"
+    *_texture : :class:`TextureRef` or None (one per :data:`TEXTURE_SLOTS`)
     """
 
     name: str = ""
     base_color: np.ndarray = field(default_factory=lambda: np.ones(4, np.float32))
-    image: int | None = None
-    sampler: Sampler = field(default_factory=Sampler)
-    texcoord: int = 0
-    #: (3, 3) float32 UV transform (KHR_texture_transform), identity without it
-    uv_transform: np.ndarray = field(default_factory=lambda: np.eye(3, dtype=np.float32))
+    metallic: float = 1.0
+    roughness: float = 1.0
+    emissive: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
+    emissive_strength: float = 1.0
+    normal_scale: float = 1.0
+    occlusion_strength: float = 1.0
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
     double_sided: bool = False
     unlit: bool = False
-    #: KHR_texture_transform of the base colour texture as offset (2,),
-    #: rotation (radians), scale (2,): ``uv_transform`` is built from them
-    uv_offset: tuple = (0.0, 0.0)
-    uv_rotation: float = 0.0
-    uv_scale: tuple = (1.0, 1.0)
-    #: (3,) float32 linear emissive factor (3.9.3) and its
-    #: KHR_materials_emissive_strength multiplier
-    emissive: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
-    emissive_strength: float = 1.0
-    emissive_image: int | None = None
-    emissive_sampler: Sampler = field(default_factory=Sampler)
-    emissive_texcoord: int = 0
-    emissive_uv_offset: tuple = (0.0, 0.0)
-    emissive_uv_rotation: float = 0.0
-    emissive_uv_scale: tuple = (1.0, 1.0)
-    #: factors the review shading does not use (kept for animation pointers)
-    metallic: float = 1.0
-    roughness: float = 1.0
-    occlusion_strength: float = 1.0
-    normal_scale: float = 1.0
-
-    @property
-    def emissive_uv_transform(self) -> np.ndarray:
-        """(3, 3) float32 KHR_texture_transform of the emissive texture."""
-        return uv_matrix(self.emissive_uv_offset, self.emissive_uv_rotation,
-                         self.emissive_uv_scale)
+    base_texture: TextureRef | None = None
+    metallic_roughness_texture: TextureRef | None = None
+    normal_texture: TextureRef | None = None
+    occlusion_texture: TextureRef | None = None
+    emissive_texture: TextureRef | None = None
 
 
 DEFAULT_MATERIAL = Material(name="default")
@@ -113,13 +136,8 @@ def materials(model: Model) -> list[Material]:
             raise AnimbakeError(f"{w}.pbrMetallicRoughness.baseColorFactor must be in [0, 1]")
         mat.base_color = np.asarray(bc, np.float32)
         wp = f"{w}.pbrMetallicRoughness"
-        mat.metallic = S.number(pbr, "metallicFactor", wp, default=1.0)
-        mat.roughness = S.number(pbr, "roughnessFactor", wp, default=1.0)
-        ti = S.obj(pbr, "baseColorTexture", wp)
-        if ti:
-            (mat.image, mat.sampler, mat.texcoord, (mat.uv_offset, mat.uv_rotation, mat.uv_scale)
-             ) = _texture_info(ti, f"{wp}.baseColorTexture", textures, images, samplers)
-            mat.uv_transform = uv_matrix(mat.uv_offset, mat.uv_rotation, mat.uv_scale)
+        mat.metallic = _unit(pbr, "metallicFactor", wp)
+        mat.roughness = _unit(pbr, "roughnessFactor", wp)
         em = S.numbers(m, "emissiveFactor", w, 3, [0, 0, 0])
         if not all(0.0 <= x <= 1.0 for x in em):  # 3.9.3: each component in [0, 1]
             raise AnimbakeError(f"{w}.emissiveFactor must be in [0, 1]")
@@ -130,15 +148,16 @@ def materials(model: Model) -> list[Material]:
                                          "KHR_materials_emissive_strength", default=1.0)
         if mat.emissive_strength < 0:
             raise AnimbakeError(f"{w}: emissiveStrength must be >= 0")
-        ti = S.obj(m, "emissiveTexture", w)
-        if ti:
-            (mat.emissive_image, mat.emissive_sampler, mat.emissive_texcoord,
-             (mat.emissive_uv_offset, mat.emissive_uv_rotation, mat.emissive_uv_scale)
-             ) = _texture_info(ti, f"{w}.emissiveTexture", textures, images, samplers)
-        mat.occlusion_strength = S.number(S.obj(m, "occlusionTexture", w), "strength",
-                                          f"{w}.occlusionTexture", default=1.0)
+        for path, slot in TEXTURE_SLOTS.items():
+            *parent, key = path.split("/")
+            holder, wh = (pbr, wp) if parent else (m, w)
+            ti = S.obj(holder, key, wh)
+            if ti:
+                setattr(mat, slot, _texture_ref(ti, f"{wh}.{key}", textures, images, samplers))
         mat.normal_scale = S.number(S.obj(m, "normalTexture", w), "scale",
                                     f"{w}.normalTexture", default=1.0)
+        mat.occlusion_strength = _unit(S.obj(m, "occlusionTexture", w), "strength",
+                                       f"{w}.occlusionTexture")
         mat.alpha_mode = S.string(m, "alphaMode", w, default="OPAQUE")
         if mat.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             raise AnimbakeError(f"{w}.alphaMode '{mat.alpha_mode}' is not OPAQUE, MASK or BLEND")
@@ -154,8 +173,18 @@ def materials(model: Model) -> list[Material]:
     return out
 
 
-def _texture_info(ti: dict, wt: str, textures: list, images: list, samplers: list):
-    """(image, Sampler, texcoord, (offset, rotation, scale)) of a textureInfo (3.9.1)."""
+def _unit(d: dict, key: str, where: str) -> float:
+    """A factor in [0, 1], default 1 (metallic, roughness 3.9.2; occlusion strength 3.9.3)."""
+    x = S.number(d, key, where, default=1.0)
+    if not 0.0 <= x <= 1.0:
+        raise AnimbakeError(f"{where}.{key} = {x:g} must be in [0, 1]")
+    return float(x)
+
+
+def _texture_ref(ti: dict, wt: str, textures: list, images: list, samplers: list
+                 ) -> TextureRef | None:
+    """The :class:`TextureRef` of a textureInfo (3.9.1); None when its texture
+    has no ``source`` (an image only an extension provides)."""
     t = S.index(ti, "index", len(textures), wt, "textures", required=True)
     texcoord = S.integer(ti, "texCoord", wt, default=0, minimum=0)
     trs = ((0.0, 0.0), 0.0, (1.0, 1.0))
@@ -176,7 +205,10 @@ def _texture_info(ti: dict, wt: str, textures: list, images: list, samplers: lis
             S.integer(sm, "minFilter", ws, default=LINEAR_MIPMAP_LINEAR),
             S.integer(sm, "wrapS", ws, default=REPEAT),
             S.integer(sm, "wrapT", ws, default=REPEAT))
-    return image, sampler, texcoord, tuple(trs)
+    if image is None:
+        return None
+    offset, rotation, scale = trs
+    return TextureRef(image, sampler, texcoord, offset, rotation, scale)
 
 
 def uv_trs(tt: dict, where: str) -> tuple[tuple, float, tuple, int | None]:
@@ -201,18 +233,6 @@ def uv_matrix(offset, rotation: float, scale) -> np.ndarray:
     r = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
     k = np.diag([scale[0], scale[1], 1.0])
     return (t @ r @ k).astype(np.float32)
-
-
-def uv_transform(tt: dict, where: str) -> tuple[np.ndarray, int | None]:
-    """KHR_texture_transform as a 3x3 matrix acting on (u, v, 1), and its texCoord.
-
-    ``uv' = T(offset) * R(rotation) * S(scale) * uv`` with the rotation
-    turning UVs counter-clockwise: u' = cos r u + sin r v, v' = -sin r u + cos r v
-    (the convention the extension's example -- offset [0, 1], rotation pi/2,
-    scale 0.5 selects the lower-left quadrant -- requires).
-    """
-    off, rot, sc, tc = uv_trs(tt, where)
-    return uv_matrix(off, rot, sc), tc
 
 
 def decode_image(model: Model, index: int) -> np.ndarray:

@@ -20,7 +20,7 @@ from ..io.lights import Light
 
 _TT = "/extensions/KHR_texture_transform/"
 
-#: material property (pointer below /materials/{}/) -> Material field
+#: material factor (pointer below /materials/{}/) -> Material field
 MATERIAL_FIELDS = {
     "pbrMetallicRoughness/baseColorFactor": "base_color",
     "pbrMetallicRoughness/metallicFactor": "metallic",
@@ -30,10 +30,12 @@ MATERIAL_FIELDS = {
     "normalTexture/scale": "normal_scale",
     "occlusionTexture/strength": "occlusion_strength",
     "extensions/KHR_materials_emissive_strength/emissiveStrength": "emissive_strength",
-    **{f"pbrMetallicRoughness/baseColorTexture{_TT}{p}": f"uv_{p}"
-       for p in ("offset", "rotation", "scale")},
-    **{f"emissiveTexture{_TT}{p}": f"emissive_uv_{p}" for p in ("offset", "rotation", "scale")},
 }
+
+#: KHR_texture_transform pointer of any texture -> (Material field, TextureRef field)
+TEXTURE_FIELDS = {f"{path}{_TT}{p}": (slot, f"uv_{p}")
+                  for path, slot in M.TEXTURE_SLOTS.items()
+                  for p in ("offset", "rotation", "scale")}
 
 #: light property -> Light field
 LIGHT_FIELDS = {"color": "color", "intensity": "intensity", "range": "range",
@@ -64,21 +66,25 @@ class FrameValues:
         tracks = self._by.get(("material", index)) if index is not None else None
         if not tracks:
             return mat
-        change = {}
+        change: dict = {}
+        uv: dict[str, dict] = {}
         for prop, v in tracks:
+            x = v[k]
+            if prop in TEXTURE_FIELDS:
+                slot, name = TEXTURE_FIELDS[prop]
+                uv.setdefault(slot, {})[name] = (float(x[0]) if name == "uv_rotation" else
+                                                 (float(x[0]), float(x[1])))
+                continue
             name = MATERIAL_FIELDS.get(prop)
             if name is None:
-                continue  # a texture the review shading does not sample
-            x = v[k]
-            if name in ("base_color", "emissive"):
-                change[name] = x.astype(np.float32)
-            elif name.endswith(("offset", "scale")) and x.size == 2:
-                change[name] = (float(x[0]), float(x[1]))
-            else:
-                change[name] = float(x[0])
-        new = dataclasses.replace(mat, **change)
-        new.uv_transform = M.uv_matrix(new.uv_offset, new.uv_rotation, new.uv_scale)
-        return new
+                continue  # a property the review shading does not use
+            change[name] = x.astype(np.float32) if name in ("base_color", "emissive") \
+                else float(x[0])
+        for slot, fields in uv.items():
+            tex = getattr(mat, slot)
+            if tex is not None:  # None: a texture without an image (not drawn)
+                change[slot] = dataclasses.replace(tex, **fields)
+        return dataclasses.replace(mat, **change)
 
     def camera(self, index: int, cam: dict, k: int) -> dict:
         """glTF camera ``index`` (its JSON object) with frame ``k``'s values."""

@@ -34,6 +34,11 @@ class Camera:
     def view_proj(self) -> np.ndarray:
         return self.proj @ self.view
 
+    @property
+    def orthographic(self) -> bool:
+        """True for an orthographic projection (its last row is 0 0 0 1)."""
+        return bool(self.proj[3, 3] == 1.0 and self.proj[3, 2] == 0.0)
+
 
 def perspective(yfov: float, aspect: float, znear: float, zfar: float | None) -> np.ndarray:
     """glTF 3.10.3 perspective projection; ``zfar`` None is the infinite form."""
@@ -76,8 +81,32 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarr
     return m
 
 
+def camera_aspect(cam: dict) -> float | None:
+    """The aspect ratio (width / height) a glTF camera defines: perspective
+    ``aspectRatio`` (None when absent: the viewport's), orthographic
+    ``xmag / ymag``; None when the values are unusable (:func:`gltf_camera` says why)."""
+    kind = cam.get("type")
+    sub = cam.get(kind) if kind in ("perspective", "orthographic") else None
+    if not isinstance(sub, dict):
+        return None
+    try:
+        if kind == "perspective":
+            a = sub.get("aspectRatio")
+            return float(a) if a is not None and float(a) > 0 else None
+        x, y = float(sub["xmag"]), float(sub["ymag"])
+        return abs(x / y) if y != 0 and math.isfinite(x / y) and x != 0 else None
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
 def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) -> Camera:
-    """A camera from the glTF ``cameras`` array, placed by its node's world matrix."""
+    """A camera from the glTF ``cameras`` array, placed by its node's world matrix.
+
+    The projection is glTF 3.10.3's: perspective with the camera's
+    ``aspectRatio``, or ``aspect`` (the viewport's, width / height) when it
+    has none; orthographic with ``1 / xmag`` and ``1 / ymag``. A camera whose
+    aspect differs from the viewport's stretches the image, as that matrix does.
+    """
     kind = cam.get("type")
     norms = np.linalg.norm(node_world[:3, :3], axis=0)
     if not (np.isfinite(node_world).all() and (norms > 1e-12).all()):
@@ -97,7 +126,13 @@ def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) ->
         zfar = p.get("zfar")
         if not (yfov > 0 and znear > 0):
             raise AnimbakeError(f"{where}: yfov and znear must be positive")
-        proj = perspective(yfov, aspect, znear, float(zfar) if zfar else None)
+        own = p.get("aspectRatio")
+        if own is not None:
+            own = float(own)
+            if not (own > 0 and math.isfinite(own)):  # 3.10.3: exclusive minimum 0
+                raise AnimbakeError(f"{where}.perspective.aspectRatio = {own:g} must be > 0")
+        proj = perspective(yfov, own if own is not None else aspect, znear,
+                           float(zfar) if zfar else None)
     elif kind == "orthographic":
         o = cam.get("orthographic") or {}
         try:
@@ -106,9 +141,10 @@ def gltf_camera(cam: dict, node_world: np.ndarray, aspect: float, where: str) ->
         except (KeyError, TypeError, ValueError):
             raise AnimbakeError(f"{where}: orthographic camera needs xmag, ymag, znear, zfar") \
                 from None
-        # keep the image's aspect: fit the camera's ymag
-        proj = orthographic(ymag * aspect, ymag, znear, zfar)
-        del xmag
+        for name, x in (("xmag", xmag), ("ymag", ymag)):
+            if x == 0 or not math.isfinite(x):  # 3.10.3: MUST NOT be zero
+                raise AnimbakeError(f"{where}.orthographic.{name} = {x:g} must not be zero")
+        proj = orthographic(xmag, ymag, znear, zfar)
     else:
         raise AnimbakeError(f"{where}: camera type '{kind}' is not perspective or orthographic")
     return Camera(view, proj, node_world[:3, 3].copy())

@@ -67,8 +67,9 @@ class Renderer:
         # KHR_animation_pointer: materials, cameras and lights per frame
         self.frame_values = FrameValues(ev)
         self.lights, self.light_nodes = file_lights(model, opts.lights, warn)
-        self._textures: dict[int, moderngl.Texture] = {}
-        self._emissive_tex: dict[int, moderngl.Texture] = {}
+        self._textures: dict[tuple, moderngl.Texture] = {}
+        self._warned_aspect = False
+        self._warn = warn
         self._cam_node = self._find_camera(opts.camera) if opts.camera is not None else None
         if shot is None and self._cam_node is None:
             acc = fit_accumulator(opts)
@@ -139,24 +140,28 @@ class Renderer:
                 if prim.vertex_count == 0:
                     continue
                 skinned = inst.skin is not None and prim.joints is not None
+                mat = self.mats[prim.material] if prim.material is not None else \
+                    M.DEFAULT_MATERIAL
+                # TANGENT only feeds a normal texture's frame (3.9.3)
+                tangents = mat.normal_texture is not None
                 if self.opts.cpu_skinning:
                     # world-space vertices arrive every frame: a plain rigid draw
+                    # (the CPU deformer gives no tangents: the fragment shader
+                    # derives the frame of a normal texture)
                     prim = dataclasses.replace(prim, joints=None, weights=None,
                                                targets=MorphTargets(0))
-                    skinned = False
-                gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True)
+                    skinned = tangents = False
+                gp = GpuPrimitive(self.ctx, prim, skinned=skinned, for_render=True,
+                                  tangents=tangents)
                 # --skinning dqs: the SKINNING_DQS switch of skinning.glsl
                 defs = dict(gp.defines, SKINNING_DQS=1) if (
                     skinned and self.opts.skinning == "dqs") else gp.defines
                 prog = self.cache.get("mesh.vert", "mesh.frag", defs)
                 vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
-                mat = self.mats[prim.material] if prim.material is not None else \
-                    M.DEFAULT_MATERIAL
-                tex = self._texture(mat.image, mat.sampler) if mat.image is not None else None
-                if mat.emissive_image is not None and prim.material not in self._emissive_tex:
-                    self._emissive_tex[prim.material] = self._texture(mat.emissive_image,
-                                                                      mat.emissive_sampler)
-                self.draws.append((inst, prim, gp, prog, vao, mat, tex))
+                texs = {slot: self._texture(ref.image, ref.sampler)
+                        for slot in M.TEXTURE_SLOTS.values()
+                        if (ref := getattr(mat, slot)) is not None}
+                self.draws.append((inst, prim, gp, prog, vao, mat, texs))
 
     def _make_grid(self):
         lo, hi = self.bounds
@@ -209,6 +214,14 @@ class Renderer:
         if self._cam_node is not None:
             ci = int(self.model.node_camera[self._cam_node])
             cam = self.frame_values.camera(ci, self.model.cameras[ci], k)
+            own = C.camera_aspect(cam)
+            if own is not None and not self._warned_aspect and self._warn is not None and \
+                    abs(own / aspect - 1.0) > defaults.RENDER_CAMERA_ASPECT_TOLERANCE:
+                self._warned_aspect = True
+                self._warn(f"--camera {o.camera}: cameras[{ci}] has the aspect ratio {own:.4g} "
+                           f"and --size {o.width}x{o.height} {aspect:.4g}: the image is "
+                           "stretched, as the camera's projection matrix says (glTF 3.10.3)",
+                           kind="camera-aspect")
             return C.gltf_camera(cam, self.ev.world[k, self._cam_node], aspect, f"cameras[{ci}]")
         return self.shot.at(float(self.ev.times[k]), aspect)
 
@@ -234,12 +247,8 @@ class Renderer:
             jt.update(self.skin_mats[skin][k], o.skinning)  # dqs: its own texels
         if o.cpu_skinning:
             self._upload_cpu_frame(k)
-        inv_view = np.linalg.inv(cam.view)
-        key = inv_view[:3, :3] @ np.array([0.45, -0.6, -0.65])
-        fill = inv_view[:3, :3] @ np.array([-0.7, -0.1, -0.7])
-        key /= np.linalg.norm(key)
-        fill /= np.linalg.norm(fill)
-        self._frame_lights = light_uniforms(self, k)
+        self._frame_lights = light_uniforms(self, k) if self.light_nodes else \
+            review_lights(cam)
         opaque = [d for d in self.draws if d[5].alpha_mode != "BLEND"]
         blend = [d for d in self.draws if d[5].alpha_mode == "BLEND"]
         if blend:  # back to front by distance of the primitive's frame centre
@@ -254,9 +263,9 @@ class Renderer:
             else:
                 ctx.disable(moderngl.BLEND)
                 ctx.depth_mask = True
-            for inst, prim, gp, prog, vao, mat, tex in group:
+            for inst, prim, gp, prog, vao, mat, texs in group:
                 mat = self.frame_values.material(prim.material, mat, k)
-                self._draw(k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill)
+                self._draw(k, inst, prim, gp, prog, vao, mat, texs, vp, cam)
         ctx.depth_mask = True
         if self._grid is not None:
             prog, vao, _ = self._grid
@@ -289,35 +298,21 @@ class Renderer:
             if gp.has_normals and d.normals is not None:
                 gp.buffers[1][0].write(np.ascontiguousarray(d.normals[0], np.float32).tobytes())
 
-    def _draw(self, k, inst, prim, gp, prog, vao, mat, tex, vp, cam, key, fill):
+    def _draw(self, k, inst, prim, gp, prog, vao, mat, texs, vp, cam):
         ctx = self.ctx
         prog["u_view_proj"].write(vp)
         node_world = np.eye(4) if self.opts.cpu_skinning else self.ev.world[k, inst.node]
         jt = self.joint_tex.get(inst.skin) if gp.influence_sets else None
         wts = self.ev.morph_weights(inst)
         gp.bind_frame(prog, jt, None if wts is None else wts[k], node_world)
-        set_uniform(prog, "u_base_color", tuple(float(x) for x in mat.base_color))
-        set_uniform(prog, "u_alpha_mode", ALPHA_MODES[mat.alpha_mode])
-        set_uniform(prog, "u_alpha_cutoff", float(mat.alpha_cutoff))
-        set_uniform(prog, "u_unlit", bool(mat.unlit))
         set_uniform(prog, "u_has_normals", bool(gp.has_normals))
         set_uniform(prog, "u_camera_pos", tuple(float(x) for x in cam.position))
-        set_uniform(prog, "u_key_dir", tuple(float(x) for x in key))
-        set_uniform(prog, "u_fill_dir", tuple(float(x) for x in fill))
-        use_tex = tex is not None and mat.texcoord < gp.texcoords
-        set_uniform(prog, "u_has_texture", bool(use_tex))
-        if use_tex:
-            tex.use(2)
-            set_uniform(prog, "u_texture", 2)
-            set_uniform(prog, "u_texcoord", int(mat.texcoord))
-            # a supersampled target picks the mip level of the final image's pixels
-            set_uniform(prog, "u_lod_bias", math.log2(self.target.factor))
-            if "u_uv_transform" in prog:
-                prog["u_uv_transform"].write(mat.uv_transform.T.astype(np.float32).tobytes())
-            set_uniform(prog, "u_mirror", (mat.sampler.wrap_s == M.MIRRORED_REPEAT,
-                                           mat.sampler.wrap_t == M.MIRRORED_REPEAT))
-        set_material_extras(prog, mat, self._emissive_tex.get(prim.material), gp.texcoords,
-                            self._frame_lights)
+        set_uniform(prog, "u_orthographic", bool(cam.orthographic))
+        set_uniform(prog, "u_view_dir", tuple(float(x) for x in cam.view[2, :3]))
+        # a supersampled target picks the mip level of the final image's pixels
+        set_uniform(prog, "u_lod_bias", math.log2(self.target.factor))
+        set_material(prog, mat, texs, gp.texcoords)
+        set_lights(prog, self._frame_lights)
         if mat.double_sided:
             ctx.disable(moderngl.CULL_FACE)
         else:
@@ -363,12 +358,13 @@ def file_lights(model: Model, mode: str | None, warn=None) -> tuple[list, list]:
 
 
 def light_uniforms(r: "Renderer", k: int) -> dict:
-    """The KHR_lights_punctual uniforms of frame ``k`` (``u_light_count`` 0: review lights)."""
+    """The KHR_lights_punctual uniforms of frame ``k`` (``--lights file``)."""
     n = defaults.RENDER_MAX_LIGHTS
     out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
            "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
            "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
-           "count": len(r.light_nodes)}
+           "count": len(r.light_nodes), "ambient": defaults.RENDER_FILE_LIGHTS_AMBIENT,
+           "rim": 0.0}
     for j, (node, li) in enumerate(r.light_nodes):
         light = r.frame_values.light(li, r.lights[li], k)
         world = r.ev.world[k, node]
@@ -385,30 +381,84 @@ def light_uniforms(r: "Renderer", k: int) -> dict:
     return out
 
 
-def set_material_extras(prog, mat: M.Material, emissive_tex, texcoords: int,
-                        lights: dict) -> None:
-    """Emissive (factor x strength x texture) and the frame's punctual lights."""
+#: Material texture field -> (uniform prefix, texture unit); units 0 and 1
+#: are the joint and morph textures.
+TEXTURE_UNIFORMS = {"base_texture": ("u_base", 2), "metallic_roughness_texture": ("u_mr", 3),
+                    "normal_texture": ("u_normal", 4), "occlusion_texture": ("u_occlusion", 5),
+                    "emissive_texture": ("u_emissive", 6)}
+
+
+def set_texture(prog, prefix: str, unit: int, ref: M.TextureRef | None, tex,
+                texcoords: int) -> None:
+    """One material texture's uniforms (``{prefix}_info``, ``{prefix}_texture``):
+    drawn when it has an image and the primitive has its TEXCOORD_n."""
+    use = ref is not None and tex is not None and ref.texcoord < texcoords
+    set_uniform(prog, f"{prefix}_info.present", bool(use))
+    if not use:
+        return
+    tex.use(unit)
+    set_uniform(prog, f"{prefix}_texture", unit)
+    set_uniform(prog, f"{prefix}_info.texcoord", int(ref.texcoord))
+    if f"{prefix}_info.transform" in prog:
+        prog[f"{prefix}_info.transform"].write(ref.uv_transform.T.astype(np.float32).tobytes())
+    set_uniform(prog, f"{prefix}_info.mirror", (ref.sampler.wrap_s == M.MIRRORED_REPEAT,
+                                                ref.sampler.wrap_t == M.MIRRORED_REPEAT))
+
+
+def set_material(prog, mat: M.Material, texs: dict, texcoords: int) -> None:
+    """A material's factors and textures (``texs``: Material texture field ->
+    moderngl texture) as the uniforms of shaders/mesh.frag."""
+    set_uniform(prog, "u_base_color", tuple(float(x) for x in mat.base_color))
+    set_uniform(prog, "u_metallic", float(mat.metallic))
+    set_uniform(prog, "u_roughness", float(mat.roughness))
+    set_uniform(prog, "u_normal_scale", float(mat.normal_scale))
+    set_uniform(prog, "u_occlusion_strength", float(mat.occlusion_strength))
     set_uniform(prog, "u_emissive", tuple(float(x) * float(mat.emissive_strength)
                                           for x in mat.emissive))
-    use = emissive_tex is not None and mat.emissive_texcoord < texcoords
-    set_uniform(prog, "u_has_emissive_texture", bool(use))
-    if use:
-        emissive_tex.use(3)
-        set_uniform(prog, "u_emissive_texture", 3)
-        set_uniform(prog, "u_emissive_texcoord", int(mat.emissive_texcoord))
-        if "u_emissive_uv_transform" in prog:
-            prog["u_emissive_uv_transform"].write(
-                mat.emissive_uv_transform.T.astype(np.float32).tobytes())
-        set_uniform(prog, "u_emissive_mirror",
-                    (mat.emissive_sampler.wrap_s == M.MIRRORED_REPEAT,
-                     mat.emissive_sampler.wrap_t == M.MIRRORED_REPEAT))
+    set_uniform(prog, "u_alpha_mode", ALPHA_MODES[mat.alpha_mode])
+    set_uniform(prog, "u_alpha_cutoff", float(mat.alpha_cutoff))
+    set_uniform(prog, "u_unlit", bool(mat.unlit))
+    for slot, (prefix, unit) in TEXTURE_UNIFORMS.items():
+        set_texture(prog, prefix, unit, getattr(mat, slot), texs.get(slot), texcoords)
+
+
+#: Directions the review key and fill lights travel, in eye space (x right,
+#: y up, the view along -z): the key from the upper left, the fill from the right.
+REVIEW_KEY_DIR = (0.45, -0.6, -0.65)
+REVIEW_FILL_DIR = (-0.7, -0.1, -0.7)
+
+
+def review_lights(cam: C.Camera) -> dict:
+    """The review rig (``--lights default``) as light uniforms: a key and a fill
+    directional light fixed to the camera, the ambient and the rim.
+
+    Each light's illuminance is ``pi x`` its ``defaults.RENDER_REVIEW_*``
+    fraction, so a white Lambert surface facing it reflects that fraction.
+    """
+    n = defaults.RENDER_MAX_LIGHTS
+    out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
+           "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
+           "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
+           "count": 2, "ambient": defaults.RENDER_REVIEW_AMBIENT,
+           "rim": defaults.RENDER_REVIEW_RIM}
+    to_world = np.linalg.inv(cam.view)[:3, :3]
+    for j, (eye_dir, frac) in enumerate(((REVIEW_KEY_DIR, defaults.RENDER_REVIEW_KEY),
+                                         (REVIEW_FILL_DIR, defaults.RENDER_REVIEW_FILL))):
+        d = to_world @ np.asarray(eye_dir)
+        out["dir"][j] = d / np.linalg.norm(d)
+        out["color"][j] = math.pi * frac
+    return out
+
+
+def set_lights(prog, lights: dict) -> None:
+    """The frame's lights (:func:`light_uniforms` or :func:`review_lights`)."""
     set_uniform(prog, "u_light_count", int(lights["count"]))
-    if lights["count"]:
-        set_uniform(prog, "u_light_ambient", float(defaults.RENDER_FILE_LIGHTS_AMBIENT))
-        for name in ("type", "color", "pos", "dir", "range", "cone"):
-            u = f"u_light_{name}"
-            if u in prog:
-                prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
+    set_uniform(prog, "u_ambient", float(lights["ambient"]))
+    set_uniform(prog, "u_rim", float(lights["rim"]))
+    for name in ("type", "color", "pos", "dir", "range", "cone"):
+        u = f"u_light_{name}"
+        if u in prog:
+            prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
 
 
 def check_limits(ctx, opts: RenderOptions, warn=None) -> int:

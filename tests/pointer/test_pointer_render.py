@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from brdf import shade
 from gltfbuild import Builder, quad_mesh
 
 from animbake.evaluate import Evaluation
@@ -155,7 +156,8 @@ def test_texture_transform_static_and_animated_agree(tmp_path, gl):
 
 
 def _lit_quad(light: dict, node: dict) -> Builder:
-    b = quad({"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1]}})
+    """A white dielectric quad (metallic 0, roughness 1) lit by ``light`` on ``node``."""
+    b = quad({"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0}})
     b.doc["extensions"] = {"KHR_lights_punctual": {"lights": [light]}}
     b.doc["extensionsUsed"] = ["KHR_lights_punctual"]
     b.doc["nodes"].append({**node, "extensions": {"KHR_lights_punctual": {"light": 0}}})
@@ -163,16 +165,35 @@ def _lit_quad(light: dict, node: dict) -> Builder:
     return b
 
 
-def test_directional_light_intensity_ramp(tmp_path, gl):
-    """A white quad under a directional light along -Z (KHR_lights_punctual: lux):
-    linear = ambient + intensity / pi (Lambert, n . l = 1)."""
+def _white(lights=(), n=(0, 0, 1), v=(0, 0, 1), emissive=(0, 0, 0)):
+    """Linear radiance of _lit_quad's white dielectric under the file's lights."""
     from animbake import defaults
+    return shade([1, 1, 1], 0.0, 1.0, n, v, lights, defaults.RENDER_FILE_LIGHTS_AMBIENT,
+                 emissive=emissive)
+
+
+def _orbit_view(x: int, y: int, size: int = 64, distance: float = 3.0) -> np.ndarray:
+    """Direction to the eye from the z = 0 plane at pixel (x, y) of render()'s
+    orbit camera (yaw 0, pitch 0: on +Z looking at the origin, 35 degree fov)."""
+    from animbake.rendering.camera import ORBIT_FOV
+    half = distance * math.tan(math.radians(ORBIT_FOV) / 2)
+    px = ((x + 0.5) / size * 2 - 1) * half
+    py = (1 - (y + 0.5) / size * 2) * half
+    return np.array([0, 0, distance]) - np.array([px, py, 0])
+
+
+def test_directional_light_intensity_ramp(tmp_path, gl):
+    """A white quad under a directional light along -Z (KHR_lights_punctual: lux),
+    seen head-on: n = l = v, so linear = ambient + E ((1 - 0.04) / pi + 0.04 D V)
+    (glTF Appendix B, roughness 1: D = 1 / pi, V = 1 / 4)."""
     b = _lit_quad({"type": "directional", "color": [1, 1, 1], "intensity": 0.0}, {})
     add_pointer(b, "/extensions/KHR_lights_punctual/lights/0/intensity", [0, 1], [[0.0], [2.0]])
     times = [0.0, 0.5, 1.0]
     for t, img in zip(times, render(b.save(tmp_path / "l.gltf"), times)):
-        lin = defaults.RENDER_FILE_LIGHTS_AMBIENT + 2.0 * t / math.pi
-        want = srgb8([lin] * 3)
+        lin = _white([(2.0 * t, (0, 0, 1))])
+        assert lin[0] == pytest.approx(_white()[0] + 2.0 * t * (0.96 / math.pi
+                                                                  + 0.04 / (4 * math.pi)))
+        want = srgb8(lin)
         got = img[32, 32, :3].astype(int)
         assert np.abs(got - want).max() <= 1, f"t={t}: {got.tolist()} != {want.tolist()}"
 
@@ -190,24 +211,21 @@ def test_light_color_ramp_and_default_lights_option(tmp_path, gl):
 
 
 def test_point_light_falloff_and_range(tmp_path, gl):
-    """A point light 2 above the quad centre: intensity / d^2 / pi; its range track
-    cuts it off with the extension's (1 - (d / range)^4) window."""
-    from animbake import defaults
+    """A point light 2 above the quad centre: radiance intensity / d^2 through the
+    BRDF; its range track cuts it off with the extension's (1 - (d / range)^4) window."""
     b = _lit_quad({"type": "point", "intensity": 8.0, "range": 100.0},
                   {"translation": [0, 0, 2]})
     add_pointer(b, "/extensions/KHR_lights_punctual/lights/0/range", [0, 1], [[100.0], [2.0]])
     far, cut = (img[32, 32, :3].astype(int) for img in render(b.save(tmp_path / "p.gltf"),
                                                              [0.0, 1.0]))
-    amb = defaults.RENDER_FILE_LIGHTS_AMBIENT
     window = 1 - (2 / 100) ** 4
-    assert np.abs(far - srgb8([amb + 8 / 4 / math.pi * window] * 3)).max() <= 1, far
-    assert np.abs(cut - srgb8([amb] * 3)).max() <= 1, f"range 2 at distance 2: {cut}"
+    assert np.abs(far - srgb8(_white([(8 / 4 * window, (0, 0, 1))]))).max() <= 1, far
+    assert np.abs(cut - srgb8(_white())).max() <= 1, f"range 2 at distance 2: {cut}"
 
 
 def test_spot_cone_angle_tracks(tmp_path, gl):
     """A spot 2 above the quad: a pixel 19 degrees off its axis is dark with an
     outer cone of 10 degrees and lit once the inner cone reaches 30."""
-    from animbake import defaults
     b = _lit_quad({"type": "spot", "intensity": 8.0,
                    "spot": {"innerConeAngle": 0.05, "outerConeAngle": math.radians(10)}},
                   {"translation": [0, 0, 2]})
@@ -215,8 +233,10 @@ def test_spot_cone_angle_tracks(tmp_path, gl):
     add_pointer(b, f"{sp}/innerConeAngle", [0, 1], [[0.05], [math.radians(30)]])
     add_pointer(b, f"{sp}/outerConeAngle", [0, 1], [[math.radians(10)], [math.radians(40)]])
     narrow, wide = render(b.save(tmp_path / "s.gltf"), [0.0, 1.0])
-    amb = srgb8([defaults.RENDER_FILE_LIGHTS_AMBIENT] * 3)
     x = int(0.85 * 63)
+    # the pixel's view direction (the orbit camera at distance 3): the ambient's
+    # specular part depends on n.v
+    amb = srgb8(_white(v=_orbit_view(x, 32)))
     assert np.abs(narrow[32, x, :3].astype(int) - amb).max() <= 1, narrow[32, x]
     assert narrow[32, 32, 0] > 200, "on the axis the spot is at full strength"
     assert wide[32, x, 0] > amb[0] + 100, wide[32, x]
@@ -277,9 +297,7 @@ def test_render_cli_lights_option_and_a_material_track_end_to_end(tmp_path, gl, 
     code, _, err = run_cli("render", p, "--time", "0.5", "-o", out, *common)
     assert code == 0, err
     px = np.asarray(PImage.open(out).convert("RGB"))[32, 32].astype(int)
-    from animbake import defaults
-    amb = defaults.RENDER_FILE_LIGHTS_AMBIENT  # white base x ambient, plus emissive 0.5 green
-    want = srgb8([amb, amb + 0.5, amb])
+    want = srgb8(_white(emissive=(0, 0.5, 0)))  # the white base's ambient, plus 0.5 green
     assert np.abs(px - want).max() <= 1, (px, want)
     code, _, err = run_cli("render", p, "--time", "0.5", "--lights", "default", "-o", out,
                            *common)
