@@ -172,7 +172,7 @@ def _white(lights=(), n=(0, 0, 1), v=(0, 0, 1), emissive=(0, 0, 0)):
                  emissive=emissive)
 
 
-def _orbit_view(x: int, y: int, size: int = 64, distance: float = 3.0) -> np.ndarray:
+def orbit_view(x: int, y: int, size: int = 64, distance: float = 3.0) -> np.ndarray:
     """Direction to the eye from the z = 0 plane at pixel (x, y) of render()'s
     orbit camera (yaw 0, pitch 0: on +Z looking at the origin, 35 degree fov)."""
     from animbake.rendering.camera import ORBIT_FOV
@@ -236,7 +236,7 @@ def test_spot_cone_angle_tracks(tmp_path, gl):
     x = int(0.85 * 63)
     # the pixel's view direction (the orbit camera at distance 3): the ambient's
     # specular part depends on n.v
-    amb = srgb8(_white(v=_orbit_view(x, 32)))
+    amb = srgb8(_white(v=orbit_view(x, 32)))
     assert np.abs(narrow[32, x, :3].astype(int) - amb).max() <= 1, narrow[32, x]
     assert narrow[32, 32, 0] > 200, "on the axis the spot is at full strength"
     assert wide[32, x, 0] > amb[0] + 100, wide[32, x]
