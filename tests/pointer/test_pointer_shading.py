@@ -324,3 +324,45 @@ def test_perspective_aspect_ratio_is_the_cameras(tmp_path, gl):
         want_h = 2 / (2 * 5 * math.tan(math.radians(60) / 2))
         assert _height(img) == pytest.approx(want_h, abs=0.015)
         assert width == pytest.approx(want_h * ratio, abs=0.015), (aspect, width)
+
+
+def _turned_normal_quad(tmp_path, skinned: bool) -> str:
+    """_normal_quad with TANGENT (1, 0, 0, 1), turned 90 degrees about Z: by a
+    one-joint skin (the joint's rotation keyed) or by its own node's rotation."""
+    b = _normal_quad(tmp_path, 1.0, (1, 0, 0, 1))
+    q = [0, 0, math.sin(math.pi / 4), math.cos(math.pi / 4)]
+    if skinned:
+        prim = b.doc["meshes"][0]["primitives"][0]
+        prim["attributes"]["JOINTS_0"] = b.accessor(np.zeros((4, 4), np.uint8))
+        prim["attributes"]["WEIGHTS_0"] = b.accessor(np.tile([1, 0, 0, 0], (4, 1))
+                                                     .astype(np.float32))
+        b.doc["nodes"].append({})
+        b.doc["scenes"][0]["nodes"].append(3)
+        b.doc["skins"] = [{"joints": [3]}]
+        b.doc["nodes"][0]["skin"] = 0
+        target = 3
+    else:
+        target = 0
+    b.animation([(target, "rotation", [0, 1], [q, q], "LINEAR")])
+    return b.save(tmp_path / f"turned_{skinned}.gltf")
+
+
+@pytest.mark.parametrize("skinning", ["lbs", "dqs"])
+def test_skinning_carries_the_tangent_frame(skinning, tmp_path, gl):
+    """A skinned quad with TANGENT and a normal texture, turned by its joint, renders
+    as its rigid twin turned by its node: the tangent follows the skin like the
+    normal (and --cpu-skinning, which derives the frame from the UVs, agrees)."""
+    kw = dict(camera="0", yaw=None, pitch=None, distance=None, width=SIZE, height=SIZE)
+    rigid = render(_turned_normal_quad(tmp_path, False), [0.5], **kw)[0].astype(int)
+    skinned = render(_turned_normal_quad(tmp_path, True), [0.5], skinning=skinning,
+                     **kw)[0].astype(int)
+    cpu = render(_turned_normal_quad(tmp_path, True), [0.5], skinning=skinning,
+                 cpu_skinning=True, **kw)[0].astype(int)
+    assert np.abs(skinned - rigid).max() <= 1, np.abs(skinned - rigid).max()
+    assert np.abs(cpu - rigid).max() <= 1, np.abs(cpu - rigid).max()
+    # the turned frame: the texel's +X tilt now points along world +Y
+    s = _scaled(1.0)
+    n = unit(s[0] * np.array([0, 1, 0]) + s[1] * np.array([-1, 0, 0]) + s[2] * np.array([0, 0, 1]))
+    assert_pixel(skinned.astype(np.uint8), 32, 32,
+                 shade((1, 1, 1), 0, 0.7, n, eye_dir(32, 32), [(2.0, unit((1, 0, 1)))], AMB),
+                 f"{skinning}: the skinned tangent frame")

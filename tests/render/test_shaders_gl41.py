@@ -24,11 +24,13 @@ for sets, dqs, on in itertools.product((0, 1, 4), (None, 1), (0, 1)):
             "HAS_NORMALS": on}
     if dqs:
         base["SKINNING_DQS"] = 1
-    VARIANTS.append(("mesh.vert", "vert", dict(base, TEXCOORDS=2 * on, HAS_COLORS=on)))
+    VARIANTS.append(("mesh.vert", "vert", dict(base, TEXCOORDS=2 * on, HAS_COLORS=on,
+                                               HAS_TANGENTS=on, MORPH_TANGENTS=on)))
     if sets != 1:
         VARIANTS.append(("deform.vert", "vert", dict(base, CAPTURE_NORMALS=on)))
 for tex, colors in itertools.product((0, 1, 2), (0, 1)):
-    VARIANTS.append(("mesh.frag", "frag", {"TEXCOORDS": tex, "HAS_COLORS": colors}))
+    VARIANTS.append(("mesh.frag", "frag", {"TEXCOORDS": tex, "HAS_COLORS": colors,
+                                           "HAS_TANGENTS": colors}))
 
 _VERSION = re.compile(r"^#version\s+(\d+)(?:\s+(\w+))?\s*$")
 
