@@ -366,3 +366,21 @@ def test_skinning_carries_the_tangent_frame(skinning, tmp_path, gl):
     assert_pixel(skinned.astype(np.uint8), 32, 32,
                  shade((1, 1, 1), 0, 0.7, n, eye_dir(32, 32), [(2.0, unit((1, 0, 1)))], AMB),
                  f"{skinning}: the skinned tangent frame")
+
+
+def test_morph_target_tangent_deltas(tmp_path, gl):
+    """A morph target's TANGENT delta (-1, 1, 0) at weight 1 turns TANGENT (1, 0, 0, 1)
+    into (0, 1, 0) (3.7.2.2): the frame of test_tangent_attribute_sets_the_frame."""
+    light = unit((1, 0, 1))
+    b = _normal_quad(tmp_path, 1.0, (1, 0, 0, 1))
+    prim = b.doc["meshes"][0]["primitives"][0]
+    prim["targets"] = [{"POSITION": b.accessor(np.zeros((4, 3), np.float32)),
+                        "TANGENT": b.accessor(np.tile([-1, 1, 0], (4, 1)).astype(np.float32))}]
+    b.doc["meshes"][0]["weights"] = [0.0]
+    b.animation([(0, "weights", [0, 1], [[0.0], [1.0]], "LINEAR")])
+    rest, turned = frames(b, tmp_path, [0.0, 1.0])
+    s = _scaled(1.0)
+    for img, t, bt in ((rest, (1, 0, 0), (0, 1, 0)), (turned, (0, 1, 0), (-1, 0, 0))):
+        n = unit(s[0] * np.array(t) + s[1] * np.array(bt) + s[2] * np.array([0, 0, 1]))
+        assert_pixel(img, 32, 32, shade((1, 1, 1), 0, 0.7, n, eye_dir(32, 32),
+                                        [(2.0, light)], AMB), f"tangent {t}")
