@@ -103,10 +103,12 @@ vec3 brdf_cos(vec3 n, vec3 v, vec3 l, vec3 c_diff, vec3 f0, float alpha) {
     vec3 h = normalize(l + v);
     float nv = dot(n, v), nh = dot(n, h), hl = dot(h, l), hv = dot(h, v);
     float a2 = alpha * alpha;
-    float d = nh > 0.0 ? a2 / (PI * pow(nh * nh * (a2 - 1.0) + 1.0, 2.0)) : 0.0;
+    float q = nh * nh * (a2 - 1.0) + 1.0;
+    float d = nh > 0.0 ? a2 / (PI * q * q) : 0.0;
     float vis = (hl > 0.0 ? 1.0 / (abs(nl) + sqrt(a2 + (1.0 - a2) * nl * nl)) : 0.0)
               * (hv > 0.0 ? 1.0 / (abs(nv) + sqrt(a2 + (1.0 - a2) * nv * nv)) : 0.0);
-    vec3 f = f0 + (1.0 - f0) * pow(1.0 - abs(hv), 5.0);
+    float c = 1.0 - abs(hv), c2 = c * c;
+    vec3 f = f0 + (1.0 - f0) * (c2 * c2 * c);
     return ((1.0 - f) * c_diff / PI + f * d * vis) * nl;
 }
 
@@ -206,7 +208,8 @@ vec3 shade(vec3 base) {
         occlusion = 1.0 + u_occlusion_strength * (ao - 1.0);
     }
     vec3 ambient = u_ambient * (c_diff + f0 * ab.x + ab.y) * occlusion;
-    float rim = u_rim * pow(1.0 - max(dot(n, v), 0.0), 3.0);
+    float e = 1.0 - max(dot(n, v), 0.0);
+    float rim = u_rim * e * e * e;
     return direct + ambient + vec3(rim);
 }
 
