@@ -32,6 +32,7 @@ from .animated import FrameValues
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
+from ..gl.mipmaps import build_mipmaps
 from ..skin.deformer import deform
 from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera  # noqa: F401
 
@@ -116,7 +117,7 @@ class Renderer:
         # 3.8.3: unknown filter values fall back to LINEAR
         mipmap = sampler.min_filter in M.MIPMAP_FILTERS
         if mipmap:
-            tex.build_mipmaps()
+            build_mipmaps(self.ctx, tex, px)
         plain = (M.NEAREST, M.LINEAR)
         minf = sampler.min_filter if mipmap or sampler.min_filter in plain else M.LINEAR
         magf = sampler.mag_filter if sampler.mag_filter in plain else M.LINEAR
