@@ -458,10 +458,20 @@ def linear_to_srgb(c: np.ndarray) -> np.ndarray:
 
 
 def _unpremultiply(img: np.ndarray, background) -> np.ndarray:
-    """Undo the premultiplication (over black, in linear light) of a transparent render."""
-    a = img[..., 3:4].astype(np.float64) / 255.0
-    lin = srgb_to_linear(img[..., :3] / 255.0)
-    lin = np.where(a > 0, lin / np.maximum(a, 1e-6), 0.0)
-    res = img.copy()
-    res[..., :3] = np.round(linear_to_srgb(lin) * 255.0).astype(np.uint8)
+    """Undo the premultiplication (over black, in linear light) of a transparent render.
+
+    ``img`` is (H, W, 4) uint8. Only the partly covered pixels (0 < alpha < 255,
+    the silhouette's edges) change colour; opaque pixels keep theirs (dividing
+    by an alpha of 1 is the identity) and empty ones become black, so only the
+    former go through the float64 sRGB round trip.
+    """
+    alpha = img[..., 3]
+    res = img * (alpha != 0)[..., None].astype(np.uint8)  # empty pixels: black
+    res[..., 3] = alpha
+    flat, idx = res.reshape(-1, 4), np.flatnonzero((alpha.ravel() - 1) < 254)  # 1..254
+    if idx.size:
+        px = flat[idx]
+        a = px[:, 3:4].astype(np.float64) / 255.0
+        lin = srgb_to_linear(px[:, :3] / 255.0) / a
+        flat[idx, :3] = np.round(linear_to_srgb(lin) * 255.0).astype(np.uint8)
     return res
