@@ -16,6 +16,22 @@ from gltfbuild import synthetic_rig  # noqa: E402
 CACHE = ROOT / "benchmarks" / ".cache"
 
 
+def byte_compiled() -> None:
+    """Time animbake as a pip install runs it: from byte-compiled modules.
+
+    ``pip install`` writes every module's ``.pyc``; a source checkout under
+    ``PYTHONDONTWRITEBYTECODE`` (as some CI images and sandboxes set) would
+    instead compile ~250 modules in every timed process (~0.3 s). So this
+    compiles the tree's ``animbake/`` once (``__pycache__/``, ignored by git)
+    and lets the timed processes read it. The peers' installs (npm, the f3d
+    venv) are compiled or native already.
+    """
+    import subprocess
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "animbake")],
+                   check=True, env=os.environ)
+
+
 def rig(name: str, **kw) -> str:
     """Path of a synthetic rig, built once and cached."""
     CACHE.mkdir(exist_ok=True)

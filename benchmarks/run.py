@@ -45,10 +45,14 @@ import traceback  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from common import byte_compiled  # noqa: E402
 from results import Tee, write_results  # noqa: E402
 
+byte_compiled()
+
 print(f"animbake benchmarks: python {platform.python_version()}, numpy {np.__version__}, "
-      f"{os.cpu_count()} cpus, BLAS threads {args.threads}")
+      f"{os.cpu_count()} cpus, BLAS threads {args.threads}, animbake byte-compiled as "
+      "pip installs it")
 sections, failed = {}, []
 for name in args.only or list(SUITES):
     with Tee() as out:
