@@ -32,6 +32,7 @@ from .animated import FrameValues
 from ..gl.context import check_error, get_context
 from ..gl.gpu_mesh import GpuPrimitive, JointTexture, set_uniform
 from ..gl.deformer import program_cache
+from ..gl.mipmaps import build_mipmaps
 from ..skin.deformer import deform
 from .options import RenderOptions, add_clip_points, fit_accumulator, fit_camera  # noqa: F401
 
@@ -117,7 +118,7 @@ class Renderer:
         # 3.8.3: unknown filter values fall back to LINEAR
         mipmap = sampler.min_filter in M.MIPMAP_FILTERS
         if mipmap:
-            tex.build_mipmaps()
+            build_mipmaps(self.ctx, tex, px)
         plain = (M.NEAREST, M.LINEAR)
         minf = sampler.min_filter if mipmap or sampler.min_filter in plain else M.LINEAR
         magf = sampler.mag_filter if sampler.mag_filter in plain else M.LINEAR
@@ -507,10 +508,20 @@ def linear_to_srgb(c: np.ndarray) -> np.ndarray:
 
 
 def _unpremultiply(img: np.ndarray, background) -> np.ndarray:
-    """Undo the premultiplication (over black, in linear light) of a transparent render."""
-    a = img[..., 3:4].astype(np.float64) / 255.0
-    lin = srgb_to_linear(img[..., :3] / 255.0)
-    lin = np.where(a > 0, lin / np.maximum(a, 1e-6), 0.0)
-    res = img.copy()
-    res[..., :3] = np.round(linear_to_srgb(lin) * 255.0).astype(np.uint8)
+    """Undo the premultiplication (over black, in linear light) of a transparent render.
+
+    ``img`` is (H, W, 4) uint8. Only the partly covered pixels (0 < alpha < 255,
+    the silhouette's edges) change colour; opaque pixels keep theirs (dividing
+    by an alpha of 1 is the identity) and empty ones become black, so only the
+    former go through the float64 sRGB round trip.
+    """
+    alpha = img[..., 3]
+    res = img * (alpha != 0)[..., None].astype(np.uint8)  # empty pixels: black
+    res[..., 3] = alpha
+    flat, idx = res.reshape(-1, 4), np.flatnonzero((alpha.ravel() - 1) < 254)  # 1..254
+    if idx.size:
+        px = flat[idx]
+        a = px[:, 3:4].astype(np.float64) / 255.0
+        lin = srgb_to_linear(px[:, :3] / 255.0) / a
+        flat[idx, :3] = np.round(linear_to_srgb(lin) * 255.0).astype(np.uint8)
     return res
