@@ -384,3 +384,17 @@ def test_morph_target_tangent_deltas(tmp_path, gl):
         n = unit(s[0] * np.array(t) + s[1] * np.array(bt) + s[2] * np.array([0, 0, 1]))
         assert_pixel(img, 32, 32, shade((1, 1, 1), 0, 0.7, n, eye_dir(32, 32),
                                         [(2.0, light)], AMB), f"tangent {t}")
+
+
+def test_camera_xmag_animated_to_zero_is_a_clean_error(tmp_path, gl, run_cli):
+    """3.10.3: xmag MUST NOT be zero; a track reaching 0 stops the render with the
+    camera named (exit 1, no image written)."""
+    from helpers import assert_clean_error
+    from test_pointer_render import _camera_quad
+    b = _camera_quad(tmp_path, "orthographic")
+    add_pointer(b, "/cameras/0/orthographic/xmag", [0, 1], [[2.0], [0.0]])
+    out = tmp_path / "z.png"
+    code, o, err = run_cli("render", b.save(tmp_path / "z.gltf"), "--camera", "0", "--time",
+                           "1", "--size", "32x32", "-o", out)
+    assert_clean_error(code, o, err, "cameras[0].orthographic.xmag = 0 must not be zero")
+    assert not out.exists()
