@@ -358,14 +358,20 @@ def file_lights(model: Model, mode: str | None, warn=None) -> tuple[list, list]:
     return lights, nodes
 
 
+def _light_arrays(count: int, ambient: float, rim: float) -> dict:
+    """Zeroed light uniforms for ``count`` lights (arrays of RENDER_MAX_LIGHTS):
+    type (n,) int32; color, pos, dir (n, 3) float32; range (n,) and cone (n, 2)
+    float32; with the ambient radiance and the rim strength."""
+    n = defaults.RENDER_MAX_LIGHTS
+    return {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
+            "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
+            "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
+            "count": count, "ambient": ambient, "rim": rim}
+
+
 def light_uniforms(r: "Renderer", k: int) -> dict:
     """The KHR_lights_punctual uniforms of frame ``k`` (``--lights file``)."""
-    n = defaults.RENDER_MAX_LIGHTS
-    out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
-           "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
-           "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
-           "count": len(r.light_nodes), "ambient": defaults.RENDER_FILE_LIGHTS_AMBIENT,
-           "rim": 0.0}
+    out = _light_arrays(len(r.light_nodes), defaults.RENDER_FILE_LIGHTS_AMBIENT, 0.0)
     for j, (node, li) in enumerate(r.light_nodes):
         light = r.frame_values.light(li, r.lights[li], k)
         world = r.ev.world[k, node]
@@ -436,12 +442,7 @@ def review_lights(cam: C.Camera) -> dict:
     Each light's illuminance is ``pi x`` its ``defaults.RENDER_REVIEW_*``
     fraction, so a white Lambert surface facing it reflects that fraction.
     """
-    n = defaults.RENDER_MAX_LIGHTS
-    out = {"type": np.zeros(n, np.int32), "color": np.zeros((n, 3), np.float32),
-           "pos": np.zeros((n, 3), np.float32), "dir": np.zeros((n, 3), np.float32),
-           "range": np.zeros(n, np.float32), "cone": np.zeros((n, 2), np.float32),
-           "count": 2, "ambient": defaults.RENDER_REVIEW_AMBIENT,
-           "rim": defaults.RENDER_REVIEW_RIM}
+    out = _light_arrays(2, defaults.RENDER_REVIEW_AMBIENT, defaults.RENDER_REVIEW_RIM)
     to_world = np.linalg.inv(cam.view)[:3, :3]
     for j, (eye_dir, frac) in enumerate(((REVIEW_KEY_DIR, defaults.RENDER_REVIEW_KEY),
                                          (REVIEW_FILL_DIR, defaults.RENDER_REVIEW_FILL))):
