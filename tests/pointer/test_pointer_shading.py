@@ -192,19 +192,20 @@ def test_occlusion_strength_ramp_scales_only_the_ambient(tmp_path, gl):
 NORMAL_TEXEL = (200, 128, 220)
 
 
-def _scaled(scale: float) -> np.ndarray:
-    s = np.array(NORMAL_TEXEL) / 255 * 2 - 1
+def _scaled(scale: float, texel=NORMAL_TEXEL) -> np.ndarray:
+    s = np.array(texel) / 255 * 2 - 1
     return unit(s * [scale, scale, 1])   # 3.9.3 scaledNormal
 
 
-def _normal_quad(tmp_path, scale=1.0, tangent=None, texture=True) -> Builder:
-    light = unit((1, 0, 1))
+def _normal_quad(tmp_path, scale=1.0, tangent=None, texture=True, texel=NORMAL_TEXEL,
+                 light=(1, 0, 1)) -> Builder:
+    light = unit(light)
     mat = {"pbrMetallicRoughness": {"metallicFactor": 0, "roughnessFactor": 0.7}}
     if texture:
         mat["normalTexture"] = {"index": 0, "scale": scale}
     b = lit_quad(mat, light_dir=light, intensity=2.0)
     if texture:
-        add_texture(b, tmp_path, "n", [[NORMAL_TEXEL]])
+        add_texture(b, tmp_path, "n", [[texel]])
     if tangent is not None:
         b.doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = b.accessor(
             np.tile(tangent, (4, 1)).astype(np.float32))
@@ -398,3 +399,26 @@ def test_camera_xmag_animated_to_zero_is_a_clean_error(tmp_path, gl, run_cli):
                            "1", "--size", "32x32", "-o", out)
     assert_clean_error(code, o, err, "cameras[0].orthographic.xmag = 0 must not be zero")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("tangent", [None, (-1, 0, 0, -1)], ids=["derived", "TANGENT"])
+def test_mirrored_uvs_keep_the_handedness(tangent, tmp_path, gl):
+    """u mirrored (u = 1 - x): the texture's +X runs along world -X while its +Y
+    stays up the image (+Y), so the derived frame flips its handedness, as
+    TANGENT (-1, 0, 0, -1) says (bitangent = cross(N, T) w = +Y). A texel tilted
+    in both X and Y, lit from (1, 1, 1), tells each axis's sign."""
+    light = unit((1, 1, 1))
+    texel = (90, 200, 210)
+    b = _normal_quad(tmp_path, 1.0, tangent, texel=texel, light=light)
+    prim = b.doc["meshes"][0]["primitives"][0]
+    prim["attributes"]["TEXCOORD_0"] = b.accessor(
+        np.array([[1, 1], [0, 1], [0, 0], [1, 0]], np.float32))
+    img = frames(b, tmp_path, [0.0])[0]
+    s = _scaled(1.0, texel)
+    n = unit(s[0] * np.array([-1, 0, 0]) + s[1] * np.array([0, 1, 0]) + s[2] * np.array([0, 0, 1]))
+    for x, y in ((32, 32), (12, 50)):
+        assert_pixel(img, x, y, shade((1, 1, 1), 0, 0.7, n, eye_dir(x, y), [(2.0, light)], AMB),
+                     "mirrored u")
+    wrong = unit(s[0] * np.array([-1, 0, 0]) - s[1] * np.array([0, 1, 0]) + s[2] * np.array([0, 0, 1]))
+    assert np.abs(srgb8(shade((1, 1, 1), 0, 0.7, wrong, eye_dir(32, 32), [(2.0, light)], AMB))
+                  - img[32, 32, :3]).max() > 10, "the bitangent's sign shows in the pixel"
