@@ -254,8 +254,7 @@ class _Writer:
                                    v.reshape(-1, v.shape[-1]),
                                    "SCALAR" if ch.path == "weights" else None,
                                    normalized=q is not None)
-                samplers.append({"input": inp, "output": out,
-                                 "interpolation": ch.interpolation})
+                samplers.append(_sampler(inp, out, ch.interpolation))
                 channels.append({"sampler": len(samplers) - 1, "target": tgt})
             # a clip without tracks of its own (retarget) keeps the source's, exact
             _write_property_tracks(clip.properties or source.properties, add_accessor,
@@ -601,6 +600,15 @@ def _source_clip(model: Model, index: int) -> Clip:
     return Clip("", index, [])
 
 
+def _sampler(inp: int, out: int, interpolation: str) -> dict:
+    """An animation sampler's JSON; LINEAR, the default (3.11), is left implicit as
+    exporters write it, so an unreduced bake keeps the source's JSON size."""
+    smp = {"input": inp, "output": out}
+    if interpolation != "LINEAR":
+        smp["interpolation"] = interpolation
+    return smp
+
+
 def _write_property_tracks(tracks: list, add_accessor, inputs_seen: dict, samplers: list,
                            channels: list) -> None:
     """KHR_animation_pointer material, camera and light tracks, as pointer channels."""
@@ -608,8 +616,8 @@ def _write_property_tracks(tracks: list, add_accessor, inputs_seen: dict, sample
         t, v, atype = pointer.track_arrays(tr)
         if t.tobytes() not in inputs_seen:
             inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
-        samplers.append({"input": inputs_seen[t.tobytes()], "output": add_accessor(v, atype),
-                         "interpolation": tr.interpolation})
+        samplers.append(_sampler(inputs_seen[t.tobytes()], add_accessor(v, atype),
+                                 tr.interpolation))
         channels.append({"sampler": len(samplers) - 1, "target": pointer.target(tr.pointer)})
 
 
