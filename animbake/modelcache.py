@@ -22,7 +22,7 @@ from . import defaults
 from .errors import AnimbakeError
 from .fsutil import protect
 from .io import load as _read
-from .io.writer import source_files
+from .io.container import source_files
 from .model import Model
 from .capacity import check_headroom
 

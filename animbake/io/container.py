@@ -362,3 +362,14 @@ def load_buffers(doc: dict, binchunk: bytes | None, base_dir: str, where: str) -
 def is_glb(data: bytes) -> bool:
     return len(data) >= 4 and struct.unpack_from("<I", data, 0)[0] == GLB_MAGIC
 
+
+def source_files(model) -> tuple[str, ...]:
+    """The files ``model`` (an :class:`animbake.model.Model`) was read from: the glTF,
+    its external buffers and images."""
+    out = [model.path]
+    for key in ("buffers", "images"):
+        for i, item in enumerate(model.gltf.get(key, [])):
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                out.append(resolve_uri(uri, model.base_dir, f"{key}[{i}]"))
+    return tuple(out)

@@ -29,6 +29,7 @@ from ..skin.weights import normalize_weights
 from ..text import shorten
 from . import container, draco, meshopt, meshopt_write, pointer
 from . import schema as S
+from .container import source_files  # noqa: F401  (the writer's inputs; batch plans them)
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader, element_layout
 from .meshopt_write import MeshoptOptions
 
@@ -678,17 +679,6 @@ def _round_to_sum(x: np.ndarray, total: int) -> np.ndarray:
     ranks = np.argsort(order, axis=1)
     fl += (ranks < short[:, None]).astype(np.int64)
     return fl
-
-
-def source_files(model: Model) -> tuple[str, ...]:
-    """The files a model was read from: the glTF, external buffers and images."""
-    out = [model.path]
-    for key in ("buffers", "images"):
-        for i, item in enumerate(model.gltf.get(key, [])):
-            uri = item.get("uri") if isinstance(item, dict) else None
-            if isinstance(uri, str) and not uri.startswith("data:"):
-                out.append(container.resolve_uri(uri, model.base_dir, f"{key}[{i}]"))
-    return tuple(out)
 
 
 def _input_size(model: Model) -> int:

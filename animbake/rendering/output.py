@@ -17,7 +17,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
@@ -238,6 +238,9 @@ class AnimatedWriter:
 def contact_sheet(path: str, frames: list[tuple[int, float, np.ndarray]], inputs=(),
                   columns: int | None = None, level: int = defaults.PNG_COMPRESSION) -> None:
     """Tile frames with their number and time printed under each."""
+    # PIL's drawing and font modules load here, not at import: ~20 ms of every
+    # render's start-up, for contact sheets only
+    from PIL import ImageDraw
     n = len(frames)
     cols = columns or max(1, int(np.ceil(np.sqrt(n))))
     rows = -(-n // cols)
@@ -256,6 +259,7 @@ def contact_sheet(path: str, frames: list[tuple[int, float, np.ndarray]], inputs
 
 
 def _font(size: int):
+    from PIL import ImageFont  # with ImageDraw, for contact sheets only
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1
