@@ -5,6 +5,7 @@ import os
 import subprocess
 
 import numpy as np
+import pygltflib
 import pytest
 from click.testing import CliRunner
 
@@ -90,6 +91,35 @@ def test_resample_keeps_hemisphere_and_step_keys(tmp_path):
         assert ch.interpolation == kind and ch.times.size == keys, (kind, ch.times)
         if kind == "STEP":
             np.testing.assert_allclose(ch.times, [0, 0.37, 1.0], atol=1e-7)
+
+
+def _glb_json(path):
+    data = open(path, "rb").read()
+    n = int.from_bytes(data[12:16], "little")
+    return json.loads(data[20:20 + n]), n
+
+
+def test_linear_samplers_leave_the_default_implicit(tmp_path, run_cli):
+    """3.11: LINEAR is the default; written samplers omit it, as exporters do, so a
+    bake at --tolerance 0 does not grow the source's JSON."""
+    b = Builder()
+    b.doc["nodes"] = [{}, {}]
+    b.animation([(0, "translation", [0, 0.5, 1.0], [[0, 0, 0], [1, 0, 0], [2, 1, 0]], "LINEAR"),
+                 (1, "translation", [0, 0.37, 1.0], [[0, 0, 0], [1, 0, 0], [2, 0, 0]], "STEP")])
+    src = b.save(tmp_path / "s.gltf")
+    out = tmp_path / "o.glb"
+    _bake(run_cli, src, out, "--fps", "10")
+    doc, _ = _glb_json(out)
+    smps = doc["animations"][0]["samplers"]
+    kinds = sorted(s.get("interpolation", "(implicit)") for s in smps)
+    assert kinds == ["(implicit)", "STEP"], kinds
+    # the independent reader reads the implicit one as LINEAR
+    g = pygltflib.GLTF2().load(str(out))
+    assert sorted(s.interpolation for s in g.animations[0].samplers) == ["LINEAR", "STEP"]
+    fox = tmp_path / "fox.glb"
+    _bake(run_cli, SAMPLES / "Fox.glb", fox, "--tolerance", "0")
+    (_, n_src), (_, n_out) = _glb_json(SAMPLES / "Fox.glb"), _glb_json(fox)
+    assert n_out <= n_src, f"Fox's JSON grew from {n_src} to {n_out} bytes at --tolerance 0"
 
 
 @pytest.mark.parametrize("sample,tol", [("CesiumMan.glb", "0.5%"), ("Fox.glb", "0.2%"),
