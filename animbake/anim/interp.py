@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import defaults
+from ..quaternion import slerp_pairs
 
 
 def locate(keys: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,33 +55,6 @@ def lerp(keys: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     i, u = locate(keys, t)
     u = u[:, None]
     return values[i] * (1.0 - u) + values[i + 1] * u
-
-
-def slerp_pairs(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Spherical linear interpolation along the shorter arc.
-
-    Parameters
-    ----------
-    q0, q1 : (F, 4) float64 unit quaternions
-    u : (F,) float64 in [0, 1]
-
-    Returns
-    -------
-    (F, 4) float64 unit quaternions. Where q0 and q1 are almost equal
-    (dot > ``defaults.SLERP_LINEAR_DOT``) normalised lerp is used.
-    """
-    d = np.sum(q0 * q1, axis=-1)
-    # Appendix C: "slerp along the shortest path" -- flip q1 into q0's hemisphere
-    q1 = np.where(d[:, None] < 0, -q1, q1)
-    d = np.abs(d)
-    near = d > defaults.SLERP_LINEAR_DOT
-    theta = np.arccos(np.clip(d, -1.0, 1.0))
-    sin_t = np.sin(theta)
-    safe = np.where(near, 1.0, sin_t)
-    a = np.where(near, 1.0 - u, np.sin((1.0 - u) * theta) / safe)
-    b = np.where(near, u, np.sin(u * theta) / safe)
-    q = a[:, None] * q0 + b[:, None] * q1
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def slerp(keys: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ rule resampled quaternions follow.
 * :func:`clip_grid`: the clip's own grid, first key at the clip start, last key
   exactly at its end (:func:`animbake.evaluate.frame_times`), times rounded to
   the float32 the file will hold;
-* :func:`hemisphere_continuous`: each quaternion flipped into the hemisphere of
+* :func:`~animbake.quaternion.hemisphere_continuous`: each quaternion flipped into the hemisphere of
   the one before it, so engines that lerp component-wise never take the long way.
 
 The candidates on that grid are sampled in :mod:`animbake.baking.candidates`.
@@ -16,19 +16,8 @@ import numpy as np
 
 from ..evaluate import frame_times
 from ..model import Clip
+from ..quaternion import hemisphere_continuous  # noqa: F401  (imported from here by candidates.py)
 
-
-def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
-    """Flip quaternions so each has a non-negative dot with the previous one.
-
-    q : (K, 4) float -> (K, 4) float64
-    """
-    q = np.array(q, np.float64)
-    if len(q) < 2:
-        return q
-    d = np.einsum("ij,ij->i", q[1:], q[:-1])
-    sign = np.concatenate([[1.0], np.cumprod(np.where(d < 0, -1.0, 1.0))])
-    return q * sign[:, None]
 
 
 def clip_grid(clip: Clip, fps: float) -> np.ndarray:

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..quaternion import rotation_angle  # noqa: F401  (imported from here by keys.py, candidates.py)
+
 @dataclass
 class Tracks:
     """Tracks concatenated for a vectorised refinement.
@@ -45,17 +47,6 @@ class Tracks:
         return cls(np.concatenate(times).astype(np.float64), vals,
                    np.repeat(np.asarray(tols, np.float64), lens), starts,
                    starts + lens - 1, rotation)
-
-
-def rotation_angle(q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """(S,) angle in radians of the rotation between unit quaternions q and r (S, 4).
-
-    4 asin(|q - r| / 2) with r on q's hemisphere: exact for small angles,
-    where 2 acos(|q . r|) loses half the digits.
-    """
-    s = np.where(np.einsum("ij,ij->i", q, r) < 0, -1.0, 1.0)
-    d = np.linalg.norm(q - s[:, None] * r, axis=1)
-    return 4.0 * np.arcsin(np.minimum(d * 0.5, 1.0))
 
 
 #: Weight of the chord slope in the tangent least squares (keeps segments with

@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import defaults
-from ..anim.interp import slerp_pairs
-from ..baking.tracks import (CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks,
-                           rotation_angle)
+from ..baking.tracks import CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks
+from ..quaternion import rotation_angle, slerp_pairs
 
 
 def _errors(tr: Tracks, approx: np.ndarray) -> np.ndarray:

@@ -47,12 +47,13 @@ from ..anim.pose import Pose
 from ..anim.select import select_clips
 from ..baking.gltf_bake import parse_tolerance
 from ..baking.reduce import ReduceOptions, reduce_clip
-from ..baking.resample import clip_grid, hemisphere_continuous
+from ..baking.resample import clip_grid
 from ..errors import AnimbakeError, UsageError
 from ..evaluate import Evaluation
 from ..ik.geometry import kabsch, orthonormalize, rotation_between, unit
 from ..model import Channel, Clip, Model
-from ..skeleton.transforms import compose_trs, matrix_to_quat
+from ..quaternion import hemisphere_continuous, matrix_to_quat
+from ..skeleton.transforms import compose_trs
 from ..values import keyword_or_positive
 from ..io.merge import animation_names, with_new_animations
 from .footlock import FootLock, find_feet

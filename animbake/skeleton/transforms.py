@@ -1,43 +1,15 @@
 """Affine transform helpers, batched over any leading axes.
 
 Quaternions are ``(x, y, z, w)`` as in glTF; matrices act on column vectors
-(``p' = M @ p``), as in glTF 3.5.2 "Transformations".
+(``p' = M @ p``), as in glTF 3.5.2 "Transformations". The quaternion maths
+itself is :mod:`animbake.quaternion`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices of quaternions.
-
-    Parameters
-    ----------
-    q : (..., 4) float
-        Quaternions ``(x, y, z, w)``; normalised here, so any non-zero
-        length works.
-
-    Returns
-    -------
-    (..., 3, 3) float64
-    """
-    q = np.asarray(q, np.float64)
-    n2 = np.einsum("...i,...i->...", q, q)
-    s = 2.0 / np.where(n2 > 0, n2, 1.0)  # normalising folded into the factor 2
-    x, y, z, w = (q[..., i] for i in range(4))
-    xs, ys, zs = x * s, y * s, z * s
-    m = np.empty(q.shape[:-1] + (3, 3))
-    m[..., 0, 0] = 1 - (y * ys + z * zs)
-    m[..., 0, 1] = x * ys - w * zs
-    m[..., 0, 2] = x * zs + w * ys
-    m[..., 1, 0] = x * ys + w * zs
-    m[..., 1, 1] = 1 - (x * xs + z * zs)
-    m[..., 1, 2] = y * zs - w * xs
-    m[..., 2, 0] = x * zs - w * ys
-    m[..., 2, 1] = y * zs + w * xs
-    m[..., 2, 2] = 1 - (x * xs + y * ys)
-    return m
+from ..quaternion import matrix_to_quat, quat_to_matrix
 
 
 def compose_trs(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -59,50 +31,6 @@ def compose_trs(t: np.ndarray, r: np.ndarray, s: np.ndarray) -> np.ndarray:
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0
     return m
-
-
-def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """Quaternion of a rotation matrix.
-
-    Parameters
-    ----------
-    m : (..., 3, 3) float, orthonormal with determinant +1
-
-    Returns
-    -------
-    (..., 4) float64, unit quaternion with w >= 0
-    """
-    m = np.asarray(m, np.float64)
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    q = np.empty(m.shape[:-2] + (4,))
-    # Choose the largest of w, x, y, z to divide by, for stability.
-    cand = np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
-    k = np.argmax(cand, -1)
-    w = np.sqrt(np.maximum(1 + tr, 0)) / 2
-    x = np.sqrt(np.maximum(1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], 0)) / 2
-    y = np.sqrt(np.maximum(1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 0)) / 2
-    z = np.sqrt(np.maximum(1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2], 0)) / 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        qw = np.stack([w, (m[..., 2, 1] - m[..., 1, 2]) / (4 * w),
-                       (m[..., 0, 2] - m[..., 2, 0]) / (4 * w),
-                       (m[..., 1, 0] - m[..., 0, 1]) / (4 * w)], -1)
-        qx = np.stack([x, (m[..., 1, 0] + m[..., 0, 1]) / (4 * x),
-                       (m[..., 0, 2] + m[..., 2, 0]) / (4 * x),
-                       (m[..., 2, 1] - m[..., 1, 2]) / (4 * x)], -1)
-        qy = np.stack([y, (m[..., 2, 1] + m[..., 1, 2]) / (4 * y),
-                       (m[..., 1, 0] + m[..., 0, 1]) / (4 * y),
-                       (m[..., 0, 2] - m[..., 2, 0]) / (4 * y)], -1)
-        qz = np.stack([z, (m[..., 0, 2] + m[..., 2, 0]) / (4 * z),
-                       (m[..., 2, 1] + m[..., 1, 2]) / (4 * z),
-                       (m[..., 1, 0] - m[..., 0, 1]) / (4 * z)], -1)
-    # the stacks above are (w, x, y, z) ordered per candidate; reorder to xyzw
-    by = {0: qw[..., [1, 2, 3, 0]], 1: qx[..., [0, 1, 2, 3]],
-          2: qy[..., [2, 0, 1, 3]], 3: qz[..., [1, 2, 0, 3]]}
-    for c, v in by.items():
-        sel = k == c
-        q[sel] = v[sel]
-    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

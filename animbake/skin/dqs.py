@@ -34,7 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import defaults
-from ..skeleton.transforms import matrix_to_quat, normal_matrices
+from ..quaternion import matrix_to_quat, qmul
+from ..skeleton.transforms import normal_matrices
 from ..oracles.lbs import dense_weights
 
 
@@ -52,14 +53,6 @@ def polar(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     r = u @ vt
     sym = np.swapaxes(vt, -1, -2) @ (s[..., :, None] * vt)
     return r, sym
-
-
-def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) quaternions ``(x, y, z, w)``."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv),
-                           aw * bw - np.sum(av * bv, -1, keepdims=True)], -1)
 
 
 def joint_parts(skin_mats: np.ndarray):

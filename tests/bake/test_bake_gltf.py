@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from animbake.anim.sample import pose_clip
-from animbake.baking.resample import hemisphere_continuous
+from animbake.quaternion import hemisphere_continuous
 from animbake.cli import cli
 from animbake.evaluate import Evaluation, frame_times
 from animbake.io import load
