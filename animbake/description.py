@@ -24,6 +24,28 @@ def describe(model: Model) -> dict:
     """Describe ``model``; every value is JSON-serialisable."""
     doc = model.gltf
     asset = doc.get("asset", {})
+    nodes, meshes, skins = _nodes(model), _meshes(model), _skins(model)
+    anims = [_animation(doc, c) for c in model.clips]
+    playable = [c for c in model.clips if not c.broken]
+    overrides = merge_clips(playable)[1] if len(playable) > 1 else []
+    return {
+        "file": model.path,
+        "asset": {k: asset.get(k) for k in ("version", "generator", "copyright")
+                  if k in asset},
+        "extensions": {"used": list(model.extensions_used),
+                       "required": list(model.extensions_required)},
+        "scene": model.scene,
+        "scenes": [{"index": i, "name": s.get("name", ""), "nodes": list(s.get("nodes", []))}
+                   for i, s in enumerate(model.scenes)],
+        "nodes": nodes, "meshes": meshes, "skins": skins, "animations": anims,
+        "overrides": overrides,
+        # once per kind, with a count (the same list every --json output carries)
+        "warnings": _grouped(model.warnings),
+    }
+
+
+def _nodes(model: Model) -> list[dict]:
+    """The ``nodes`` rows: parent, children, mesh, skin, camera, matrix."""
     rig = model.rig
     children: dict[int, list[int]] = {i: [] for i in range(rig.count)}
     for i, p in enumerate(rig.parents):
@@ -39,6 +61,11 @@ def describe(model: Model) -> dict:
             "camera": _opt(model.node_camera[i]),
             "matrix": bool(rig.has_matrix[i]),
         })
+    return nodes
+
+
+def _meshes(model: Model) -> list[dict]:
+    """The ``meshes`` rows, each with its primitives' attributes and counts."""
     meshes = []
     for mi, m in enumerate(model.meshes):
         prims = []
@@ -60,6 +87,11 @@ def describe(model: Model) -> dict:
         meshes.append({"index": mi, "name": m.name, "primitives": prims,
                        "morph_targets": len(m.weights),
                        "weights": [float(x) for x in m.weights]})
+    return meshes
+
+
+def _skins(model: Model) -> list[dict]:
+    """The ``skins`` rows: users, influence sets and the weight rule's repairs."""
     skins = []
     for si, s in enumerate(model.skins):
         users = [int(n) for n in np.flatnonzero(model.node_skin == si)]
@@ -77,41 +109,28 @@ def describe(model: Model) -> dict:
                       "skeleton": s.skeleton, "used_by_nodes": users,
                       "influence_sets": sets, "max_influences": max_inf,
                       "weights_renormalized": renorm, "weights_all_zero": zero})
-    anims = []
-    for c in model.clips:
-        interps = {ch.interpolation for ch in c.channels}
-        paths = {ch.path for ch in c.channels}
-        anims.append({
-            "index": c.index, "name": c.name,
-            "start": c.start, "end": c.end, "duration": c.end - c.start,
-            # the file's channels (a mesh-weights pointer is one, however many nodes
-            # it animates); evaluated_channels counts node properties
-            "channels": _file_channels(doc, c),
-            "evaluated_channels": len(c.channels),
-            "interpolations": [x for x in INTERP_ORDER if x in interps],
-            "paths": [x for x in PATH_ORDER if x in paths],
-            "keys": int(sum(ch.times.size for ch in c.channels)),
-            "skipped": list(c.skipped),
-            # KHR_animation_pointer: what was evaluated, and the unsupported ones
-            "pointers": _pointers(c),
-            # why the animation cannot be played (None when it can)
-            "broken": c.broken,
-        })
-    playable = [c for c in model.clips if not c.broken]
-    overrides = merge_clips(playable)[1] if len(playable) > 1 else []
+    return skins
+
+
+def _animation(doc: dict, c) -> dict:
+    """One ``animations`` row of clip ``c``."""
+    interps = {ch.interpolation for ch in c.channels}
+    paths = {ch.path for ch in c.channels}
     return {
-        "file": model.path,
-        "asset": {k: asset.get(k) for k in ("version", "generator", "copyright")
-                  if k in asset},
-        "extensions": {"used": list(model.extensions_used),
-                       "required": list(model.extensions_required)},
-        "scene": model.scene,
-        "scenes": [{"index": i, "name": s.get("name", ""), "nodes": list(s.get("nodes", []))}
-                   for i, s in enumerate(model.scenes)],
-        "nodes": nodes, "meshes": meshes, "skins": skins, "animations": anims,
-        "overrides": overrides,
-        # once per kind, with a count (the same list every --json output carries)
-        "warnings": _grouped(model.warnings),
+        "index": c.index, "name": c.name,
+        "start": c.start, "end": c.end, "duration": c.end - c.start,
+        # the file's channels (a mesh-weights pointer is one, however many nodes
+        # it animates); evaluated_channels counts node properties
+        "channels": _file_channels(doc, c),
+        "evaluated_channels": len(c.channels),
+        "interpolations": [x for x in INTERP_ORDER if x in interps],
+        "paths": [x for x in PATH_ORDER if x in paths],
+        "keys": int(sum(ch.times.size for ch in c.channels)),
+        "skipped": list(c.skipped),
+        # KHR_animation_pointer: what was evaluated, and the unsupported ones
+        "pointers": _pointers(c),
+        # why the animation cannot be played (None when it can)
+        "broken": c.broken,
     }
 
 

@@ -166,6 +166,36 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
     f = int(times.size)
     frame_bytes = sum(v * 12 for *_, v in prims)
     arrays = [("times", (f,), "<f8")] + [(n, (f, v, 3), "<f4") for _, _, n, v in prims]
+    mem = _check_capacity(model, path, fmt, prims, arrays, f, frame_bytes)
+    budget = max(1, int(opts.chunk_bytes))
+    if mem is not None:
+        budget = min(budget, mem // 3)
+    chunk = max(1, min(f, budget // max(1, frame_bytes)))
+    Writer = _writer_class(fmt)
+    # two sets of chunk buffers: the writer thread stores chunk i (CRC, write)
+    # while the deformer fills chunk i + 1 on the other cores
+    bufsets = [{n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
+               for _ in range(2 if f > chunk else 1)]
+    try:
+        written = _write_chunks(model, opts, (clip, overrides),
+                                lambda: Writer(path, arrays, inputs), fmt, prims, times, bufsets)
+    except MemoryError:
+        raise AnimbakeError(
+            f"--vertices {path}: out of memory with chunks of {chunk} frames "
+            f"({human(chunk * frame_bytes)}); {human(mem) if mem is not None else 'unknown'} "
+            "was available at the start") from None
+    return VertexCacheReport(path, fmt, f, frame_bytes // 12, len(prims), opts.device,
+                             int(written), chunk, time.perf_counter() - t0,
+                             [n for _, _, n, _ in prims])
+
+
+def _check_capacity(model: Model, path: str, fmt: str, prims: list, arrays: list, f: int,
+                    frame_bytes: int) -> int | None:
+    """Refuse, before any work, a cache the disk cannot hold or a frame the memory
+    cannot; returns the available memory in bytes (None: unknown).
+
+    ``prims`` are :func:`drawn_primitives`' rows, ``arrays`` the stream's (name,
+    shape, dtype) list, ``f`` frames of ``frame_bytes`` (float32 positions)."""
     need = f * frame_bytes + f * 8 + 4096 * len(arrays)
     if fmt == "usd":
         from .usd_cache import estimate_bytes  # pxr (animbake[usd]) only when asked for
@@ -185,20 +215,32 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
             f"--vertices {path}: one frame needs {human(per_frame)} of memory and "
             f"{human(mem)} is available; bake fewer primitives or use a machine with more "
             "memory")
-    budget = max(1, int(opts.chunk_bytes))
-    if mem is not None:
-        budget = min(budget, mem // 3)
-    chunk = max(1, min(f, budget // max(1, frame_bytes)))
+    return mem
+
+
+def _writer_class(fmt: str):
+    """The stream class of a cache format: ``npz``, ``npy`` (a folder) or ``usd``."""
     if fmt == "npz":
-        Writer = NpzStream
-    elif fmt == "npy":
-        Writer = NpyDirStream
-    else:
-        from .usd_cache import UsdStream as Writer  # pxr (animbake[usd]) only when asked for
-    # two sets of chunk buffers: the writer thread stores chunk i (CRC, write)
-    # while the deformer fills chunk i + 1 on the other cores
-    bufsets = [{n: np.empty((chunk, v, 3), np.float32) for _, _, n, v in prims}
-               for _ in range(2 if f > chunk else 1)]
+        return NpzStream
+    if fmt == "npy":
+        return NpyDirStream
+    from .usd_cache import UsdStream  # pxr (animbake[usd]) only when asked for
+    return UsdStream
+
+
+def _write_chunks(model: Model, opts: VertexCacheOptions, clip_overrides: tuple, open_stream,
+                  fmt: str, prims: list, times: np.ndarray, bufsets: list[dict]) -> int:
+    """Deform ``times`` ((F,) float64) a chunk of frames at a time into the stream
+    ``open_stream()`` makes (a :func:`_writer_class` stream, made once the deformer
+    is ready); returns the bytes written.
+
+    ``bufsets``: one or two dicts primitive name -> (chunk, V, 3) float32
+    buffer; with two, the writer thread stores chunk i while the deformer
+    fills chunk i + 1 into the other set.
+    """
+    f = int(times.size)
+    clip, overrides = clip_overrides
+    chunk = next(iter(bufsets[0].values())).shape[0]
 
     def store(a, items):
         for name, pos, nrm in items:
@@ -206,32 +248,23 @@ def write_vertex_cache(model: Model, opts: VertexCacheOptions, path: str,
             if nrm is not None:
                 w.write_normals(name, a, nrm)
 
-    try:
-        with make_deformer(opts.device, model, opts.skinning, opts.warn) as d, \
-                Writer(path, arrays, inputs) as w, \
-                ThreadPoolExecutor(1, thread_name_prefix="animbake-write") as pool:
-            if fmt == "usd":
-                w.setup(model, prims, times, opts.fps)
-            w.write("times", 0, times)
-            pending = None
-            for i, a in enumerate(range(0, f, chunk)):
-                b = min(f, a + chunk)
-                ev = Evaluation.from_clip(model, clip, times[a:b], overrides)
-                views = {n: buf[:b - a] for n, buf in bufsets[i % len(bufsets)].items()}
-                items = [(primitive_name(inst, p), x.positions, x.normals)
-                         for inst, res in d.deform(ev, normals=fmt == "usd", out=views)
-                         for p, x in enumerate(res)]
-                if pending is not None:
-                    pending.result()  # chunk i - 1 stored: its buffers are free again
-                pending = pool.submit(store, a, items)
+    with make_deformer(opts.device, model, opts.skinning, opts.warn) as d, \
+            open_stream() as w, \
+            ThreadPoolExecutor(1, thread_name_prefix="animbake-write") as pool:
+        if fmt == "usd":
+            w.setup(model, prims, times, opts.fps)
+        w.write("times", 0, times)
+        pending = None
+        for i, a in enumerate(range(0, f, chunk)):
+            b = min(f, a + chunk)
+            ev = Evaluation.from_clip(model, clip, times[a:b], overrides)
+            views = {n: buf[:b - a] for n, buf in bufsets[i % len(bufsets)].items()}
+            items = [(primitive_name(inst, p), x.positions, x.normals)
+                     for inst, res in d.deform(ev, normals=fmt == "usd", out=views)
+                     for p, x in enumerate(res)]
             if pending is not None:
-                pending.result()
-            written = w.total_bytes()
-    except MemoryError:
-        raise AnimbakeError(
-            f"--vertices {path}: out of memory with chunks of {chunk} frames "
-            f"({human(chunk * frame_bytes)}); {human(mem) if mem is not None else 'unknown'} "
-            "was available at the start") from None
-    return VertexCacheReport(path, fmt, f, frame_bytes // 12, len(prims), opts.device,
-                             int(written), chunk, time.perf_counter() - t0,
-                             [n for _, _, n, _ in prims])
+                pending.result()  # chunk i - 1 stored: its buffers are free again
+            pending = pool.submit(store, a, items)
+        if pending is not None:
+            pending.result()
+        return w.total_bytes()

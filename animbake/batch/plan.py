@@ -223,15 +223,7 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
     """
     cwd = cwd or os.getcwd()
     parsed = [(job, parse(job)) for job in jobs]
-    renders = {}
-    for i, (job, params) in enumerate(parsed):
-        if job.command == "render":
-            try:
-                r = _render_plan(params, load_model)
-            except UsageError as e:
-                raise UsageError(f"{job.where}: {e}") from None
-            if r is not None:
-                renders[i] = r
+    renders = _render_plans(parsed, load_model)
     if chunk is None:
         chunk = default_chunk(sum(len(r.nums) for r in renders.values()), workers)
     tasks: list[Task] = []
@@ -245,67 +237,102 @@ def plan(jobs: list[Job], parse, load_model, workers: int, chunk: int | None,
         inputs = _inputs(params, load_model)
         r = renders.get(i)
         if r is None or len(r.nums) <= chunk:
-            req, opt = command_outputs(job.command, params)
-            frames = len(r.nums) if r is not None else 1
-            if r is not None and r.kind == "sequence":  # the frames, not the pattern
-                from ..rendering.frames import frame_name
-                req = [frame_name(params["output"], n) for n in r.nums] + req[1:]
-            add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
-                outputs=req, optional=opt, frames=frames)
-            continue
-        chunks = [r.nums[k:k + chunk] for k in range(0, len(r.nums), chunk)]
-        out, sheet = params["output"], params.get("contact_sheet")
-        base = replace_option(list(job.argv()), ("-o", "--output"), out)
-        base = replace_option(base, ("--contact-sheet",), None)
-        base = replace_option(base, ("--frames",), None)
-        if r.kind == "sequence":
-            from ..rendering.frames import frame_name
-            pattern, scratch = out, None
+            _whole_task(add, i, job, params, inputs, r)
         else:
-            digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
-            d, name = os.path.split(out)
-            scratch = os.path.join(d, f".{name}.{digest}.frames")
-            pattern = os.path.join(scratch, "f_########.png")
-            base = replace_option(base, ("-o", "--output"), pattern)
-            from ..rendering.frames import frame_name
-        ids = []
-        cam_task, load_cam = _camera_task(add, i, job, params, inputs, out)
-        if load_cam:  # every chunk loads the one camera: none refits it
-            base = _load_camera(base, load_cam)
-        for c, nums in enumerate(chunks, 1):
-            argv = base + ["--frames", frame_ranges(nums)]
-            outs = [frame_name(pattern, n) for n in nums]
-            t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
-                    argv=argv, inputs=inputs, outputs=outs, frames=len(nums),
-                    deps=[cam_task.id] if cam_task else [])
-            ids.append(t.id)
-        if sheet:
-            # the sheet is its own render of the frames it shows (the render command
-            # picks and tiles them; chunks never see --contact-sheet)
-            from ..rendering.job import SHEET_FRAMES
-            argv = replace_option(list(job.argv()), ("-o", "--output"), None)
-            argv = replace_option(argv, ("--save-camera",), None)
-            if not params.get("frames"):
-                # exactly the frames the whole render's sheet shows (picked from the
-                # frames of its output: a looping GIF draws its last frame once)
-                from ..rendering.job import sheet_pick
-                argv += ["--frames", frame_ranges(sheet_pick(r.nums))]
-            # the sheet fits its own camera, as the whole render's sheet does (its
-            # bytes equal that sheet's); it is one task, so one fit
-            n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))
-            add(job=i, where=f"{job.where} contact sheet", kind="command", argv=argv,
-                inputs=inputs, outputs=[sheet], frames=n)
-        if r.kind == "sequence":
-            continue
-        spec = {"kind": r.kind, "output": out, "fps": params["fps"], "size": r.size,
-                "level": params.get("png_compression"),
-                "frames": [(n, t, frame_name(pattern, n)) for n, t in zip(r.nums, r.times)]}
-        add(job=i, where=f"{job.where} assemble", kind="assemble", inputs=inputs,
-            outputs=[out], frames=0, deps=ids, spec=spec, scratch=scratch)
+            _chunked_tasks(add, i, job, params, inputs, r, chunk)
     _add_after(tasks, jobs)
     _check_collisions(tasks, jobs)
     _check_inputs(tasks, jobs)
     return tasks
+
+
+def _render_plans(parsed: list, load_model) -> dict[int, _Render]:
+    """The frames of every render job that may be chunked, by job number;
+    a job's bad options raise :class:`UsageError` naming the job."""
+    renders = {}
+    for i, (job, params) in enumerate(parsed):
+        if job.command == "render":
+            try:
+                r = _render_plan(params, load_model)
+            except UsageError as e:
+                raise UsageError(f"{job.where}: {e}") from None
+            if r is not None:
+                renders[i] = r
+    return renders
+
+
+def _whole_task(add, i: int, job: Job, params: dict, inputs: list,
+                r: _Render | None) -> None:
+    """Job ``i`` as one command task (any command; a render of one chunk)."""
+    req, opt = command_outputs(job.command, params)
+    frames = len(r.nums) if r is not None else 1
+    if r is not None and r.kind == "sequence":  # the frames, not the pattern
+        from ..rendering.frames import frame_name
+        req = [frame_name(params["output"], n) for n in r.nums] + req[1:]
+    add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
+        outputs=req, optional=opt, frames=frames)
+
+
+def _chunked_tasks(add, i: int, job: Job, params: dict, inputs: list, r: _Render,
+                   chunk: int) -> None:
+    """A render job split into chunks of ``chunk`` frames: its camera task, the
+    chunks, its contact sheet, and (but for an image sequence, which the chunks
+    write in place) the assembly of the frames into the output."""
+    chunks = [r.nums[k:k + chunk] for k in range(0, len(r.nums), chunk)]
+    out, sheet = params["output"], params.get("contact_sheet")
+    base = replace_option(list(job.argv()), ("-o", "--output"), out)
+    base = replace_option(base, ("--contact-sheet",), None)
+    base = replace_option(base, ("--frames",), None)
+    if r.kind == "sequence":
+        from ..rendering.frames import frame_name
+        pattern, scratch = out, None
+    else:
+        digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
+        d, name = os.path.split(out)
+        scratch = os.path.join(d, f".{name}.{digest}.frames")
+        pattern = os.path.join(scratch, "f_########.png")
+        base = replace_option(base, ("-o", "--output"), pattern)
+        from ..rendering.frames import frame_name
+    ids = []
+    cam_task, load_cam = _camera_task(add, i, job, params, inputs, out)
+    if load_cam:  # every chunk loads the one camera: none refits it
+        base = _load_camera(base, load_cam)
+    for c, nums in enumerate(chunks, 1):
+        argv = base + ["--frames", frame_ranges(nums)]
+        outs = [frame_name(pattern, n) for n in nums]
+        t = add(job=i, where=f"{job.where} chunk {c}/{len(chunks)}", kind="command",
+                argv=argv, inputs=inputs, outputs=outs, frames=len(nums),
+                deps=[cam_task.id] if cam_task else [])
+        ids.append(t.id)
+    if sheet:
+        _sheet_task(add, i, job, params, inputs, r, sheet)
+    if r.kind == "sequence":
+        return
+    spec = {"kind": r.kind, "output": out, "fps": params["fps"], "size": r.size,
+            "level": params.get("png_compression"),
+            "frames": [(n, t, frame_name(pattern, n)) for n, t in zip(r.nums, r.times)]}
+    add(job=i, where=f"{job.where} assemble", kind="assemble", inputs=inputs,
+        outputs=[out], frames=0, deps=ids, spec=spec, scratch=scratch)
+
+
+def _sheet_task(add, i: int, job: Job, params: dict, inputs: list, r: _Render,
+                sheet: str) -> None:
+    """The contact sheet of a chunked render: its own render of the frames it
+    shows (the render command picks and tiles them; chunks never see
+    ``--contact-sheet``)."""
+    from ..rendering.job import SHEET_FRAMES
+    argv = replace_option(list(job.argv()), ("-o", "--output"), None)
+    argv = replace_option(argv, ("--save-camera",), None)
+    if not params.get("frames"):
+        # exactly the frames the whole render's sheet shows (picked from the
+        # frames of its output: a looping GIF draws its last frame once)
+        from ..rendering.job import sheet_pick
+        argv += ["--frames", frame_ranges(sheet_pick(r.nums))]
+    # the sheet fits its own camera, as the whole render's sheet does (its
+    # bytes equal that sheet's); it is one task, so one fit
+    n = len(r.nums) if params.get("frames") else min(SHEET_FRAMES, len(r.nums))
+    add(job=i, where=f"{job.where} contact sheet", kind="command", argv=argv,
+        inputs=inputs, outputs=[sheet], frames=n)
 
 
 def _camera_task(add, i: int, job: Job, params: dict, inputs: list, out: str):

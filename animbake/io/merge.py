@@ -111,107 +111,147 @@ def merge_parts(body: Model, parts: list[tuple[Model, list[PartMesh]]]) -> Model
     for part, meshes in parts:
         src = part.gltf
         reader = AccessorReader(src, part.buffers)
-        nb = len(d.buffers)
-        for raw in part.buffers:
-            d.add_buffer(raw)
-        nv = len(doc.get("bufferViews", []))
-        for v in src.get("bufferViews", []):
-            v = copy.deepcopy(v)
-            v["buffer"] = v.get("buffer", 0) + nb
-            doc.setdefault("bufferViews", []).append(v)
-        na = len(doc.get("accessors", []))
-        for a in src.get("accessors", []):
-            a = copy.deepcopy(a)
-            if "bufferView" in a:
-                a["bufferView"] += nv
-            sp = a.get("sparse")
-            if sp:
-                sp["indices"]["bufferView"] += nv
-                sp["values"]["bufferView"] += nv
-            doc.setdefault("accessors", []).append(a)
-        ni = len(doc.get("images", []))
-        for k, im in enumerate(src.get("images", [])):
-            im = copy.deepcopy(im)
-            if "bufferView" in im:
-                im["bufferView"] += nv
-            elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
-                # the part's folder is not the output's: embed the file
-                path = container.resolve_uri(im["uri"], part.base_dir, f"{part.path} images[{k}]")
-                data = container.read_file(path)
-                im.pop("uri")
-                im["bufferView"] = d.add_view(data)
-                im.setdefault("mimeType", mimetypes.guess_type(path)[0] or "image/png")
-            doc.setdefault("images", []).append(im)
-        ns = len(doc.get("samplers", []))
-        doc.setdefault("samplers", []).extend(copy.deepcopy(src.get("samplers", [])))
-        nt = len(doc.get("textures", []))
-        for t in src.get("textures", []):
-            t = copy.deepcopy(t)
-            if "source" in t:
-                t["source"] += ni
-            if "sampler" in t:
-                t["sampler"] += ns
-            for e in t.get("extensions", {}).values():
-                if isinstance(e, dict) and isinstance(e.get("source"), int):
-                    e["source"] += ni
-            doc.setdefault("textures", []).append(t)
-        nm = len(doc.get("materials", []))
-        for m in src.get("materials", []):
-            m = copy.deepcopy(m)
-            _remap_texture_infos(m, nt)
-            doc.setdefault("materials", []).append(m)
+        nv, na = _copy_data(d, part)
+        ni = _copy_images(d, part, nv)
+        nm = _copy_materials(d, src, ni)
         for pm in meshes:
-            mesh = copy.deepcopy(src["meshes"][pm.mesh])
-            for pi, p in enumerate(mesh.get("primitives", [])):
-                attrs = p.get("attributes", {})
-                for key in list(attrs):
-                    attrs[key] += na
-                if "indices" in p:
-                    p["indices"] += na
-                for t in p.get("targets", []):
-                    for key in list(t):
-                        t[key] += na
-                if "material" in p:
-                    p["material"] += nm
-                dr = p.get("extensions", {}).get("KHR_draco_mesh_compression")
-                if isinstance(dr, dict) and "bufferView" in dr:
-                    raise AnimbakeError(f"{part.path} meshes[{pm.mesh}]: Draco-compressed "
-                                        "parts cannot be rebound (decompress them first)")
-                if pm.joint_remap is not None:
-                    s = 0
-                    while f"JOINTS_{s}" in attrs:
-                        old = src["meshes"][pm.mesh]["primitives"][pi]["attributes"][f"JOINTS_{s}"]
-                        j = reader.raw(old, f"{part.path} meshes[{pm.mesh}] JOINTS_{s}")
-                        j = j.astype(np.int64)
-                        if j.size and j.max() >= len(pm.joint_remap):
-                            raise AnimbakeError(f"{part.path} meshes[{pm.mesh}]: JOINTS_{s} "
-                                                "index beyond the skin's joints")
-                        new = pm.joint_remap[j].astype(np.uint16)
-                        attrs[f"JOINTS_{s}"] = d.add_accessor(new, 5123, "VEC4")
-                        s += 1
-            doc.setdefault("meshes", []).append(mesh)
-            node = {"name": pm.name, "mesh": len(doc["meshes"]) - 1}
-            if pm.skin_joints is not None:
-                ibm = np.asarray(pm.inverse_bind, np.float64)
-                acc = d.add_accessor(ibm.transpose(0, 2, 1).reshape(-1, 16).astype("<f4"),
-                                     5126, "MAT4")
-                doc.setdefault("skins", []).append(
-                    {"name": pm.name, "joints": [int(j) for j in pm.skin_joints],
-                     "inverseBindMatrices": acc})
-                node["skin"] = len(doc["skins"]) - 1
-            if pm.matrix is not None and not np.allclose(pm.matrix, np.eye(4), atol=0):
-                node["matrix"] = [float(x) for x in np.asarray(pm.matrix).T.reshape(-1)]
-            doc.setdefault("nodes", []).append(node)
-            idx = len(doc["nodes"]) - 1
-            if pm.parent is None:
-                doc["scenes"][scene].setdefault("nodes", []).append(idx)
-            else:
-                doc["nodes"][pm.parent].setdefault("children", []).append(idx)
+            _add_mesh(d, part, reader, pm, na, nm, scene)
         for key in ("extensionsUsed", "extensionsRequired"):
             extra = [e for e in src.get(key, []) if e not in doc.get(key, [])]
             if extra:
                 doc.setdefault(key, []).extend(extra)
     return dataclasses.replace(body, gltf=doc, buffers=d.buffers)
+
+
+def _copy_data(d: _Doc, part: Model) -> tuple[int, int]:
+    """Append the part's buffers, bufferViews and accessors (renumbered);
+    returns the bufferView and accessor offsets ``(nv, na)`` of the part's."""
+    doc, src = d.doc, part.gltf
+    nb = len(d.buffers)
+    for raw in part.buffers:
+        d.add_buffer(raw)
+    nv = len(doc.get("bufferViews", []))
+    for v in src.get("bufferViews", []):
+        v = copy.deepcopy(v)
+        v["buffer"] = v.get("buffer", 0) + nb
+        doc.setdefault("bufferViews", []).append(v)
+    na = len(doc.get("accessors", []))
+    for a in src.get("accessors", []):
+        a = copy.deepcopy(a)
+        if "bufferView" in a:
+            a["bufferView"] += nv
+        sp = a.get("sparse")
+        if sp:
+            sp["indices"]["bufferView"] += nv
+            sp["values"]["bufferView"] += nv
+        doc.setdefault("accessors", []).append(a)
+    return nv, na
+
+
+def _copy_images(d: _Doc, part: Model, nv: int) -> int:
+    """Append the part's images, a file next to the part embedded (the part's
+    folder is not the output's); returns the part's image offset."""
+    doc = d.doc
+    ni = len(doc.get("images", []))
+    for k, im in enumerate(part.gltf.get("images", [])):
+        im = copy.deepcopy(im)
+        if "bufferView" in im:
+            im["bufferView"] += nv
+        elif isinstance(im.get("uri"), str) and not im["uri"].startswith("data:"):
+            # the part's folder is not the output's: embed the file
+            path = container.resolve_uri(im["uri"], part.base_dir, f"{part.path} images[{k}]")
+            data = container.read_file(path)
+            im.pop("uri")
+            im["bufferView"] = d.add_view(data)
+            im.setdefault("mimeType", mimetypes.guess_type(path)[0] or "image/png")
+        doc.setdefault("images", []).append(im)
+    return ni
+
+
+def _copy_materials(d: _Doc, src: dict, ni: int) -> int:
+    """Append the part's samplers, textures and materials (renumbered, image
+    offset ``ni``); returns the part's material offset."""
+    doc = d.doc
+    ns = len(doc.get("samplers", []))
+    doc.setdefault("samplers", []).extend(copy.deepcopy(src.get("samplers", [])))
+    nt = len(doc.get("textures", []))
+    for t in src.get("textures", []):
+        t = copy.deepcopy(t)
+        if "source" in t:
+            t["source"] += ni
+        if "sampler" in t:
+            t["sampler"] += ns
+        for e in t.get("extensions", {}).values():
+            if isinstance(e, dict) and isinstance(e.get("source"), int):
+                e["source"] += ni
+        doc.setdefault("textures", []).append(t)
+    nm = len(doc.get("materials", []))
+    for m in src.get("materials", []):
+        m = copy.deepcopy(m)
+        _remap_texture_infos(m, nt)
+        doc.setdefault("materials", []).append(m)
+    return nm
+
+
+def _add_mesh(d: _Doc, part: Model, reader: AccessorReader, pm: PartMesh, na: int, nm: int,
+              scene: int) -> None:
+    """Append one part mesh (accessor offset ``na``, material offset ``nm``), its
+    skin and the node that carries it, under its parent or in ``scene``."""
+    doc, src = d.doc, part.gltf
+    mesh = copy.deepcopy(src["meshes"][pm.mesh])
+    for pi, p in enumerate(mesh.get("primitives", [])):
+        _remap_primitive(d, part, reader, pm, pi, p, na, nm)
+    doc.setdefault("meshes", []).append(mesh)
+    node = {"name": pm.name, "mesh": len(doc["meshes"]) - 1}
+    if pm.skin_joints is not None:
+        ibm = np.asarray(pm.inverse_bind, np.float64)
+        acc = d.add_accessor(ibm.transpose(0, 2, 1).reshape(-1, 16).astype("<f4"),
+                             5126, "MAT4")
+        doc.setdefault("skins", []).append(
+            {"name": pm.name, "joints": [int(j) for j in pm.skin_joints],
+             "inverseBindMatrices": acc})
+        node["skin"] = len(doc["skins"]) - 1
+    if pm.matrix is not None and not np.allclose(pm.matrix, np.eye(4), atol=0):
+        node["matrix"] = [float(x) for x in np.asarray(pm.matrix).T.reshape(-1)]
+    doc.setdefault("nodes", []).append(node)
+    idx = len(doc["nodes"]) - 1
+    if pm.parent is None:
+        doc["scenes"][scene].setdefault("nodes", []).append(idx)
+    else:
+        doc["nodes"][pm.parent].setdefault("children", []).append(idx)
+
+
+def _remap_primitive(d: _Doc, part: Model, reader: AccessorReader, pm: PartMesh, pi: int,
+                     p: dict, na: int, nm: int) -> None:
+    """Renumber primitive ``pi`` (a copy, ``p``) of a part mesh in place; with a
+    joint remap, its JOINTS_n become new uint16 accessors of the body's joints."""
+    src = part.gltf
+    attrs = p.get("attributes", {})
+    for key in list(attrs):
+        attrs[key] += na
+    if "indices" in p:
+        p["indices"] += na
+    for t in p.get("targets", []):
+        for key in list(t):
+            t[key] += na
+    if "material" in p:
+        p["material"] += nm
+    dr = p.get("extensions", {}).get("KHR_draco_mesh_compression")
+    if isinstance(dr, dict) and "bufferView" in dr:
+        raise AnimbakeError(f"{part.path} meshes[{pm.mesh}]: Draco-compressed "
+                            "parts cannot be rebound (decompress them first)")
+    if pm.joint_remap is not None:
+        s = 0
+        while f"JOINTS_{s}" in attrs:
+            old = src["meshes"][pm.mesh]["primitives"][pi]["attributes"][f"JOINTS_{s}"]
+            j = reader.raw(old, f"{part.path} meshes[{pm.mesh}] JOINTS_{s}")
+            j = j.astype(np.int64)
+            if j.size and j.max() >= len(pm.joint_remap):
+                raise AnimbakeError(f"{part.path} meshes[{pm.mesh}]: JOINTS_{s} "
+                                    "index beyond the skin's joints")
+            new = pm.joint_remap[j].astype(np.uint16)
+            attrs[f"JOINTS_{s}"] = d.add_accessor(new, 5123, "VEC4")
+            s += 1
 
 
 def with_new_animations(model: Model, names: list[str], replace: bool,

@@ -257,6 +257,28 @@ def _weld(doc: dict, reader: AccessorReader, interleaved: set, opts: MeshoptOpti
     """
     accessors = doc.get("accessors", [])
     kinds = {a: k for a, (k, _) in _usage(doc).items()}
+    refs = _reader_counts(doc)
+    over: dict[int, np.ndarray] = {}
+    for mi, m in enumerate(doc.get("meshes", [])):
+        for pi, p in enumerate(m.get("primitives", [])):
+            if p.get("mode", 4) != 4 or "extensions" in p:
+                continue
+            accs = _prim_accessors(p)
+            if any(refs.get(a, 0) != 1 or "sparse" in accessors[a] or "bufferView" not in
+                   accessors[a] or accessors[a]["bufferView"] in interleaved for a in accs):
+                continue
+            attrs = [a for a in accs if a != p.get("indices")]
+            welded = _weld_primitive(p, attrs, reader, accessors, kinds, opts)
+            if welded is None:
+                continue
+            remaps[(mi, pi)], keep, idx, data = welded
+            _store_welded(p, attrs, data, keep, idx, accessors, over)
+    return over
+
+
+def _reader_counts(doc: dict) -> dict[int, int]:
+    """How many readers each accessor has: 1 per primitive that names it, 2 (not
+    weldable) for skins' inverse binds and animation samplers."""
     refs: dict[int, int] = {}
     for m in doc.get("meshes", []):
         for p in m.get("primitives", []):
@@ -268,65 +290,76 @@ def _weld(doc: dict, reader: AccessorReader, interleaved: set, opts: MeshoptOpti
     for an in doc.get("animations", []):
         for smp in an.get("samplers", []):
             refs[smp["input"]] = refs[smp["output"]] = 2
-    over: dict[int, np.ndarray] = {}
-    for mi, m in enumerate(doc.get("meshes", [])):
-        for pi, p in enumerate(m.get("primitives", [])):
-            if p.get("mode", 4) != 4 or "extensions" in p:
-                continue
-            accs = _prim_accessors(p)
-            if any(refs.get(a, 0) != 1 or "sparse" in accessors[a] or "bufferView" not in
-                   accessors[a] or accessors[a]["bufferView"] in interleaved for a in accs):
-                continue
-            attrs = [a for a in accs if a != p.get("indices")]
-            data = []
-            for a in attrs:  # vertices equal once quantised are merged too
-                d = np.ascontiguousarray(reader.raw(a, ""))
-                bits = _fixed_bits(kinds.get(a, ""), opts)
-                if bits and accessors[a]["componentType"] == 5126 and d.ndim == 2 \
-                        and 2 <= d.shape[1] <= 4:
-                    d = _fixed(d, kinds[a], bits)[0].astype(np.float32)
-                data.append(d)
-            n = len(data[0])
-            if any(len(d) != n for d in data) or n < 3:
-                continue
-            rows = np.concatenate([d.view(np.uint8).reshape(n, -1) for d in data], 1)
-            rows = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.shape[1]))).ravel()
-            _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
-            weld = inv.reshape(-1)                        # old vertex -> its class
-            if "indices" in p:
-                old = reader.raw(p["indices"], "").reshape(-1).astype(np.int64)
-            else:
-                old = np.arange(n)
-            if old.size % 3 or not old.size:
-                continue
-            # vertices in the order the triangles first use them (then the
-            # unused ones): most new vertices are the codec's "next" index
-            cls = tipsify(weld[old], len(first))  # triangles in vertex-cache order
-            seen = np.full(len(first), -1, np.int64)
-            _, pos = np.unique(cls, return_index=True)
-            seen[cls[np.sort(pos)]] = np.arange(pos.size)
-            unused = np.flatnonzero(seen < 0)
-            seen[unused] = np.arange(pos.size, pos.size + unused.size)
-            keep = np.empty(len(first), np.int64)
-            keep[seen] = first                            # new vertex -> an old one
-            idx = seen[cls]
-            remaps[(mi, pi)] = seen[weld]
-            for a, d in zip(attrs, data):
-                over[a] = d[keep]
-                accessors[a]["count"] = int(len(keep))
-            if "indices" in p:
-                ia = p["indices"]
-            else:
-                ia = len(accessors)
-                accessors.append({"componentType": 5125, "count": int(len(idx)),
-                                  "type": "SCALAR"})
-                p["indices"] = ia
-            ct = 5123 if len(keep) <= 65535 else 5125
-            accessors[ia]["componentType"] = ct
-            accessors[ia].pop("min", None)
-            accessors[ia].pop("max", None)
-            over[ia] = idx.astype("<u2" if ct == 5123 else "<u4").reshape(-1, 1)
-    return over
+    return refs
+
+
+def _weld_primitive(p: dict, attrs: list[int], reader: AccessorReader, accessors: list,
+                    kinds: dict, opts: MeshoptOptions):
+    """The weld of one triangle primitive, or None when it has fewer than 3
+    vertices, attributes of different counts, or no whole triangles.
+
+    Returns
+    -------
+    remap : (V,) int64, old vertex -> new vertex
+    keep : (V',) int64, new vertex -> the old vertex it keeps
+    idx : (3T,) int64 new indices, triangles in vertex-cache order (:func:`tipsify`)
+    data : list of (V, C) arrays, each attribute's elements (quantised floats
+        as the output will store them, so vertices equal once quantised merge)
+    """
+    data = []
+    for a in attrs:  # vertices equal once quantised are merged too
+        d = np.ascontiguousarray(reader.raw(a, ""))
+        bits = _fixed_bits(kinds.get(a, ""), opts)
+        if bits and accessors[a]["componentType"] == 5126 and d.ndim == 2 \
+                and 2 <= d.shape[1] <= 4:
+            d = _fixed(d, kinds[a], bits)[0].astype(np.float32)
+        data.append(d)
+    n = len(data[0])
+    if any(len(d) != n for d in data) or n < 3:
+        return None
+    rows = np.concatenate([d.view(np.uint8).reshape(n, -1) for d in data], 1)
+    rows = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.shape[1]))).ravel()
+    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
+    weld = inv.reshape(-1)                        # old vertex -> its class
+    if "indices" in p:
+        old = reader.raw(p["indices"], "").reshape(-1).astype(np.int64)
+    else:
+        old = np.arange(n)
+    if old.size % 3 or not old.size:
+        return None
+    # vertices in the order the triangles first use them (then the
+    # unused ones): most new vertices are the codec's "next" index
+    cls = tipsify(weld[old], len(first))  # triangles in vertex-cache order
+    seen = np.full(len(first), -1, np.int64)
+    _, pos = np.unique(cls, return_index=True)
+    seen[cls[np.sort(pos)]] = np.arange(pos.size)
+    unused = np.flatnonzero(seen < 0)
+    seen[unused] = np.arange(pos.size, pos.size + unused.size)
+    keep = np.empty(len(first), np.int64)
+    keep[seen] = first                            # new vertex -> an old one
+    return seen[weld], keep, seen[cls], data
+
+
+def _store_welded(p: dict, attrs: list[int], data: list, keep: np.ndarray, idx: np.ndarray,
+                  accessors: list, over: dict) -> None:
+    """Record a welded primitive: its attributes' kept elements and its new
+    indices (an index accessor added when it had none; uint16 when the
+    vertices allow) in ``over``, the counts and component types in ``accessors``."""
+    for a, d in zip(attrs, data):
+        over[a] = d[keep]
+        accessors[a]["count"] = int(len(keep))
+    if "indices" in p:
+        ia = p["indices"]
+    else:
+        ia = len(accessors)
+        accessors.append({"componentType": 5125, "count": int(len(idx)),
+                          "type": "SCALAR"})
+        p["indices"] = ia
+    ct = 5123 if len(keep) <= 65535 else 5125
+    accessors[ia]["componentType"] = ct
+    accessors[ia].pop("min", None)
+    accessors[ia].pop("max", None)
+    over[ia] = idx.astype("<u2" if ct == 5123 else "<u4").reshape(-1, 1)
 
 
 def tipsify(idx: np.ndarray, nverts: int, cache: int = 16) -> np.ndarray:
@@ -455,9 +488,34 @@ def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[di
     """The new buffers and bufferViews: compressed streams in buffer 0, their
     uncompressed layout in fallback buffer 1 (no uri, no bytes).
     """
-    old_views = doc.get("bufferViews", [])
     out = bytearray()
     views: list[dict] = []
+    remap = _copy_plain_views(doc.get("bufferViews", []), keep_plain, data, out, views)
+    fallback_size, new_index = _encode_streams(st, out, views)
+    _renumber_views(doc, new_index, remap)
+    while len(out) % 4:
+        out.append(0)
+    doc["bufferViews"] = views
+    buf0 = dict(doc["buffers"][0]) if doc.get("buffers") else {}
+    buf0["byteLength"] = len(out)
+    bufs = [buf0]
+    if fallback_size:
+        bufs.append({"byteLength": max(4, -(-fallback_size // 4) * 4),
+                     "extensions": {M.EXT: {"fallback": True}}})
+        for key in ("extensionsUsed", "extensionsRequired"):
+            lst = doc.setdefault(key, [])
+            if M.EXT not in lst:
+                lst.append(M.EXT)
+    doc["buffers"] = bufs
+    if not out:
+        raise AnimbakeError("meshopt: nothing to write")
+    return doc, bytes(out)
+
+
+def _copy_plain_views(old_views: list, keep_plain: set, data: bytes, out: bytearray,
+                      views: list) -> dict[int, int]:
+    """Copy the bufferViews kept uncompressed (images, sparse data, ...) to
+    ``out``, 4-byte aligned, appending them to ``views``; returns old -> new index."""
     remap: dict[int, int] = {}
     for v in sorted(keep_plain):
         if v >= len(old_views):
@@ -471,6 +529,18 @@ def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[di
         out += data[off:off + src["byteLength"]]
         remap[v] = len(views)
         views.append(nv)
+    return remap
+
+
+def _encode_streams(st: _Streams, out: bytearray, views: list):
+    """Encode every stream into ``out`` and append its view (fallback buffer 1,
+    with the ``EXT_meshopt_compression`` extension pointing into buffer 0).
+
+    Returns
+    -------
+    fallback_size : int, bytes of the fallback buffer's layout
+    new_index : dict accessor -> (view, byte offset in it)
+    """
     fallback_size = 0
     new_index: dict[int, tuple[int, int]] = {}
     for key, s in st.streams.items():
@@ -505,6 +575,12 @@ def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[di
         views.append(view)
         for a, off in s["accessors"]:
             new_index[a] = (vi, off)
+    return fallback_size, new_index
+
+
+def _renumber_views(doc: dict, new_index: dict, remap: dict) -> None:
+    """Point accessors (and their sparse parts) and images at the new views:
+    a stream's view and offset (``new_index``), else the copied plain view."""
     for i, a in enumerate(doc.get("accessors", [])):
         if i in new_index:
             a["bufferView"], off = new_index[i]
@@ -521,20 +597,3 @@ def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[di
     for im in doc.get("images", []):
         if "bufferView" in im:
             im["bufferView"] = remap[im["bufferView"]]
-    while len(out) % 4:
-        out.append(0)
-    doc["bufferViews"] = views
-    buf0 = dict(doc["buffers"][0]) if doc.get("buffers") else {}
-    buf0["byteLength"] = len(out)
-    bufs = [buf0]
-    if fallback_size:
-        bufs.append({"byteLength": max(4, -(-fallback_size // 4) * 4),
-                     "extensions": {M.EXT: {"fallback": True}}})
-        for key in ("extensionsUsed", "extensionsRequired"):
-            lst = doc.setdefault(key, [])
-            if M.EXT not in lst:
-                lst.append(M.EXT)
-    doc["buffers"] = bufs
-    if not out:
-        raise AnimbakeError("meshopt: nothing to write")
-    return doc, bytes(out)
