@@ -4,7 +4,7 @@
  * world(): one pass over frames [f0, f1).  For every node in parents-first
  * order, its local matrix is T * R * S of the pose (glTF 2.0 3.5.2; the
  * quaternion normalised by folding 1/|q|^2 into the factor 2, exactly like
- * transforms.quat_to_matrix; |q| = 0 gives the identity rotation), or its
+ * quaternion.quat_to_matrix; |q| = 0 gives the identity rotation), or its
  * rest matrix, unchanged, when the clip does not animate it; its world
  * matrix is its parent's world matrix times its local matrix (3.5.3).  The
  * same pass checks that every world value is a finite float32.
