@@ -16,7 +16,7 @@ import numpy as np
 
 from ..evaluate import frame_times
 from ..model import Clip
-from ..quaternion import hemisphere_continuous  # noqa: F401  (imported from here by candidates.py)
+from ..quaternion import hemisphere_continuous  # noqa: F401  (candidates.py imports it here)
 
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..quaternion import rotation_angle  # noqa: F401  (imported from here by keys.py, candidates.py)
+from ..quaternion import rotation_angle  # noqa: F401  (keys.py, candidates.py import it here)
 
 @dataclass
 class Tracks:

@@ -13,9 +13,12 @@ reader adds the file name and drops a leading ``gltf: ``). Two kinds:
   renderer follow (:func:`check_passthrough`);
 * **element checks**, called by the reader as it decodes each part: accessor
   types, component types and counts of attributes (:func:`attribute`),
-  indices, zero-filled accessors (:func:`zeros_limit`), finite values
-  (:func:`finite`), meshes (:func:`mode`, :func:`morph_count`), skins (:func:`skin_joints`, :func:`inverse_binds`),
-  animation sampler outputs (:func:`sampler_output`, :func:`sampler_values`),
+  indices (:func:`index_accessor`, :func:`index_range`), zero-filled
+  accessors (:func:`zeros_limit`), finite values (:func:`finite`), meshes
+  (:func:`mode`, :func:`morph_count`, :func:`mesh_weights`,
+  :func:`morph_limits`), skins (:func:`skin_joints`, :func:`inverse_binds`),
+  animation sampler outputs (:func:`sampler_output`, :func:`sampler_values`,
+  :func:`rotation_keys`),
   node transforms and the node tree (:func:`node_rotations`,
   :func:`node_matrices`, :func:`node_tree`), and the cross references of
   nodes and scenes (:func:`node_refs`, :func:`scene_roots`).
