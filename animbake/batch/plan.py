@@ -29,7 +29,10 @@ from dataclasses import dataclass, field
 
 from .. import defaults
 from ..errors import AnimbakeError, UsageError
-from ..rendering.frames import frame_ranges  # frame lists only; no GL
+from ..io.container import source_files
+from ..rendering.frames import frame_name, frame_ranges
+from ..rendering.job import SHEET_FRAMES, RenderJob, default_output, plan_times, sheet_pick
+from ..rendering.output import check_gif_fps, output_kind
 from .jobs import Job
 
 #: Options of each known command that name files it writes / reads.
@@ -171,8 +174,6 @@ class _Render:
 def _render_plan(params: dict, load_model) -> _Render | None:
     """Frames of a render job, or None when it runs as one task (a still, no -o,
     or a job the command itself will reject: its error is then the task's)."""
-    from ..rendering.job import RenderJob, default_output, plan_times
-    from ..rendering.output import output_kind
     if params.get("time_") is not None:
         return None
     if not params.get("output") and not params.get("contact_sheet"):
@@ -197,7 +198,6 @@ def _render_plan(params: dict, load_model) -> _Render | None:
     if kind == "video" and (w % 2 or h % 2):
         raise UsageError(f"--size {w}x{h}: H.264 needs even width and height")
     if kind == "animated" and out.lower().endswith(".gif"):
-        from ..rendering.output import check_gif_fps
         check_gif_fps(params["fps"])
     if kind == "still":
         return None
@@ -267,7 +267,6 @@ def _whole_task(add, i: int, job: Job, params: dict, inputs: list,
     req, opt = command_outputs(job.command, params)
     frames = len(r.nums) if r is not None else 1
     if r is not None and r.kind == "sequence":  # the frames, not the pattern
-        from ..rendering.frames import frame_name
         req = [frame_name(params["output"], n) for n in r.nums] + req[1:]
     add(job=i, where=job.where, kind="command", argv=job.argv(), inputs=inputs,
         outputs=req, optional=opt, frames=frames)
@@ -284,7 +283,6 @@ def _chunked_tasks(add, i: int, job: Job, params: dict, inputs: list, r: _Render
     base = replace_option(base, ("--contact-sheet",), None)
     base = replace_option(base, ("--frames",), None)
     if r.kind == "sequence":
-        from ..rendering.frames import frame_name
         pattern, scratch = out, None
     else:
         digest = hashlib.sha1("\0".join(job.argv()).encode()).hexdigest()[:10]
@@ -292,7 +290,6 @@ def _chunked_tasks(add, i: int, job: Job, params: dict, inputs: list, r: _Render
         scratch = os.path.join(d, f".{name}.{digest}.frames")
         pattern = os.path.join(scratch, "f_########.png")
         base = replace_option(base, ("-o", "--output"), pattern)
-        from ..rendering.frames import frame_name
     ids = []
     cam_task, load_cam = _camera_task(add, i, job, params, inputs, out)
     if load_cam:  # every chunk loads the one camera: none refits it
@@ -320,13 +317,11 @@ def _sheet_task(add, i: int, job: Job, params: dict, inputs: list, r: _Render,
     """The contact sheet of a chunked render: its own render of the frames it
     shows (the render command picks and tiles them; chunks never see
     ``--contact-sheet``)."""
-    from ..rendering.job import SHEET_FRAMES
     argv = replace_option(list(job.argv()), ("-o", "--output"), None)
     argv = replace_option(argv, ("--save-camera",), None)
     if not params.get("frames"):
         # exactly the frames the whole render's sheet shows (picked from the
         # frames of its output: a looping GIF draws its last frame once)
-        from ..rendering.job import sheet_pick
         argv += ["--frames", frame_ranges(sheet_pick(r.nums))]
     # the sheet fits its own camera, as the whole render's sheet does (its
     # bytes equal that sheet's); it is one task, so one fit
@@ -423,7 +418,6 @@ def _inputs(params: dict, load_model) -> list[str]:
     files = _files(params, INPUTS)
     if params.get("model"):
         try:
-            from ..io.writer import source_files
             files += [f for f in source_files(load_model(params["model"])) if f not in files]
         except (AnimbakeError, UsageError, OSError):
             pass  # the command reports the broken model when it runs
