@@ -10,6 +10,24 @@
 #ifndef HAS_TANGENTS
 #define HAS_TANGENTS 0
 #endif
+// Which material textures the draw has (the renderer defines each 0 or 1): a
+// texture the material lacks is compiled out, since software rasterisers such
+// as llvmpipe run both sides of a branch, and so every sample, in every fragment.
+#ifndef HAS_BASE_TEXTURE
+#define HAS_BASE_TEXTURE 1
+#endif
+#ifndef HAS_MR_TEXTURE
+#define HAS_MR_TEXTURE 1
+#endif
+#ifndef HAS_NORMAL_TEXTURE
+#define HAS_NORMAL_TEXTURE 1
+#endif
+#ifndef HAS_OCCLUSION_TEXTURE
+#define HAS_OCCLUSION_TEXTURE 1
+#endif
+#ifndef HAS_EMISSIVE_TEXTURE
+#define HAS_EMISSIVE_TEXTURE 1
+#endif
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -157,7 +175,7 @@ vec3 shading_normal() {
     vec3 ng = u_has_normals ? normalize(v_normal)
         : normalize(cross(dFdx(v_world), dFdy(v_world))) * (gl_FrontFacing ? 1.0 : -1.0);
     float side = gl_FrontFacing ? 1.0 : -1.0;   // double-sided: the back lights as a front
-    if (!u_normal_info.present) return ng * side;
+    if (HAS_NORMAL_TEXTURE == 0 || !u_normal_info.present) return ng * side;
     vec3 t, b;
     bool ok;
 #if HAS_TANGENTS
@@ -190,7 +208,7 @@ vec3 shade(vec3 base) {
     vec3 n = shading_normal();
     vec3 v = u_orthographic ? u_view_dir : normalize(u_camera_pos - v_world);
     float metallic = u_metallic, roughness = u_roughness;
-    if (u_mr_info.present) {
+    if (HAS_MR_TEXTURE != 0 && u_mr_info.present) {
         vec4 mr = sample_texture(u_mr_texture, u_mr_info);
         roughness *= mr.g;
         metallic *= mr.b;
@@ -203,7 +221,7 @@ vec3 shade(vec3 base) {
     vec3 direct = lights(n, v, c_diff, f0, alpha);
     vec2 ab = environment_brdf(roughness, clamp(abs(dot(n, v)), 0.0, 1.0));
     float occlusion = 1.0;
-    if (u_occlusion_info.present) {   // 3.9.3: indirect light only
+    if (HAS_OCCLUSION_TEXTURE != 0 && u_occlusion_info.present) {   // 3.9.3: indirect light only
         float ao = sample_texture(u_occlusion_texture, u_occlusion_info).r;
         occlusion = 1.0 + u_occlusion_strength * (ao - 1.0);
     }
@@ -215,13 +233,13 @@ vec3 shade(vec3 base) {
 
 void main() {
     vec4 base = u_base_color * v_color;
-    if (u_base_info.present) {
+    if (HAS_BASE_TEXTURE != 0 && u_base_info.present) {
         vec4 t = sample_texture(u_base_texture, u_base_info);
         base *= vec4(srgb_to_linear(t.rgb), t.a);
     }
     if (u_alpha_mode == 1 && base.a < u_alpha_cutoff) discard;
     vec3 emissive = u_emissive;
-    if (u_emissive_info.present) {
+    if (HAS_EMISSIVE_TEXTURE != 0 && u_emissive_info.present) {
         emissive *= srgb_to_linear(sample_texture(u_emissive_texture, u_emissive_info).rgb);
     }
     vec3 color = u_unlit ? base.rgb : shade(base.rgb) + emissive;

@@ -157,11 +157,12 @@ class Renderer:
                 # --skinning dqs: the SKINNING_DQS switch of skinning.glsl
                 defs = dict(gp.defines, SKINNING_DQS=1) if (
                     skinned and self.opts.skinning == "dqs") else gp.defines
-                prog = self.cache.get("mesh.vert", "mesh.frag", defs)
-                vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
                 texs = {slot: self._texture(ref.image, ref.sampler)
                         for slot in M.TEXTURE_SLOTS.values()
                         if (ref := getattr(mat, slot)) is not None}
+                defs = dict(defs, **texture_defines(mat, texs, gp.texcoords))
+                prog = self.cache.get("mesh.vert", "mesh.frag", defs)
+                vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
                 self.draws.append((inst, prim, gp, prog, vao, mat, texs))
 
     def _make_grid(self):
@@ -395,11 +396,25 @@ TEXTURE_UNIFORMS = {"base_texture": ("u_base", 2), "metallic_roughness_texture":
                     "emissive_texture": ("u_emissive", 6)}
 
 
+def _drawn(ref: M.TextureRef | None, tex, texcoords: int) -> bool:
+    """A material texture is drawn when it has an image and the primitive has its
+    TEXCOORD_n."""
+    return ref is not None and tex is not None and ref.texcoord < texcoords
+
+
+def texture_defines(mat: M.Material, texs: dict, texcoords: int) -> dict[str, int]:
+    """mesh.frag's ``HAS_*_TEXTURE`` switches for ``mat`` on a primitive with
+    ``texcoords`` TEXCOORD_n sets: 1 for each texture drawn, else 0 (compiled out)."""
+    return {f"HAS_{prefix[2:].upper()}_TEXTURE": int(_drawn(getattr(mat, slot),
+                                                            texs.get(slot), texcoords))
+            for slot, (prefix, _) in TEXTURE_UNIFORMS.items()}
+
+
 def set_texture(prog, prefix: str, unit: int, ref: M.TextureRef | None, tex,
                 texcoords: int) -> None:
     """One material texture's uniforms (``{prefix}_info``, ``{prefix}_texture``):
     drawn when it has an image and the primitive has its TEXCOORD_n."""
-    use = ref is not None and tex is not None and ref.texcoord < texcoords
+    use = _drawn(ref, tex, texcoords)
     set_uniform(prog, f"{prefix}_info.present", bool(use))
     if not use:
         return

@@ -28,9 +28,13 @@ for sets, dqs, on in itertools.product((0, 1, 4), (None, 1), (0, 1)):
                                                HAS_TANGENTS=on, MORPH_TANGENTS=on)))
     if sets != 1:
         VARIANTS.append(("deform.vert", "vert", dict(base, CAPTURE_NORMALS=on)))
+TEXTURES = ("HAS_BASE_TEXTURE", "HAS_MR_TEXTURE", "HAS_NORMAL_TEXTURE", "HAS_OCCLUSION_TEXTURE",
+            "HAS_EMISSIVE_TEXTURE")
 for tex, colors in itertools.product((0, 1, 2), (0, 1)):
+    # the material texture switches: all compiled out, or (undefined) all in
+    switches = {k: 0 for k in TEXTURES} if colors == 0 else {}
     VARIANTS.append(("mesh.frag", "frag", {"TEXCOORDS": tex, "HAS_COLORS": colors,
-                                           "HAS_TANGENTS": colors}))
+                                           "HAS_TANGENTS": colors, **switches}))
 
 _VERSION = re.compile(r"^#version\s+(\d+)(?:\s+(\w+))?\s*$")
 
