@@ -74,6 +74,8 @@ def reduce_tracks(model: Model, clip: Clip, cands: list, tol: float, units: Trac
     """Every candidate track of ``clip`` within ``tol * units.of(track)`` (times
     ``scales[i]``, (R,) float64 per candidate, where given).
 
+    At ``tol`` 0 the exactly redundant keys are dropped (:func:`exact_keys`).
+
     ``keep_span`` False leaves the clip's start and end to the caller (clips
     reduced together keep each its own span, :func:`keep_span`).
 
@@ -91,10 +93,33 @@ def reduce_tracks(model: Model, clip: Clip, cands: list, tol: float, units: Trac
     return _assemble(clip, cands, ps, units, opts, quantize, keep_span)
 
 
+def exact_keys(v: np.ndarray) -> np.ndarray:
+    """(K,) int64 the keys of a LINEAR track with values ``v`` (N, C) float64 that
+    are not exactly redundant.
+
+    An inner key equal (every component) to both its neighbours lies in a run
+    of one value ``a``; where every component of ``a`` is 0 or a power of two,
+    the run's first and last keys interpolate to ``a`` bit for bit at every
+    time (``a (1 - u) + a u``: both products exact, ``(1 - u) + u == 1`` in
+    IEEE double rounding; a unit quaternion of such components has norm 1
+    exactly), so dropping the inner keys changes nothing that is evaluated.
+    Any other value can round a last bit differently, so its keys stay.
+    """
+    n = len(v)
+    if n < 3:
+        return np.arange(n)
+    m, _ = np.frexp(v)
+    exact = ((v == 0) | (np.abs(m) == 0.5)).all(1)  # 0 or +-2^k: products are exact
+    same = (v[1:] == v[:-1]).all(1)  # key k equals key k + 1
+    inner = np.concatenate([[False], same[:-1] & same[1:] & exact[1:-1], [False]])
+    return np.flatnonzero(~inner)
+
+
 def _classify(model: Model, cands: list, tol: float, units: TrackUnits,
               opts: ReduceOptions, scales: np.ndarray | None) -> _Pass:
     """STEP tracks reduced here; constant, rest-pose and --rotation-only tracks
-    settled; the rest grouped (rotations apart) for refinement."""
+    settled; the rest grouped (rotations apart) for refinement. At ``tol`` 0 a
+    LINEAR track keeps every key but the exactly redundant ones (:func:`exact_keys`)."""
     rig = model.rig
     ps = _Pass([None] * len(cands), {True: [], False: []}, {}, np.zeros(len(cands)))
     for i, c in enumerate(cands):
@@ -129,7 +154,8 @@ def _classify(model: Model, cands: list, tol: float, units: TrackUnits,
                 ps.results[i] = ("LINEAR", c.times[:1], v[:1])
             continue
         if tol == 0.0:
-            ps.results[i] = ("LINEAR", c.times, v)
+            k = exact_keys(v)
+            ps.results[i] = ("LINEAR", c.times[k], v[k])
             continue
         ps.groups[ch.path == "rotation"].append((i, t))
     return ps
