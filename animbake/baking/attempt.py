@@ -39,6 +39,8 @@ class Attempt:
     interp : {"node N path": interpolation} of each output channel
     ro_bytes, ro_tracks : bytes and tracks --rotation-only dropped
     bytes : animation data bytes as written
+    subset_errors : (F,) float64 its errors at the search's base times on the
+        measuring subset, once measured (the final check measures the worst first)
     """
 
     clip: Clip
@@ -47,6 +49,7 @@ class Attempt:
     ro_bytes: int
     ro_tracks: int
     bytes: int
+    subset_errors: np.ndarray | None = None
 
 
 @dataclass

@@ -35,6 +35,7 @@ from .. import defaults
 from ..evaluate import Evaluation
 from ..model import Clip, Model, MorphTargets
 from ..skin.compiled import vertex_error
+from ..skin.error_bound import joint_bounds, joint_spheres
 from ..skin.weights import primitive_weights
 
 
@@ -190,6 +191,11 @@ class Frames:
         return int(self.world.nbytes + sum(a.nbytes for a in self.weights.values())
                    + self.probes.nbytes)
 
+    def slice(self, a: int, b: int) -> "Frames":
+        """Times ``a`` to ``b`` (views, no copy)."""
+        return Frames(self.times[a:b], self.world[a:b],
+                      {k: w[a:b] for k, w in self.weights.items()}, self.probes[a:b])
+
 
 @dataclass
 class _Prim:
@@ -202,6 +208,9 @@ class _Prim:
     weights: np.ndarray  # (V, K) float32 normalised (rigid: ones)
     nodes: np.ndarray  # (J,) int32 the node of each joint (rigid: the mesh's node)
     inverse_bind: np.ndarray  # (J, 4, 4) float64 (rigid: identity)
+    #: (J, 4) float64 per joint a bind sphere of its vertices (error_bound.joint_spheres),
+    #: made on first use
+    spheres: np.ndarray | None = None
 
 
 class Measure:
@@ -273,11 +282,14 @@ class Measure:
         return Frames(np.asarray(times, np.float64), ev.world, weights, probes)
 
     def errors(self, a: Frames, b: Frames, hist: np.ndarray | None = None,
-               hist_scale: float = 0.0) -> np.ndarray:
+               hist_scale: float = 0.0, floor: float | None = None) -> np.ndarray:
         """(F,) float64 max distance between the points of ``a`` and ``b``.
 
         ``hist`` (B,) int64: every point's distance is also counted into bin
-        ``min(B - 1, floor(d * hist_scale))``.
+        ``min(B - 1, floor(d * hist_scale))``. ``floor`` (no ``hist``): the
+        skinned vertices that a per-joint bound shows cannot reach it are not
+        measured (:mod:`animbake.skin.error_bound`), so the result is at most
+        the full one and equal to it wherever that is at least ``floor``.
         """
         f = a.times.size
         out = np.zeros(f)
@@ -292,13 +304,20 @@ class Measure:
                 db = _disp(p.deltas, wb, f) * _axis_scale(b.world, p.node)[:, None, None]
                 _count(np.linalg.norm(da - db, axis=2), out, hist, hist_scale)
                 continue
+            bound = None
             if p.deltas is None or (wa is None and wb is None):
                 pa, pb = p.positions, None
+                if floor is not None and hist is None:
+                    if p.spheres is None:
+                        p.spheres = joint_spheres(p.positions, p.joints, p.weights,
+                                                  p.nodes.size)
+                    bound = joint_bounds(a.world, b.world, p.nodes, p.inverse_bind, p.spheres)
             else:
                 pa = p.positions + _disp(p.deltas, wa, f)
                 pb = p.positions + _disp(p.deltas, wb, f)
             np.maximum(out, vertex_error(pa, pb, p.joints, p.weights, a.world, b.world,
-                                         p.nodes, p.inverse_bind, hist, hist_scale), out=out)
+                                         p.nodes, p.inverse_bind, hist, hist_scale, bound,
+                                         0.0 if floor is None else floor), out=out)
         return out
 
     def chunk(self) -> int:

@@ -55,18 +55,27 @@ SLACK_MIN_GROWTH = 1.05
 SLACK_BLAME = 0.5
 #: The worst times over the target that the blame looks at.
 SLACK_TIMES = 64
+#: Times per block of a final check that may stop early: the blocks are measured
+#: worst first (by the attempt's subset errors), and the check stops at the first
+#: block over the target.
+CHECK_BLOCK = 16
 
 
 def chunked_errors(meas: Measure, source, clip: Clip, times: np.ndarray, step: int,
             hist: np.ndarray | None = None, scale: float = 0.0, cache: dict | None = None,
-            stop_above: float | None = None, order=None) -> np.ndarray:
+            stop_above: float | None = None, order=None,
+            priority: np.ndarray | None = None, floor: float | None = None) -> np.ndarray:
     """Per-time max error (F,) float64 between ``source`` and ``clip`` at ``times``.
 
     ``source``: the source Clip, or a list of its :class:`Frames` per chunk of
     ``step`` times (evaluated once); ``cache``: a dict that receives (or, where
     already filled, gives) the clip's own Frames per chunk index. With
     ``stop_above``, chunks are measured in ``order`` (chunk indices) and the
-    rest skipped (left 0) once one exceeds it: the attempt has failed.
+    rest skipped (left 0) once one exceeds it: the attempt has failed. With
+    ``priority`` ((F,) float64, also with ``stop_above``), each chunk is measured
+    in blocks of :data:`CHECK_BLOCK` times, the highest priority first, and the
+    measuring stops at the first block over ``stop_above``. ``floor`` (no
+    ``hist``): see :meth:`Measure.errors` (exact wherever at least ``floor``).
     """
     out = np.zeros(times.size)
     starts = list(range(0, times.size, step))
@@ -80,7 +89,17 @@ def chunked_errors(meas: Measure, source, clip: Clip, times: np.ndarray, step: i
             fb = meas.frames(clip, t)
             if cache is not None:
                 cache[k] = fb
-        out[s:s + step] = meas.errors(fa, fb, hist, scale)
+        if priority is None or stop_above is None:
+            out[s:s + step] = meas.errors(fa, fb, hist, scale, floor)
+        else:
+            blocks = np.arange(0, t.size, CHECK_BLOCK)
+            worst = np.maximum.reduceat(priority[s:s + t.size], blocks)
+            for b in blocks[np.argsort(-worst, kind="stable")]:
+                e = meas.errors(fa.slice(b, b + CHECK_BLOCK), fb.slice(b, b + CHECK_BLOCK),
+                                hist, scale)
+                out[s + b:s + b + e.size] = e
+                if e.max() > stop_above:
+                    return out
         if stop_above is not None and out[s:s + step].max() > stop_above:
             break
     return out
@@ -265,6 +284,7 @@ class KeySearch:
             return a, err, None
         self.chunk_err[:] = np.maximum.reduceat(e, np.arange(0, base.size, step)) \
             if e.size else 0
+        a.subset_errors = e
         mt = new_times(midpoints(a.clip), base) if mids else np.zeros(0)
         m = chunked_errors(self.meas, self.source, a.clip, mt, step, stop_above=stop_above) \
             if mt.size else np.zeros(0)
@@ -415,8 +435,17 @@ class KeySearch:
             bound[i] = distance(c.src.path, r, v) / max(self.units.of(c.src), 1e-300)
         return (bound >= SLACK_BLAME * bound.max(0, keepdims=True)).any(1) & (bound > 0).any(1)
 
-    def check(self, a: Attempt, frames) -> Checked:
-        """Every vertex at every check time (and the base times)."""
+    def check(self, a: Attempt, frames, stop_above: float | None = None) -> Checked:
+        """Every vertex at every check time (and the base times).
+
+        With ``stop_above``, the base times are measured in blocks, worst first
+        (by the attempt's subset errors), and at the first block over it the
+        attempt is rejected: then only the vertices that a per-joint bound
+        cannot rule out are measured (:mod:`animbake.skin.error_bound`), so
+        ``per_t`` and the max are exact wherever they are over ``stop_above``
+        (elsewhere at most the full error) and the histogram is incomplete.
+        A check that holds is complete, as without ``stop_above``.
+        """
         t0 = time.perf_counter()
         try:
             base, step = self.base, self.step
@@ -426,11 +455,21 @@ class KeySearch:
             if same_channels(self.source, a.clip):
                 per_t = np.zeros(times.size)
             else:
-                per_t = np.concatenate([
-                    chunked_errors(self.full, self.src_frames, a.clip, base, step, hist,
-                                   self.hscale, cache=frames),
-                    chunked_errors(self.full, self.source, a.clip, extra, step, hist,
-                                   self.hscale)])
+                order = None if stop_above is None else np.argsort(-self.chunk_err, kind="stable")
+                eb = chunked_errors(self.full, self.src_frames, a.clip, base, step, hist,
+                                    self.hscale, cache=frames, stop_above=stop_above,
+                                    order=order, priority=a.subset_errors)
+                if stop_above is not None and eb.size and eb.max() > stop_above:
+                    # rejected: the exact error wherever it is over the target (what the
+                    # retry shrinks by), measuring only the vertices that can be
+                    eb = chunked_errors(self.full, self.src_frames, a.clip, base, step,
+                                        cache=frames, floor=stop_above)
+                    ex = chunked_errors(self.full, self.source, a.clip, extra, step,
+                                        floor=stop_above)
+                else:
+                    ex = chunked_errors(self.full, self.source, a.clip, extra, step, hist,
+                                        self.hscale)
+                per_t = np.concatenate([eb, ex])
             return Checked(a, times, per_t, hist, float(per_t.max()) if per_t.size else 0.0)
         finally:
             self.check_seconds += time.perf_counter() - t0
@@ -450,8 +489,10 @@ class KeySearch:
                 else:
                     chosen, frames = self.cand0, self.cand0_frames
                 scale = 0.0
-            c = self.check(chosen, frames)
-            if c.max_error <= self.target or not np.any(scale):
+            if not np.any(scale):  # kept whatever its error: measured in full
+                return self.check(chosen, frames)
+            c = self.check(chosen, frames, stop_above=self.target)
+            if c.max_error <= self.target:
                 return c
             # the subset missed a vertex: shrink to where the full error would fit
             if np.ndim(scale):

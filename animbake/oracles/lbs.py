@@ -202,14 +202,17 @@ def _blend_apply(mats: np.ndarray, joints: np.ndarray, w: np.ndarray, pos: np.nd
 def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
-                 hist: np.ndarray | None = None, hist_scale: float = 0.0) -> np.ndarray:
+                 hist: np.ndarray | None = None, hist_scale: float = 0.0,
+                 bound: np.ndarray | None = None, floor: float = 0.0) -> np.ndarray:
     """Per-frame max distance between two deformations of one primitive (the
     oracle of :func:`animbake.skin.compiled.vertex_error`, same parameters).
 
     Both sides are skinned in float64 (glTF 2.0 3.7.3: ``A[j] =
     world_a[nodes[j]] * inverse_bind[j]``, blended by the weights), a few
     frames at a time, and the distance of every vertex is taken. A NaN
-    distance counts as +inf (it is the max and goes to the last bin).
+    distance counts as +inf (it is the max and goes to the last bin). With
+    ``bound`` ((F, J) float64), the vertices whose ``sum_k w_k bound[f, j_k]``
+    is under ``floor`` are left out of the max.
 
     Returns
     -------
@@ -235,6 +238,10 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         raise ValueError(f"vertex_error: node index {bad} out of range")
     if hist is not None and hist.size == 0:
         raise ValueError("vertex_error: empty histogram")
+    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    if bound is not None and np.shape(bound) != (f, nd.size):
+        raise ValueError(f"vertex_error: bound has shape {np.shape(bound)}, needs ({f}, {nd.size})")
     w = np.asarray(weights, np.float32).astype(np.float64)
     pa = np.asarray(pos_a, np.float64)
     pb = pa if pos_b is None else np.asarray(pos_b, np.float64)
@@ -248,6 +255,9 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
             eb = _blend_apply(mb, jt, w, pb if pb.ndim == 2 else pb[a:b])
             e = np.sqrt(((ea - eb) ** 2).sum(axis=2))
             e[np.isnan(e)] = np.inf
+            if bound is not None:  # (f, V): the vertices that cannot reach floor
+                beta = np.einsum("vk,fvk->fv", np.abs(w), np.asarray(bound, np.float64)[a:b][:, jt])
+                e[beta < floor] = 0.0
             out[a:b] = e.max(axis=1)
             if hist is not None:
                 nb = hist.size

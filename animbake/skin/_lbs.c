@@ -216,11 +216,18 @@ static inline void skin_rows(double *out, const double *W, const double *IB)
  * vertices that stay in cache, instead of every vertex once per frame. */
 #define ERR_BLOCK_BYTES (2 << 20)
 #define ERR_VERTEX_BLOCK 2048
+#define ERR_HISTS 4
+/* With bound (F, J) f64 (the caller's upper bound, per frame and joint, of
+ * |(A - B)[j] p| over every vertex p that joint j weighs, float32 rounding
+ * included), a vertex's error is at most beta = sum_k |w_k| bound[j_k]; one
+ * whose beta is under floor cannot reach floor and is not measured, so the
+ * per-frame max is exact wherever it is at least floor (key reduction's
+ * accept/reject test; no histogram is kept then). */
 static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, double hist_scale,
                         const double *pa, const int32_t *joints, const float *weights, int K,
                         const double *WA, const double *WB, const int32_t *nodes,
                         const double *IB, Py_ssize_t V, Py_ssize_t J, Py_ssize_t N,
-                        Py_ssize_t f0, Py_ssize_t f1)
+                        Py_ssize_t f0, Py_ssize_t f1, const double *bound, double floor)
 {
     Py_ssize_t per = (J > 0 ? J : 1) * 12;
     Py_ssize_t nf = ERR_BLOCK_BYTES / (per * (Py_ssize_t)sizeof(float));
@@ -228,7 +235,17 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
     if (nf > f1 - f0) nf = f1 - f0;
     float *D = (float *)malloc((size_t)(nf > 0 ? nf : 1) * per * sizeof(float));
     double *worst = (double *)calloc((size_t)(nf > 0 ? nf : 1), sizeof(double));
-    if (!D || !worst) { free(D); free(worst); return -1; }
+    /* the positions in float32 once; the histogram in ERR_HISTS interleaved
+     * copies (vertex v counts into copy v % ERR_HISTS), so that neighbouring
+     * vertices, whose errors share a bin, do not wait on each other's count */
+    float *P = (float *)malloc((size_t)(V > 0 ? V : 1) * 3 * sizeof(float));
+    long long *sub = hist ? (long long *)calloc((size_t)nbins * ERR_HISTS, sizeof(long long))
+                          : NULL;
+    if (!D || !worst || !P || (hist && !sub)) {
+        free(D); free(worst); free(P); free(sub);
+        return -1;
+    }
+    for (Py_ssize_t v = 0; v < 3 * V; ++v) P[v] = (float)pa[v];
     for (Py_ssize_t g = f0; g < f1; g += nf) {
         Py_ssize_t n = f1 - g < nf ? f1 - g : nf;
         for (Py_ssize_t i = 0; i < n; ++i) {
@@ -247,23 +264,37 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
             Py_ssize_t v1 = V - v0 < ERR_VERTEX_BLOCK ? V : v0 + ERR_VERTEX_BLOCK;
             for (Py_ssize_t i = 0; i < n; ++i) {
                 const float *Df = D + i * J * 12;
+                const double *bf = bound ? bound + (g + i) * J : NULL;
+                double w = worst[i];
                 for (Py_ssize_t v = v0; v < v1; ++v) {
+                    if (bf) {
+                        double beta = 0.0;
+                        for (int k = 0; k < K; ++k)
+                            beta += fabs((double)weights[v * K + k]) * bf[joints[v * K + k]];
+                        if (beta < floor) continue;  /* cannot reach floor */
+                    }
                     float d[12];
                     blend12(d, Df, joints + v * K, weights + v * K, K);
-                    const float x = (float)pa[3 * v], y = (float)pa[3 * v + 1],
-                                z = (float)pa[3 * v + 2];
+                    const float x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
                     const float ex = d[0] * x + d[1] * y + d[2] * z + d[3];
                     const float ey = d[4] * x + d[5] * y + d[6] * z + d[7];
                     const float ez = d[8] * x + d[9] * y + d[10] * z + d[11];
                     count_error(sqrt((double)ex * ex + (double)ey * ey + (double)ez * ez),
-                                worst + i, hist, nbins, hist_scale);
+                                &w, sub ? sub + (v % ERR_HISTS) * nbins : NULL, nbins,
+                                hist_scale);
                 }
+                worst[i] = w;
             }
         }
         for (Py_ssize_t i = 0; i < n; ++i) out_max[g + i] = worst[i];
     }
+    if (sub)
+        for (Py_ssize_t c = 0; c < ERR_HISTS; ++c)
+            for (Py_ssize_t b = 0; b < nbins; ++b) hist[b] += sub[c * nbins + b];
     free(D);
     free(worst);
+    free(P);
+    free(sub);
     return 0;
 }
 
@@ -315,18 +346,27 @@ static int error_general(double *out_max, long long *hist, Py_ssize_t nbins, dou
 static PyObject *py_error(PyObject *self, PyObject *args)
 {
     Py_buffer om = {0}, hb = {0}, pa = {0}, pb = {0}, jb = {0}, wb = {0}, ab = {0}, bb = {0},
-              nb = {0}, ib = {0};
-    PyObject *h_o, *pb_o;
-    double scale;
+              nb = {0}, ib = {0}, bd = {0};
+    PyObject *h_o, *pb_o, *bd_o = Py_None;
+    double scale, floor = 0.0;
     int paf, pbf, K;
     Py_ssize_t V, J, N, F, f0, f1;
-    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*y*y*nnnnnn", &om, &h_o, &scale, &pa, &paf,
-                          &pb_o, &pbf, &jb, &wb, &K, &ab, &bb, &nb, &ib, &V, &J, &N, &F, &f0,
-                          &f1))
+    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*y*y*nnnnnn|Od", &om, &h_o, &scale, &pa,
+                          &paf, &pb_o, &pbf, &jb, &wb, &K, &ab, &bb, &nb, &ib, &V, &J, &N, &F,
+                          &f0, &f1, &bd_o, &floor))
         return NULL;
     PyObject *ret = NULL;
     int same = pb_o == Py_None;
     if (h_o != Py_None && PyObject_GetBuffer(h_o, &hb, PyBUF_WRITABLE) < 0) goto done;
+    if (bd_o != Py_None) {
+        if (PyObject_GetBuffer(bd_o, &bd, PyBUF_SIMPLE) < 0) goto done;
+        if (h_o != Py_None || !same || paf) {
+            PyErr_SetString(PyExc_ValueError,
+                            "_lbs.error: a bound takes shared static positions and no histogram");
+            goto done;
+        }
+        if (!need(&bd, F * J * 8, "bound")) goto done;
+    }
     if (!same && PyObject_GetBuffer(pb_o, &pb, PyBUF_SIMPLE) < 0) goto done;
     if (!(f0 >= 0 && f0 <= f1 && f1 <= F && K >= 0 && V >= 0 && J >= 0 && N >= 0 &&
           scale >= 0)) {
@@ -365,7 +405,8 @@ static PyObject *py_error(PyObject *self, PyObject *args)
                           hb.obj ? hb.len / 8 : 0, scale, PA, (const int32_t *)jb.buf,
                           (const float *)wb.buf, K, (const double *)ab.buf,
                           (const double *)bb.buf, (const int32_t *)nb.buf,
-                          (const double *)ib.buf, V, J, N, f0, f1);
+                          (const double *)ib.buf, V, J, N, f0, f1,
+                          bd.obj ? (const double *)bd.buf : NULL, floor);
     else
         rc = error_general((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL,
                            hb.obj ? hb.len / 8 : 0, scale, PA, paf,
@@ -385,6 +426,7 @@ done:
     PyBuffer_Release(&ab); PyBuffer_Release(&bb); PyBuffer_Release(&nb); PyBuffer_Release(&ib);
     if (hb.obj) PyBuffer_Release(&hb);
     if (pb.obj) PyBuffer_Release(&pb);
+    if (bd.obj) PyBuffer_Release(&bd);
     return ret;
 }
 
@@ -394,7 +436,7 @@ static PyMethodDef methods[] = {
      "weights, K, mats, nmats|None, V, J, F, f0, f1) -> -1 or first non-finite f*V+v"},
     {"error", py_error, METH_VARARGS,
      "error(out_max, hist|None, hist_scale, pa, pa_per_frame, pb|None (= pa), pb_per_frame, "
-     "joints, weights, K, WA, WB, nodes, IB, V, J, N, F, f0, f1) -> None"},
+     "joints, weights, K, WA, WB, nodes, IB, V, J, N, F, f0, f1[, bound|None, floor]) -> None"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_lbs",

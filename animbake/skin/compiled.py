@@ -90,7 +90,8 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
 def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
-                 hist: np.ndarray | None = None, hist_scale: float = 0.0) -> np.ndarray:
+                 hist: np.ndarray | None = None, hist_scale: float = 0.0,
+                 bound: np.ndarray | None = None, floor: float = 0.0) -> np.ndarray:
     """Per-frame max distance between two deformations of one primitive (compiled).
 
     The distance of every vertex between ``sum_k w_k A[j_k] pa`` and
@@ -111,17 +112,27 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     nodes : (J,) int, the node of each joint; inverse_bind : (J, 4, 4) float64
     hist : (B,) int64, optional; every error is counted into bin
         ``min(B - 1, floor(e * hist_scale))`` (NaN and inf into the last)
+    bound : (F, J) float64, optional (:func:`animbake.skin.error_bound.joint_bounds`;
+        with ``pos_b`` None and static ``pos_a``, no ``hist``): a vertex whose
+        ``sum_k w_k bound[f, j_k]`` is under ``floor`` is not measured
+    floor : float, with ``bound``
 
     Returns
     -------
-    (F,) float64 max error per frame (inf where an error is NaN)
+    (F,) float64 max error per frame (inf where an error is NaN); with
+    ``bound``, at most that and equal to it wherever it is at least ``floor``
     """
     _lbs = backend.kernel("lbs")
     if _lbs is None:
         return oracle.vertex_error(pos_a, pos_b, joints, weights, world_a, world_b, nodes,
-                                   inverse_bind, hist, hist_scale)
+                                   inverse_bind, hist, hist_scale, bound, floor)
     f, n = world_a.shape[:2]
     v, k = joints.shape
+    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
+    if bd is not None and bd.shape != (f, np.size(nodes)):
+        raise ValueError(f"vertex_error: bound has shape {bd.shape}, needs ({f}, {np.size(nodes)})")
     out = np.zeros(f)
     if f == 0 or v == 0:
         return out
@@ -140,7 +151,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     def run(ab, h):
         _lbs.error(out, h, float(hist_scale), pa, int(pa.ndim == 3), pb,
                    int(pb is not None and pb.ndim == 3), jt, wt, k, wa, wb, nd, ib, v,
-                   nd.size, n, f, int(ab[0]), int(ab[1]))
+                   nd.size, n, f, int(ab[0]), int(ab[1]), bd, float(floor))
 
     if nt == 1:
         run((0, f), hist)
