@@ -29,6 +29,7 @@ from ..skin.weights import normalize_weights
 from ..text import shorten
 from . import container, draco, meshopt, meshopt_write, pointer
 from . import schema as S
+from .container import source_files  # noqa: F401  (the writer's inputs; batch plans them)
 from .accessors import COMPONENT_DTYPE, NORMALIZE_DIVISOR, AccessorReader, element_layout
 from .meshopt_write import MeshoptOptions
 
@@ -254,8 +255,7 @@ class _Writer:
                                    v.reshape(-1, v.shape[-1]),
                                    "SCALAR" if ch.path == "weights" else None,
                                    normalized=q is not None)
-                samplers.append({"input": inp, "output": out,
-                                 "interpolation": ch.interpolation})
+                samplers.append(_sampler(inp, out, ch.interpolation))
                 channels.append({"sampler": len(samplers) - 1, "target": tgt})
             # a clip without tracks of its own (retarget) keeps the source's, exact
             _write_property_tracks(clip.properties or source.properties, add_accessor,
@@ -601,6 +601,15 @@ def _source_clip(model: Model, index: int) -> Clip:
     return Clip("", index, [])
 
 
+def _sampler(inp: int, out: int, interpolation: str) -> dict:
+    """An animation sampler's JSON; LINEAR, the default (3.11), is left implicit as
+    exporters write it, so an unreduced bake keeps the source's JSON size."""
+    smp = {"input": inp, "output": out}
+    if interpolation != "LINEAR":
+        smp["interpolation"] = interpolation
+    return smp
+
+
 def _write_property_tracks(tracks: list, add_accessor, inputs_seen: dict, samplers: list,
                            channels: list) -> None:
     """KHR_animation_pointer material, camera and light tracks, as pointer channels."""
@@ -608,8 +617,8 @@ def _write_property_tracks(tracks: list, add_accessor, inputs_seen: dict, sample
         t, v, atype = pointer.track_arrays(tr)
         if t.tobytes() not in inputs_seen:
             inputs_seen[t.tobytes()] = add_accessor(t, "SCALAR", minmax=True)
-        samplers.append({"input": inputs_seen[t.tobytes()], "output": add_accessor(v, atype),
-                         "interpolation": tr.interpolation})
+        samplers.append(_sampler(inputs_seen[t.tobytes()], add_accessor(v, atype),
+                                 tr.interpolation))
         channels.append({"sampler": len(samplers) - 1, "target": pointer.target(tr.pointer)})
 
 
@@ -670,17 +679,6 @@ def _round_to_sum(x: np.ndarray, total: int) -> np.ndarray:
     ranks = np.argsort(order, axis=1)
     fl += (ranks < short[:, None]).astype(np.int64)
     return fl
-
-
-def source_files(model: Model) -> tuple[str, ...]:
-    """The files a model was read from: the glTF, external buffers and images."""
-    out = [model.path]
-    for key in ("buffers", "images"):
-        for i, item in enumerate(model.gltf.get(key, [])):
-            uri = item.get("uri") if isinstance(item, dict) else None
-            if isinstance(uri, str) and not uri.startswith("data:"):
-                out.append(container.resolve_uri(uri, model.base_dir, f"{key}[{i}]"))
-    return tuple(out)
 
 
 def _input_size(model: Model) -> int:
