@@ -239,6 +239,7 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
      * copies (vertex v counts into copy v % ERR_HISTS), so that neighbouring
      * vertices, whose errors share a bin, do not wait on each other's count */
     float *P = (float *)malloc((size_t)(V > 0 ? V : 1) * 3 * sizeof(float));
+    double E[ERR_VERTEX_BLOCK];
     long long *sub = hist ? (long long *)calloc((size_t)nbins * ERR_HISTS, sizeof(long long))
                           : NULL;
     if (!D || !worst || !P || (hist && !sub)) {
@@ -279,10 +280,15 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
                     const float ex = d[0] * x + d[1] * y + d[2] * z + d[3];
                     const float ey = d[4] * x + d[5] * y + d[6] * z + d[7];
                     const float ez = d[8] * x + d[9] * y + d[10] * z + d[11];
-                    count_error(sqrt((double)ex * ex + (double)ey * ey + (double)ez * ez),
-                                &w, sub ? sub + (v % ERR_HISTS) * nbins : NULL, nbins,
-                                hist_scale);
+                    const double e = sqrt((double)ex * ex + (double)ey * ey + (double)ez * ez);
+                    if (sub)
+                        E[v - v0] = e;
+                    else
+                        count_error(e, &w, NULL, 0, 0.0);
                 }
+                if (sub)  /* the block's errors counted in a loop of their own */
+                    for (Py_ssize_t v = 0; v < v1 - v0; ++v)
+                        count_error(E[v], &w, sub + (v % ERR_HISTS) * nbins, nbins, hist_scale);
                 worst[i] = w;
             }
         }
