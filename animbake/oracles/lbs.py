@@ -241,7 +241,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
         raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
     if bound is not None and np.shape(bound) != (f, nd.size):
-        raise ValueError(f"vertex_error: bound has shape {np.shape(bound)}, needs ({f}, {nd.size})")
+        raise ValueError(f"vertex_error: bound has shape {np.shape(bound)}, "
+                         f"needs ({f}, {nd.size})")
     w = np.asarray(weights, np.float32).astype(np.float64)
     pa = np.asarray(pos_a, np.float64)
     pb = pa if pos_b is None else np.asarray(pos_b, np.float64)
@@ -256,7 +257,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
             e = np.sqrt(((ea - eb) ** 2).sum(axis=2))
             e[np.isnan(e)] = np.inf
             if bound is not None:  # (f, V): the vertices that cannot reach floor
-                beta = np.einsum("vk,fvk->fv", np.abs(w), np.asarray(bound, np.float64)[a:b][:, jt])
+                bd = np.asarray(bound, np.float64)[a:b]
+                beta = np.einsum("vk,fvk->fv", np.abs(w), bd[:, jt])
                 e[beta < floor] = 0.0
             out[a:b] = e.max(axis=1)
             if hist is not None:

@@ -132,7 +132,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
     bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
     if bd is not None and bd.shape != (f, np.size(nodes)):
-        raise ValueError(f"vertex_error: bound has shape {bd.shape}, needs ({f}, {np.size(nodes)})")
+        raise ValueError(f"vertex_error: bound has shape {bd.shape}, "
+                         f"needs ({f}, {np.size(nodes)})")
     out = np.zeros(f)
     if f == 0 or v == 0:
         return out
