@@ -211,6 +211,24 @@ class _Prim:
     #: (J, 4) float64 per joint a bind sphere of its vertices (error_bound.joint_spheres),
     #: made on first use
     spheres: np.ndarray | None = None
+    #: (V,) int64 how many of the primitive's vertices each one stands for (no morph
+    #: targets: vertices with equal position, joints and weights, such as the copies
+    #: at a UV seam, deform alike and are measured once); None: one each
+    counts: np.ndarray | None = None
+
+
+def _distinct(p: _Prim) -> _Prim:
+    """``p`` with each set of vertices of equal position, joints and weights kept once
+    (:attr:`_Prim.counts` says how many it stands for); as it is when none repeat."""
+    key = np.concatenate([p.positions, p.joints.astype(np.float64),
+                          p.weights.astype(np.float64)], 1)
+    rows, first, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+    if rows.shape[0] == key.shape[0]:
+        return p
+    keep = np.sort(first)  # in the primitive's own order
+    counts = counts[np.argsort(first)]
+    return dataclasses.replace(p, positions=p.positions[keep], joints=p.joints[keep],
+                               weights=p.weights[keep], counts=counts.astype(np.int64))
 
 
 class Measure:
@@ -260,6 +278,8 @@ class Measure:
                 else:
                     out.append(_Prim(inst.node, pos, deltas, np.zeros((v, 1), np.int32),
                                      np.ones((v, 1), np.float32), node, eye))
+                if deltas is None:
+                    out[-1] = _distinct(out[-1])
         return out
 
     def frames(self, clip: Clip | None, times: np.ndarray) -> Frames:
@@ -317,7 +337,9 @@ class Measure:
                 pb = p.positions + _disp(p.deltas, wb, f)
             np.maximum(out, vertex_error(pa, pb, p.joints, p.weights, a.world, b.world,
                                          p.nodes, p.inverse_bind, hist, hist_scale, bound,
-                                         0.0 if floor is None else floor), out=out)
+                                         0.0 if floor is None else floor,
+                                         p.counts if pb is None and pa.ndim == 2 else None),
+                       out=out)
         return out
 
     def chunk(self) -> int:

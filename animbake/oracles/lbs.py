@@ -203,7 +203,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
                  hist: np.ndarray | None = None, hist_scale: float = 0.0,
-                 bound: np.ndarray | None = None, floor: float = 0.0) -> np.ndarray:
+                 bound: np.ndarray | None = None, floor: float = 0.0,
+                 counts: np.ndarray | None = None) -> np.ndarray:
     """Per-frame max distance between two deformations of one primitive (the
     oracle of :func:`animbake.skin.compiled.vertex_error`, same parameters).
 
@@ -212,7 +213,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     frames at a time, and the distance of every vertex is taken. A NaN
     distance counts as +inf (it is the max and goes to the last bin). With
     ``bound`` ((F, J) float64), the vertices whose ``sum_k w_k bound[f, j_k]``
-    is under ``floor`` are left out of the max.
+    is under ``floor`` are left out of the max. ``counts`` ((V,) int): each
+    vertex's error counts that many times into ``hist``.
 
     Returns
     -------
@@ -240,6 +242,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         raise ValueError("vertex_error: empty histogram")
     if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
         raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: counts take static shared positions")
     if bound is not None and np.shape(bound) != (f, nd.size):
         raise ValueError(f"vertex_error: bound has shape {np.shape(bound)}, "
                          f"needs ({f}, {nd.size})")
@@ -265,7 +269,9 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                 nb = hist.size
                 s = e * float(hist_scale)
                 idx = np.where(s < nb - 1, s, nb - 1).astype(np.int64)
-                hist += np.bincount(idx.reshape(-1), minlength=nb).astype(hist.dtype)
+                cw = None if counts is None else \
+                    np.broadcast_to(np.asarray(counts, np.float64), idx.shape).reshape(-1)
+                hist += np.rint(np.bincount(idx.reshape(-1), cw, minlength=nb)).astype(hist.dtype)
     return out
 
 

@@ -227,7 +227,8 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
                         const double *pa, const int32_t *joints, const float *weights, int K,
                         const double *WA, const double *WB, const int32_t *nodes,
                         const double *IB, Py_ssize_t V, Py_ssize_t J, Py_ssize_t N,
-                        Py_ssize_t f0, Py_ssize_t f1, const double *bound, double floor)
+                        Py_ssize_t f0, Py_ssize_t f1, const double *bound, double floor,
+                        const long long *mult)
 {
     Py_ssize_t per = (J > 0 ? J : 1) * 12;
     Py_ssize_t nf = ERR_BLOCK_BYTES / (per * (Py_ssize_t)sizeof(float));
@@ -287,8 +288,15 @@ static int error_shared(double *out_max, long long *hist, Py_ssize_t nbins, doub
                         count_error(e, &w, NULL, 0, 0.0);
                 }
                 if (sub)  /* the block's errors counted in a loop of their own */
-                    for (Py_ssize_t v = 0; v < v1 - v0; ++v)
-                        count_error(E[v], &w, sub + (v % ERR_HISTS) * nbins, nbins, hist_scale);
+                    for (Py_ssize_t v = 0; v < v1 - v0; ++v) {
+                        double e = E[v];
+                        if (!(e == e)) e = INFINITY;
+                        if (e > w) w = e;
+                        const double b = e * hist_scale;
+                        const Py_ssize_t q = b < (double)(nbins - 1) ? (Py_ssize_t)b : nbins - 1;
+                        /* a vertex standing for mult copies of itself counts as many */
+                        sub[(v % ERR_HISTS) * nbins + q] += mult ? mult[v0 + v] : 1;
+                    }
                 worst[i] = w;
             }
         }
@@ -352,14 +360,14 @@ static int error_general(double *out_max, long long *hist, Py_ssize_t nbins, dou
 static PyObject *py_error(PyObject *self, PyObject *args)
 {
     Py_buffer om = {0}, hb = {0}, pa = {0}, pb = {0}, jb = {0}, wb = {0}, ab = {0}, bb = {0},
-              nb = {0}, ib = {0}, bd = {0};
-    PyObject *h_o, *pb_o, *bd_o = Py_None;
+              nb = {0}, ib = {0}, bd = {0}, mb = {0};
+    PyObject *h_o, *pb_o, *bd_o = Py_None, *m_o = Py_None;
     double scale, floor = 0.0;
     int paf, pbf, K;
     Py_ssize_t V, J, N, F, f0, f1;
-    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*y*y*nnnnnn|Od", &om, &h_o, &scale, &pa,
+    if (!PyArg_ParseTuple(args, "w*Ody*iOiy*y*iy*y*y*y*nnnnnn|OdO", &om, &h_o, &scale, &pa,
                           &paf, &pb_o, &pbf, &jb, &wb, &K, &ab, &bb, &nb, &ib, &V, &J, &N, &F,
-                          &f0, &f1, &bd_o, &floor))
+                          &f0, &f1, &bd_o, &floor, &m_o))
         return NULL;
     PyObject *ret = NULL;
     int same = pb_o == Py_None;
@@ -372,6 +380,15 @@ static PyObject *py_error(PyObject *self, PyObject *args)
             goto done;
         }
         if (!need(&bd, F * J * 8, "bound")) goto done;
+    }
+    if (m_o != Py_None) {
+        if (PyObject_GetBuffer(m_o, &mb, PyBUF_SIMPLE) < 0) goto done;
+        if (!same || paf) {
+            PyErr_SetString(PyExc_ValueError,
+                            "_lbs.error: multiplicities take shared static positions");
+            goto done;
+        }
+        if (!need(&mb, V * 8, "counts")) goto done;
     }
     if (!same && PyObject_GetBuffer(pb_o, &pb, PyBUF_SIMPLE) < 0) goto done;
     if (!(f0 >= 0 && f0 <= f1 && f1 <= F && K >= 0 && V >= 0 && J >= 0 && N >= 0 &&
@@ -412,7 +429,8 @@ static PyObject *py_error(PyObject *self, PyObject *args)
                           (const float *)wb.buf, K, (const double *)ab.buf,
                           (const double *)bb.buf, (const int32_t *)nb.buf,
                           (const double *)ib.buf, V, J, N, f0, f1,
-                          bd.obj ? (const double *)bd.buf : NULL, floor);
+                          bd.obj ? (const double *)bd.buf : NULL, floor,
+                          mb.obj ? (const long long *)mb.buf : NULL);
     else
         rc = error_general((double *)om.buf, hb.obj ? (long long *)hb.buf : NULL,
                            hb.obj ? hb.len / 8 : 0, scale, PA, paf,
@@ -433,6 +451,7 @@ done:
     if (hb.obj) PyBuffer_Release(&hb);
     if (pb.obj) PyBuffer_Release(&pb);
     if (bd.obj) PyBuffer_Release(&bd);
+    if (mb.obj) PyBuffer_Release(&mb);
     return ret;
 }
 
@@ -442,7 +461,8 @@ static PyMethodDef methods[] = {
      "weights, K, mats, nmats|None, V, J, F, f0, f1) -> -1 or first non-finite f*V+v"},
     {"error", py_error, METH_VARARGS,
      "error(out_max, hist|None, hist_scale, pa, pa_per_frame, pb|None (= pa), pb_per_frame, "
-     "joints, weights, K, WA, WB, nodes, IB, V, J, N, F, f0, f1[, bound|None, floor]) -> None"},
+     "joints, weights, K, WA, WB, nodes, IB, V, J, N, F, f0, f1[, bound|None, floor, "
+     "counts|None]) -> None"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef mod = {PyModuleDef_HEAD_INIT, "_lbs",

@@ -91,7 +91,8 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
                  hist: np.ndarray | None = None, hist_scale: float = 0.0,
-                 bound: np.ndarray | None = None, floor: float = 0.0) -> np.ndarray:
+                 bound: np.ndarray | None = None, floor: float = 0.0,
+                 counts: np.ndarray | None = None) -> np.ndarray:
     """Per-frame max distance between two deformations of one primitive (compiled).
 
     The distance of every vertex between ``sum_k w_k A[j_k] pa`` and
@@ -116,6 +117,9 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         with ``pos_b`` None and static ``pos_a``, no ``hist``): a vertex whose
         ``sum_k w_k bound[f, j_k]`` is under ``floor`` is not measured
     floor : float, with ``bound``
+    counts : (V,) int64, optional (with ``pos_b`` None and static ``pos_a``): how
+        many vertices each vertex stands for (duplicates measured once); its
+        error counts that many times into ``hist``
 
     Returns
     -------
@@ -125,11 +129,14 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     _lbs = backend.kernel("lbs")
     if _lbs is None:
         return oracle.vertex_error(pos_a, pos_b, joints, weights, world_a, world_b, nodes,
-                                   inverse_bind, hist, hist_scale, bound, floor)
+                                   inverse_bind, hist, hist_scale, bound, floor, counts)
     f, n = world_a.shape[:2]
     v, k = joints.shape
     if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
         raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: counts take static shared positions")
+    ct = None if counts is None else np.ascontiguousarray(counts, np.int64)
     bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
     if bd is not None and bd.shape != (f, np.size(nodes)):
         raise ValueError(f"vertex_error: bound has shape {bd.shape}, "
@@ -152,7 +159,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     def run(ab, h):
         _lbs.error(out, h, float(hist_scale), pa, int(pa.ndim == 3), pb,
                    int(pb is not None and pb.ndim == 3), jt, wt, k, wa, wb, nd, ib, v,
-                   nd.size, n, f, int(ab[0]), int(ab[1]), bd, float(floor))
+                   nd.size, n, f, int(ab[0]), int(ab[1]), bd, float(floor), ct)
 
     if nt == 1:
         run((0, f), hist)

@@ -16,6 +16,7 @@ from animbake.io import load
 from animbake.oracles.lbs import _blend_apply
 from animbake.skin import compiled
 from animbake.skin.error_bound import joint_bounds, joint_spheres
+from animbake.skin.weights import primitive_weights
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES, SAMPLES
 from test_measure import _shifted
@@ -126,3 +127,32 @@ def test_early_check_agrees_with_the_exhaustive_check(which, tmp_path):
             np.testing.assert_array_equal(fast.per_t[over], full.per_t[over])
             assert (fast.per_t <= full.per_t).all()
     assert seen == {True, False}, f"the scales must give both outcomes: {seen}"
+
+
+@pytest.mark.parametrize("name", ["Fox.glb", "CesiumMan.glb"])
+def test_duplicate_vertices_are_measured_once_and_counted_in_full(name):
+    """Vertices of equal position, joints and weights (UV seams) are measured once,
+    and counted as many times as they occur: the same per-time max and histogram
+    as every vertex of the primitive through the kernel."""
+    m = load(str(SAMPLES / name))
+    clip = m.clips[0]
+    times = frame_times(clip.start, clip.end, 15)
+    other = _shifted(clip, 0.03 * max(clip.end - clip.start, 1.0))
+    meas = Measure(m, "vertices", subset=False)
+    fa, fb = meas.frames(clip, times), meas.frames(other, times)
+    inst = next(i for i in m.instances() if i.skin is not None)
+    prim = m.meshes[inst.mesh].primitives[0]
+    p = next(q for q in meas.prims if q.node == inst.node)
+    assert p.counts is not None and p.positions.shape[0] < prim.vertex_count, \
+        "the sample has repeated vertices"
+    assert int(p.counts.sum()) == prim.vertex_count
+    skin = m.skins[inst.skin]
+    scale = 512 / 0.05
+    want_h, got_h = np.zeros(512, np.int64), np.zeros(512, np.int64)
+    want = compiled.vertex_error(prim.positions.astype(np.float64), None, prim.joints,
+                                 primitive_weights(prim), fa.world, fb.world,
+                                 np.asarray(skin.joints), skin.inverse_bind, want_h, scale)
+    got = compiled.vertex_error(p.positions, None, p.joints, p.weights, fa.world, fb.world,
+                                p.nodes, p.inverse_bind, got_h, scale, counts=p.counts)
+    np.testing.assert_array_equal(got, want, err_msg="per-time max")
+    np.testing.assert_array_equal(got_h, want_h, err_msg="histogram")
