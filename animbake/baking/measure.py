@@ -220,10 +220,18 @@ class _Prim:
 def _distinct(p: _Prim) -> _Prim:
     """``p`` with each set of vertices of equal position, joints and weights kept once
     (:attr:`_Prim.counts` says how many it stands for); as it is when none repeat."""
-    key = np.concatenate([p.positions, p.joints.astype(np.float64),
-                          p.weights.astype(np.float64)], 1)
-    rows, first, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
-    if rows.shape[0] == key.shape[0]:
+    key = np.ascontiguousarray(np.concatenate([p.positions, p.joints.astype(np.float64),
+                                               p.weights.astype(np.float64)], 1))
+    # equal rows hash alike: all hashes distinct means no row repeats (the usual case, cheap)
+    h = np.zeros(key.shape[0], np.uint64)
+    for col in key.view(np.uint64).T:
+        h = (h ^ col) * np.uint64(0x9E3779B97F4A7C15)
+        h ^= h >> np.uint64(29)
+    if np.unique(h).size == h.size:
+        return p
+    rows = key.view(np.dtype((np.void, key.shape[1] * 8))).ravel()
+    _, first, counts = np.unique(rows, return_index=True, return_counts=True)
+    if first.size == key.shape[0]:
         return p
     keep = np.sort(first)  # in the primitive's own order
     counts = counts[np.argsort(first)]
