@@ -583,33 +583,40 @@ def _zigzag8(d: np.ndarray) -> np.ndarray:
     return ((d << 1) ^ (0 - (d >> 7)).astype(np.uint8)).astype(np.uint8)
 
 
-def _encode_groups(vals: np.ndarray, out: bytearray) -> None:
-    """Append the header and groups of one byte stream: vals (G, 16) uint8 zigzag deltas.
+def _encode_byte_streams(vals: np.ndarray) -> bytes:
+    """The header and groups of ``S`` byte streams, one after another:
+    vals (S, G, 16) uint8 zigzag deltas (G groups each).
 
-    Each group takes the narrowest width that is smallest (0, 2, 4 or 8 bits
-    with sentinels, version 0); all groups are packed at once."""
-    g = len(vals)
-    s2, s4 = vals >= 3, vals >= 15
-    n2, n4 = s2.sum(1), s4.sum(1)
-    sizes = np.stack([np.where(vals.max(1) == 0, 0, 1 << 30), 4 + n2, 8 + n4,
-                      np.full(g, 16)], 1)
-    choice = np.argmin(sizes, 1)  # ties: the narrower width
-    header = np.zeros((g + 3) // 4 * 4, np.uint8)
-    header[:g] = choice
-    header = header.reshape(-1, 4)
-    out += (header[:, 0] | (header[:, 1] << 2) | (header[:, 2] << 4)
-            | (header[:, 3] << 6)).astype(np.uint8).tobytes()
-    size = sizes[np.arange(g), choice]
-    offs = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
-    buf = np.zeros(int(size.sum()), np.uint8)
+    Each group takes the width that is smallest (0, 2, 4 or 8 bits with
+    sentinels, version 0; ties: the narrower); every group of every stream
+    is packed at once."""
+    ns, g = vals.shape[:2]
+    flat = vals.reshape(ns * g, 16)
+    s2, s4 = flat >= 3, flat >= 15
+    sizes = np.stack([np.where(flat.max(1) == 0, 0, 1 << 30), 4 + s2.sum(1), 8 + s4.sum(1),
+                      np.full(ns * g, 16)], 1)
+    choice = np.argmin(sizes, 1)
+    size = sizes[np.arange(ns * g), choice].reshape(ns, g)
+    hsize = (g + 3) // 4
+    header = np.zeros((ns, hsize * 4), np.uint8)
+    header[:, :g] = choice.reshape(ns, g)
+    header = header.reshape(ns, hsize, 4)
+    header = (header[..., 0] | (header[..., 1] << 2) | (header[..., 2] << 4)
+              | (header[..., 3] << 6)).astype(np.uint8)          # (S, hsize)
+    total = hsize + size.sum(1)                                 # bytes of each stream
+    start = np.concatenate([[0], np.cumsum(total)[:-1]])        # where each stream begins
+    buf = np.zeros(int(total.sum()), np.uint8)
+    buf[start[:, None] + np.arange(hsize)] = header
+    offs = (start + hsize)[:, None] + np.cumsum(size, 1) - size  # (S, G) group starts
+    offs = offs.reshape(-1)
     sel = choice == 3
     if sel.any():
-        buf[offs[sel][:, None] + np.arange(16)] = vals[sel]
+        buf[offs[sel][:, None] + np.arange(16)] = flat[sel]
     for c, bits, sent in ((1, 2, s2), (2, 4, s4)):
         sel = choice == c
         if not sel.any():
             continue
-        v = vals[sel]
+        v = flat[sel]
         top = (1 << bits) - 1
         q = np.minimum(v, top).astype(np.uint8).reshape(len(v), 2 * bits, 8 // bits)
         packed = np.zeros(q.shape[:2], np.uint8)
@@ -621,11 +628,14 @@ def _encode_groups(vals: np.ndarray, out: bytearray) -> None:
         m = sent[sel]
         pos = o[:, None] + n + np.cumsum(m, axis=1) - 1
         buf[pos[m]] = v[m]
-    out += buf.tobytes()
+    return buf.tobytes()
 
 
 def encode_attributes(raw: np.ndarray) -> bytes:
     """Mode 0 (ATTRIBUTES), version 0 (the EXT_meshopt_compression bitstream).
+
+    Every block is a run of ``stride`` byte streams (header, then groups);
+    the full blocks are encoded together, then the last, shorter one.
 
     Parameters
     ----------
@@ -634,20 +644,23 @@ def encode_attributes(raw: np.ndarray) -> bytes:
     """
     raw = np.ascontiguousarray(raw, np.uint8)
     count, stride = raw.shape
-    out = bytearray(b"\xa0")
     prev = np.concatenate([raw[:1], raw[:-1]])
     deltas = _zigzag8(raw.astype(np.int16) - prev.astype(np.int16))  # (count, stride)
     per = block_elements(stride)
-    for b0 in range(0, count, per):
-        n = min(per, count - b0)
+    full = count // per
+    parts = [b"\xa0"]
+    if full:  # (blocks, stride, groups, 16): block-major, then byte k, as the stream runs
+        d = deltas[:full * per].reshape(full, per // 16, 16, stride).transpose(0, 3, 1, 2)
+        parts.append(_encode_byte_streams(d.reshape(full * stride, per // 16, 16)))
+    n = count - full * per
+    if n:
         ng = (n + 15) // 16
         blk = np.zeros((ng * 16, stride), np.uint8)
-        blk[:n] = deltas[b0:b0 + n]
-        for k in range(stride):
-            _encode_groups(blk[:, k].reshape(ng, 16), out)
-    out += b"\0" * max(0, 32 - stride)
-    out += raw[0].tobytes()
-    return bytes(out)
+        blk[:n] = deltas[full * per:]
+        parts.append(_encode_byte_streams(blk.T.reshape(stride, ng, 16)))
+    parts.append(b"\0" * max(0, 32 - stride))
+    parts.append(raw[0].tobytes())
+    return b"".join(parts)
 
 
 #: the lookup table the encoder writes (Appendix A, mode 1: codeaux)
