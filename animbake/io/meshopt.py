@@ -89,37 +89,60 @@ class _Stream:
             self.fail(f"the stream ends early (byte {self.pos} of {self.limit} needs {n} more)")
 
 
-def _groups(st: _Stream, ngroups: int, widths) -> np.ndarray:
-    """Decode ``ngroups`` groups of 16 byte deltas (header bits, then the
-    groups' bytes). Returns (ngroups, 16) uint8."""
+def _next_tables(data: bytes, limit: int) -> dict:
+    """Width -> list over byte positions p (and one more, ``len(data)``): where
+    a group of that width starting at p ends (its packed bytes, then one byte
+    per sentinel), or ``len(data)`` when it would pass ``limit`` (Appendix A,
+    mode 0: a group of ``b``-bit deltas is 2b bytes, then its sentinels' bytes).
+    The end ``len(data)`` maps to itself, so a walk that overruns stays there."""
+    size = len(data)
+    p = np.arange(size + 1, dtype=np.int64)
+    out = {}
+    for b in (1, 2, 4, 8):
+        n = 2 * b
+        end = p + n
+        if b == 8:
+            q = end
+        else:
+            sent = np.frombuffer(data.translate(_SENTINELS[b]), np.uint8)
+            cs = np.concatenate([[0], np.cumsum(sent, dtype=np.int64)])
+            q = end + cs[np.minimum(end, size)] - cs[np.minimum(p, size)]
+        out[b] = np.where((end <= limit) & (q <= limit), q, size).tolist()
+    return out
+
+
+def _walk_groups(st: _Stream, ngroups: int, widths, nxt: dict, starts: list,
+                 bits: list) -> None:
+    """Walk the header and ``ngroups`` groups of one byte stream at ``st.pos``,
+    appending each group's first byte and delta width to ``starts`` and ``bits``."""
     data = st.data
     hsize = (ngroups + 3) // 4
     st.need(hsize)
-    header = data[st.pos:st.pos + hsize]
-    st.pos += hsize
-    pos = st.pos
-    limit = st.limit
-    starts = np.empty(ngroups, np.int64)
-    bits = np.empty(ngroups, np.int8)
-    for g in range(ngroups):
-        b = widths[(header[g >> 2] >> ((g & 3) << 1)) & 3]
-        starts[g] = pos
-        bits[g] = b
-        if b == 0:
-            continue
-        if b == 8:
-            pos += 16
-        else:
-            n = 2 * b
-            if pos + n > limit:
+    header = np.frombuffer(data, np.uint8, hsize, st.pos)
+    codes = ((header[:, None] >> np.array([0, 2, 4, 6], np.uint8)) & 3).reshape(-1)[:ngroups]
+    ws = np.asarray(widths, np.int64)[codes].tolist()
+    pos = st.pos + hsize
+    size = len(data)
+    for b in ws:
+        starts.append(pos)
+        if b:
+            pos = nxt[b][pos]
+    if pos >= size:  # find the group that overran, for the message
+        pos = st.pos + hsize
+        for g, b in enumerate(ws):
+            if b and nxt[b][pos] >= size:
                 st.pos = pos
-                st.need(n)
-            pos += n + sum(data[pos:pos + n].translate(_SENTINELS[b]))
-        if pos > limit:
-            st.pos = pos
-            st.fail(f"the stream ends early (group {g} reaches byte {pos} of {limit})")
+                st.fail(f"the stream ends early (group {g}, at byte {pos}, runs past byte "
+                        f"{st.limit})")
+            pos = nxt[b][pos] if b else pos
+    bits.extend(ws)
     st.pos = pos
-    out = np.zeros((ngroups, 16), np.uint8)
+
+
+def _unpack_groups(data: bytes, starts: np.ndarray, bits: np.ndarray) -> np.ndarray:
+    """(G, 16) uint8: the byte deltas of groups starting at ``starts`` with
+    delta widths ``bits`` (0, 1, 2, 4 or 8), already walked and bounds-checked."""
+    out = np.zeros((len(starts), 16), np.uint8)
     buf = np.frombuffer(data, np.uint8)
     for b in (1, 2, 4, 8):
         sel = np.flatnonzero(bits == b)
@@ -143,8 +166,60 @@ def _unzigzag(v: np.ndarray) -> np.ndarray:
     return (v >> 1) ^ (0 - (v & 1)).astype(v.dtype)
 
 
+def _attribute_deltas(st: _Stream, count: int, stride: int, version: int) -> np.ndarray:
+    """(count, stride) uint8: the byte deltas of every block of an attribute
+    stream, read from ``st`` (its position ends after the last block).
+
+    The groups' places are walked in Python (each group's size depends on
+    its bytes); all groups are then unpacked at once."""
+    data = st.data
+    nxt = _next_tables(data, st.limit)
+    per = block_elements(stride)
+    starts: list = []
+    bits: list = []
+    literals = []  # (block start, byte k, position, n): version 1 literal channels
+    shapes = []    # (block start, n, groups)
+    for b0 in range(0, count, per):
+        n = min(per, count - b0)
+        ng = (n + 15) // 16
+        shapes.append((b0, n, ng))
+        if version == 1:
+            st.need(stride // 4)
+            control = data[st.pos:st.pos + stride // 4]
+            st.pos += stride // 4
+        for k in range(stride):
+            if version == 0:
+                _walk_groups(st, ng, _BITS_V0, nxt, starts, bits)
+                continue
+            ctrl = (control[k >> 2] >> ((k & 3) << 1)) & 3
+            if ctrl == 3:  # literal bytes
+                st.need(n)  # the block's own count, not rounded up to groups
+                literals.append((b0, k, st.pos, n))
+                st.pos += n
+            if ctrl < 2:
+                _walk_groups(st, ng, _BITS_V1[ctrl], nxt, starts, bits)
+            else:  # all deltas zero, or literals (filled in below)
+                starts.extend([0] * ng)
+                bits.extend([0] * ng)
+    groups = _unpack_groups(data, np.asarray(starts, np.int64), np.asarray(bits, np.int8))
+    deltas = np.empty((count, stride), np.uint8)
+    row = 0
+    for b0, n, ng in shapes:  # groups run block by block, byte by byte
+        g = groups[row:row + stride * ng].reshape(stride, ng * 16)
+        deltas[b0:b0 + n] = g[:, :n].T
+        row += stride * ng
+    buf = np.frombuffer(data, np.uint8)
+    for b0, k, pos, n in literals:
+        deltas[b0:b0 + n, k] = buf[pos:pos + n]
+    return deltas
+
+
 def decode_attributes(data: bytes, count: int, stride: int, where: str) -> np.ndarray:
     """Mode 0 (ATTRIBUTES), version 0 or 1.
+
+    Every element is the previous one plus its delta (the first block's
+    base is the tail's element, and each block continues from the last), so
+    the deltas of all blocks are summed at once, per channel.
 
     Returns
     -------
@@ -169,49 +244,26 @@ def decode_attributes(data: bytes, count: int, stride: int, where: str) -> np.nd
     for c in channels:
         if (c & 3) == 3 or ((c & 3) != 2 and c >> 4):
             st.fail(f"channel mode {c:#04x} is not valid")
-    out = np.empty((count, stride), np.uint8)
-    per = block_elements(stride)
-    for b0 in range(0, count, per):
-        n = min(per, count - b0)
-        ng = (n + 15) // 16
-        if version == 1:
-            st.need(stride // 4)
-            control = data[st.pos:st.pos + stride // 4]
-            st.pos += stride // 4
-        deltas = np.zeros((stride, ng * 16), np.uint8)
-        for k in range(stride):
-            if version == 0:
-                deltas[k] = _groups(st, ng, _BITS_V0).reshape(-1)
-                continue
-            ctrl = (control[k >> 2] >> ((k & 3) << 1)) & 3
-            if ctrl == 3:  # literal bytes
-                st.need(n)  # the block's own count, not rounded up to groups
-                deltas[k, :n] = np.frombuffer(data, np.uint8, n, st.pos)
-                st.pos += n
-            elif ctrl < 2:
-                deltas[k] = _groups(st, ng, _BITS_V1[ctrl]).reshape(-1)
-        deltas = deltas[:, :n]
-        blk = out[b0:b0 + n]
-        for c in range(stride // 4):
-            mode, d = channels[c] & 3, deltas[4 * c:4 * c + 4]
-            base = last[4 * c:4 * c + 4]
-            if mode == 0:   # byte deltas, zigzag
-                v = np.cumsum(_unzigzag(d), axis=1, dtype=np.uint8) + base[:, None]
-                blk[:, 4 * c:4 * c + 4] = v.T
-            else:
-                words = d.T.copy().view("<u2" if mode == 1 else "<u4")  # (n, 2|1)
-                p = base.copy().view("<u2" if mode == 1 else "<u4")
-                if mode == 1:  # 16-bit deltas, zigzag
-                    v = np.cumsum(_unzigzag(words), axis=0, dtype=np.uint16) + p
-                else:          # 32-bit xor of a rotated value
-                    r = (32 - (channels[c] >> 4)) & 31
-                    w = words.astype(np.uint64)
-                    w = ((w << r) | (w >> ((32 - r) & 31))) & 0xFFFFFFFF
-                    v = np.bitwise_xor.accumulate(w.astype(np.uint32), axis=0) ^ p
-                blk[:, 4 * c:4 * c + 4] = v.astype(v.dtype.newbyteorder("<")).view(np.uint8)
-        last = blk[-1].copy()
+    deltas = _attribute_deltas(st, count, stride, version)
     if st.pos != st.limit:
         st.fail(f"{st.limit - st.pos} bytes left over before the tail")
+    out = np.empty((count, stride), np.uint8)
+    for c in range(stride // 4):
+        mode, d = channels[c] & 3, deltas[:, 4 * c:4 * c + 4]
+        base = last[4 * c:4 * c + 4]
+        if mode == 0:   # byte deltas, zigzag
+            out[:, 4 * c:4 * c + 4] = np.cumsum(_unzigzag(d), axis=0, dtype=np.uint8) + base
+        else:
+            words = np.ascontiguousarray(d).view("<u2" if mode == 1 else "<u4")  # (n, 2|1)
+            p = base.copy().view("<u2" if mode == 1 else "<u4")
+            if mode == 1:  # 16-bit deltas, zigzag
+                v = np.cumsum(_unzigzag(words), axis=0, dtype=np.uint16) + p
+            else:          # 32-bit xor of a rotated value
+                r = (32 - (channels[c] >> 4)) & 31
+                w = words.astype(np.uint64)
+                w = ((w << r) | (w >> ((32 - r) & 31))) & 0xFFFFFFFF
+                v = np.bitwise_xor.accumulate(w.astype(np.uint32), axis=0) ^ p
+            out[:, 4 * c:4 * c + 4] = v.astype(v.dtype.newbyteorder("<")).view(np.uint8)
     return out
 
 
