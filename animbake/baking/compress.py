@@ -64,14 +64,33 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                 b = [p.positions for _, prims in do.deform(Evaluation.from_clip(out, dec, tt),
                                                              normals=False) for p in prims]
                 for x, y, mp in zip(a, b, maps):
-                    if mp is not None:
-                        y = np.take(y, mp, axis=1)
                     if x.size:
-                        d = np.subtract(x, y, dtype=np.float64)
-                        worst = max(worst, float(np.sqrt(np.einsum("fvc,fvc->fv", d, d).max())))
+                        worst = max(worst, _max_distance(x, y, mp))
                 if worst > stop_above:
                     return worst
     return worst
+
+
+def _max_distance(x: np.ndarray, y: np.ndarray, mp: np.ndarray | None) -> float:
+    """Largest distance between ``x[f, k]`` and ``y[f, mp[k]]`` (``y[f, k]``
+    when ``mp`` is None), exactly as float64 would give it.
+
+    x : (F, V, 3) float32, y : (F, V', 3) float32, mp : (V,) int64 or None.
+    The squared distances are first taken in float32 (a relative error
+    under 1e-6); the frames whose float32 maximum comes within 1e-5 of the
+    largest are then measured again in float64, so the figure is the exact one."""
+    if mp is not None:  # a 12-byte element per vertex: one gather of whole vertices
+        y = np.take(np.ascontiguousarray(y).view(np.dtype((np.void, 12))), mp, axis=1)
+        y = y.view(np.float32).reshape(x.shape)
+    d = np.subtract(x, y)
+    d *= d
+    per_frame = (d[..., 0] + d[..., 1] + d[..., 2]).max(1)        # (F,) float32
+    top = float(per_frame.max())
+    if not np.isfinite(top):
+        return float("inf") if not np.isnan(top) else float("nan")
+    again = np.flatnonzero(per_frame >= top * (1 - 1e-5))
+    e = np.subtract(x[again], y[again], dtype=np.float64)
+    return float(np.sqrt(np.einsum("fvc,fvc->fv", e, e).max()))
 
 
 def _vertex_maps(source: Model, out: Model, remap: dict) -> list:
