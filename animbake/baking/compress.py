@@ -16,6 +16,9 @@ quantisation of the filters is inside the reported figure.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+
 import numpy as np
 
 from .. import defaults
@@ -49,7 +52,7 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
     measurement stops once the error is over ``stop_above`` (a precision
     that fails needs no exact figure)."""
     worst = 0.0
-    maps = _vertex_maps(source, out, remap or {})
+    out, maps = _aligned(out, _vertex_maps(source, out, remap or {}))
     with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
         for i, j in zip(indices, out_indices):
             src, dec = source.clips[i], out.clips[j]
@@ -69,6 +72,45 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                 if worst > stop_above:
                     return worst
     return worst
+
+
+def _aligned(out: Model, maps: list) -> tuple[Model, list]:
+    """``out`` with every remapped primitive without morph targets given the
+    vertices of the source, in its order (vertex k: the output's ``mp[k]``),
+    and the maps left (None where aligned).
+
+    Skinning works vertex by vertex, so the aligned primitive deforms to
+    exactly the output's deformed positions at the source's vertices: one
+    gather of the attributes instead of one of every frame's positions."""
+    out = copy.copy(out)
+    out.meshes = list(out.meshes)
+    left = []
+    k = 0
+    done: set[int] = set()  # meshes aligned (an instance after the first: already)
+    for inst in out.instances():
+        first = inst.mesh not in done
+        done.add(inst.mesh)
+        if first:
+            mesh = out.meshes[inst.mesh] = copy.copy(out.meshes[inst.mesh])
+            mesh.primitives = list(mesh.primitives)
+        mesh = out.meshes[inst.mesh]
+        for p, prim in enumerate(mesh.primitives):
+            mp = maps[k]
+            k += 1
+            if mp is None or prim.targets.count:
+                left.append(mp)
+                continue
+            if not first:
+                left.append(None)
+                continue
+            take = (lambda a: None if a is None else np.ascontiguousarray(a[mp]))
+            mesh.primitives[p] = dataclasses.replace(
+                prim, positions=take(prim.positions), normals=take(prim.normals),
+                tangents=take(prim.tangents), texcoords=[take(t) for t in prim.texcoords],
+                colors=take(prim.colors), joints=take(prim.joints), weights=take(prim.weights),
+                indices=None)  # the check deforms vertices and draws nothing
+            left.append(None)
+    return out, left
 
 
 def _max_distance(x: np.ndarray, y: np.ndarray, mp: np.ndarray | None) -> float:

@@ -2,8 +2,11 @@
 distance gives the float64 figure exactly."""
 
 import numpy as np
+import pytest
+
 
 from animbake.baking.compress import _max_distance
+from helpers import SAMPLES
 
 
 def _float64_max(x, y, mp):
@@ -38,3 +41,44 @@ def test_max_distance_of_equal_positions_is_zero_and_inf_stays_inf():
     y = x.copy()
     y[1, 2, 0] = np.inf
     assert _max_distance(x, y, np.array([3, 2, 1, 0])) == float("inf")
+
+
+def _reference_error(source, out, remap):
+    """Every vertex of every drawn primitive, at the check's times, the output's
+    deformed positions gathered through the remap (the straightforward way)."""
+    from animbake.baking.compress import CHECK_FPS
+    from animbake.evaluate import Evaluation, frame_times
+    from animbake.skin.deformer import deform
+    worst = 0.0
+    for src, dec in zip(source.clips, out.clips):
+        parts = [frame_times(src.start, src.end, CHECK_FPS)]
+        parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
+        t = np.unique(np.concatenate(parts))
+        t = t[(t >= src.start) & (t <= src.end)]
+        es, eo = Evaluation.from_clip(source, src, t), Evaluation.from_clip(out, dec, t)
+        for a, b in zip(source.instances(), out.instances()):
+            for p, (x, y) in enumerate(zip(deform(es, a, False), deform(eo, b, False))):
+                mp = remap.get((a.mesh, p))
+                yy = y.positions if mp is None else y.positions[:, np.asarray(mp)]
+                worst = max(worst, _float64_max(x.positions, yy, None))
+    return worst
+
+
+@pytest.mark.parametrize("sample", ["Fox.glb", "CesiumMan.glb"])
+def test_decoded_error_is_the_straightforward_figure(sample, tmp_path):
+    from animbake.baking.compress import LADDER, decoded_error
+    from animbake.io import load
+    from animbake.io.meshopt_write import MeshoptOptions
+    from animbake.io.writer import write_model
+    source = load(str(SAMPLES / sample))
+    opts = MeshoptOptions(*LADDER[0])
+    out_path = str(tmp_path / "o.glb")
+    rep = write_model(source, out_path, {}, [], renormalize_weights=False, quantized={},
+                      compress=opts)
+    assert rep.vertex_remap, f"{sample}: the writer welded or reordered nothing"
+    out = load(out_path)
+    idx = [c.index for c in source.clips]
+    got = decoded_error(source, out, idx, idx, rep.vertex_remap)
+    want = _reference_error(source, out, rep.vertex_remap)
+    assert want > 0, f"{sample}: the quantised output has no error at all"
+    assert got == want, f"{sample}: {got!r} != straightforward {want!r}"
