@@ -159,9 +159,10 @@ def write_meshopt(model: Model, output: str, clips: dict, inputs, tolerance: flo
     that measured error (of the finest rung when none is within it)."""
     live = [c.index for c in model.clips if not c.broken]
     rungs = LADDER if tolerance > 0 else LADDER[-1:]
+    memo: dict = {}  # what the rungs share (same triangles, same streams): encoded once
     for k, (rb, fb, pb, tb, wb, nb) in enumerate(rungs):
         opts = MeshoptOptions(rotation_bits=rb, float_bits=fb, position_bits=pb,
-                              texcoord_bits=tb, weight_bits=wb, normal_bits=nb)
+                              texcoord_bits=tb, weight_bits=wb, normal_bits=nb, memo=memo)
         rep = write_model(model, output, clips, inputs, renormalize_weights=renormalize_weights,
                           quantized=quantized, compress=opts)
         out = load(output)

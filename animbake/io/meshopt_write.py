@@ -21,7 +21,7 @@ filters round): the caller measures its error on that.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -57,6 +57,9 @@ class MeshoptOptions:
     #: morph target equal) and index them, as gltfpack does; the triangles
     #: and their order stay as they are
     weld: bool = True
+    #: results kept between writes of one model at several precisions (vertex-cache
+    #: orders and encoded streams, keyed by their exact input bytes), or None
+    memo: dict | None = field(default=None, compare=False, repr=False)
 
 
 def _usage(doc: dict) -> dict[int, tuple]:
@@ -170,7 +173,7 @@ def compress(doc: dict, data: bytes, opts: MeshoptOptions) -> tuple[dict, bytes]
             continue
         for i in accs:
             _add_accessor(st, reader, doc, i, use.get(i, ("vertex", None)), view, opts, over)
-    doc, data = _assemble(doc, buffers[0], st, keep_plain)
+    doc, data = _assemble(doc, buffers[0], st, keep_plain, opts.memo)
     return doc, data, remaps
 
 
@@ -329,7 +332,8 @@ def _weld_primitive(p: dict, attrs: list[int], reader: AccessorReader, accessors
         return None
     # vertices in the order the triangles first use them (then the
     # unused ones): most new vertices are the codec's "next" index
-    cls = tipsify(weld[old], len(first))  # triangles in vertex-cache order
+    cls = _memo(opts.memo, ("tipsify", len(first)), weld[old],
+                lambda t: tipsify(t, len(first)))  # triangles in vertex-cache order
     seen = np.full(len(first), -1, np.int64)
     _, pos = np.unique(cls, return_index=True)
     seen[cls[np.sort(pos)]] = np.arange(pos.size)
@@ -416,6 +420,19 @@ def tipsify(idx: np.ndarray, nverts: int, cache: int = 16) -> np.ndarray:
     return tri[np.array(out, np.int64)].reshape(-1)
 
 
+def _memo(memo: dict | None, kind: tuple, arr: np.ndarray, fn):
+    """``fn(arr)``, kept in ``memo`` under ``kind`` and the exact bytes, shape and
+    dtype of ``arr`` (a write at another precision often has the same
+    triangles or the same stream); computed each time without a memo."""
+    if memo is None:
+        return fn(arr)
+    arr = np.ascontiguousarray(arr)
+    key = (kind, arr.dtype.str, arr.shape, arr.tobytes())
+    if key not in memo:
+        memo[key] = fn(arr)
+    return memo[key]
+
+
 def _triangle_indices(doc: dict) -> set[int]:
     """Index accessors only triangle-list primitives read (mode 1 can hold them)."""
     tri, other = set(), set()
@@ -484,14 +501,15 @@ def _stored(arr: np.ndarray, h: dict) -> np.ndarray:
     return out.reshape(h["count"], size)
 
 
-def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set) -> tuple[dict, bytes]:
+def _assemble(doc: dict, data: bytes, st: _Streams, keep_plain: set,
+              memo: dict | None = None) -> tuple[dict, bytes]:
     """The new buffers and bufferViews: compressed streams in buffer 0, their
     uncompressed layout in fallback buffer 1 (no uri, no bytes).
     """
     out = bytearray()
     views: list[dict] = []
     remap = _copy_plain_views(doc.get("bufferViews", []), keep_plain, data, out, views)
-    fallback_size, new_index = _encode_streams(st, out, views)
+    fallback_size, new_index = _encode_streams(st, out, views, memo)
     _renumber_views(doc, new_index, remap)
     while len(out) % 4:
         out.append(0)
@@ -532,7 +550,7 @@ def _copy_plain_views(old_views: list, keep_plain: set, data: bytes, out: bytear
     return remap
 
 
-def _encode_streams(st: _Streams, out: bytearray, views: list):
+def _encode_streams(st: _Streams, out: bytearray, views: list, memo: dict | None):
     """Encode every stream into ``out`` and append its view (fallback buffer 1,
     with the ``EXT_meshopt_compression`` extension pointing into buffer 0).
 
@@ -551,13 +569,14 @@ def _encode_streams(st: _Streams, out: bytearray, views: list):
         if key[0] in ("indices", "triangles"):
             mode = key[0].upper()
             idx = raw.reshape(-1).view("<u2" if stride == 2 else "<u4")
-            enc = M.encode_triangles(idx) if mode == "TRIANGLES" else M.encode_indices(idx)
+            enc = _memo(memo, (mode, stride), idx, M.encode_triangles
+                        if mode == "TRIANGLES" else M.encode_indices)
         else:
             if key[0] == "quat":
                 filt = "QUATERNION"
             elif key[0] in ("exp", "exp-acc"):
                 filt = "EXPONENTIAL"
-            enc = M.encode_attributes(raw)
+            enc = _memo(memo, ("ATTRIBUTES", stride), raw, M.encode_attributes)
         while len(out) % 4:
             out.append(0)
         ext = {"buffer": 0, "byteOffset": len(out), "byteLength": len(enc),

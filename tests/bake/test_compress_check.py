@@ -82,3 +82,22 @@ def test_decoded_error_is_the_straightforward_figure(sample, tmp_path):
     want = _reference_error(source, out, rep.vertex_remap)
     assert want > 0, f"{sample}: the quantised output has no error at all"
     assert got == want, f"{sample}: {got!r} != straightforward {want!r}"
+
+
+def test_rungs_sharing_a_memo_write_the_same_bytes(tmp_path):
+    """The encodings kept between rungs change nothing in any file written."""
+    from animbake.baking.compress import LADDER
+    from animbake.io import load
+    from animbake.io.meshopt_write import MeshoptOptions
+    from animbake.io.writer import write_model
+    source = load(str(SAMPLES / "CesiumMan.glb"))
+    memo: dict = {}
+    for k, rung in enumerate(LADDER):
+        files = []
+        for m in (memo, None):
+            path = tmp_path / f"{k}-{m is None}.glb"
+            write_model(source, str(path), {}, [], renormalize_weights=False, quantized={},
+                        compress=MeshoptOptions(*rung, memo=m))
+            files.append(path.read_bytes())
+        assert files[0] == files[1], f"rung {k}: the memo changed the file"
+    assert len(memo) > 5, "nothing was kept between rungs"
