@@ -38,6 +38,8 @@ LADDER = [(12, 16, 14, 12, 8, 10), (14, 18, 14, 12, 10, 12), (16, 20, 16, 14, 12
 
 #: frames per second of the check (on top of every key of source and output)
 CHECK_FPS = 60.0
+#: the check measures every PROBE-th time of each clip first (early exit), then the rest
+PROBE = 16
 
 
 def decoded_error(source: Model, out: Model, indices: list[int], out_indices: list[int],
@@ -53,13 +55,19 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
     that fails needs no exact figure)."""
     worst = 0.0
     out, maps = _aligned(out, _vertex_maps(source, out, remap or {}))
+    grids = []
+    for i, j in zip(indices, out_indices):
+        src, dec = source.clips[i], out.clips[j]
+        parts = [frame_times(src.start, src.end, CHECK_FPS)]
+        parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
+        t = np.unique(np.concatenate(parts))
+        grids.append((src, dec, t[(t >= src.start) & (t <= src.end)]))
+    # every PROBE-th time of every clip first: a precision that fails is
+    # usually seen there, before the rest of the grid is deformed
+    probe = [(src, dec, t[::PROBE]) for src, dec, t in grids]
+    rest = [(src, dec, np.delete(t, np.s_[::PROBE])) for src, dec, t in grids]
     with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
-        for i, j in zip(indices, out_indices):
-            src, dec = source.clips[i], out.clips[j]
-            parts = [frame_times(src.start, src.end, CHECK_FPS)]
-            parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
-            t = np.unique(np.concatenate(parts))
-            t = t[(t >= src.start) & (t <= src.end)]
+        for src, dec, t in probe + rest:
             for s in range(0, t.size, chunk):
                 tt = t[s:s + chunk]
                 a = [p.positions for _, prims in ds.deform(Evaluation.from_clip(source, src, tt),
