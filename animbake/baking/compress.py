@@ -132,9 +132,17 @@ def _max_distance(x: np.ndarray, y: np.ndarray, mp: np.ndarray | None) -> float:
     if mp is not None:  # a 12-byte element per vertex: one gather of whole vertices
         y = np.take(np.ascontiguousarray(y).view(np.dtype((np.void, 12))), mp, axis=1)
         y = y.view(np.float32).reshape(x.shape)
-    d = np.subtract(x, y)
-    d *= d
-    per_frame = (d[..., 0] + d[..., 1] + d[..., 2]).max(1)        # (F,) float32
+    per_frame = np.empty(x.shape[0], np.float32)  # (F,) largest squared distance
+    d = np.empty((8,) + x.shape[1:], np.float32)  # 8 frames at a time: stays in cache
+    s = np.empty(d.shape[:2], np.float32)
+    for f0 in range(0, x.shape[0], 8):
+        n = min(8, x.shape[0] - f0)
+        dd, ss = d[:n], s[:n]
+        np.subtract(x[f0:f0 + n], y[f0:f0 + n], out=dd)
+        np.multiply(dd, dd, out=dd)
+        np.add(dd[..., 0], dd[..., 1], out=ss)
+        np.add(ss, dd[..., 2], out=ss)
+        per_frame[f0:f0 + n] = ss.max(1)
     top = float(per_frame.max())
     if not np.isfinite(top):
         return float("inf") if not np.isnan(top) else float("nan")
