@@ -16,6 +16,7 @@ quantisation of the filters is inside the reported figure.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 
@@ -66,20 +67,110 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
     # usually seen there, before the rest of the grid is deformed
     probe = [(src, dec, t[::PROBE]) for src, dec, t in grids]
     rest = [(src, dec, np.delete(t, np.s_[::PROBE])) for src, dec, t in grids]
-    with make_deformer("cpu", source) as ds, make_deformer("cpu", out) as do:
-        for src, dec, t in probe + rest:
+    with contextlib.ExitStack() as stack:
+        full = (stack.enter_context(make_deformer("cpu", source)),
+                stack.enter_context(make_deformer("cpu", out)))
+        moving = {}  # clip -> deformers of the vertices that move in it (None: all do)
+        for src, dec, t in grids:
+            part = _moving_part(source, out, src, dec, t, maps)
+            moving[src.index] = full if part is None else (
+                stack.enter_context(make_deformer("cpu", part[0])),
+                stack.enter_context(make_deformer("cpu", part[1])))
+        # a vertex whose joints hold still in both models is where it was at the
+        # clip's first time: that time is measured on every vertex, the others on
+        # the moving ones
+        jobs = [(full, src, dec, t[:1]) for src, dec, t in grids if t.size]
+        jobs += [(moving[src.index], src, dec, t) for src, dec, t in probe + rest]
+        for (ds, do), src, dec, t in jobs:
             for s in range(0, t.size, chunk):
                 tt = t[s:s + chunk]
-                a = [p.positions for _, prims in ds.deform(Evaluation.from_clip(source, src, tt),
-                                                             normals=False) for p in prims]
-                b = [p.positions for _, prims in do.deform(Evaluation.from_clip(out, dec, tt),
-                                                             normals=False) for p in prims]
+                a = [p.positions for _, prims in ds.deform(
+                    Evaluation.from_clip(ds.model, src, tt), normals=False) for p in prims]
+                b = [p.positions for _, prims in do.deform(
+                    Evaluation.from_clip(do.model, dec, tt), normals=False) for p in prims]
                 for x, y, mp in zip(a, b, maps):
                     if x.size:
                         worst = max(worst, _max_distance(x, y, mp))
                 if worst > stop_above:
                     return worst
     return worst
+
+
+def _moving_part(source: Model, out: Model, src, dec, t: np.ndarray, maps: list):
+    """(source, out) restricted to the vertices that move during clip ``src``
+    (decoded: ``dec``) at times ``t``, or None when no primitive has vertices
+    that hold still (or they cannot be told: morph targets, a remapped primitive).
+
+    A vertex holds still when every node whose world matrix its deformation
+    reads (each joint of its skin it names, and its mesh node) has the same
+    world matrix at every time, in both models: its deformed position is then
+    the same at every time, bit for bit."""
+    if t.size < 2:
+        return None
+    still = []
+    for model, clip in ((source, src), (out, dec)):
+        w = Evaluation.from_clip(model, clip, t).world       # (F, N, 4, 4)
+        still.append(np.all(w == w[:1], axis=(0, 2, 3)))     # (N,) bool
+    still = still[0] & still[1] if still[0].shape == still[1].shape else None
+    if still is None:
+        return None
+    keep = []  # per drawn primitive: (V,) bool moving vertices (in either model)
+    k = 0
+    for inst, inst_o in zip(source.instances(), out.instances()):
+        for ps, po in zip(source.meshes[inst.mesh].primitives,
+                          out.meshes[inst_o.mesh].primitives):
+            mp = maps[k]
+            k += 1
+            if mp is not None or ps.targets.count or po.targets.count or \
+                    not (still[inst.node] and still[inst_o.node]) or \
+                    (inst.skin is None) != (inst_o.skin is None):
+                keep.append(None)
+            elif inst.skin is None:
+                keep.append(np.zeros(ps.vertex_count, bool))  # rigid and still
+            else:
+                keep.append(_moves(ps, source.skins[inst.skin].joints, still)
+                            | _moves(po, out.skins[inst_o.skin].joints, still))
+    if all(m is None or m.all() for m in keep):
+        return None
+    return _subset(source, keep), _subset(out, keep)
+
+
+def _moves(prim, joint_nodes: np.ndarray, still: np.ndarray) -> np.ndarray:
+    """(V,) bool: the vertices of a skinned primitive that name a joint whose
+    node is not still (whatever its weight)."""
+    return ~still[joint_nodes][prim.joints.astype(np.int64)].all(1)
+
+
+def _subset(model: Model, keep: list) -> Model:
+    """``model`` with each drawn primitive cut to its vertices ``keep[k]`` (None:
+    all of them); a mesh drawn twice keeps the first instance's cut."""
+    model = copy.copy(model)
+    model.meshes = list(model.meshes)
+    done: set[int] = set()
+    k = 0
+    for inst in model.instances():
+        first = inst.mesh not in done
+        done.add(inst.mesh)
+        if first:
+            mesh = model.meshes[inst.mesh] = copy.copy(model.meshes[inst.mesh])
+            mesh.primitives = list(mesh.primitives)
+        mesh = model.meshes[inst.mesh]
+        for p, prim in enumerate(mesh.primitives):
+            m = keep[k]
+            k += 1
+            if first and m is not None:
+                mesh.primitives[p] = _gathered(prim, np.flatnonzero(m))
+    return model
+
+
+def _gathered(prim, rows: np.ndarray):
+    """A primitive with only the vertices ``rows`` (in that order), drawing nothing."""
+    take = (lambda a: None if a is None else np.ascontiguousarray(a[rows]))
+    return dataclasses.replace(
+        prim, positions=take(prim.positions), normals=take(prim.normals),
+        tangents=take(prim.tangents), texcoords=[take(t) for t in prim.texcoords],
+        colors=take(prim.colors), joints=take(prim.joints), weights=take(prim.weights),
+        indices=None)  # the check deforms vertices and draws nothing
 
 
 def _aligned(out: Model, maps: list) -> tuple[Model, list]:
@@ -111,12 +202,7 @@ def _aligned(out: Model, maps: list) -> tuple[Model, list]:
             if not first:
                 left.append(None)
                 continue
-            take = (lambda a: None if a is None else np.ascontiguousarray(a[mp]))
-            mesh.primitives[p] = dataclasses.replace(
-                prim, positions=take(prim.positions), normals=take(prim.normals),
-                tangents=take(prim.tangents), texcoords=[take(t) for t in prim.texcoords],
-                colors=take(prim.colors), joints=take(prim.joints), weights=take(prim.weights),
-                indices=None)  # the check deforms vertices and draws nothing
+            mesh.primitives[p] = _gathered(prim, mp)
             left.append(None)
     return out, left
 

@@ -43,7 +43,7 @@ def test_max_distance_of_equal_positions_is_zero_and_inf_stays_inf():
     assert _max_distance(x, y, np.array([3, 2, 1, 0])) == float("inf")
 
 
-def _reference_error(source, out, remap):
+def _reference_error(source, out, remap, clips=None):
     """Every vertex of every drawn primitive, at the check's times, the output's
     deformed positions gathered through the remap (the straightforward way)."""
     from animbake.baking.compress import CHECK_FPS
@@ -51,6 +51,8 @@ def _reference_error(source, out, remap):
     from animbake.skin.deformer import deform
     worst = 0.0
     for src, dec in zip(source.clips, out.clips):
+        if clips is not None and src.index not in clips:
+            continue
         parts = [frame_times(src.start, src.end, CHECK_FPS)]
         parts += [c.times for c in src.channels] + [c.times for c in dec.channels]
         t = np.unique(np.concatenate(parts))
@@ -82,6 +84,12 @@ def test_decoded_error_is_the_straightforward_figure(sample, tmp_path):
     want = _reference_error(source, out, rep.vertex_remap)
     assert want > 0, f"{sample}: the quantised output has no error at all"
     assert got == want, f"{sample}: {got!r} != straightforward {want!r}"
+    # clip by clip: CesiumMan's animations each move one joint, so most
+    # vertices hold still in each (measured at the first time only)
+    for i in idx:
+        one = _reference_error(source, out, rep.vertex_remap, [i])
+        got = decoded_error(source, out, [i], [i], rep.vertex_remap)
+        assert got == one, f"{sample} animation {i}: {got!r} != straightforward {one!r}"
 
 
 def test_rungs_sharing_a_memo_write_the_same_bytes(tmp_path):
@@ -101,3 +109,29 @@ def test_rungs_sharing_a_memo_write_the_same_bytes(tmp_path):
             files.append(path.read_bytes())
         assert files[0] == files[1], f"rung {k}: the memo changed the file"
     assert len(memo) > 5, "nothing was kept between rungs"
+
+
+def test_a_vertex_that_holds_still_is_still_measured(tmp_path):
+    """CesiumMan's animations each move one joint: in most, a given vertex
+    holds still, and the check measures it at the first time only. Move one
+    decoded vertex away; every animation must see it."""
+    import dataclasses
+
+    from animbake.baking.compress import LADDER, decoded_error
+    from animbake.io import load
+    from animbake.io.meshopt_write import MeshoptOptions
+    from animbake.io.writer import write_model
+    source = load(str(SAMPLES / "CesiumMan.glb"))
+    out_path = str(tmp_path / "o.glb")
+    rep = write_model(source, out_path, {}, [], renormalize_weights=False, quantized={},
+                      compress=MeshoptOptions(*LADDER[0]))
+    out = load(out_path)
+    mesh, prim = out.meshes[0], out.meshes[0].primitives[0]
+    pos = prim.positions.copy()
+    pos[np.asarray(rep.vertex_remap[(0, 0)])[0], 0] += 0.5
+    mesh.primitives[0] = dataclasses.replace(prim, positions=pos)
+    for c in source.clips:
+        got = decoded_error(source, out, [c.index], [c.index], rep.vertex_remap)
+        want = _reference_error(source, out, rep.vertex_remap, [c.index])
+        assert want > 0.1, f"animation {c.index}: the moved vertex is not seen ({want!r})"
+        assert got == want, f"animation {c.index}: {got!r} != straightforward {want!r}"
