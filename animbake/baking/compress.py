@@ -72,7 +72,7 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
                 stack.enter_context(make_deformer("cpu", out)))
         moving = {}  # clip -> deformers of the vertices that move in it (None: all do)
         for src, dec, t in grids:
-            part = _moving_part(source, out, src, dec, t, maps)
+            part = _moving_part(source, out, src, dec, t, maps, chunk)
             moving[src.index] = full if part is None else (
                 stack.enter_context(make_deformer("cpu", part[0])),
                 stack.enter_context(make_deformer("cpu", part[1])))
@@ -96,7 +96,8 @@ def decoded_error(source: Model, out: Model, indices: list[int], out_indices: li
     return worst
 
 
-def _moving_part(source: Model, out: Model, src, dec, t: np.ndarray, maps: list):
+def _moving_part(source: Model, out: Model, src, dec, t: np.ndarray, maps: list,
+                 chunk: int):
     """(source, out) restricted to the vertices that move during clip ``src``
     (decoded: ``dec``) at times ``t``, or None when no primitive has vertices
     that hold still (or they cannot be told: morph targets, a remapped primitive).
@@ -109,8 +110,12 @@ def _moving_part(source: Model, out: Model, src, dec, t: np.ndarray, maps: list)
         return None
     still = []
     for model, clip in ((source, src), (out, dec)):
-        w = Evaluation.from_clip(model, clip, t).world       # (F, N, 4, 4)
-        still.append(np.all(w == w[:1], axis=(0, 2, 3)))     # (N,) bool
+        first = Evaluation.from_clip(model, clip, t[:1]).world[0]    # (N, 4, 4)
+        same = np.ones(first.shape[0], bool)
+        for s in range(0, t.size, chunk):  # chunked, as the check evaluates
+            w = Evaluation.from_clip(model, clip, t[s:s + chunk]).world  # (F, N, 4, 4)
+            same &= np.all(w == first, axis=(0, 2, 3))
+        still.append(same)                                            # (N,) bool
     still = still[0] & still[1] if still[0].shape == still[1].shape else None
     if still is None:
         return None
