@@ -10,7 +10,7 @@
  * key set as the numpy oracle's level-by-level rounds (animbake.oracles.refine.refine_linear).
  *
  * Errors, in float64 and in the oracle's order of operations:
- *   rotation: slerp between the two kept quaternions as anim.interp.slerp_pairs
+ *   rotation: slerp between the two kept quaternions as animbake.quaternion.slerp_pairs
  *     (glTF 2.0 Appendix C "slerp along the shortest path": flip to the shorter
  *     arc; normalised lerp where |dot| > SLERP_LINEAR_DOT), normalised, then
  *     the angle 4 asin(min(|q - s r| / 2, 1)) to the sample r (s: hemisphere sign);
@@ -108,7 +108,7 @@ static inline double sin_half_pi(double x)
 }
 
 /* half the chord between the normalised (x, y, z, w) and the sample r on its
- * hemisphere: sin(angle / 4), what the rotation error compares (baking/tracks.py) */
+ * hemisphere: sin(angle / 4), what the rotation error compares (animbake/quaternion.py rotation_angle) */
 static inline double half_chord(double x, double y, double z, double w, const double *r)
 {
     const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);

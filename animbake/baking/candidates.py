@@ -23,8 +23,8 @@ from .. import defaults
 from ..anim.compiled import sample_channels
 from ..anim.interp import evaluate
 from ..model import Channel, Clip, Rig
-from .resample import clip_grid, hemisphere_continuous
-from .tracks import rotation_angle
+from ..quaternion import hemisphere_continuous, rotation_angle
+from .resample import clip_grid
 
 
 def f32(a) -> np.ndarray:

@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from .. import backend, defaults, parallel
-from ..anim.interp import slerp_pairs
 from ..oracles import refine as oracle
-from .tracks import CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks, rotation_angle
+from ..quaternion import rotation_angle, slerp_pairs
+from .tracks import CUBIC_POINTS, MINIMAX_REACH, MINIMAX_ROUNDS, RIDGE, Tracks
 
 __all__ = ["Tracks", "refine", "refine_cubic", "refine_linear", "rotation_angle"]
 

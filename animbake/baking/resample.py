@@ -16,7 +16,6 @@ import numpy as np
 
 from ..evaluate import frame_times
 from ..model import Clip
-from ..quaternion import hemisphere_continuous  # noqa: F401  (candidates.py imports it here)
 
 
 

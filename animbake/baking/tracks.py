@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..quaternion import rotation_angle  # noqa: F401  (keys.py, candidates.py import it here)
 
 @dataclass
 class Tracks:

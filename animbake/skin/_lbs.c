@@ -173,7 +173,7 @@ done:
 
 
 /* The vertex error between two deformations of one primitive (key reduction,
- * bake/reduce.py): for every frame f in [f0, f1) and vertex v,
+ * baking/measure.py): for every frame f in [f0, f1) and vertex v,
  *   e = | sum_k w_k A_f[j_k] pa_v  -  sum_k w_k B_f[j_k] pb_v |
  * with the skinning matrices A_f[j] = WA_f[node_j] * IB_j (glTF 2.0 3.7.3)
  * formed here from the two sides' world matrices, without writing either
