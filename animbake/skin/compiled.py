@@ -87,6 +87,20 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     return po, no, first
 
 
+def _error_options(f: int, j: int, pos_a, pos_b, hist, bound, counts):
+    """:func:`vertex_error`'s ``bound`` (F, J) float64 and ``counts`` (V,) int64, checked
+    against the other inputs and made contiguous (each None when not given)."""
+    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: counts take static shared positions")
+    ct = None if counts is None else np.ascontiguousarray(counts, np.int64)
+    bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
+    if bd is not None and bd.shape != (f, j):
+        raise ValueError(f"vertex_error: bound has shape {bd.shape}, needs ({f}, {j})")
+    return bd, ct
+
+
 def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
@@ -99,7 +113,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     ``sum_k w_k B[j_k] pb``, with the skinning matrices ``A[j] =
     world_a[nodes[j]] * inverse_bind[j]`` (glTF 2.0 3.7.3) formed in the
     kernel, in float64, without writing either deformation: what key
-    reduction measures (bake/reduce.py).
+    reduction measures (baking/measure.py).
 
     Parameters
     ----------
@@ -132,15 +146,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                                    inverse_bind, hist, hist_scale, bound, floor, counts)
     f, n = world_a.shape[:2]
     v, k = joints.shape
-    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
-    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: counts take static shared positions")
-    ct = None if counts is None else np.ascontiguousarray(counts, np.int64)
-    bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
-    if bd is not None and bd.shape != (f, np.size(nodes)):
-        raise ValueError(f"vertex_error: bound has shape {bd.shape}, "
-                         f"needs ({f}, {np.size(nodes)})")
+    bd, ct = _error_options(f, np.size(nodes), pos_a, pos_b, hist, bound, counts)
     out = np.zeros(f)
     if f == 0 or v == 0:
         return out
