@@ -205,7 +205,8 @@ TARGET_PCT = 0.1
 def cases() -> list:
     """(label, file, animation) of every case: Fox's clips, CesiumMan's clips played
     together, two synthetic dance stand-ins (in place of the Mixamo dances) and the
-    repo's other samples (every animation)."""
+    repo's other samples (every animation played together, or each alone where
+    they override one another, as MorphStressTest's three clips on one mesh do)."""
     dance_a = rig("dance_35k_65j_18s", vertices=35000, joints=65, keys=433, duration=18.0)
     dance_b = rig("dance_b_20k_52j_15s", vertices=20000, joints=52, keys=361, duration=15.0,
                   seed=7, branching=2)
@@ -214,7 +215,14 @@ def cases() -> list:
            ("CesiumMan --animation all", str(SAMPLES / "CesiumMan.glb"), "all"),
            ("dance A (stand-in)", dance_a, "0"), ("dance B (stand-in)", dance_b, "0")]
     for name in SAMPLE_SET[2:]:
-        out.append((name.split("/")[-1], str(SAMPLES / name), "all"))
+        path, label = str(SAMPLES / name), name.split("/")[-1]
+        clips = load(path).clips
+        if merge_clips(clips)[1]:
+            # the clips drive the same properties, so played together only the last one
+            # shows (every error 0 whatever the others keep): each clip is its own case
+            out += [(f"{label} {c.name or c.index}", path, str(c.index)) for c in clips]
+        else:
+            out.append((label, path, "all"))
     return out
 
 
