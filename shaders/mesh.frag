@@ -28,6 +28,23 @@
 #ifndef HAS_EMISSIVE_TEXTURE
 #define HAS_EMISSIVE_TEXTURE 1
 #endif
+// The same for the rest of the draw's fixed state: POSITIONAL_LIGHTS 0 when
+// every light is directional (the review rig), HAS_NORMALS 0 for flat normals
+// from the winding (3.7.2.1), UNLIT 1 for KHR_materials_unlit, ALPHA_MASK 1
+// for alphaMode MASK (3.9.4; without a discard the rasteriser may test depth
+// before shading).
+#ifndef POSITIONAL_LIGHTS
+#define POSITIONAL_LIGHTS 1
+#endif
+#ifndef HAS_NORMALS
+#define HAS_NORMALS 1
+#endif
+#ifndef UNLIT
+#define UNLIT 0
+#endif
+#ifndef ALPHA_MASK
+#define ALPHA_MASK 1
+#endif
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -69,8 +86,6 @@ uniform vec3 u_emissive;
 uniform float u_lod_bias;         // log2 of the supersampling factor: the image's mip level
 uniform int u_alpha_mode;         // 0 OPAQUE, 1 MASK, 2 BLEND
 uniform float u_alpha_cutoff;
-uniform bool u_unlit;
-uniform bool u_has_normals;
 uniform vec3 u_camera_pos;
 uniform bool u_orthographic;      // then the view direction is u_view_dir everywhere
 uniform vec3 u_view_dir;          // towards the camera (world space)
@@ -138,6 +153,7 @@ vec3 lights(vec3 n, vec3 v, vec3 c_diff, vec3 f0, float alpha) {
     for (int i = 0; i < u_light_count; ++i) {
         vec3 l = -u_light_dir[i];
         float att = 1.0;
+#if POSITIONAL_LIGHTS
         if (u_light_type[i] != 0) {
             vec3 d = u_light_pos[i] - v_world;
             float dist2 = max(dot(d, d), 1e-12);
@@ -153,6 +169,7 @@ vec3 lights(vec3 n, vec3 v, vec3 c_diff, vec3 f0, float alpha) {
                 att *= a * a;
             }
         }
+#endif
         sum += u_light_color[i] * att * brdf_cos(n, v, l, c_diff, f0, alpha);
     }
     return sum;
@@ -172,8 +189,11 @@ vec2 environment_brdf(float roughness, float nv) {
 vec3 shading_normal() {
     // the normal of the front side (3.7.2.1: without NORMAL, flat normals
     // from the winding; the screen-space cross product faces the viewer)
-    vec3 ng = u_has_normals ? normalize(v_normal)
-        : normalize(cross(dFdx(v_world), dFdy(v_world))) * (gl_FrontFacing ? 1.0 : -1.0);
+#if HAS_NORMALS
+    vec3 ng = normalize(v_normal);
+#else
+    vec3 ng = normalize(cross(dFdx(v_world), dFdy(v_world))) * (gl_FrontFacing ? 1.0 : -1.0);
+#endif
     float side = gl_FrontFacing ? 1.0 : -1.0;   // double-sided: the back lights as a front
     if (HAS_NORMAL_TEXTURE == 0 || !u_normal_info.present) return ng * side;
     vec3 t, b;
@@ -237,12 +257,18 @@ void main() {
         vec4 t = sample_texture(u_base_texture, u_base_info);
         base *= vec4(srgb_to_linear(t.rgb), t.a);
     }
-    if (u_alpha_mode == 1 && base.a < u_alpha_cutoff) discard;
+#if ALPHA_MASK
+    if (base.a < u_alpha_cutoff) discard;
+#endif
     vec3 emissive = u_emissive;
     if (HAS_EMISSIVE_TEXTURE != 0 && u_emissive_info.present) {
         emissive *= srgb_to_linear(sample_texture(u_emissive_texture, u_emissive_info).rgb);
     }
-    vec3 color = u_unlit ? base.rgb : shade(base.rgb) + emissive;
+#if UNLIT
+    vec3 color = base.rgb;
+#else
+    vec3 color = shade(base.rgb) + emissive;
+#endif
     float alpha = u_alpha_mode == 2 ? base.a : 1.0;
     // linear light: the sRGB framebuffer encodes it (after blending)
     f_color = vec4(color, alpha);

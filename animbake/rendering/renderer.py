@@ -160,10 +160,20 @@ class Renderer:
                 texs = {slot: self._texture(ref.image, ref.sampler)
                         for slot in M.TEXTURE_SLOTS.values()
                         if (ref := getattr(mat, slot)) is not None}
-                defs = dict(defs, **texture_defines(mat, texs, gp.texcoords))
+                defs = dict(defs, **texture_defines(mat, texs, gp.texcoords),
+                            **self._state_defines(gp, mat))
                 prog = self.cache.get("mesh.vert", "mesh.frag", defs)
                 vao = gp.vertex_array(prog, indexed=gp.index_buffer is not None)
                 self.draws.append((inst, prim, gp, prog, vao, mat, texs))
+
+    def _state_defines(self, gp: GpuPrimitive, mat: M.Material) -> dict[str, int]:
+        """mesh.frag's switches for the draw's fixed state (a software rasteriser
+        runs both sides of a branch): POSITIONAL_LIGHTS (a point or spot light of
+        the file is drawn; a light's type is not animatable), HAS_NORMALS, UNLIT,
+        ALPHA_MASK."""
+        positional = any(self.lights[li].type != "directional" for _, li in self.light_nodes)
+        return {"POSITIONAL_LIGHTS": int(positional), "HAS_NORMALS": int(gp.has_normals),
+                "UNLIT": int(mat.unlit), "ALPHA_MASK": int(mat.alpha_mode == "MASK")}
 
     def _make_grid(self):
         lo, hi = self.bounds
@@ -307,7 +317,6 @@ class Renderer:
         jt = self.joint_tex.get(inst.skin) if gp.influence_sets else None
         wts = self.ev.morph_weights(inst)
         gp.bind_frame(prog, jt, None if wts is None else wts[k], node_world)
-        set_uniform(prog, "u_has_normals", bool(gp.has_normals))
         set_uniform(prog, "u_camera_pos", tuple(float(x) for x in cam.position))
         set_uniform(prog, "u_orthographic", bool(cam.orthographic))
         set_uniform(prog, "u_view_dir", tuple(float(x) for x in cam.view[2, :3]))
@@ -439,7 +448,6 @@ def set_material(prog, mat: M.Material, texs: dict, texcoords: int) -> None:
                                           for x in mat.emissive))
     set_uniform(prog, "u_alpha_mode", ALPHA_MODES[mat.alpha_mode])
     set_uniform(prog, "u_alpha_cutoff", float(mat.alpha_cutoff))
-    set_uniform(prog, "u_unlit", bool(mat.unlit))
     for slot, (prefix, unit) in TEXTURE_UNIFORMS.items():
         set_texture(prog, prefix, unit, getattr(mat, slot), texs.get(slot), texcoords)
 
@@ -474,8 +482,9 @@ def set_lights(prog, lights: dict) -> None:
     set_uniform(prog, "u_rim", float(lights["rim"]))
     for name in ("type", "color", "pos", "dir", "range", "cone"):
         u = f"u_light_{name}"
-        if u in prog:
-            prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
+        if u in prog:  # (the linker may keep only the elements the shader reads)
+            n = prog[u].array_length
+            prog[u].write(np.ascontiguousarray(lights[name][:n]).tobytes())
 
 
 def check_limits(ctx, opts: RenderOptions, warn=None) -> int:

@@ -1,10 +1,14 @@
 """mesh.frag's HAS_*_TEXTURE switches: a texture a material lacks is compiled out,
-with the same pixels as the shader that checks ``present`` at run time."""
+with the same pixels as the shader that checks ``present`` at run time; and the
+switches of the draw's fixed state (lights, normals, unlit, alpha mask)."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from animbake.evaluate import Evaluation
+from animbake.io import lights as L
 from animbake.io import load
 from animbake.io import materials as M
 from animbake.rendering import renderer as R
@@ -43,3 +47,23 @@ def test_compiled_out_textures_draw_the_same_pixels(path, gl, monkeypatch):
     for k, (a, b) in enumerate(zip(switched, everything)):
         assert np.array_equal(a, b), \
             f"{path} frame {k}: {int((a != b).any(-1).sum())} pixels differ"
+
+
+def _state(lights, nodes, normals=True, **mat):
+    r = SimpleNamespace(lights=lights, light_nodes=nodes)
+    return R.Renderer._state_defines(r, SimpleNamespace(has_normals=normals), M.Material(**mat))
+
+
+def test_state_defines_follow_the_lights_normals_and_material():
+    sun = L.Light("sun", "directional", np.ones(3))
+    lamp = L.Light("lamp", "point", np.ones(3))
+    assert _state([], []) == {"POSITIONAL_LIGHTS": 0, "HAS_NORMALS": 1, "UNLIT": 0,
+                              "ALPHA_MASK": 0}, "the review rig: directional lights only"
+    assert _state([sun, lamp], [(3, 0)])["POSITIONAL_LIGHTS"] == 0, "only the sun is placed"
+    assert _state([sun, lamp], [(3, 0), (4, 1)])["POSITIONAL_LIGHTS"] == 1
+    # --lights default draws the review rig even where the file has a point light
+    assert _state([lamp], [])["POSITIONAL_LIGHTS"] == 0
+    assert _state([], [], normals=False)["HAS_NORMALS"] == 0
+    assert _state([], [], unlit=True)["UNLIT"] == 1
+    assert _state([], [], alpha_mode="MASK")["ALPHA_MASK"] == 1
+    assert _state([], [], alpha_mode="BLEND")["ALPHA_MASK"] == 0
