@@ -147,9 +147,12 @@ LOOP_POSE_TOLERANCE = 1e-6
 #: colour + depth at 8 bytes per sample).
 RENDER_MAX_PIXEL_SAMPLES = 1 << 28
 
-#: PNG zlib level (0-9) of rendered frames; Pillow's default. Level 1
-#: encodes 1.5-2x faster for files ~23% larger.
-PNG_COMPRESSION = 6
+#: PNG zlib level (0-9) of rendered frames. Level 1 (deflated run-length, see
+#: rendering.muxers.encode_png) encodes a 512x512 CesiumMan frame in ~3 ms against
+#: ~9 ms at level 6 (Pillow's default), for files ~12% larger; a render farm's frames
+#: are written once and re-encoded later, so speed comes first (``--png-compression 9``
+#: for the smallest files).
+PNG_COMPRESSION = 1
 
 #: Threads encoding frames while the next ones render, and frames waiting
 #: for them at most (memory stays flat: a few frames).

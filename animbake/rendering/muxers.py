@@ -42,7 +42,10 @@ def encode_png(px: np.ndarray, level: int = defaults.PNG_COMPRESSION) -> bytes:
     A rendered frame changes little from row to row, so the one vectorised
     subtraction of "Up" compresses within ~3% of libpng's per-row adaptive
     choice (Pillow's), in 30-45% less time (benchmarks/bench_render.py); zlib
-    releases the GIL, so the writer threads encode in parallel.
+    releases the GIL, so the writer threads encode in parallel. Level 1 (the
+    default) deflates with zlib's run-length strategy (``Z_RLE``): on rendered
+    frames, whose filtered rows are mostly runs of zeros, it is both smaller and
+    no slower than level 1's default strategy.
     """
     px = np.ascontiguousarray(px, np.uint8)
     h, w = px.shape[:2]
@@ -53,8 +56,15 @@ def encode_png(px: np.ndarray, level: int = defaults.PNG_COMPRESSION) -> bytes:
     np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])  # modulo 256, as the filter is defined
     ihdr = struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)  # 8 bits, RGBA, deflate, no interlace
     return (PNG_SIGNATURE + _chunk(b"IHDR", ihdr, True)
-            + _chunk(b"IDAT", zlib.compress(raw.data, int(level)), True)
+            + _chunk(b"IDAT", _deflate(raw.data, int(level)), True)
             + _chunk(b"IEND", b"", True))
+
+
+def _deflate(data, level: int) -> bytes:
+    """zlib stream of ``data`` at ``level`` 0-9 (level 1: the run-length strategy)."""
+    co = zlib.compressobj(level, zlib.DEFLATED, 15, 8,
+                          zlib.Z_RLE if level == 1 else zlib.Z_DEFAULT_STRATEGY)
+    return co.compress(data) + co.flush()
 
 
 def spread_delays(n: int, fps: float, unit_ms: float) -> list[int]:
