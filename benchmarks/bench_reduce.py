@@ -336,8 +336,9 @@ def at_peer_error() -> list:
                 s, (gdt, res) = _nearest(gt, label, TARGET_PCT / 100 * diag)
                 gk, ge = res[label]
                 out = os.path.join(d, "ab.glb")
+                # at gltf-transform's error to the last bit (a rounded-down bound is stricter)
                 dt = _run(ANIMBAKE + ["bake", path, "-o", out, "--animation", anim,
-                                      "--tolerance", f"{ge:.9g}", "-q"])
+                                      "--tolerance", repr(float(ge)), "-q"])
                 ak, ae = _case_keys(out, anim), merged_error(path, out, anim)
                 ps, (pdt, pres), pok = _smallest_within(gp, label, ge)
                 pk, pe = pres[label]
@@ -354,7 +355,10 @@ def at_peer_error() -> list:
            for t in ("animbake", "gltf-transform", "gltfpack")}
     wins = sum(r["animbake"][0] < r["gltf-transform"][0] and
                r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6) for r in rows)
-    print(f"  fewer keys than gltf-transform at no more error: {wins} of {len(rows)} cases; "
+    ties = sum(r["animbake"][0] == r["gltf-transform"][0] and
+               r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6) for r in rows)
+    print(f"  fewer keys than gltf-transform at no more error: {wins} of {len(rows)} cases, "
+          f"as many: {ties}; "
           "keys / seconds in all: " + ", ".join(f"{t} {k} / {s:.1f}" for t, (k, s) in tot.items())
           + " (gltf-transform's and gltfpack's seconds: the chosen setting's run per case)")
     return rows
