@@ -241,12 +241,15 @@ _SOURCE_VERTICES: dict = {}  # (file, animation) -> (times, (F, V, 3) vertices)
 def merged_error(src_path, out_path, animation) -> float:
     """Max vertex error of ``out_path`` against ``src_path`` for ``animation`` as it
     plays (all: every clip together), on every vertex of a 60 fps grid over the
-    source's span (as three.js plays it; the source's vertices computed once)."""
+    source's span (as three.js plays it) and at every source key time (where a
+    LINEAR source's error peaks); the source's vertices computed once."""
     src, dst = load(str(src_path)), load(str(out_path))
     key = (str(src_path), animation)
     if key not in _SOURCE_VERTICES:
         cs = _selected(src, animation)
-        t = np.unique(np.concatenate([np.arange(cs.start, cs.end, 1 / 60), [cs.end]]))
+        keys = [ch.times for ch in cs.channels]
+        t = np.unique(np.concatenate([np.arange(cs.start, cs.end, 1 / 60), [cs.end], *keys]))
+        t = t[(t >= cs.start) & (t <= cs.end)]
         _SOURCE_VERTICES[key] = (t, np.concatenate(
             [_vertices(src, cs, t[s:s + 64]) for s in range(0, t.size, 64)]).astype(np.float64))
     t, va = _SOURCE_VERTICES[key]
@@ -315,7 +318,7 @@ def at_peer_error() -> list:
     animbake at the error gltf-transform reached (and gltfpack's smallest output
     within it). Returns the rows printed."""
     header(f"bake -o at gltf-transform's error (its --tolerance nearest {TARGET_PCT}% of the "
-           "diagonal); error measured on every vertex at 60 fps, clips as they play")
+           "diagonal); error on every vertex at 60 fps and at the source keys, clips as they play")
     have = (PEERS / "gltf-transform").exists() and (PEERS / "gltfpack").exists()
     if not have:
         print("note: peers not installed (needs npm: `make reduce-peers`)")
