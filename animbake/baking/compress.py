@@ -149,10 +149,25 @@ def _moves(prim, joint_nodes: np.ndarray, still: np.ndarray) -> np.ndarray:
 def _subset(model: Model, keep: list) -> Model:
     """``model`` with each drawn primitive cut to its vertices ``keep[k]`` (None:
     all of them); a mesh drawn twice keeps the first instance's cut."""
+    model = _editable(model)
+    for k, (first, mesh, p, prim) in enumerate(_drawn(model)):
+        if first and keep[k] is not None:
+            mesh.primitives[p] = _gathered(prim, np.flatnonzero(keep[k]))
+    return model
+
+
+def _editable(model: Model) -> Model:
+    """A shallow copy of ``model`` whose mesh list :func:`_drawn` may edit."""
     model = copy.copy(model)
     model.meshes = list(model.meshes)
+    return model
+
+
+def _drawn(model: Model):
+    """Yield (first, mesh, p, prim) for every drawn primitive in instance order,
+    ``first`` where its mesh is drawn for the first time: that mesh is then a copy
+    (with its own primitive list) that the caller may edit."""
     done: set[int] = set()
-    k = 0
     for inst in model.instances():
         first = inst.mesh not in done
         done.add(inst.mesh)
@@ -161,11 +176,7 @@ def _subset(model: Model, keep: list) -> Model:
             mesh.primitives = list(mesh.primitives)
         mesh = model.meshes[inst.mesh]
         for p, prim in enumerate(mesh.primitives):
-            m = keep[k]
-            k += 1
-            if first and m is not None:
-                mesh.primitives[p] = _gathered(prim, np.flatnonzero(m))
-    return model
+            yield first, mesh, p, prim
 
 
 def _gathered(prim, rows: np.ndarray):
@@ -186,29 +197,17 @@ def _aligned(out: Model, maps: list) -> tuple[Model, list]:
     Skinning works vertex by vertex, so the aligned primitive deforms to
     exactly the output's deformed positions at the source's vertices: one
     gather of the attributes instead of one of every frame's positions."""
-    out = copy.copy(out)
-    out.meshes = list(out.meshes)
+    out = _editable(out)
     left = []
-    k = 0
-    done: set[int] = set()  # meshes aligned (an instance after the first: already)
-    for inst in out.instances():
-        first = inst.mesh not in done
-        done.add(inst.mesh)
+    # (an instance after a mesh's first: aligned already)
+    for k, (first, mesh, p, prim) in enumerate(_drawn(out)):
+        mp = maps[k]
+        if mp is None or prim.targets.count:
+            left.append(mp)
+            continue
         if first:
-            mesh = out.meshes[inst.mesh] = copy.copy(out.meshes[inst.mesh])
-            mesh.primitives = list(mesh.primitives)
-        mesh = out.meshes[inst.mesh]
-        for p, prim in enumerate(mesh.primitives):
-            mp = maps[k]
-            k += 1
-            if mp is None or prim.targets.count:
-                left.append(mp)
-                continue
-            if not first:
-                left.append(None)
-                continue
             mesh.primitives[p] = _gathered(prim, mp)
-            left.append(None)
+        left.append(None)
     return out, left
 
 

@@ -11,7 +11,7 @@ from animbake.baking.candidates import candidates
 from animbake.baking.measure import Measure
 from animbake.baking.reduce_options import ReduceOptions
 from animbake.baking.search import KeySearch
-from animbake.evaluate import active_clip, frame_times
+from animbake.evaluate import frame_times
 from animbake.io import load
 from animbake.oracles.lbs import _blend_apply
 from animbake.skin import compiled
@@ -19,7 +19,7 @@ from animbake.skin.error_bound import joint_bounds, joint_spheres
 from animbake.skin.weights import primitive_weights
 from gltfbuild import synthetic_rig
 from helpers import SAMPLE_FILES, SAMPLES
-from test_measure import _shifted
+from test_measure import _shifted, clip_and_shifted
 
 # every test on the compiled kernels and on their numpy oracles (tests/conftest.py)
 pytestmark = pytest.mark.usefixtures("kernels")
@@ -42,12 +42,7 @@ def _static_prims(meas):
 def test_bound_holds_and_bounded_max_is_exact(path, tmp_path):
     if path.startswith("rig"):
         path = _rigs(tmp_path)[int(path[-1])]
-    m = load(path)
-    clip, _ = active_clip(m, "all")
-    if clip is None:
-        pytest.skip("no animation")
-    times = frame_times(clip.start, clip.end, 15)
-    other = _shifted(clip, 0.03 * max(clip.end - clip.start, 1.0))
+    m, clip, other, times = clip_and_shifted(path, 0.03)
     meas = Measure(m, "vertices", subset=False)
     fa, fb = meas.frames(clip, times), meas.frames(other, times)
     prims = _static_prims(meas)

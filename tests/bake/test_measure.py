@@ -26,6 +26,17 @@ def _shifted(clip: Clip, dt: float) -> Clip:
     return replace(clip, channels=[replace(c, times=c.times + dt) for c in clip.channels])
 
 
+def clip_and_shifted(path, frac: float):
+    """(model, every animation played together, the same shifted by ``frac`` of
+    its length, 15 fps times over it); skips a file without animation."""
+    m = load(path)
+    clip, _ = active_clip(m, "all")
+    if clip is None:
+        pytest.skip("no animation")
+    return (m, clip, _shifted(clip, frac * max(clip.end - clip.start, 1.0)),
+            frame_times(clip.start, clip.end, 15))
+
+
 def _oracle(model, a, b, times):
     """(F, P) distances of every drawn vertex between clips a and b (numpy oracle)."""
     ea, eb = Evaluation.from_clip(model, a, times), Evaluation.from_clip(model, b, times)
@@ -40,12 +51,7 @@ def _oracle(model, a, b, times):
 
 @pytest.mark.parametrize("path", SAMPLE_FILES, ids=IDS)
 def test_vertex_errors_equal_the_oracle_on_every_sample(path):
-    m = load(path)
-    clip, _ = active_clip(m, "all")
-    if clip is None:
-        pytest.skip("no animation")
-    times = frame_times(clip.start, clip.end, 15)
-    other = _shifted(clip, 0.05 * max(clip.end - clip.start, 1.0))
+    m, clip, other, times = clip_and_shifted(path, 0.05)
     want = _oracle(m, clip, other, times)
     meas = Measure(m, "vertices", subset=False)
     hist = np.zeros(256, np.int64)
