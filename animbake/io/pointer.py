@@ -35,14 +35,14 @@ import numpy as np
 
 from .. import defaults
 from ..errors import AnimbakeError
-from ..model import Channel, PropertyTrack
+from ..model import PATHS, Channel, PropertyTrack
 from ..text import printable, shorten
 from .accessors import sampler_input
 
 EXTENSION = "KHR_animation_pointer"
 
 #: Node paths the pointer can name, as plain channel paths (Object Model "Core Pointers").
-NODE_PATHS = ("translation", "rotation", "scale", "weights")
+NODE_PATHS = PATHS
 
 #: Texture infos of a material that ``KHR_texture_transform`` can animate
 #: (Object Model "KHR_texture_transform").

@@ -50,3 +50,16 @@ def test_same_frame_same_bytes_and_level_matters():
     px[16:48, 16:48] = (200, 90, 40, 255)
     assert encode_png(px, 6) == encode_png(px.copy(), 6)
     assert len(encode_png(px, 0)) > len(encode_png(px, 9)), "level 0 stores, 9 compresses"
+
+
+def test_level_1_is_deflated_run_length():
+    """Level 1 (the default) deflates with zlib's Z_RLE strategy; other levels with
+    zlib's default strategy."""
+    px = np.zeros((64, 64, 4), np.uint8)
+    px[..., 3] = 255
+    px[10:50, 20:40] = (30, 140, 220, 255)
+    for level, strategy in ((1, zlib.Z_RLE), (6, zlib.Z_DEFAULT_STRATEGY)):
+        idat = _chunks(encode_png(px, level))[1][1]
+        co = zlib.compressobj(level, zlib.DEFLATED, 15, 8, strategy)
+        raw = zlib.decompress(idat)
+        assert idat == co.compress(raw) + co.flush(), f"level {level}: strategy {strategy}"
