@@ -356,10 +356,9 @@ def at_peer_error() -> list:
                           f"{k:>7} {100 * e / diag:>12.4f} {t:>7.2f}")
     tot = {t: (sum(r[t][0] for r in rows), sum(r[t][2] for r in rows))
            for t in ("animbake", "gltf-transform", "gltfpack")}
-    wins = sum(r["animbake"][0] < r["gltf-transform"][0] and
-               r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6) for r in rows)
-    ties = sum(r["animbake"][0] == r["gltf-transform"][0] and
-               r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6) for r in rows)
+    held = [r for r in rows if r["animbake"][1] <= r["gltf-transform"][1] * (1 + 1e-6)]
+    wins = sum(r["animbake"][0] < r["gltf-transform"][0] for r in held)
+    ties = sum(r["animbake"][0] == r["gltf-transform"][0] for r in held)
     print(f"  fewer keys than gltf-transform at no more error: {wins} of {len(rows)} cases, "
           f"as many: {ties}; "
           "keys / seconds in all: " + ", ".join(f"{t} {k} / {s:.1f}" for t, (k, s) in tot.items())

@@ -32,7 +32,7 @@
 // every light is directional (the review rig), HAS_NORMALS 0 for flat normals
 // from the winding (3.7.2.1), UNLIT 1 for KHR_materials_unlit, ALPHA_MASK 1
 // for alphaMode MASK (3.9.4; without a discard the rasteriser may test depth
-// before shading).
+// before shading; compiled in, the alpha mode is still checked).
 #ifndef POSITIONAL_LIGHTS
 #define POSITIONAL_LIGHTS 1
 #endif
@@ -258,7 +258,7 @@ void main() {
         base *= vec4(srgb_to_linear(t.rgb), t.a);
     }
 #if ALPHA_MASK
-    if (base.a < u_alpha_cutoff) discard;
+    if (u_alpha_mode == 1 && base.a < u_alpha_cutoff) discard;
 #endif
     vec3 emissive = u_emissive;
     if (HAS_EMISSIVE_TEXTURE != 0 && u_emissive_info.present) {

@@ -108,7 +108,8 @@ static inline double sin_half_pi(double x)
 }
 
 /* half the chord between the normalised (x, y, z, w) and the sample r on its
- * hemisphere: sin(angle / 4), what the rotation error compares (animbake/quaternion.py rotation_angle) */
+ * hemisphere: sin(angle / 4), what the rotation error compares
+ * (animbake/quaternion.py rotation_angle) */
 static inline double half_chord(double x, double y, double z, double w, const double *r)
 {
     const double in = 1.0 / sqrt(x * x + y * y + z * z + w * w);

@@ -18,7 +18,6 @@ from ..evaluate import frame_times
 from ..model import Clip
 
 
-
 def clip_grid(clip: Clip, fps: float) -> np.ndarray:
     """(F,) float64 grid from the clip's start to its end.
 

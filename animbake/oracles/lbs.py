@@ -24,6 +24,7 @@ import numpy as np
 from .. import defaults
 from ..deformed import Deformed, check_finite
 from ..skeleton.transforms import normal_matrices
+from ..skin.contract import error_options
 from ..skin.weights import WeightReport, normalize_weights  # noqa: F401  (the one rule)
 from ._finite import first_not_finite
 
@@ -223,6 +224,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
     """
     f, n = world_a.shape[:2]
     v, k = joints.shape
+    bound, counts = error_options(f, np.size(nodes), pos_a, pos_b, hist, bound, counts)
     out = np.zeros(f)
     if f == 0 or v == 0:
         return out
@@ -240,13 +242,6 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
         raise ValueError(f"vertex_error: node index {bad} out of range")
     if hist is not None and hist.size == 0:
         raise ValueError("vertex_error: empty histogram")
-    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
-    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: counts take static shared positions")
-    if bound is not None and np.shape(bound) != (f, nd.size):
-        raise ValueError(f"vertex_error: bound has shape {np.shape(bound)}, "
-                         f"needs ({f}, {nd.size})")
     w = np.asarray(weights, np.float32).astype(np.float64)
     pa = np.asarray(pos_a, np.float64)
     pb = pa if pos_b is None else np.asarray(pos_b, np.float64)
@@ -261,7 +256,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
             e = np.sqrt(((ea - eb) ** 2).sum(axis=2))
             e[np.isnan(e)] = np.inf
             if bound is not None:  # (f, V): the vertices that cannot reach floor
-                bd = np.asarray(bound, np.float64)[a:b]
+                bd = bound[a:b]
                 beta = np.einsum("vk,fvk->fv", np.abs(w), bd[:, jt])
                 e[beta < floor] = 0.0
             out[a:b] = e.max(axis=1)

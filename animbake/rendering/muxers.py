@@ -1,8 +1,8 @@
 """The three animated-image containers: GIF, WebP and APNG, written frame by frame.
 
 Each muxer encodes one frame (:meth:`encode`, run on a writer thread: Pillow
-for GIF and WebP, :func:`encode_png` for APNG), then writes the container's header, per-frame chunks and trailer
-to an open binary file, in frame order. The streaming, the atomic rename
+for GIF and WebP, :func:`encode_png` for APNG), then writes the container's
+header, per-frame chunks and trailer to an open binary file, in frame order. The streaming, the atomic rename
 and the writer threads are :class:`animbake.rendering.output.AnimatedWriter`'s.
 
 Input -> output example (GIF at 12 fps, two 64x48 frames)::

@@ -482,9 +482,8 @@ def set_lights(prog, lights: dict) -> None:
     set_uniform(prog, "u_rim", float(lights["rim"]))
     for name in ("type", "color", "pos", "dir", "range", "cone"):
         u = f"u_light_{name}"
-        if u in prog:  # (the linker may keep only the elements the shader reads)
-            n = prog[u].array_length
-            prog[u].write(np.ascontiguousarray(lights[name][:n]).tobytes())
+        if u in prog:
+            prog[u].write(np.ascontiguousarray(lights[name]).tobytes())
 
 
 def check_limits(ctx, opts: RenderOptions, warn=None) -> int:

@@ -17,6 +17,7 @@ import numpy as np
 from .. import backend, parallel
 from ..oracles import lbs as oracle
 from ..skeleton.transforms import normal_matrices
+from .contract import error_options
 
 
 def matrix_rows(skin_mats: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -87,20 +88,6 @@ def skin(positions: np.ndarray, normals: np.ndarray | None, joints: np.ndarray,
     return po, no, first
 
 
-def _error_options(f: int, j: int, pos_a, pos_b, hist, bound, counts):
-    """:func:`vertex_error`'s ``bound`` (F, J) float64 and ``counts`` (V,) int64, checked
-    against the other inputs and made contiguous (each None when not given)."""
-    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
-    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
-        raise ValueError("vertex_error: counts take static shared positions")
-    ct = None if counts is None else np.ascontiguousarray(counts, np.int64)
-    bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
-    if bd is not None and bd.shape != (f, j):
-        raise ValueError(f"vertex_error: bound has shape {bd.shape}, needs ({f}, {j})")
-    return bd, ct
-
-
 def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray,
                  weights: np.ndarray, world_a: np.ndarray, world_b: np.ndarray,
                  nodes: np.ndarray, inverse_bind: np.ndarray,
@@ -146,7 +133,7 @@ def vertex_error(pos_a: np.ndarray, pos_b: np.ndarray | None, joints: np.ndarray
                                    inverse_bind, hist, hist_scale, bound, floor, counts)
     f, n = world_a.shape[:2]
     v, k = joints.shape
-    bd, ct = _error_options(f, np.size(nodes), pos_a, pos_b, hist, bound, counts)
+    bd, ct = error_options(f, np.size(nodes), pos_a, pos_b, hist, bound, counts)
     out = np.zeros(f)
     if f == 0 or v == 0:
         return out

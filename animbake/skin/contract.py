@@ -1,7 +1,8 @@
 """The one contract every skinning function keeps (compiled linear blend
 skinning, :func:`animbake.skin.compiled.skin`; dual quaternions,
 :func:`animbake.skin.dqs.skin`), so the deformer (:mod:`animbake.skin.deformer`)
-takes any of them by name.
+takes any of them by name; and the option rules of the vertex error, which the
+compiled kernel's wrapper and its numpy oracle share (:func:`error_options`).
 """
 
 from __future__ import annotations
@@ -44,3 +45,19 @@ class SkinFunction(Protocol):
                  out_normals: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, int] | None]:
         ...
+
+
+def error_options(f: int, j: int, pos_a, pos_b, hist, bound, counts):
+    """``vertex_error``'s (:func:`animbake.skin.compiled.vertex_error` and its oracle)
+    ``bound`` (F, J) float64 and ``counts`` (V,) int64, checked against the other
+    inputs and made contiguous (each None when not given): both take static shared
+    positions (``pos_b`` None, ``pos_a`` 2-D), and a bound no histogram."""
+    if bound is not None and (hist is not None or pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: a bound takes static shared positions and no histogram")
+    if counts is not None and (pos_b is not None or np.ndim(pos_a) != 2):
+        raise ValueError("vertex_error: counts take static shared positions")
+    ct = None if counts is None else np.ascontiguousarray(counts, np.int64)
+    bd = None if bound is None else np.ascontiguousarray(bound, np.float64)
+    if bd is not None and bd.shape != (f, j):
+        raise ValueError(f"vertex_error: bound has shape {bd.shape}, needs ({f}, {j})")
+    return bd, ct
